@@ -1,0 +1,14 @@
+"""intentdemo: strategic intent demonstration in general-sum dynamic games (CasADi).
+
+Data flow: scenario → game solve (FNE policies over (x, θ)) → belief system
+z = (x, θ̂, θ*) → demonstration solve (LQR / iLQR / NLP) → closed-loop simulation → metrics → plots.
+"""
+
+from .errors import ConfigError, IntentDemoError, ScenarioError, SolverError
+from .estimators import GaussianBelief, GradientMLE
+from .scenario import Scenario, ScenarioBuilder, load_scenario
+
+__version__ = "0.1.0"
+
+__all__ = ["ConfigError", "GaussianBelief", "GradientMLE", "IntentDemoError", "Scenario",
+           "ScenarioBuilder", "ScenarioError", "SolverError", "load_scenario", "__version__"]

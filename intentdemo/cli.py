@@ -1,0 +1,94 @@
+"""Command line: ``intentdemo run CONFIG [--out DIR]`` (and ``intentdemo scenarios``).
+
+Exit codes: 0 success, 2 invalid config or scenario (nothing solved), 1 a solver failed
+(no results.json is written; the error goes to ``error.txt`` in the output folder).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import yaml
+
+from .errors import ConfigError, IntentDemoError, ScenarioError, SolverError
+
+
+def _summary(res) -> str:
+    names = [p.name for p in res.scenario.players]
+    uncertain = [p.name for p in res.scenario.players if p.uncertain]
+    head = f"{'model':<10}" + "".join(f"{'cost ' + n:>18}" for n in names) \
+        + "".join(f"{'steps→θ* ' + n:>22}" for n in uncertain) + f"{'action [ms]':>13}"
+    lines = [f"scenario {res.scenario.name}: T = {res.scenario.horizon}, ρ1 = {res.config.rho1}, "
+             f"ρ2 = {res.config.rho2}; game {res.timing['game_solve_s'] * 1e3:.1f} ms, "
+             f"demonstration {res.timing['demonstration_solve_s'] * 1e3:.1f} ms, "
+             f"total {res.timing['total_s']:.2f} s", head]
+    for model, m in res.metrics.items():
+        row = f"{model:<10}" + "".join(f"{m['total_cost'][n]:>18.6g}" for n in names)
+        for n in uncertain:
+            steps = ",".join("-" if s is None else str(s) for s in m["estimates"][n]["steps_to_reach"])
+            row += f"{steps:>22}"
+        lines.append(row + f"{m['action_time_median_s'] * 1e3:>13.4f}")
+    return "\n".join(lines)
+
+
+def cmd_run(args) -> int:
+    from .config import load_config
+    from .experiment import run_experiment
+    from .results import to_dict, write_json
+
+    cfg = load_config(args.config)
+    out = Path(args.out or Path("runs") / Path(args.config).stem)
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in ("results.json", "error.txt"):
+        (out / stale).unlink(missing_ok=True)
+    (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    try:
+        res = run_experiment(cfg, where=str(args.config))
+    except SolverError as exc:
+        (out / "error.txt").write_text(f"{exc}\n")
+        raise
+    write_json(to_dict(res), out / "results.json")
+    if cfg.plots:
+        from .plots import plot_experiment
+        plot_experiment(res, out)
+    print(_summary(res))
+    print(f"wrote {out / 'results.json'}" + (" and plots" if cfg.plots else ""))
+    return 0
+
+
+def cmd_scenarios(args) -> int:
+    from .scenario import available_scenarios, scenario_module
+    for name in available_scenarios():
+        doc = (scenario_module(name).__doc__ or "").strip().split("\n")[0]
+        print(f"{name:<24} {doc}")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="intentdemo", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run an experiment config")
+    run.add_argument("config", help="YAML config file")
+    run.add_argument("--out", help="output folder (default runs/<config name>)")
+    run.set_defaults(func=cmd_run)
+    sc = sub.add_parser("scenarios", help="list the scenarios in scenarios/")
+    sc.set_defaults(func=cmd_scenarios)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ConfigError, ScenarioError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except IntentDemoError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

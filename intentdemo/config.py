@@ -1,0 +1,186 @@
+"""YAML experiment configs: typed dataclasses, one docstring comment per key, strict validation.
+
+Every key of a config file maps to a field below (nested blocks to nested dataclasses); an
+unknown key, a wrong type or a wrong dimension stops the run before any solve with a message
+naming the file and the dotted key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .errors import ConfigError
+from .solvers.ilqgames import ILQGamesOptions
+from .solvers.ilqr import ILQROptions
+
+
+@dataclass
+class ScheduleEntry:
+    """θ* from step ``t`` on (piecewise-constant schedule)."""
+
+    t: int = 0                       #: first step at which this θ* holds
+    theta: list[float] = field(default_factory=list)  #: θ* value (length d)
+
+
+@dataclass
+class NoiseConfig:
+    """Gaussian actuation noise added to each player's executed controls."""
+
+    sigma: dict[str, float] = field(default_factory=dict)  #: player name -> σ (default 0)
+    seed: int = 0                    #: seed of the noise generator (same for every model)
+
+
+@dataclass
+class SolverConfig:
+    game: ILQGamesOptions = field(default_factory=ILQGamesOptions)  #: iLQGames (LQ: exact)
+    demonstration: ILQROptions = field(default_factory=ILQROptions)  #: LQR / iLQR of player 1
+
+
+@dataclass
+class MetricsConfig:
+    convergence_fraction: float = 0.05  #: estimate "reached" θ* when |θ̂ − θ*| ≤ this × initial error
+
+
+@dataclass
+class ExperimentConfig:
+    """One experiment: a scenario, player 1's weights, the models to run and their settings."""
+
+    scenario: str = ""               #: scenario name (a file in scenarios/) or path to a .py file
+    parameters: dict[str, Any] = field(default_factory=dict)  #: overrides of the scenario's PARAMETERS
+    rho1: float = 1.0                #: ρ1, weight of player 1's task cost
+    rho2: float = 0.0                #: ρ2, weight of the demonstration cost Σⱼ‖θ̂ʲ − θ*‖²
+    models: list[str] = field(default_factory=lambda: ["active", "passive", "complete"])  #: interaction models
+    theta_schedule: list[ScheduleEntry] = field(default_factory=list)  #: θ* over time (default: constant scenario θ*)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)  #: actuation noise
+    solver: SolverConfig = field(default_factory=SolverConfig)  #: solver options
+    metrics: MetricsConfig = field(default_factory=MetricsConfig)  #: metric settings
+    plots: bool = True               #: write PNG plots
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _type_name(tp) -> str:
+    return getattr(tp, "__name__", str(tp).replace("typing.", ""))
+
+
+def _convert(value, tp, file: str, key: str):
+    where = f"{file}: key '{key}'"
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a mapping, got {value!r}")
+        return from_dict(tp, value, file, key + ".")
+    if tp is Any:
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or float(value) != int(value):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return int(value)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if not np.isfinite(value) and not (np.isinf(value) and value > 0):
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    if origin is list:
+        if isinstance(value, (int, float)) and args[0] is float and not isinstance(value, bool):
+            value = [value]
+        if not isinstance(value, list):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        return [_convert(v, args[0], file, f"{key}[{k}]") for k, v in enumerate(value)]
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a mapping, got {value!r}")
+        return {_convert(k, args[0], file, key): _convert(v, args[1], file, f"{key}.{k}")
+                for k, v in value.items()}
+    raise ConfigError(f"{where}: unsupported type {_type_name(tp)}")  # pragma: no cover
+
+
+def from_dict(cls, data: dict, file: str, prefix: str = ""):
+    """Build dataclass ``cls`` from a mapping, rejecting unknown keys and wrong types."""
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = [k for k in data if k not in names]
+    if unknown:
+        raise ConfigError(f"{file}: unknown key '{prefix}{unknown[0]}' "
+                          f"(known keys{' of ' + prefix[:-1] if prefix else ''}: {', '.join(names)})")
+    return cls(**{k: _convert(v, hints[k], file, prefix + str(k)) for k, v in data.items()})
+
+
+def load_config(path: str | Path) -> ExperimentConfig:
+    """Read and validate a YAML config; the scenario is resolved relative to the file if a path."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping of keys")
+    cfg = from_dict(ExperimentConfig, data, str(path))
+    if not cfg.scenario:
+        raise ConfigError(f"{path}: key 'scenario' is required (a name or a path to a .py file)")
+    if cfg.scenario.endswith(".py") and not Path(cfg.scenario).is_absolute():
+        local = path.parent / cfg.scenario
+        if local.is_file():
+            cfg.scenario = str(local)
+    validate(cfg, str(path))
+    return cfg
+
+
+def validate(cfg: ExperimentConfig, where: str) -> None:
+    """Checks that need no scenario (those that do are in :func:`theta_schedule`)."""
+    from .simulate import MODELS
+    for m in cfg.models:
+        if m not in MODELS:
+            raise ConfigError(f"{where}: key 'models': unknown model '{m}' (use {', '.join(MODELS)})")
+    if not cfg.models:
+        raise ConfigError(f"{where}: key 'models' is empty")
+    if cfg.rho1 < 0 or cfg.rho2 < 0:
+        raise ConfigError(f"{where}: keys 'rho1'/'rho2' must be ≥ 0 (got {cfg.rho1}, {cfg.rho2})")
+    for name, s in cfg.noise.sigma.items():
+        if s < 0:
+            raise ConfigError(f"{where}: key 'noise.sigma.{name}' must be ≥ 0, got {s}")
+    if not 0 < cfg.metrics.convergence_fraction < 1:
+        raise ConfigError(f"{where}: key 'metrics.convergence_fraction' must be in (0, 1)")
+
+
+def theta_schedule(cfg: ExperimentConfig, scenario, where: str) -> np.ndarray:
+    """θ*_t for t = 0..T (T+1, d) from the config's schedule or the scenario's constant θ*."""
+    T, d = scenario.horizon, scenario.d
+    out = np.tile(scenario.theta_true, (T + 1, 1))
+    entries = sorted(cfg.theta_schedule, key=lambda e: e.t)
+    for k, e in enumerate(entries):
+        key = f"{where}: key 'theta_schedule[{k}]'"
+        if len(e.theta) != d:
+            raise ConfigError(f"{key}: theta has {len(e.theta)} entries, the scenario's θ has {d}")
+        if not 0 <= e.t <= T:
+            raise ConfigError(f"{key}: t = {e.t} is outside the horizon 0..{T}")
+        out[e.t:] = e.theta
+    return out
+
+
+def noise_sigma(cfg: ExperimentConfig, scenario, where: str) -> np.ndarray:
+    names = [p.name for p in scenario.players]
+    for name in cfg.noise.sigma:
+        if name not in names:
+            raise ConfigError(f"{where}: key 'noise.sigma.{name}': no such player "
+                              f"(players: {', '.join(names)})")
+    return np.array([cfg.noise.sigma.get(n, 0.0) for n in names])

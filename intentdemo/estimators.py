@@ -1,0 +1,156 @@
+"""Estimate (belief) dynamics θ̂⁺ = g(θ̂, x, u¹) of an uncertain player, as CasADi expressions.
+
+Each estimator stores its estimate in a flat vector b (the belief state) and builds g from a
+prediction π¹(x; θ) of player 1's action (the complete-information FNE policy, affine in θ).
+
+* :class:`GradientMLE` — point estimate, paper eq. (4):
+  θ̂⁺ = θ̂ − α ∇_θ̂ ‖u¹ − π¹(x; θ̂)‖². The gradient is the exact one, *with* its factor 2:
+  θ̂⁺ = θ̂ + 2α K_θᵀ (u¹ − π¹(x; θ̂)) with K_θ = ∂π¹/∂θ. The paper's appendix drops the 2, so the
+  paper's step α_paper equals 2α here, and Proposition 1's contraction factor reads
+  σ_max(I − 2α K_θᵀK_θ).
+* :class:`GaussianBelief` — b = N(μ, Σ) with likelihood u¹ ~ N(π¹(x; θ), R) (R = I by default),
+  the paper's discrete update of Sec. V-B with G = ∂π¹/∂θ:
+  μ⁺ = μ + Σ Gᵀ (R + G Σ Gᵀ)⁻¹ (u¹ − π¹(x; μ)),  Σ⁺ = Σ − Σ Gᵀ (R + G Σ Gᵀ)⁻¹ G Σ.
+  For a policy affine in θ this is the exact Bayes posterior (a Kalman measurement update).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from .errors import ScenarioError
+
+Prediction = Callable[[ca.SX], ca.SX]  # θ ↦ π¹(x; θ) (x and the policy data already bound)
+
+
+class Estimator(ABC):
+    """How an uncertain player turns observed actions u¹ into an estimate of θ."""
+
+    kind: str = ""
+
+    @abstractmethod
+    def size(self, d: int) -> int:
+        """Length of the belief vector b for an intent of dimension d."""
+
+    @abstractmethod
+    def initial_state(self, d: int) -> np.ndarray:
+        """b₀ (the common-knowledge prior)."""
+
+    @abstractmethod
+    def mean(self, b: ca.SX, d: int) -> ca.SX:
+        """The point estimate the player acts on (θ̂, or the belief mean μ)."""
+
+    def covariance(self, b, d: int):
+        """Σ (d × d) where the estimator has one, else None."""
+        return None
+
+    @abstractmethod
+    def update(self, b: ca.SX, u1: ca.SX, predict: Prediction, d: int) -> ca.SX:
+        """b⁺ = g(b, x, u¹) as an expression; ``b`` must be a purely symbolic vector."""
+
+    def validate(self, d: int, m1: int, where: str) -> None:
+        """Check the estimator's numbers against θ's dimension d and player 1's control size."""
+
+    def with_initial(self, initial) -> "Estimator":
+        """A copy with another prior (mean) θ̂₀."""
+        raise NotImplementedError
+
+
+def _finite_vector(value, size, what, where):
+    arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+    if arr.size != size:
+        raise ScenarioError(f"{where}: {what} has {arr.size} entries, expected {size} (dim θ)")
+    if not np.all(np.isfinite(arr)):
+        raise ScenarioError(f"{where}: {what} is not finite: {arr}")
+    return arr
+
+
+class GradientMLE(Estimator):
+    """θ̂⁺ = θ̂ − α ∇_θ̂ ‖u¹ − π¹(x; θ̂)‖² (exact gradient; the paper's α is 2α here)."""
+
+    kind = "gradient_mle"
+
+    def __init__(self, step: float, initial):
+        self.step = float(step)
+        self.initial = np.atleast_1d(np.asarray(initial, dtype=float)).ravel()
+
+    def size(self, d):
+        return d
+
+    def initial_state(self, d):
+        return self.initial.copy()
+
+    def mean(self, b, d):
+        return b
+
+    def update(self, b, u1, predict, d):
+        residual = u1 - predict(b)
+        return b - self.step * ca.gradient(ca.sumsqr(residual), b)
+
+    def validate(self, d, m1, where):
+        if not (np.isfinite(self.step) and self.step > 0):
+            raise ScenarioError(f"{where}: gradient-MLE step α must be positive, got {self.step}")
+        self.initial = _finite_vector(self.initial, d, "initial estimate θ̂₀", where)
+
+    def with_initial(self, initial):
+        return GradientMLE(self.step, initial)
+
+
+class GaussianBelief(Estimator):
+    """Gaussian belief N(μ, Σ) with the Bayes (Kalman) update of paper Sec. V-B."""
+
+    kind = "gaussian"
+
+    def __init__(self, mean, cov, noise_cov=None):
+        self.mean0 = np.atleast_1d(np.asarray(mean, dtype=float)).ravel()
+        self.cov0 = np.atleast_2d(np.asarray(cov, dtype=float))
+        self.noise_cov = None if noise_cov is None else np.atleast_2d(np.asarray(noise_cov, float))
+
+    def size(self, d):
+        return d + d * d
+
+    def initial_state(self, d):
+        return np.concatenate([self.mean0, self.cov0.ravel(order="F")])
+
+    def mean(self, b, d):
+        return b[:d]
+
+    def covariance(self, b, d):
+        return ca.reshape(b[d:], d, d)
+
+    def update(self, b, u1, predict, d):
+        mu, cov = self.mean(b, d), self.covariance(b, d)
+        theta = ca.SX.sym("theta_lin", d)
+        gain_expr = ca.jacobian(predict(theta), theta)          # G = ∂π¹/∂θ
+        G = ca.substitute(gain_expr, theta, mu)
+        m1 = u1.numel()
+        R = ca.DM.eye(m1) if self.noise_cov is None else ca.DM(self.noise_cov)
+        S = R + G @ cov @ G.T
+        K = ca.solve(S, G @ cov).T                              # Σ Gᵀ S⁻¹ (S, Σ symmetric)
+        mu_next = mu + K @ (u1 - predict(mu))
+        cov_next = cov - K @ G @ cov
+        cov_next = 0.5 * (cov_next + cov_next.T)
+        return ca.vertcat(mu_next, ca.vec(cov_next))
+
+    def validate(self, d, m1, where):
+        self.mean0 = _finite_vector(self.mean0, d, "prior mean μ₀", where)
+        if self.cov0.shape == (1, 1) and d > 1:
+            self.cov0 = self.cov0[0, 0] * np.eye(d)
+        if self.cov0.shape != (d, d) or not np.all(np.isfinite(self.cov0)):
+            raise ScenarioError(f"{where}: prior covariance Σ₀ must be a finite {d}×{d} matrix, "
+                                f"got {self.cov0.tolist()}")
+        if not np.allclose(self.cov0, self.cov0.T) or np.linalg.eigvalsh(self.cov0).min() <= 0:
+            raise ScenarioError(f"{where}: prior covariance Σ₀ must be symmetric positive definite")
+        if self.noise_cov is not None:
+            if self.noise_cov.shape == (1, 1) and m1 > 1:
+                self.noise_cov = self.noise_cov[0, 0] * np.eye(m1)
+            if self.noise_cov.shape != (m1, m1) or np.linalg.eigvalsh(self.noise_cov).min() <= 0:
+                raise ScenarioError(f"{where}: likelihood covariance must be a positive definite "
+                                    f"{m1}×{m1} matrix (player 1 has {m1} controls)")
+
+    def with_initial(self, initial):
+        return GaussianBelief(initial, self.cov0, self.noise_cov)

@@ -1,0 +1,353 @@
+"""Scenarios: a game with intent uncertainty, declared with CasADi symbols.
+
+A scenario declares the physical state x, each player's control uⁱ, the intent θ ∈ ℝᵈ, the
+discrete-time dynamics x⁺ = f(x, u) (or a continuous rate with a stated discretisation), every
+player's stage cost cⁱ(x, u; θ) and terminal cost cⁱ_T(x; θ), and for every uncertain player the
+estimator that updates its estimate θ̂ʲ from player 1's observed action. Player 1 (the first one
+declared) is the certain player and knows θ*. Any player's cost may depend on θ: an uncertain
+player evaluates it at its own estimate, a certain player at θ*.
+
+A scenario file in ``scenarios/`` (or anywhere, selected by path) defines ``PARAMETERS`` (the
+default numbers, each overridable from a config) and ``build(p) -> Scenario``::
+
+    sc = ScenarioBuilder("my_game", dt=0.1, horizon=40)
+    px, vx = sc.state("px vx")
+    goal, = sc.intent("goal")
+    a1, = sc.player("leader", "a")
+    a2, = sc.player("follower", "a", estimator=GradientMLE(step=0.1, initial=[0.0]))
+    sc.continuous_dynamics([vx, a1 + a2], method="rk4")
+    sc.cost("leader", stage=(px - goal) ** 2 + a1 ** 2)
+    ...
+    return sc.build(x0=[0, 0], theta=[1.0])
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import casadi as ca
+import numpy as np
+
+from .discretize import discretize
+from .errors import ScenarioError
+from .estimators import Estimator
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+@dataclass(frozen=True)
+class Player:
+    """One player: its control symbols, costs and (if uncertain) its estimator."""
+
+    name: str
+    control_names: tuple[str, ...]
+    u: ca.SX
+    stage_cost: ca.SX
+    terminal_cost: ca.SX
+    estimator: Estimator | None = None
+
+    @property
+    def uncertain(self) -> bool:
+        return self.estimator is not None
+
+    @property
+    def m(self) -> int:
+        return self.u.numel()
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Optional box bounds on a player's control (enforced by the NLP only)."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+@dataclass
+class Scenario:
+    """A declared game: symbols, discrete dynamics, costs, estimators and default numbers.
+
+    ``f`` is the discrete map x_{t+1} = f(x_t, u_t) with u the joint control (u¹, …, uᴺ);
+    every cost is an SX expression of (x, u, θ) (stage) or (x, θ) (terminal).
+    """
+
+    name: str
+    description: str
+    x: ca.SX
+    state_names: tuple[str, ...]
+    theta: ca.SX
+    theta_names: tuple[str, ...]
+    players: list[Player]
+    x_next: ca.SX
+    dt: float
+    horizon: int
+    x0: np.ndarray
+    theta_true: np.ndarray
+    parameters: dict[str, Any] = field(default_factory=dict)
+    control_bounds: dict[str, Bounds] = field(default_factory=dict)
+    path_constraints: list[tuple[str, ca.SX, float, float]] = field(default_factory=list)
+    source: str = ""
+
+    @property
+    def n(self) -> int:
+        return self.x.numel()
+
+    @property
+    def d(self) -> int:
+        return self.theta.numel()
+
+    @property
+    def u(self) -> ca.SX:
+        return ca.vertcat(*[p.u for p in self.players])
+
+    @property
+    def control_sizes(self) -> list[int]:
+        return [p.m for p in self.players]
+
+    def control_slices(self) -> list[slice]:
+        out, start = [], 0
+        for m in self.control_sizes:
+            out.append(slice(start, start + m))
+            start += m
+        return out
+
+    def player_index(self, name: str) -> int:
+        for i, p in enumerate(self.players):
+            if p.name == name:
+                return i
+        raise ScenarioError(f"scenario '{self.name}' has no player '{name}' "
+                            f"(players: {', '.join(p.name for p in self.players)})")
+
+    def dynamics_function(self) -> ca.Function:
+        """f(x, u) -> x⁺ as a CasADi Function."""
+        return ca.Function("f", [self.x, self.u], [self.x_next], ["x", "u"], ["x_next"])
+
+    def cost_functions(self) -> tuple[ca.Function, ca.Function]:
+        """(c(x, u, θ) -> [N], c_T(x, θ) -> [N]) for all players, evaluated at one θ."""
+        stage = ca.vertcat(*[p.stage_cost for p in self.players])
+        term = ca.vertcat(*[p.terminal_cost for p in self.players])
+        return (ca.Function("c", [self.x, self.u, self.theta], [stage], ["x", "u", "theta"], ["c"]),
+                ca.Function("c_T", [self.x, self.theta], [term], ["x", "theta"], ["c_T"]))
+
+
+def _names(names: str | Sequence[str]) -> list[str]:
+    out = names.split() if isinstance(names, str) else list(names)
+    if not out or len(set(out)) != len(out):
+        raise ScenarioError(f"names must be non-empty and distinct, got {out!r}")
+    return out
+
+
+class ScenarioBuilder:
+    """Declare a scenario step by step; ``build`` validates it and returns a Scenario."""
+
+    def __init__(self, name: str, *, dt: float, horizon: int, description: str = ""):
+        if not (np.isfinite(dt) and dt > 0):
+            raise ScenarioError(f"scenario '{name}': dt must be a positive number, got {dt!r}")
+        if int(horizon) != horizon or horizon < 1:
+            raise ScenarioError(f"scenario '{name}': horizon must be a positive integer, got {horizon!r}")
+        self.name, self.dt, self.horizon, self.description = name, float(dt), int(horizon), description
+        self._x: list[ca.SX] = []
+        self._x_names: list[str] = []
+        self._theta: list[ca.SX] = []
+        self._theta_names: list[str] = []
+        self._players: list[dict] = []
+        self._x_next: ca.SX | None = None
+        self._bounds: dict[str, Bounds] = {}
+        self._constraints: list[tuple[str, ca.SX, float, float]] = []
+
+    # -- symbols -------------------------------------------------------------------------------
+    def state(self, names: str | Sequence[str]) -> list[ca.SX]:
+        """Declare physical state components; returns one SX symbol per name."""
+        syms = [ca.SX.sym(n) for n in _names(names)]
+        self._x += syms
+        self._x_names += _names(names)
+        return syms
+
+    def intent(self, names: str | Sequence[str]) -> list[ca.SX]:
+        """Declare the intent θ (player 1's private cost parameter)."""
+        syms = [ca.SX.sym(n) for n in _names(names)]
+        self._theta += syms
+        self._theta_names += _names(names)
+        return syms
+
+    def player(self, name: str, controls: str | Sequence[str], *,
+               estimator: Estimator | None = None) -> list[ca.SX]:
+        """Declare a player and its controls. The first player is the certain player 1."""
+        if any(p["name"] == name for p in self._players):
+            raise ScenarioError(f"scenario '{self.name}': player '{name}' declared twice")
+        if not self._players and estimator is not None:
+            raise ScenarioError(f"scenario '{self.name}': the first player ('{name}') is the certain "
+                                "player 1 and cannot have an estimator")
+        names = _names(controls)
+        syms = [ca.SX.sym(f"{name}_{c}") for c in names]
+        self._players.append(dict(name=name, control_names=tuple(names), u=ca.vertcat(*syms),
+                                  estimator=estimator, stage=None, terminal=None))
+        return syms
+
+    # -- dynamics and costs ----------------------------------------------------------------------
+    def continuous_dynamics(self, rate, *, method: str = "rk4", substeps: int = 1) -> None:
+        """ẋ = rate(x, u), discretised with ``method`` ('euler' | 'rk4') and ``substeps`` per dt."""
+        x, u = ca.vertcat(*self._x), self._u()
+        rate = ca.vertcat(*rate) if isinstance(rate, (list, tuple)) else rate
+        self._check_expr(rate, "dynamics rate", (x.numel(), 1), allow_theta=False)
+        self._x_next = discretize(ca.Function("rate", [x, u], [rate]), x, u, self.dt, method, substeps)
+
+    def discrete_dynamics(self, x_next) -> None:
+        """x⁺ = x_next(x, u) given directly."""
+        x_next = ca.vertcat(*x_next) if isinstance(x_next, (list, tuple)) else x_next
+        self._check_expr(x_next, "discrete dynamics", (len(self._x), 1), allow_theta=False)
+        self._x_next = x_next
+
+    def cost(self, player: str, *, stage, terminal=0) -> None:
+        """Player's stage cost cⁱ(x, u; θ) (t = 0..T−1) and terminal cost cⁱ_T(x; θ) (t = T)."""
+        p = self._player(player)
+        stage, terminal = ca.SX(stage), ca.SX(terminal)
+        self._check_expr(stage, f"stage cost of player '{player}'", (1, 1))
+        self._check_expr(terminal, f"terminal cost of player '{player}'", (1, 1), allow_u=False)
+        p["stage"], p["terminal"] = stage, terminal
+
+    def control_bounds(self, player: str, lower, upper) -> None:
+        """Box bounds on a player's control (the NLP enforces them; LQ/iLQ solvers cannot)."""
+        p = self._player(player)
+        lo, hi = np.broadcast_to(np.asarray(lower, float), (p["u"].numel(),)), \
+            np.broadcast_to(np.asarray(upper, float), (p["u"].numel(),))
+        if np.any(lo > hi):
+            raise ScenarioError(f"scenario '{self.name}': control bounds of player '{player}' "
+                                f"have lower > upper ({lo} > {hi})")
+        self._bounds[player] = Bounds(lo.copy(), hi.copy())
+
+    def path_constraint(self, name: str, expr, lower: float = 0.0, upper: float = np.inf) -> None:
+        """A path constraint lower ≤ h(x, u) ≤ upper at every t (the NLP enforces it)."""
+        expr = ca.SX(expr)
+        self._check_expr(expr, f"path constraint '{name}'", (1, 1))
+        self._constraints.append((name, expr, float(lower), float(upper)))
+
+    # -- finish ----------------------------------------------------------------------------------
+    def build(self, *, x0, theta, parameters: dict | None = None) -> Scenario:
+        where = f"scenario '{self.name}'"
+        if not self._x:
+            raise ScenarioError(f"{where}: no state declared")
+        if not self._theta:
+            raise ScenarioError(f"{where}: no intent θ declared")
+        if len(self._players) < 2:
+            raise ScenarioError(f"{where}: a game needs at least two players")
+        if self._x_next is None:
+            raise ScenarioError(f"{where}: no dynamics declared")
+        for p in self._players:
+            if p["stage"] is None:
+                raise ScenarioError(f"{where}: player '{p['name']}' has no cost")
+            if p["estimator"] is not None:
+                p["estimator"].validate(len(self._theta), len(self._players[0]["control_names"]),
+                                        f"{where}, player '{p['name']}'")
+        x0 = _vector(x0, len(self._x), f"{where}: x0")
+        theta = _vector(theta, len(self._theta), f"{where}: theta")
+        players = [Player(p["name"], p["control_names"], p["u"], p["stage"], p["terminal"],
+                          p["estimator"]) for p in self._players]
+        return Scenario(self.name, self.description, ca.vertcat(*self._x), tuple(self._x_names),
+                        ca.vertcat(*self._theta), tuple(self._theta_names), players, self._x_next,
+                        self.dt, self.horizon, x0, theta, dict(parameters or {}), dict(self._bounds),
+                        list(self._constraints))
+
+    # -- helpers -----------------------------------------------------------------------------------
+    def _u(self) -> ca.SX:
+        return ca.vertcat(*[p["u"] for p in self._players])
+
+    def _player(self, name: str) -> dict:
+        for p in self._players:
+            if p["name"] == name:
+                return p
+        raise ScenarioError(f"scenario '{self.name}': unknown player '{name}'")
+
+    def _check_expr(self, expr, what, shape, *, allow_theta=True, allow_u=True):
+        if expr.shape != shape:
+            raise ScenarioError(f"scenario '{self.name}': {what} has shape {expr.shape}, expected {shape}")
+        allowed = list(self._x) + (list(self._theta) if allow_theta else []) \
+            + ([self._u()] if allow_u else [])
+        allowed_vars = ca.vertcat(*allowed) if allowed else ca.SX(0, 1)
+        free = set(str(s) for s in ca.symvar(expr)) - set(str(s) for s in ca.symvar(allowed_vars))
+        if free:
+            extra = "" if allow_theta else " (dynamics may not depend on θ)"
+            raise ScenarioError(f"scenario '{self.name}': {what} uses undeclared or disallowed "
+                                f"symbols {sorted(free)}{extra}")
+
+
+def _vector(value, size: int, what: str) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+    if arr.size != size:
+        raise ScenarioError(f"{what} has {arr.size} entries, expected {size}")
+    if not np.all(np.isfinite(arr)):
+        raise ScenarioError(f"{what} contains non-finite numbers: {arr}")
+    return arr
+
+
+# -- loading scenario files -------------------------------------------------------------------------
+def scenario_module(name_or_path: str, *, where: str = "scenario"):
+    """Import a scenario module by name (a file in scenarios/) or by path to a .py file."""
+    path = Path(name_or_path)
+    if path.suffix != ".py":
+        path = SCENARIO_DIR / f"{name_or_path}.py"
+    if not path.is_file():
+        known = sorted(p.stem for p in SCENARIO_DIR.glob("*.py") if not p.stem.startswith("_"))
+        raise ScenarioError(f"{where}: unknown scenario '{name_or_path}' (known: {', '.join(known)};"
+                            " or give a path to a .py file)")
+    mod_name = f"intentdemo_scenario_{path.stem}_{abs(hash(str(path.resolve())))}"
+    if mod_name in sys.modules:
+        return sys.modules[mod_name]
+    spec = importlib.util.spec_from_file_location(mod_name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[mod_name] = module
+    spec.loader.exec_module(module)
+    for attr in ("PARAMETERS", "build"):
+        if not hasattr(module, attr):
+            raise ScenarioError(f"{where}: scenario file {path} defines no '{attr}'")
+    return module
+
+
+def resolve_parameters(defaults: dict, overrides: dict | None, *, where: str) -> dict:
+    """Merge overrides into a scenario's PARAMETERS, checking keys, types and shapes."""
+    params = {k: v for k, v in defaults.items()}
+    for key, value in (overrides or {}).items():
+        if key not in defaults:
+            raise ScenarioError(f"{where}: unknown scenario parameter '{key}' "
+                                f"(known: {', '.join(sorted(defaults))})")
+        default = defaults[key]
+        if isinstance(default, bool) or isinstance(default, str):
+            if type(value) is not type(default):
+                raise ScenarioError(f"{where}: parameter '{key}' must be a {type(default).__name__}, "
+                                    f"got {value!r}")
+        else:
+            try:
+                arr = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise ScenarioError(f"{where}: parameter '{key}' must be numeric, got {value!r}") from None
+            if isinstance(value, bool) or arr.shape != np.shape(default):
+                raise ScenarioError(f"{where}: parameter '{key}' must have shape {np.shape(default)} "
+                                    f"like its default {default!r}, got {value!r}")
+            if not np.all(np.isfinite(arr)):
+                raise ScenarioError(f"{where}: parameter '{key}' is not finite: {value!r}")
+            if isinstance(default, int) and not float(value).is_integer():
+                raise ScenarioError(f"{where}: parameter '{key}' must be an integer, got {value!r}")
+            value = int(value) if isinstance(default, int) else value
+        params[key] = value
+    return params
+
+
+def load_scenario(name_or_path: str, overrides: dict | None = None, *,
+                  where: str = "scenario") -> Scenario:
+    """Build a scenario from its file with parameter overrides (validated)."""
+    module = scenario_module(name_or_path, where=where)
+    params = resolve_parameters(module.PARAMETERS, overrides, where=where)
+    scenario = module.build(params)
+    scenario.parameters = params
+    scenario.source = str(name_or_path)
+    if not scenario.description:
+        scenario.description = (module.__doc__ or "").strip().split("\n")[0]
+    return scenario
+
+
+def available_scenarios() -> list[str]:
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.py") if not p.stem.startswith("_"))

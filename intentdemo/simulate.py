@@ -1,0 +1,113 @@
+"""Closed-loop simulation of the three interaction models on one scenario.
+
+* ``active``   — Algorithm 1: player 1 plays the teaching law π̄¹_t(z) with z = (x, b, θ*_t);
+* ``passive``  — player 1 plays its complete-information FNE policy π¹_t(x; θ*_t);
+* ``complete`` — every player plays πⁱ_t(x; θ*_t) (everybody knows θ*).
+
+In ``active`` and ``passive`` each uncertain player j plays πʲ_t(x; mean(bʲ)) and updates bʲ
+from player 1's *executed* action. θ*_t may follow a piecewise-constant schedule: it enters
+player 1's laws (π̄¹ through the θ* slot of z) and every player's evaluated cost, without any
+re-solve. Optional Gaussian actuation noise is added to each player's executed controls.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .belief_system import BeliefSystem
+from .errors import SolverError
+from .policy import AffinePolicy
+
+MODELS = ("active", "passive", "complete")
+
+
+@dataclass
+class Run:
+    """One closed-loop trajectory; arrays indexed by time step."""
+
+    model: str
+    t: np.ndarray            # (T+1,)
+    x: np.ndarray            # (T+1, n)
+    u: np.ndarray            # (T, M)
+    means: np.ndarray        # (T+1, N_uncertain, d)
+    covs: np.ndarray | None  # (T+1, N_uncertain, d, d) for Gaussian beliefs
+    theta_true: np.ndarray   # (T+1, d)
+    stage_cost: np.ndarray   # (T+1, N): stage costs t < T, terminal cost at T
+    action_time_s: np.ndarray  # (T,) wall time to produce player 1's action
+    solve_time_s: float
+
+    @property
+    def total_cost(self) -> np.ndarray:
+        return self.stage_cost.sum(axis=0)
+
+
+def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
+             theta_schedule: np.ndarray, *, teaching: AffinePolicy | None = None,
+             noise_sigma: np.ndarray | None = None, rng: np.random.Generator | None = None,
+             x0: np.ndarray | None = None, beliefs0: list | None = None,
+             solve_time_s: float = 0.0) -> Run:
+    """Run ``model`` for T steps; ``theta_schedule`` is θ*_t for t = 0..T, shape (T+1, d)."""
+    if model not in MODELS:
+        raise ValueError(f"unknown interaction model '{model}' (use one of {', '.join(MODELS)})")
+    if model == "active" and teaching is None:
+        raise ValueError("the active model needs the teaching law π̄¹ (run the demonstration solve)")
+    sc = system.scenario
+    T, n, d, N = sc.horizon, sc.n, sc.d, len(sc.players)
+    slices = sc.control_slices()
+    laws = [game_policy.rows(sl) for sl in slices]
+    data = game_policy.flat()
+    rng = rng or np.random.default_rng(0)
+    sigma = np.zeros(N) if noise_sigma is None else np.asarray(noise_sigma, float)
+    theta_star_slot = slice(system.nz - d, system.nz)
+    z = system.z0(x0, theta_schedule[0], beliefs0)
+    Z = np.zeros((T + 1, system.nz))
+    U = np.zeros((T, sum(sc.control_sizes)))
+    times = np.zeros(T)
+    for t in range(T + 1):
+        z[theta_star_slot] = theta_schedule[t]
+        Z[t] = z
+        if t == T:
+            break
+        x, theta = z[:n], theta_schedule[t]
+        means = np.asarray(system.estimates(z)[0]).reshape(d, -1)
+        start = time.perf_counter()
+        u1 = teaching(t, z) if model == "active" else laws[0](t, np.concatenate([x, theta]))
+        times[t] = time.perf_counter() - start
+        u = [u1]
+        for i in range(1, N):
+            th = means[:, system.uncertain.index(i)] if (i in system.uncertain and model != "complete") \
+                else theta
+            u.append(laws[i](t, np.concatenate([x, th])))
+        u = np.concatenate(u)
+        for i, sl in enumerate(slices):
+            if sigma[i] > 0:
+                u[sl] += sigma[i] * rng.standard_normal(sl.stop - sl.start)
+        if not np.all(np.isfinite(u)):
+            raise SolverError(f"{model}: non-finite control at step t = {t}")
+        U[t] = u
+        z = np.asarray(system.observe(z, u, data[t])).ravel()
+        if not np.all(np.isfinite(z)):
+            raise SolverError(f"{model}: non-finite state or belief at step t = {t + 1}")
+    means, covs = _estimates(system, Z, model, theta_schedule)
+    c, c_T = sc.cost_functions()
+    stage = np.asarray(c.map(T)(Z[:T, :n].T, U.T, theta_schedule[:T].T)).T
+    term = np.asarray(c_T(Z[T, :n], theta_schedule[T])).T
+    return Run(model, np.arange(T + 1) * sc.dt, Z[:, :n].copy(), U, means, covs,
+               np.asarray(theta_schedule, float).copy(), np.vstack([stage, term]), times, solve_time_s)
+
+
+def _estimates(system: BeliefSystem, Z: np.ndarray, model: str, theta_schedule: np.ndarray):
+    d, Nu = system.scenario.d, len(system.uncertain)
+    if model == "complete":   # everybody knows θ*: the estimate is θ*, with no uncertainty
+        return np.repeat(theta_schedule[:, None, :], Nu, axis=1), None
+    M, C = system.estimates.map(Z.shape[0])(Z.T)
+    means = np.asarray(M).reshape(d, Z.shape[0], Nu).transpose(1, 2, 0)
+    gaussian = [system.scenario.players[j].estimator.covariance(system.beliefs[k], d) is not None
+                for k, j in enumerate(system.uncertain)]
+    if not any(gaussian):
+        return means, None
+    covs = np.asarray(C).reshape(d, Z.shape[0], Nu, d).transpose(1, 2, 0, 3)
+    return means, covs

@@ -1,0 +1,116 @@
+"""Iterative LQR for one player (player 1's demonstration problem) on an :class:`ILQProblem`.
+
+Each iteration: LQ approximation along the nominal, the Riccati recursion with one player
+(time-varying LQR) with Levenberg–Marquardt regularisation μI on the control Hessian, and a
+backtracking line search u = ū − K(z − z̄) − ε k that accepts the first ε whose rollout lowers the
+cost. μ shrinks after a success and grows after a failure. Stopping criteria:
+
+* converged — the relative cost decrease of an accepted step is below ``tolerance``, or the
+  feed-forward k is below ``step_tolerance`` (nothing left to improve);
+* line search failed — no ε lowered the cost even at the largest μ (nominal kept);
+* iteration limit.
+
+For an LQ problem (linear z dynamics, quadratic cost) the first iteration with ε = 1, μ = 0 is
+the exact LQR solution, and the returned law u = ū − K(z − z̄) is exact for every z.
+The value gradients ζ_t = ∇V_t(z̄_t) are returned: they are the costates used to warm-start
+the NLP's multipliers.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import SolverError
+from ..policy import AffinePolicy
+from .problem import ILQProblem
+from .riccati import lq_feedback_nash
+
+
+@dataclass
+class ILQROptions:
+    """Solver settings (every field is a YAML key under ``solver.demonstration``)."""
+
+    max_iterations: int = 200          #: iteration limit
+    tolerance: float = 1e-10           #: converged when (J − J⁺)/max(1, |J|) < tolerance
+    step_tolerance: float = 1e-9       #: converged when max |k| < step_tolerance
+    max_backtracking: int = 20         #: halvings of ε per iteration
+    regularization: float = 0.0        #: initial μ (μI added to the control Hessian)
+    regularization_max: float = 1e8    #: give up when μ exceeds this
+    verbose: bool = False              #: print one line per iteration
+
+
+@dataclass
+class ILQRResult:
+    policy: AffinePolicy
+    X: np.ndarray
+    U: np.ndarray
+    cost: float
+    converged: bool
+    status: str
+    iterations: int
+    time_s: float
+    costates: np.ndarray  # (T+1, n): ∇V_t at the nominal
+    history: list = field(default_factory=list)
+
+
+def ilqr(problem: ILQProblem, x0: np.ndarray, params: np.ndarray,
+         options: ILQROptions | None = None, *, U0: np.ndarray | None = None) -> ILQRResult:
+    """Minimise the problem's single cost from x₀ (parameters ``params``: (T, n_p))."""
+    if problem.n_costs != 1 or len(problem.control_sizes) != 1:
+        raise SolverError("ilqr solves single-player problems; use ilqgames for games")
+    opt = options or ILQROptions()
+    T, n, m = problem.horizon, problem.n, problem.m
+    t0 = time.perf_counter()
+    U = np.zeros((T, m)) if U0 is None else np.asarray(U0, float).reshape(T, m)
+    zeros_P = np.zeros((T, m, n))
+    X, U = problem.rollout(x0, U, np.zeros((T + 1, n)), zeros_P, np.zeros((T, m)), params)
+    J = float(problem.costs(X, U, params)[0])
+    if not np.isfinite(J):
+        raise SolverError(f"{problem.name}: the cost of the initial rollout is not finite")
+    mu, history, status, converged = opt.regularization, [], "iteration limit", False
+    sol, it = None, 0
+    for it in range(1, opt.max_iterations + 1):
+        lq = problem.lq_approximation(X, U, params)
+        accepted = False
+        while not accepted:
+            try:
+                lq_mu = dict(lq, R=lq["R"] + mu * np.eye(m)) if mu > 0 else lq
+                sol = lq_feedback_nash(lq_mu, [m])
+            except SolverError:
+                sol = None
+            if sol is not None:
+                if np.max(np.abs(sol.alpha)) < opt.step_tolerance:
+                    status, converged = "converged", True
+                    break
+                step = 1.0
+                for _ in range(opt.max_backtracking + 1):
+                    Xn, Un = problem.rollout(x0, U, X, sol.P, step * sol.alpha, params)
+                    Jn = float(problem.costs(Xn, Un, params)[0])
+                    if np.isfinite(Jn) and Jn < J:
+                        accepted = True
+                        break
+                    step *= 0.5
+            if not accepted:
+                mu = max(10 * mu, 1e-6)
+                if mu > opt.regularization_max:
+                    status = "line search failed"
+                    break
+        if converged or not accepted:
+            break
+        decrease = (J - Jn) / max(1.0, abs(J))
+        X, U, J = Xn, Un, Jn
+        mu = mu / 10 if mu > 1e-6 else 0.0
+        history.append(dict(iteration=it, cost=J, step=step, regularization=mu))
+        if opt.verbose:
+            print(f"  iLQR {it:3d}  cost {J:16.9e}  step {step:7.4f}  mu {mu:8.1e}")
+        if decrease < opt.tolerance:
+            status, converged = "converged", True
+            sol = lq_feedback_nash(problem.lq_approximation(X, U, params), [m])
+            break
+    if sol is None:
+        raise SolverError(f"{problem.name}: iLQR could not compute a feedback law ({status})")
+    return ILQRResult(AffinePolicy(X[:T].copy(), U.copy(), sol.P.copy()), X, U, J, converged,
+                      status, it, time.perf_counter() - t0, sol.zeta[:, 0, :].copy(), history)
