@@ -1,0 +1,116 @@
+"""The coupled Riccati recursion gives a feedback Nash equilibrium: every player's gains are its own
+best response (an independent time-varying LQR, written here in plain numpy) to the others' fixed
+feedback policies."""
+
+import numpy as np
+import pytest
+
+from intentdemo import load_scenario
+from intentdemo.game import game_problem, solve_game
+from intentdemo.solvers.riccati import lq_feedback_nash
+
+
+def best_response(lq, sizes, P, alpha, i):
+    """Player i's optimal affine law against u_j = −P_j x − α_j (j ≠ i), by dynamic programming
+    over the homogeneous state (x, 1)."""
+    A, B, Q, l, R, r, S = (lq[k] for k in "A B Q l R r S".split())
+    T, n, m = B.shape
+    off = np.cumsum([0] + list(sizes))
+    own = slice(off[i], off[i + 1])
+    others = np.ones(m, bool)
+    others[own] = False
+    # cost-to-go V(x) = ½ [x;1]ᵀ W [x;1]
+    W = np.zeros((n + 1, n + 1))
+    W[:n, :n], W[:n, n], W[n, :n] = Q[T, i], l[T, i], l[T, i]
+    gains, ffs = [], []
+    for t in reversed(range(T)):
+        # u = E [x; 1] + G v, with v player i's own control and the others' laws substituted
+        E = np.zeros((m, n + 1))
+        E[others, :n], E[others, n] = -P[t][others], -alpha[t][others]
+        G = np.zeros((m, sizes[i]))
+        G[own] = np.eye(sizes[i])
+        # next homogeneous state: [x⁺; 1] = M [x; 1] + N v
+        M = np.zeros((n + 1, n + 1))
+        M[:n, :n], M[n, n] = A[t], 1.0
+        M[:n] += B[t] @ E
+        Nv = np.vstack([B[t] @ G, np.zeros((1, sizes[i]))])
+        # stage cost ½ xᵀQx + lᵀx + ½uᵀRu + rᵀu + uᵀSx as ½ [y;v]ᵀ H [y;v] with y = [x; 1]
+        Cyy = np.zeros((n + 1, n + 1))
+        Cyy[:n, :n], Cyy[:n, n], Cyy[n, :n] = Q[t, i], l[t, i], l[t, i]
+        Sy = np.hstack([S[t, i], r[t, i][:, None]])           # u-y cross terms, with rᵀu
+        Hyy = Cyy + E.T @ R[t, i] @ E + E.T @ Sy + Sy.T @ E + M.T @ W @ M
+        Hvy = G.T @ R[t, i] @ E + G.T @ Sy + Nv.T @ W @ M
+        Hvv = G.T @ R[t, i] @ G + Nv.T @ W @ Nv
+        K = np.linalg.solve(Hvv, Hvy)                          # v = −K [x; 1]
+        gains.append(K[:, :n]), ffs.append(K[:, n])
+        W = Hyy - Hvy.T @ K
+        W = 0.5 * (W + W.T)
+    return np.array(gains[::-1]), np.array(ffs[::-1])
+
+
+def random_lq_game(rng, n, sizes, T):
+    m, N = sum(sizes), len(sizes)
+
+    def spd(k, scale=1.0):
+        a = rng.normal(size=(k, k))
+        return scale * (a @ a.T / k + 0.5 * np.eye(k))
+
+    A = np.array([np.eye(n) + 0.1 * rng.normal(size=(n, n)) for _ in range(T)])
+    B = 0.3 * rng.normal(size=(T, n, m))
+    Q = np.array([[spd(n) for _ in range(N)] for _ in range(T + 1)])
+    l = rng.normal(size=(T + 1, N, n))
+    R = np.zeros((T, N, m, m))
+    off = np.cumsum([0] + list(sizes))
+    for t in range(T):
+        for i in range(N):
+            R[t, i] = 0.2 * spd(m)                  # players care about everyone's controls
+            R[t, i][off[i]:off[i + 1], off[i]:off[i + 1]] += spd(sizes[i])
+    r = rng.normal(size=(T, N, m))
+    S = 0.05 * rng.normal(size=(T, N, m, n))
+    return dict(A=A, B=B, Q=Q, l=l, R=R, r=r, S=S)
+
+
+@pytest.mark.parametrize("sizes", [(1, 2), (2, 1, 2)])
+def test_random_lq_game_is_feedback_nash(sizes):
+    rng = np.random.default_rng(len(sizes))
+    lq = random_lq_game(rng, n=4, sizes=sizes, T=15)
+    sol = lq_feedback_nash(lq, list(sizes))
+    off = np.cumsum([0] + list(sizes))
+    for i in range(len(sizes)):
+        K, k = best_response(lq, sizes, sol.P, sol.alpha, i)
+        assert np.max(np.abs(K - sol.P[:, off[i]:off[i + 1]])) < 1e-8
+        assert np.max(np.abs(k - sol.alpha[:, off[i]:off[i + 1]])) < 1e-8
+
+
+def test_perturbed_gains_are_not_nash():
+    """The check can fail: perturb one player's gains and the others' best responses move."""
+    rng = np.random.default_rng(7)
+    lq = random_lq_game(rng, n=3, sizes=(1, 1), T=10)
+    sol = lq_feedback_nash(lq, [1, 1])
+    P = sol.P.copy()
+    P[:, 0] += 0.1
+    K, _ = best_response(lq, (1, 1), P, sol.alpha, 1)
+    assert np.max(np.abs(K - sol.P[:, 1:2])) > 1e-4
+
+
+def test_lunar_lander_policies_are_best_responses():
+    sc = load_scenario("lunar_lander")
+    game = solve_game(sc)
+    assert game.result.converged and game.result.iterations == 2
+    lq = game_problem(sc).lq_approximation(game.result.X, game.result.U, np.zeros((sc.horizon, 0)))
+    alpha = np.zeros((sc.horizon, sum(sc.control_sizes)))      # about the equilibrium nominal
+    for i in range(len(sc.players)):
+        K, k = best_response(lq, sc.control_sizes, game.policy.P, alpha, i)
+        assert np.max(np.abs(K - game.player_policy(sc, i).P)) < 1e-8
+        assert np.max(np.abs(k)) < 1e-8
+
+
+def test_theta_gain_is_exact_for_lq_games():
+    """π(x; θ) is affine in θ for an LQ game: re-solving at θ + h moves u by −P_θ h exactly."""
+    sc = load_scenario("lunar_lander")
+    g0, g1 = solve_game(sc, theta=[25.0]), solve_game(sc, theta=[31.0])
+    x = np.array([3.0, 20.0, 1.0, -2.0])
+    for t in (0, 17, sc.horizon - 1):
+        u0 = g0.policy(t, np.concatenate([x, [31.0]]))   # law solved at θ = 25, evaluated at 31
+        u1 = g1.policy(t, np.concatenate([x, [31.0]]))
+        assert np.allclose(u0, u1, atol=1e-9)
