@@ -114,3 +114,16 @@ def test_theta_gain_is_exact_for_lq_games():
         u0 = g0.policy(t, np.concatenate([x, [31.0]]))   # law solved at θ = 25, evaluated at 31
         u1 = g1.policy(t, np.concatenate([x, [31.0]]))
         assert np.allclose(u0, u1, atol=1e-9)
+
+
+def test_unilateral_gains_vanish_at_equilibrium_and_not_elsewhere():
+    from intentdemo.policy import AffinePolicy
+    from intentdemo.solvers.nash_check import unilateral_gains
+    sc = load_scenario("lunar_lander")
+    game, problem = solve_game(sc), game_problem(sc)
+    x0 = np.concatenate([sc.x0, sc.theta_true])
+    assert all(abs(g.relative_gain) < 1e-9 and g.converged for g in unilateral_gains(problem, game.policy, x0))
+    pol = game.policy
+    detuned = AffinePolicy(pol.x_ref, pol.u_ref, pol.P * 0.7)        # not an equilibrium any more
+    gains = unilateral_gains(problem, detuned, x0)
+    assert max(g.relative_gain for g in gains) > 1e-5     # far above the 1e-9 tolerance
