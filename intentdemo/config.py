@@ -68,6 +68,8 @@ class ExperimentConfig:
 
 
 def _type_name(tp) -> str:
+    if typing.get_origin(tp) is not None:
+        return str(tp).replace("typing.", "")
     return getattr(tp, "__name__", str(tp).replace("typing.", ""))
 
 
@@ -184,3 +186,54 @@ def noise_sigma(cfg: ExperimentConfig, scenario, where: str) -> np.ndarray:
             raise ConfigError(f"{where}: key 'noise.sigma.{name}': no such player "
                               f"(players: {', '.join(names)})")
     return np.array([cfg.noise.sigma.get(n, 0.0) for n in names])
+
+
+def _field_docs(cls) -> dict[str, str]:
+    """The ``#:`` comment of every field of a dataclass (its one-line documentation)."""
+    import inspect
+    import re
+    docs = {}
+    for line in inspect.getsource(cls).splitlines():
+        m = re.match(r"\s+(\w+):[^#]*#:\s*(.*)$", line)
+        if m:
+            docs[m.group(1)] = m.group(2).strip()
+    return docs
+
+
+def reference_rows(cls=ExperimentConfig, prefix: str = "") -> list[tuple[str, str, str, str]]:
+    """(key, type, default, meaning) for every YAML key, nested blocks included, in order."""
+    rows, docs, hints = [], _field_docs(cls), typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        tp, key = hints[f.name], prefix + f.name
+        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        if dataclasses.is_dataclass(tp):
+            rows.append((key, "mapping", "", docs.get(f.name, "")))
+            rows += reference_rows(tp, key + ".")
+        else:
+            if typing.get_origin(tp) is list and typing.get_args(tp) and \
+                    dataclasses.is_dataclass(typing.get_args(tp)[0]):
+                item = typing.get_args(tp)[0]
+                rows.append((key, f"list of {item.__name__}", json_default(default), docs.get(f.name, "")))
+                rows += reference_rows(item, key + "[].")
+                continue
+            rows.append((key, _type_name(tp), json_default(default), docs.get(f.name, "")))
+    return rows
+
+
+def json_default(value) -> str:
+    if isinstance(value, float) and np.isinf(value):
+        return "inf"
+    return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("\n...").removesuffix(" ...")
+
+
+def reference_markdown() -> str:
+    """The YAML reference table of docs/yaml_reference.md (``python -m intentdemo.config``)."""
+    lines = ["| key | type | default | meaning |", "|---|---|---|---|"]
+    for key, tp, default, meaning in reference_rows():
+        default = f"`{default}`" if default else ""
+        lines.append(f"| `{key}` | {tp} | {default} | {meaning.replace('|', chr(92) + '|')} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(reference_markdown(), end="")
