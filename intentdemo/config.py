@@ -49,6 +49,28 @@ class MetricsConfig:
 
 
 @dataclass
+class SweepConfig:
+    """A parameter sweep (``intentdemo sweep``): each point is this config with dotted keys set.
+
+    A key is any scalar config key in dotted form (``rho2``, ``noise.seed``, ``metrics.convergence_fraction``),
+    a scenario parameter ``parameters.<name>``, a noise level ``noise.sigma.<player>``, or ``ratio``,
+    which sets ρ2 = ratio·ρ1 of the point. A scalar given for a one-element list parameter
+    (e.g. ``parameters.theta: [0.1, 0.2]``) is wrapped. The first grid key is the one the summary
+    and the aggregate plots group by.
+    """
+
+    grid: dict[str, list[Any]] = field(default_factory=dict)  #: dotted key -> values; the points are the Cartesian product (in key order)
+    samples: int = 0                 #: random draws per grid point from ``uniform`` (0: the grid only)
+    seed: int = 0                    #: seed of the random draws (draw k is the same at every grid point)
+    uniform: dict[str, list[Any]] = field(default_factory=dict)  #: dotted key -> [low, high] drawn uniformly (element-wise for list values)
+    path_states: list[str] = field(default_factory=list)  #: states whose max distance to the passive run is tabulated as path_deviation (default: all)
+
+    @property
+    def active(self) -> bool:
+        return bool(self.grid or self.samples or self.uniform)
+
+
+@dataclass
 class ExperimentConfig:
     """One experiment: a scenario, player 1's weights, the models to run and their settings."""
 
@@ -62,6 +84,7 @@ class ExperimentConfig:
     solver: SolverConfig = field(default_factory=SolverConfig)  #: solver options
     metrics: MetricsConfig = field(default_factory=MetricsConfig)  #: metric settings
     plots: bool = True               #: write PNG plots
+    sweep: SweepConfig = field(default_factory=SweepConfig)  #: parameter sweep (run with ``intentdemo sweep``)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
