@@ -91,6 +91,33 @@ class BeliefSystem:
             beliefs = [sc.players[j].estimator.initial_state(sc.d) for j in self.uncertain]
         return np.concatenate([x0, *beliefs, theta])
 
+    @property
+    def z_names(self) -> list[str]:
+        """A label for every component of z (used in solver messages)."""
+        sc, d = self.scenario, self.scenario.d
+        names = list(sc.state_names)
+        for j, b in zip(self.uncertain, self.beliefs):
+            who = sc.players[j].name
+            names += [f"{who}'s belief mean of {sc.theta_names[k]}" if k < d else f"{who}'s belief[{k}]"
+                      for k in range(b.numel())]
+        return names + [f"θ* {n}" for n in sc.theta_names]
+
+    def nlp_constraints(self) -> dict:
+        """Keyword arguments of :class:`DemonstrationNLP`: player 1's control bounds, the
+        scenario's path constraints h(x, u; θ*) in z-space (u = (u¹, π²_t(z), …)), and labels."""
+        from .solvers.nlp import PathConstraint
+        sc = self.scenario
+        p1 = sc.players[0]
+        bounds = sc.control_bounds.get(p1.name)
+        h_xu = [(name, ca.Function(name, [sc.x, sc.u, sc.theta], [expr]), lo, hi)
+                for name, expr, lo, hi in sc.path_constraints]
+        path = [PathConstraint(name, ca.Function(name, [self.z, self.u1, self.p],
+                                                 [h(self.x, self._u_all, self.theta_star)]), lo, hi)
+                for name, h, lo, hi in h_xu]
+        return dict(control_bounds=None if bounds is None else (bounds.lower, bounds.upper),
+                    path_constraints=path, z_names=self.z_names,
+                    u_names=[f"{p1.name}_{c}" for c in p1.control_names])
+
     # -- compiled maps ------------------------------------------------------------------------------
     @cached_property
     def problem(self) -> ILQProblem:

@@ -1,0 +1,470 @@
+"""Player 1's demonstration problem (paper eq. (1)) as a multiple-shooting NLP solved by Ipopt.
+
+Over the augmented state z = (x, beliefs, θ*) with the same maps the iLQR uses
+(:attr:`ILQProblem.dynamics`, ``stage``, ``terminal``; per-step data p_t = the game policies)::
+
+    min   Σ_{t<H} c̄_t(z_t, u¹_t; p_t) + c̄_T(z_H)
+    s.t.  z_0 − z̄_0 = 0,   F_t(z_t, u¹_t; p_t) − z_{t+1} = 0,          t = 0..H−1
+          u_lo ≤ u¹_t ≤ u_hi,   h_lo ≤ h(z_t, u¹_t; p_t) ≤ h_hi          (bounds, path constraints)
+
+The decision vector is interleaved, w = (z_0, u_0, z_1, u_1, …, z_H), and so is the constraint
+vector, g = (z_0 − z̄_0, [F_0 − z_1; h_0], …, [F_{H−1} − z_H; h_{H−1}]), which keeps the KKT
+matrix banded for MUMPS. z̄_0 and the policy data p_t are parameters of one Ipopt instance, so
+re-solves (another z̄_0, receding horizon) reuse it.
+
+Multipliers: CasADi's Lagrangian is f + λ_gᵀg, so at a KKT point the multiplier of
+F_t − z_{t+1} = 0 is the costate ζ_{t+1} = ∇V_{t+1}(z_{t+1}) and that of z_0 − z̄_0 = 0 is −ζ_0.
+This is how iLQR's value gradients (``ILQRResult.costates``) warm-start the duals.
+
+Starts: ``cold`` (rollout of zero controls, clipped to the bounds; Ipopt's default
+initialisation), ``warm_primal`` (the iLQR trajectory, default initialisation of the duals),
+``warm_primal_dual`` (the iLQR trajectory and costates with ``warm_start_init_point = yes`` and
+lowered push/frac and μ_init so that Ipopt does not move them away). Only Ipopt's
+``Solve_Succeeded`` counts as converged; every other status becomes a :class:`SolverError`
+naming the constraint that is most violated, and non-finite scenario expressions are caught at
+the initial guess before Ipopt is called, naming the expression, step and variable.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from ..errors import SolverError
+from ..policy import AffinePolicy
+from .problem import ILQProblem
+from .riccati import lq_feedback_nash
+
+STARTS = ("cold", "warm_primal", "warm_primal_dual")
+
+_STATUS_HINTS = {
+    "Solved_To_Acceptable_Level": "only Ipopt's looser 'acceptable' tolerance was reached",
+    "Infeasible_Problem_Detected": "the constraints are locally infeasible",
+    "Maximum_Iterations_Exceeded": "the iteration limit was reached",
+    "Restoration_Failed": "the feasibility restoration phase failed",
+    "Invalid_Number_Detected": "a scenario expression returned NaN or inf during the iterations",
+    "Search_Direction_Becomes_Too_Small": "the search direction became too small",
+    "Diverging_Iterates": "the iterates diverged",
+    "Error_In_Step_Computation": "the Newton step could not be computed",
+    "Not_Enough_Degrees_Of_Freedom": "there are more equality constraints than variables",
+    "Maximum_CpuTime_Exceeded": "the time limit was reached",
+    "Maximum_WallTime_Exceeded": "the time limit was reached",
+}
+
+
+@dataclass
+class NLPOptions:
+    """Ipopt settings (every field is a YAML key under ``compare.nlp``)."""
+
+    tolerance: float = 1e-9            #: Ipopt ``tol`` (scaled KKT error at convergence)
+    constraint_tolerance: float = 1e-9  #: Ipopt ``constr_viol_tol`` (absolute)
+    max_iterations: int = 1000         #: Ipopt ``max_iter``
+    warm_mu_init: float = 1e-4         #: μ_init of the primal+dual warm start
+    warm_bound_push: float = 1e-9      #: warm_start_{bound,slack_bound}_{push,frac} of the primal+dual warm start
+    warm_mult_bound_push: float = 1e-9  #: warm_start_mult_bound_push of the primal+dual warm start
+    print_level: int = 0               #: Ipopt ``print_level`` (0 silent, 5 one line per iteration)
+
+
+@dataclass
+class PathConstraint:
+    """lower ≤ h(z, u¹; p) ≤ upper at every t = 0..H−1."""
+
+    name: str
+    h: ca.Function  # (z, u¹, p) -> scalar
+    lower: float
+    upper: float
+
+
+@dataclass
+class InitialGuess:
+    """Primal (and optionally dual) starting point of one Ipopt solve."""
+
+    start: str
+    Z: np.ndarray                    # (H+1, nz)
+    U: np.ndarray                    # (H, m)
+    lam_g: np.ndarray | None = None  # full constraint-multiplier vector, or None
+    lam_x: np.ndarray | None = None  # bound multipliers, or None
+
+
+@dataclass
+class NLPResult:
+    """One Ipopt solve. ``success`` only for Ipopt's ``Solve_Succeeded``."""
+
+    start: str
+    Z: np.ndarray
+    U: np.ndarray
+    objective: float
+    status: str
+    success: bool
+    iterations: int
+    time_s: float                    # Ipopt wall time (stats t_wall_total)
+    kkt_error: dict                  # final primal / dual infeasibility reported by Ipopt
+    max_constraint_violation: float  # recomputed here from the returned point
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+    message: str = ""
+    costates: np.ndarray = field(default=None)  # ζ_t read off the multipliers, (H+1, nz)
+
+
+class DemonstrationNLP:
+    """The multiple-shooting NLP over ``horizon`` steps (default the problem's T) of an ILQProblem.
+
+    ``control_bounds`` = (lower, upper) on u¹ (arrays of length m, ±inf allowed);
+    ``path_constraints`` = h(z, u¹; p) with bounds; ``z_names`` / ``u_names`` label messages.
+    """
+
+    def __init__(self, problem: ILQProblem, *, horizon: int | None = None,
+                 control_bounds: tuple | None = None, path_constraints=(),
+                 z_names=None, u_names=None, options: NLPOptions | None = None):
+        if problem.n_costs != 1:
+            raise SolverError(f"{problem.name}: the NLP solves single-player problems (one cost)")
+        self.problem, self.options = problem, options or NLPOptions()
+        self.H = problem.horizon if horizon is None else int(horizon)
+        nz, m = problem.n, problem.m
+        self.nz, self.m = nz, m
+        self.z_names = list(z_names) if z_names is not None else [f"z[{i}]" for i in range(nz)]
+        self.u_names = list(u_names) if u_names is not None else [f"u[{i}]" for i in range(m)]
+        self.constraints = list(path_constraints)
+        self.nh = len(self.constraints)
+        lo, hi = (np.full(m, -np.inf), np.full(m, np.inf)) if control_bounds is None else \
+            (np.asarray(control_bounds[0], float).ravel(), np.asarray(control_bounds[1], float).ravel())
+        self.u_lower, self.u_upper = lo, hi
+        self._check_bounds()
+
+    # -- layout --------------------------------------------------------------------------------
+    @property
+    def n_w(self) -> int:
+        return (self.nz + self.m) * self.H + self.nz
+
+    def pack(self, Z: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """w = (z_0, u_0, …, z_{H−1}, u_{H−1}, z_H)."""
+        return np.concatenate([np.hstack([Z[:self.H], U]).ravel(), Z[self.H]])
+
+    def unpack(self, w) -> tuple[np.ndarray, np.ndarray]:
+        w = np.asarray(w, float).ravel()
+        k = (self.nz + self.m) * self.H
+        ZU = w[:k].reshape(self.H, self.nz + self.m)
+        return np.vstack([ZU[:, :self.nz], w[k:]]), ZU[:, self.nz:].copy()
+
+    def duals_from_costates(self, zeta: np.ndarray) -> np.ndarray:
+        """λ_g with −ζ_0 on z_0 = z̄_0, ζ_{t+1} on the dynamics of step t, 0 on path constraints."""
+        dyn = np.hstack([zeta[1:self.H + 1], np.zeros((self.H, self.nh))])
+        return np.concatenate([-zeta[0], dyn.ravel()])
+
+    def costates_from_duals(self, lam_g) -> np.ndarray:
+        lam_g = np.asarray(lam_g, float).ravel()
+        dyn = lam_g[self.nz:].reshape(self.H, self.nz + self.nh)[:, :self.nz]
+        return np.vstack([-lam_g[:self.nz], dyn])
+
+    def _params(self, z0, params) -> np.ndarray:
+        params = np.asarray(params, float).reshape(-1, self.problem.n_p)
+        if params.shape[0] != self.H:
+            raise SolverError(f"{self.problem.name}: the NLP over {self.H} steps needs {self.H} rows "
+                              f"of policy data p_t, got {params.shape[0]}")
+        return np.concatenate([np.asarray(z0, float).ravel(), params.T.ravel(order="F")])
+
+    # -- symbolic NLP ----------------------------------------------------------------------------
+    @cached_property
+    def _symbols(self):
+        nz, m, H, n_p = self.nz, self.m, self.H, self.problem.n_p
+        w = ca.MX.sym("w", self.n_w)
+        par = ca.MX.sym("par", nz + n_p * H)
+        k = (nz + m) * H
+        ZU = ca.reshape(w[:k], nz + m, H)
+        Z = ca.horzcat(ZU[:nz, :], w[k:])
+        U = ZU[nz:, :]
+        z0, P = par[:nz], ca.reshape(par[nz:], n_p, H)
+        pr = self.problem
+        gaps = pr.dynamics.map(H)(Z[:, :H], U, P) - Z[:, 1:]
+        rows = [gaps]
+        if self.nh:
+            rows.append(self._h_all.map(H)(Z[:, :H], U, P))
+        g = ca.vertcat(Z[:, 0] - z0, ca.vec(ca.vertcat(*rows)))
+        f = ca.sum2(pr.stage.map(H)(Z[:, :H], U, P)) + pr.terminal(Z[:, H])
+        return dict(x=w, p=par, f=f, g=g)
+
+    @cached_property
+    def _h_all(self) -> ca.Function:
+        pr = self.problem
+        z, u, p = ca.SX.sym("z", self.nz), ca.SX.sym("u", self.m), ca.SX.sym("p", pr.n_p)
+        return ca.Function("h", [z, u, p], [ca.vertcat(*[c.h(z, u, p) for c in self.constraints])])
+
+    @cached_property
+    def _eval(self) -> ca.Function:
+        """(w, par) -> (f, g): the NLP's own functions, for the checks done outside Ipopt."""
+        s = self._symbols
+        return ca.Function("nlp_eval", [s["x"], s["p"]], [s["f"], s["g"]]).expand()
+
+    @cached_property
+    def _bounds(self):
+        nz, H = self.nz, self.H
+        inf = np.full(nz, np.inf)
+        lbx = np.concatenate([np.tile(np.concatenate([-inf, self.u_lower]), H), -inf])
+        ubx = np.concatenate([np.tile(np.concatenate([inf, self.u_upper]), H), inf])
+        h_lo = np.array([c.lower for c in self.constraints])
+        h_hi = np.array([c.upper for c in self.constraints])
+        lbg = np.concatenate([np.zeros(nz), np.tile(np.concatenate([np.zeros(nz), h_lo]), H)])
+        ubg = np.concatenate([np.zeros(nz), np.tile(np.concatenate([np.zeros(nz), h_hi]), H)])
+        return lbx, ubx, lbg, ubg
+
+    def _solver(self, warm: bool) -> ca.Function:
+        key = "_solver_warm" if warm else "_solver_default"
+        if key not in self.__dict__:
+            o = self.options
+            ipopt = {"tol": o.tolerance, "constr_viol_tol": o.constraint_tolerance,
+                     "max_iter": o.max_iterations, "print_level": o.print_level, "sb": "yes",
+                     "linear_solver": "mumps"}
+            if warm:
+                ipopt.update({"warm_start_init_point": "yes", "mu_init": o.warm_mu_init,
+                              "warm_start_bound_push": o.warm_bound_push,
+                              "warm_start_bound_frac": o.warm_bound_push,
+                              "warm_start_slack_bound_push": o.warm_bound_push,
+                              "warm_start_slack_bound_frac": o.warm_bound_push,
+                              "warm_start_mult_bound_push": o.warm_mult_bound_push})
+            self.__dict__[key] = ca.nlpsol(f"{self.problem.name}_nlp", "ipopt", self._symbols,
+                                           {"expand": True, "print_time": False,
+                                            "record_time": True, "ipopt": ipopt})
+        return self.__dict__[key]
+
+    # -- starts ----------------------------------------------------------------------------------
+    @cached_property
+    def _rollout(self) -> ca.Function:
+        pr = self.problem
+        return ca.Function("step", [pr.x, pr.u, pr.p], [pr.dynamics(pr.x, pr.u, pr.p)]) \
+            .mapaccum("nlp_rollout", self.H)
+
+    def cold_start(self, z0, params) -> InitialGuess:
+        """Rollout of u¹_t = 0 (clipped to the control bounds)."""
+        U = np.tile(np.clip(0.0, self.u_lower, self.u_upper), (self.H, 1))
+        P = np.asarray(params, float).reshape(self.H, -1)
+        Zs = np.asarray(self._rollout(np.asarray(z0, float), U.T, P.T)).T
+        return InitialGuess("cold", np.vstack([np.asarray(z0, float).ravel(), Zs]), U)
+
+    def warm_start(self, Z, U, costates=None, start: str | None = None) -> InitialGuess:
+        """Primal (Z, U) and, if ``costates`` ζ_t are given, duals from them (see module doc)."""
+        lam = None if costates is None else self.duals_from_costates(np.asarray(costates, float))
+        return InitialGuess(start or ("warm_primal" if costates is None else "warm_primal_dual"),
+                            np.asarray(Z, float).copy(), np.asarray(U, float).copy(), lam,
+                            None if costates is None else np.zeros(self.n_w))
+
+    def start_from(self, start: str, z0, params, ilqr_result=None) -> InitialGuess:
+        """The named start of :data:`STARTS`; the warm ones need an :class:`ILQRResult`."""
+        if start == "cold":
+            return self.cold_start(z0, params)
+        if start not in STARTS:
+            raise SolverError(f"unknown NLP start '{start}' (use one of {', '.join(STARTS)})")
+        if ilqr_result is None:
+            raise SolverError(f"the '{start}' start needs an iLQR solution")
+        return self.warm_start(ilqr_result.X, ilqr_result.U,
+                               ilqr_result.costates if start == "warm_primal_dual" else None)
+
+    # -- checks ----------------------------------------------------------------------------------
+    def _check_bounds(self) -> None:
+        name = self.problem.name
+        if self.u_lower.size != self.m or self.u_upper.size != self.m:
+            raise SolverError(f"{name}: control bounds need {self.m} entries (player 1's controls)")
+        for k, (lo, hi) in enumerate(zip(self.u_lower, self.u_upper)):
+            if np.isnan(lo) or np.isnan(hi) or lo > hi:
+                raise SolverError(f"{name}: infeasible bounds on control '{self.u_names[k]}': "
+                                  f"lower {lo} > upper {hi}")
+        for c in self.constraints:
+            if np.isnan(c.lower) or np.isnan(c.upper) or c.lower > c.upper:
+                raise SolverError(f"{name}: path constraint '{c.name}' has infeasible bounds "
+                                  f"lower {c.lower} > upper {c.upper}")
+
+    @cached_property
+    def _pieces(self):
+        """Per-step values and derivatives that Ipopt will evaluate, labelled for messages."""
+        pr = self.problem
+        z, u, p = ca.SX.sym("z", self.nz), ca.SX.sym("u", self.m), ca.SX.sym("p", pr.n_p)
+        zu = ca.vertcat(z, u)
+        F, c, h = pr.dynamics(z, u, p), pr.stage(z, u, p), self._h_all(z, u, p)
+        step = ca.Function("pieces", [z, u, p], [F, c, h, ca.jacobian(F, zu), ca.jacobian(c, zu),
+                                                 ca.jacobian(h, zu)])
+        cT = pr.terminal(z)
+        term = ca.Function("pieces_T", [z], [cT, ca.jacobian(cT, z)])
+        u_free = [not ca.depends_on(c_.h(z, u, p), u) for c_ in self.constraints]
+        return step.map(self.H), term, u_free
+
+    def _labels(self, kind: str, row: int) -> str:
+        if kind == "F":
+            return f"the dynamics F_t of '{self.z_names[row]}'"
+        if kind == "c":
+            return "the stage cost c̄_t"
+        if kind == "cT":
+            return "the terminal cost c̄_T"
+        return f"path constraint '{self.constraints[row].name}'"
+
+    def check_point(self, Z, U, params, what: str) -> None:
+        """Raise a SolverError naming the first non-finite value or derivative at (Z, U)."""
+        step, term, u_free = self._pieces
+        P = np.asarray(params, float).reshape(self.H, -1)
+        out = [np.asarray(o) for o in step(Z[:self.H].T, U.T, P.T)]
+        var_names = self.z_names + [f"u¹ '{n}'" for n in self.u_names]
+        nv = self.nz + self.m
+        for kind, val, jac in (("F", out[0], out[3]), ("c", out[1], out[4]), ("h", out[2], out[5])):
+            rows = val.shape[0]
+            for t in range(self.H):
+                bad = ~np.isfinite(val[:, t])
+                if bad.any():
+                    r = int(np.argmax(bad))
+                    raise SolverError(f"{self.problem.name}: {self._labels(kind, r)} is "
+                                      f"{val[r, t]} at step t = {t} of the {what} "
+                                      "(check the scenario expression)")
+                J = jac[:, t * nv:(t + 1) * nv].reshape(rows, nv)
+                badJ = ~np.isfinite(J)
+                if badJ.any():
+                    r, v = np.unravel_index(int(np.argmax(badJ)), badJ.shape)
+                    raise SolverError(f"{self.problem.name}: the derivative of {self._labels(kind, r)} "
+                                      f"with respect to {var_names[v]} is not finite at step t = {t} "
+                                      f"of the {what} (check the scenario expression)")
+        cT, dcT = (np.asarray(o).ravel() for o in term(Z[self.H]))
+        if not np.all(np.isfinite(cT)):
+            raise SolverError(f"{self.problem.name}: the terminal cost c̄_T is {cT[0]} at t = {self.H} "
+                              f"of the {what} (check the scenario expression)")
+        if not np.all(np.isfinite(dcT)):
+            v = int(np.argmax(~np.isfinite(dcT)))
+            raise SolverError(f"{self.problem.name}: the derivative of the terminal cost c̄_T with "
+                              f"respect to {self.z_names[v]} is not finite at t = {self.H} of the {what}")
+        for k, c_ in enumerate(self.constraints):
+            h0 = out[2][k, 0]
+            if u_free[k] and not (c_.lower - self.options.constraint_tolerance <= h0
+                                  <= c_.upper + self.options.constraint_tolerance):
+                raise SolverError(f"{self.problem.name}: path constraint '{c_.name}' does not depend "
+                                  f"on player 1's control and is violated by the fixed initial state "
+                                  f"z_0 at t = 0 (h = {h0:.6g}, bounds [{c_.lower}, {c_.upper}])")
+
+    def violations(self, w, par) -> tuple[float, str]:
+        """Largest violation of any constraint or bound at w, and which one (with its step)."""
+        lbx, ubx, lbg, ubg = self._bounds
+        g = np.asarray(self._eval(w, par)[1]).ravel()
+        vg = np.maximum(lbg - g, g - ubg)
+        vx = np.maximum(lbx - w, w - ubx)
+        kg, kx = int(np.argmax(vg)), int(np.argmax(vx))
+        if max(vg[kg], vx[kx]) <= 0:
+            return 0.0, "none"
+        if vg[kg] >= vx[kx]:
+            if kg < self.nz:
+                return float(vg[kg]), f"the initial condition of '{self.z_names[kg]}'"
+            t, r = divmod(kg - self.nz, self.nz + self.nh)
+            label = f"the dynamics of '{self.z_names[r]}'" if r < self.nz else \
+                f"path constraint '{self.constraints[r - self.nz].name}'"
+            return float(vg[kg]), f"{label} at step t = {t}"
+        t, r = divmod(kx, self.nz + self.m)
+        return float(vx[kx]), f"the bound on control '{self.u_names[r - self.nz]}' at step t = {t}"
+
+    # -- solve -----------------------------------------------------------------------------------
+    def solve(self, z0, params, guess: InitialGuess, *, raise_on_failure: bool = True) -> NLPResult:
+        """Solve from ``guess``; Ipopt's failure statuses raise SolverError (or are returned)."""
+        Z0, U0 = np.array(guess.Z, float), np.array(guess.U, float)
+        if Z0.shape != (self.H + 1, self.nz) or U0.shape != (self.H, self.m):
+            raise SolverError(f"{self.problem.name}: the {guess.start} initial guess has shapes "
+                              f"{Z0.shape}, {U0.shape}; expected {(self.H + 1, self.nz)}, "
+                              f"{(self.H, self.m)}")
+        par = self._params(z0, params)
+        if not np.all(np.isfinite(par)):
+            raise SolverError(f"{self.problem.name}: the initial state z̄_0 or the policy data p_t "
+                              "given to the NLP contain non-finite numbers")
+        self.check_point(Z0, U0, params, f"{guess.start} initial guess")
+        warm = guess.lam_g is not None
+        lbx, ubx, lbg, ubg = self._bounds
+        args = dict(x0=self.pack(Z0, U0), p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        if warm:
+            args.update(lam_g0=guess.lam_g, lam_x0=np.zeros(self.n_w) if guess.lam_x is None
+                        else guess.lam_x)
+        solver = self._solver(warm)
+        sol = solver(**args)
+        st = solver.stats()
+        w = np.asarray(sol["x"]).ravel()
+        Z, U = self.unpack(w)
+        viol, where = self.violations(w, par)
+        its = st.get("iterations", {})
+        kkt = {"primal_infeasibility": float(its["inf_pr"][-1]) if its.get("inf_pr") else np.nan,
+               "dual_infeasibility": float(its["inf_du"][-1]) if its.get("inf_du") else np.nan}
+        status = st["return_status"]
+        f = float(sol["f"])
+        success = status == "Solve_Succeeded" and bool(np.isfinite(f)) and np.all(np.isfinite(w))
+        lam_g = np.asarray(sol["lam_g"]).ravel()
+        message = ""
+        if not success:
+            message = (f"{self.problem.name}: Ipopt did not converge from the {guess.start} start: "
+                       f"{status} ({_STATUS_HINTS.get(status, 'see the Ipopt documentation')}) after "
+                       f"{st['iter_count']} iterations; the largest constraint violation, {viol:.3g}, "
+                       f"is in {where}")
+            if status == "Invalid_Number_Detected":
+                try:
+                    self.check_point(Z, U, params, "last Ipopt iterate")
+                except SolverError as exc:
+                    message += f"; {exc}"
+        res = NLPResult(guess.start, Z, U, f, status, success, int(st["iter_count"]),
+                        float(st["t_wall_total"]), kkt, viol, lam_g,
+                        np.asarray(sol["lam_x"]).ravel(), message, self.costates_from_duals(lam_g))
+        if not success and raise_on_failure:
+            raise SolverError(message)
+        return res
+
+    def resolve_guess(self, result: NLPResult) -> InitialGuess:
+        """Primal+dual start at a previous solution (for re-solves)."""
+        return InitialGuess("warm_primal_dual", result.Z, result.U, result.lam_g, result.lam_x)
+
+
+def feedback_policy(problem: ILQProblem, Z: np.ndarray, U: np.ndarray, params: np.ndarray) -> AffinePolicy:
+    """Time-varying LQR about a plan: u¹_t = ū_t − K_t (z − z̄_t), K_t from the LQ approximation
+    of the problem along (Z, U) (the gains iLQR would use there). Ignores bounds and path constraints."""
+    sol = lq_feedback_nash(problem.lq_approximation(Z, U, params), [problem.m])
+    return AffinePolicy(Z[:problem.horizon].copy(), U.copy(), sol.P.copy())
+
+
+class RecedingHorizon:
+    """Teaching law u¹_t(z) by shrinking-horizon re-solves of the NLP from (t, z) to T.
+
+    Step t solves over t..T−1 with p_t.. p_{T−1}, warm-started (primal and dual) from the previous
+    solution shifted by one step, with z_t replaced by the measured z. One NLP per remaining
+    horizon is built on first use (build time kept apart from the solve time).
+    """
+
+    def __init__(self, problem: ILQProblem, params: np.ndarray, plan: NLPResult, *,
+                 control_bounds=None, path_constraints=(), z_names=None, u_names=None,
+                 options: NLPOptions | None = None):
+        self.problem, self.params, self.previous = problem, np.asarray(params, float), plan
+        self._kw = dict(control_bounds=control_bounds, path_constraints=path_constraints,
+                        z_names=z_names, u_names=u_names, options=options)
+        self._nlps: dict[int, DemonstrationNLP] = {}
+        self.solve_time_s, self.build_time_s, self.iterations = [], [], []
+
+    def nlp(self, horizon: int) -> DemonstrationNLP:
+        if horizon not in self._nlps:
+            self._nlps[horizon] = DemonstrationNLP(self.problem, horizon=horizon, **self._kw)
+        return self._nlps[horizon]
+
+    def __call__(self, t: int, z: np.ndarray) -> np.ndarray:
+        H = self.problem.horizon - t
+        t0 = time.perf_counter()
+        nlp = self.nlp(H)
+        nlp._solver(True)
+        self.build_time_s.append(time.perf_counter() - t0)
+        prev = self.previous
+        shift = prev.U.shape[0] - H      # 1 after a step, 0 at the first call
+        Z, U = prev.Z[shift:].copy(), prev.U[shift:].copy()
+        Z[0] = z
+        guess = InitialGuess("receding", Z, U, self._shift_duals(prev, shift, nlp),
+                             prev.lam_x[(nlp.nz + nlp.m) * shift:].copy())
+        try:
+            res = nlp.solve(z, self.params[t:], guess)
+        except SolverError as exc:
+            raise SolverError(f"receding horizon, step t = {t}: {exc}") from None
+        self.solve_time_s.append(res.time_s)
+        self.iterations.append(res.iterations)
+        self.previous = res
+        return res.U[0]
+
+    @staticmethod
+    def _shift_duals(prev: NLPResult, shift: int, nlp: DemonstrationNLP) -> np.ndarray:
+        nz, nh, H = nlp.nz, nlp.nh, nlp.H
+        blocks = prev.lam_g[nz:].reshape(-1, nz + nh)[shift:]
+        zeta0 = prev.costates[shift]
+        return np.concatenate([-zeta0, blocks[:H].ravel()])
