@@ -19,6 +19,7 @@ import yaml
 from .errors import ConfigError
 from .solvers.ilqgames import ILQGamesOptions
 from .solvers.ilqr import ILQROptions
+from .solvers.nlp import NLPOptions
 
 
 @dataclass
@@ -71,6 +72,15 @@ class SweepConfig:
 
 
 @dataclass
+class CompareConfig:
+    """``intentdemo compare``: iLQR against the exact multiple-shooting NLP of the same problem."""
+
+    starts: list[str] = field(default_factory=lambda: ["cold", "warm_primal", "warm_primal_dual"])  #: NLP starts: cold (zero controls), warm_primal (iLQR trajectory), warm_primal_dual (+ duals from iLQR's costates)
+    closed_loop: list[str] = field(default_factory=lambda: ["tvlqr", "receding"])  #: closed-loop uses of the NLP plan: tvlqr (plan + LQR feedback), receding (shrinking-horizon re-solves)
+    nlp: NLPOptions = field(default_factory=NLPOptions)  #: Ipopt settings
+
+
+@dataclass
 class ExperimentConfig:
     """One experiment: a scenario, player 1's weights, the models to run and their settings."""
 
@@ -85,6 +95,7 @@ class ExperimentConfig:
     metrics: MetricsConfig = field(default_factory=MetricsConfig)  #: metric settings
     plots: bool = True               #: write PNG plots
     sweep: SweepConfig = field(default_factory=SweepConfig)  #: parameter sweep (run with ``intentdemo sweep``)
+    compare: CompareConfig = field(default_factory=CompareConfig)  #: iLQR vs NLP comparison (run with ``intentdemo compare``)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -185,6 +196,14 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
             raise ConfigError(f"{where}: key 'noise.sigma.{name}' must be ≥ 0, got {s}")
     if not 0 < cfg.metrics.convergence_fraction < 1:
         raise ConfigError(f"{where}: key 'metrics.convergence_fraction' must be in (0, 1)")
+    from .solvers.nlp import CLOSED_LOOP, STARTS
+    for key, values, known in (("starts", cfg.compare.starts, STARTS),
+                               ("closed_loop", cfg.compare.closed_loop, CLOSED_LOOP)):
+        for v in values:
+            if v not in known:
+                raise ConfigError(f"{where}: key 'compare.{key}': unknown entry '{v}' (use {', '.join(known)})")
+    if not cfg.compare.starts:
+        raise ConfigError(f"{where}: key 'compare.starts' is empty (use {', '.join(STARTS)})")
 
 
 def theta_schedule(cfg: ExperimentConfig, scenario, where: str) -> np.ndarray:

@@ -40,6 +40,7 @@ from .problem import ILQProblem
 from .riccati import lq_feedback_nash
 
 STARTS = ("cold", "warm_primal", "warm_primal_dual")
+CLOSED_LOOP = ("tvlqr", "receding")
 
 _STATUS_HINTS = {
     "Solved_To_Acceptable_Level": "only Ipopt's looser 'acceptable' tolerance was reached",
