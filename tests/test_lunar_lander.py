@@ -35,7 +35,8 @@ def test_lq_demonstration_is_exact_lqr_and_closed_loop_reproduces_it():
 def test_proposition_1_contraction_and_optimality():
     """With the proof's policy u¹ = π¹(x; θ*) the error contracts by σ_max(I − 2αK_θᵀK_θ) < 1 per
     step (our α is half the paper's), and the ρ1 = 0 optimum has no larger cumulative error."""
-    cfg = ExperimentConfig(scenario="lunar_lander", rho1=0.0, rho2=1.0, models=["active", "passive"])
+    cfg = load_config(REPO / "configs" / "prop1_lunar_lander.yaml")
+    assert cfg.rho1 == 0 and cfg.rho2 > 0
     res = run_experiment(cfg)
     sc = res.scenario
     alpha = sc.players[1].estimator.step
@@ -53,9 +54,10 @@ def test_proposition_1_contraction_and_optimality():
 
 
 def test_proposition_2_active_beats_complete_information():
-    sc_params = {"theta_hat0": [25.0]}                 # θ̂₀ = θ*
-    cfg = ExperimentConfig(scenario="lunar_lander", parameters=sc_params, rho1=1.0, rho2=0.0)
+    cfg = load_config(REPO / "configs" / "prop2_lunar_lander.yaml")
+    assert cfg.rho1 == 1 and cfg.rho2 == 0
     res = run_experiment(cfg)
+    assert np.array_equal(res.scenario.players[1].estimator.initial, res.scenario.theta_true)
     J = {m: res.metrics[m]["total_cost"]["human"] for m in res.runs}
     # the Jacobian condition: d(task cost)/d(u¹) at the complete-information controls ≠ 0
     system = BeliefSystem(res.scenario, 1.0, 0.0)
