@@ -58,11 +58,43 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+    out = Path(args.out)
+    claims = reproduce(out, quick=args.quick)
+    print(f"{sum(c.holds for c in claims)} of {len(claims)} claims hold; report: {out / 'report.md'}")
+    return 0
+
+
 def cmd_scenarios(args) -> int:
     from .scenario import available_scenarios, scenario_module
     for name in available_scenarios():
         doc = (scenario_module(name).__doc__ or "").strip().split("\n")[0]
         print(f"{name:<24} {doc}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    """iLQR vs the exact NLP: comparison.json (+ comparison.png) in the output folder."""
+    from .compare import comparison_dict, plot_comparison, run_comparison, summary
+    from .config import load_config
+    from .results import write_json
+
+    cfg = load_config(args.config)
+    out = Path(args.out or Path("runs") / Path(args.config).stem)
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in ("comparison.json", "error.txt"):
+        (out / stale).unlink(missing_ok=True)
+    try:
+        comp = run_comparison(cfg, where=str(args.config))
+    except SolverError as exc:
+        (out / "error.txt").write_text(f"{exc}\n")
+        raise
+    write_json(comparison_dict(comp), out / "comparison.json")
+    if cfg.plots:
+        plot_comparison(comp, out / "comparison.png")
+    print(summary(comp))
+    print(f"wrote {out / 'comparison.json'}" + (" and comparison.png" if cfg.plots else ""))
     return 0
 
 
@@ -73,8 +105,16 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("config", help="YAML config file")
     run.add_argument("--out", help="output folder (default runs/<config name>)")
     run.set_defaults(func=cmd_run)
+    rep = sub.add_parser("reproduce", help="check every claim of the paper; write a report")
+    rep.add_argument("--out", default="runs/reproduce", help="report folder (default runs/reproduce)")
+    rep.add_argument("--quick", action="store_true", help="fewer sweep points (< 2 minutes)")
+    rep.set_defaults(func=cmd_reproduce)
     sc = sub.add_parser("scenarios", help="list the scenarios in scenarios/")
     sc.set_defaults(func=cmd_scenarios)
+    cmp = sub.add_parser("compare", help="iLQR vs the exact NLP on a config's demonstration problem")
+    cmp.add_argument("config", help="YAML config file (its 'compare' block selects starts and options)")
+    cmp.add_argument("--out", help="output folder (default runs/<config name>)")
+    cmp.set_defaults(func=cmd_compare)
     return ap
 
 

@@ -1,0 +1,188 @@
+"""``intentdemo reproduce``: every claim of the paper checked from the configs in configs/.
+
+Each check runs its experiments, draws one figure in the spirit of the paper's, and returns a
+:class:`Claim` whose verdict ``holds`` is computed from the numbers it reports. The report is
+``report.md`` (and ``report.html``) with the figures and the claims table, plus ``claims.json``
+(``[{"id", "claim", "metric", "values", "holds"}]``). ``--quick`` runs fewer sweep points.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .config import load_config  # noqa: E402
+from .experiment import ExperimentResult, run_experiment  # noqa: E402
+from .plots import COLORS  # noqa: E402
+from .scenario import SCENARIO_DIR  # noqa: E402
+
+CONFIG_DIR = SCENARIO_DIR.parent / "configs"
+
+
+@dataclass
+class Claim:
+    id: str
+    claim: str
+    metric: str
+    values: dict
+    holds: bool
+    figure: str | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def _config(name: str):
+    return load_config(CONFIG_DIR / name)
+
+
+def _run(name: str, **overrides) -> ExperimentResult:
+    cfg = _config(name)
+    for key, value in overrides.items():
+        setattr(cfg, key, value)
+    return run_experiment(cfg, where=name)
+
+
+def _steps(res: ExperimentResult, model: str, player: str) -> list:
+    return res.metrics[model]["estimates"][player]["steps_to_reach"]
+
+
+# -- H2: lunar lander, θ* switch ------------------------------------------------------------------
+def check_h2(out: Path, quick: bool) -> Claim:
+    res = _run("h2_lunar_lander.yaml")
+    steps = {m: _steps(res, m, "autopilot") for m in ("active", "passive")}
+    holds = all(a is not None and (p is None or a < p) for a, p in zip(steps["active"], steps["passive"]))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.2))
+    for model, run in res.runs.items():
+        if model != "complete":
+            ax1.plot(run.t, run.means[:, 0, 0], color=COLORS[model], label=model)
+        ax2.plot(run.t, run.x[:, 0], color=COLORS[model], label=model)
+    for ax in (ax1, ax2):
+        ax.plot(run.t, run.theta_true[:, 0], "k--", label="θ*")
+        ax.set_xlabel("time [s]")
+    ax1.set_title("autopilot's estimate θ̂ (θ* switches at t = 20)")
+    ax2.set_title("lander's horizontal position")
+    ax1.legend()
+    fig_path = _save(fig, out / "h2_lunar_lander.png")
+    frac = res.config.metrics.convergence_fraction
+    return Claim("H2", "The pre-computed teaching law π̄¹ conveys an unforeseen change of θ* faster "
+                 "than the passive game, without recomputing π̄¹.",
+                 f"steps until |θ̂ − θ*| ≤ {frac:g}·(jump), after t = 0 and after the switch at t = 20",
+                 {**steps, "complete": _steps(res, "complete", "autopilot")},
+                 holds, fig_path.name)
+
+
+# -- Propositions 1 and 2 -------------------------------------------------------------------------
+def check_prop1(out: Path, quick: bool) -> Claim:
+    res = _run("prop1_lunar_lander.yaml")
+    sc = res.scenario
+    alpha = sc.players[1].estimator.step
+    K = res.game.theta_gain(sc, 0)
+    bound = np.array([np.linalg.norm(np.eye(sc.d) - 2 * alpha * k.T @ k, 2) for k in K])
+    run = res.runs["passive"]
+    err = np.linalg.norm(run.means[:, 0] - run.theta_true, axis=1)
+    ok = err[:-1] > 1e-6 * err[0]
+    ratio = err[1:][ok] / err[:-1][ok]
+    cum = {m: res.metrics[m]["estimates"]["autopilot"]["cumulative_squared_error"] for m in res.runs}
+    holds = bool(bound.max() < 1 and np.all(ratio <= bound[ok] + 1e-7) and cum["active"] <= cum["passive"])
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    for model, r in res.runs.items():
+        ax.semilogy(r.t, np.linalg.norm(r.means[:, 0] - r.theta_true, axis=1) + 1e-16,
+                    color=COLORS[model], label=f"{model} (Σ err² = {cum[model]:.4g})")
+    ax.semilogy(run.t, err[0] * np.concatenate([[1], np.cumprod(bound)]), "k:", label="bound Π c_t")
+    ax.set(xlabel="time [s]", title="Prop. 1: ‖θ̂_t − θ*‖ with ρ1 = 0")
+    ax.legend(fontsize=8)
+    return Claim("P1", "With a step size satisfying the condition, the teaching policy π¹(x; θ*) "
+                 "contracts ‖θ̂ − θ*‖ by c = max_t σ_max(I − 2αK_θᵀK_θ) < 1 per step; the ρ1 = 0 "
+                 "optimum does no worse.",
+                 "c; max measured per-step ratio; Σ_t ‖θ̂_t − θ*‖² (active = optimum, passive = proof policy)",
+                 {"c": float(bound.max()), "max_ratio_minus_bound": float(np.max(ratio - bound[ok])),
+                  "active": cum["active"], "passive": cum["passive"]},
+                 holds, _save(fig, out / "prop1.png").name)
+
+
+def check_prop2(out: Path, quick: bool) -> Claim:
+    res = _run("prop2_lunar_lander.yaml")
+    J = {m: res.metrics[m]["total_cost"]["human"] for m in res.runs}
+    holds = J["active"] < J["complete"]
+    fig, ax = plt.subplots(figsize=(4.5, 3.2))
+    ax.bar(list(J), list(J.values()), color=[COLORS[m] for m in J])
+    ax.set(title="Prop. 2: player 1's task cost (θ̂₀ = θ*, ρ2 = 0)")
+    return Claim("P2", "With ρ1 = 1, ρ2 = 0 and θ̂₀ = θ*, player 1's optimal active cost is strictly "
+                 "below its complete-information cost.", "player 1's total task cost", J, holds,
+                 _save(fig, out / "prop2.png").name)
+
+
+CHECKS: list[Callable[[Path, bool], Claim]] = [check_h2, check_prop1, check_prop2]
+
+
+# -- report ---------------------------------------------------------------------------------------
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _fmt(values) -> str:
+    def one(v):
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        if isinstance(v, list):
+            return "[" + ", ".join(one(x) for x in v) + "]"
+        return "–" if v is None else str(v)
+    return "; ".join(f"{k}: {one(v)}" for k, v in values.items())
+
+
+def write_report(claims: list[Claim], out: Path, elapsed_s: float, quick: bool) -> Path:
+    rows = ["| id | claim | metric | measured | holds |", "|---|---|---|---|---|"]
+    cell = lambda text: text.replace("|", "\\|")  # noqa: E731
+    rows += [f"| {c.id} | {cell(c.claim)} | {cell(c.metric)} | {cell(_fmt(c.values))} | "
+             f"{'yes' if c.holds else '**no**'} |" for c in claims]
+    body = [f"# Paper claims, checked{' (quick run)' if quick else ''}", "",
+            f"{sum(c.holds for c in claims)} of {len(claims)} claims hold; run time {elapsed_s:.1f} s. "
+            "Each verdict is computed from the numbers in its row.", "", *rows, ""]
+    for c in claims:
+        body += [f"## {c.id}", "", c.claim, "", f"*Metric:* {c.metric}. *Measured:* {_fmt(c.values)}. "
+                 f"*Holds:* {'yes' if c.holds else 'no'}.", ""]
+        body += [f"- {n}" for n in c.notes] + ([""] if c.notes else [])
+        if c.figure:
+            body += [f"![{c.id}]({c.figure})", ""]
+    md = out / "report.md"
+    md.write_text("\n".join(body))
+    table = "".join(f"<tr><td>{c.id}</td><td>{html.escape(c.claim)}</td><td>{html.escape(c.metric)}</td>"
+                    f"<td>{html.escape(_fmt(c.values))}</td><td>{'yes' if c.holds else '<b>no</b>'}</td></tr>"
+                    for c in claims)
+    figs = "".join(f"<h2>{c.id}</h2><p>{html.escape(c.claim)}</p><img src='{c.figure}'>"
+                   for c in claims if c.figure)
+    (out / "report.html").write_text(
+        "<!doctype html><meta charset='utf-8'><title>intentdemo claims</title>"
+        "<style>td,th{border:1px solid #999;padding:4px}table{border-collapse:collapse}</style>"
+        f"<h1>Paper claims</h1><table><tr><th>id</th><th>claim</th><th>metric</th><th>measured</th>"
+        f"<th>holds</th></tr>{table}</table>{figs}")
+    (out / "claims.json").write_text(json.dumps(
+        [{k: v for k, v in asdict(c).items() if k in ("id", "claim", "metric", "values", "holds")}
+         for c in claims], indent=1))
+    return md
+
+
+def reproduce(out: Path, quick: bool = False, checks=None) -> list[Claim]:
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    claims = []
+    for check in checks or CHECKS:
+        t0 = time.perf_counter()
+        claim = check(out, quick)
+        print(f"{claim.id:>4}: {'holds' if claim.holds else 'DOES NOT HOLD'}  ({time.perf_counter() - t0:.1f} s)"
+              f"  {_fmt(claim.values)}")
+        claims.append(claim)
+    write_report(claims, out, time.perf_counter() - start, quick)
+    return claims
