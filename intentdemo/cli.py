@@ -1,5 +1,9 @@
 """Command line: ``intentdemo run CONFIG [--out DIR]`` (and ``intentdemo scenarios``).
 
+``intentdemo sweep CONFIG [--out DIR] [--workers N] [--scheduler ADDRESS]`` runs (or resumes) the
+sweep of a config with a ``sweep:`` block (docs/sweeps.md); it exits with 1 if any point failed
+(the others still run).
+
 Exit codes: 0 success, 2 invalid config or scenario (nothing solved), 1 a solver failed
 (no results.json is written; the error goes to ``error.txt`` in the output folder).
 """
@@ -39,6 +43,9 @@ def cmd_run(args) -> int:
     from .results import to_dict, write_json
 
     cfg = load_config(args.config)
+    if cfg.sweep.active:
+        raise ConfigError(f"{args.config}: the config has a 'sweep' block: run it with "
+                          f"'intentdemo sweep {args.config}'")
     out = Path(args.out or Path("runs") / Path(args.config).stem)
     out.mkdir(parents=True, exist_ok=True)
     for stale in ("results.json", "error.txt"):
@@ -64,6 +71,19 @@ def cmd_reproduce(args) -> int:
     claims = reproduce(out, quick=args.quick)
     print(f"{sum(c.holds for c in claims)} of {len(claims)} claims hold; report: {out / 'report.md'}")
     return 0
+
+
+def cmd_sweep(args) -> int:
+    from .config import load_config
+    from .sweep import run_sweep
+
+    cfg = load_config(args.config)
+    out = Path(args.out or Path("runs") / Path(args.config).stem)
+    report = run_sweep(cfg, out, where=str(args.config), workers=args.workers,
+                       scheduler=args.scheduler)
+    print(report.summary)
+    print(f"wrote {report.table} and {out / 'points'}/ in {report.elapsed_s:.1f} s")
+    return 1 if report.failed else 0
 
 
 def cmd_scenarios(args) -> int:
@@ -109,6 +129,14 @@ def parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default="runs/reproduce", help="report folder (default runs/reproduce)")
     rep.add_argument("--quick", action="store_true", help="fewer sweep points (< 2 minutes)")
     rep.set_defaults(func=cmd_reproduce)
+    sw = sub.add_parser("sweep", help="run (or resume) the sweep of a config with a 'sweep:' block")
+    sw.add_argument("config", help="YAML config file with a 'sweep:' block")
+    sw.add_argument("--out", help="output folder (default runs/<config name>); re-running into "
+                    "it computes only the points without a result")
+    sw.add_argument("--workers", type=int, help="local worker processes (default: the cores)")
+    sw.add_argument("--scheduler", help="address of a Dask distributed scheduler to run on "
+                    "instead (e.g. tcp://127.0.0.1:8786; needs intentdemo[dask])")
+    sw.set_defaults(func=cmd_sweep)
     sc = sub.add_parser("scenarios", help="list the scenarios in scenarios/")
     sc.set_defaults(func=cmd_scenarios)
     cmp = sub.add_parser("compare", help="iLQR vs the exact NLP on a config's demonstration problem")

@@ -1,0 +1,449 @@
+"""Parameter sweeps: many ordinary runs of one config, in parallel, resumable, one tidy table.
+
+A config's ``sweep:`` block (:class:`intentdemo.config.SweepConfig`) defines the points: the
+Cartesian product of ``grid`` values, each optionally combined with ``samples`` seeded uniform
+draws. Every point is the base config with those dotted keys set, validated like a config file,
+and run by :func:`intentdemo.experiment.run_experiment`. The output folder holds
+
+* ``points/<index>-<hash>.json`` — the point's results.json content plus a ``sweep`` section
+  (index, id, swept values), written atomically by the main process as each point finishes, so
+  memory does not grow with the number of points; the hash covers the point's whole config, so
+  a changed config never reuses a stale result;
+* ``points/<index>-<hash>.error.json`` — a failed point's error (and traceback); the other
+  points go on, and a failed point is retried by the next run;
+* ``sweep.csv`` — one row per point and interaction model: the swept values and the metrics
+  (costs, regret, steps to reach θ*, estimate errors, path deviation from passive, per-action
+  time median and p99), and ``summary.txt`` (mean ± std grouped by the first grid key);
+* ``sweep_estimate_error.png``, ``sweep_metrics.png`` (see :mod:`intentdemo.sweep_plots`).
+
+Re-running the same sweep into the same folder computes only the points without a result file.
+Points run on a local process pool (``workers``, default = cores) or, with ``scheduler``, on an
+existing Dask distributed cluster; both give the same numbers (each point is deterministic).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import csv
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import os
+import sys
+import time
+import traceback
+import typing
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .config import ExperimentConfig, SweepConfig, from_dict, validate
+from .errors import ConfigError, IntentDemoError
+from .results import write_json
+from .scenario import resolve_parameters, scenario_module
+
+RATIO = "ratio"  # pseudo-key: ρ2 = ratio·ρ1
+TIMING_COLUMNS = ("action_time_median_ms", "action_time_p99_ms", "solve_time_s", "point_time_s")
+
+
+@dataclass(frozen=True)
+class Point:
+    """One sweep point: its index, the swept values and its full config mapping."""
+
+    index: int
+    values: dict[str, Any]
+    config: dict
+    where: str
+
+    @property
+    def id(self) -> str:
+        blob = json.dumps(self.config, sort_keys=True, default=str).encode()
+        return f"{self.index:04d}-{hashlib.sha1(blob).hexdigest()[:10]}"
+
+
+# -- planning ------------------------------------------------------------------------------------
+def _check_key(key: str, where: str) -> None:
+    """A sweepable dotted key: a scalar config field, parameters.<name>, noise.sigma.<player>."""
+    if key == RATIO:
+        return
+    cls, parts = ExperimentConfig, key.split(".")
+    for k, part in enumerate(parts):
+        hints = typing.get_type_hints(cls)
+        if part not in hints or part == "sweep":
+            known = [f for f in hints if f != "sweep"]
+            raise ConfigError(f"{where}: '{key}' is not a config key ('{part}' is not one of "
+                              f"{', '.join(known)})")
+        tp, rest = hints[part], parts[k + 1:]
+        if dataclasses.is_dataclass(tp):
+            cls = tp
+            if not rest:
+                raise ConfigError(f"{where}: '{key}' is a block; sweep one of its keys "
+                                  f"({', '.join(f.name for f in dataclasses.fields(tp))})")
+            continue
+        if typing.get_origin(tp) is dict and len(rest) == 1:
+            return
+        if typing.get_origin(tp) in (dict, list) or rest:
+            raise ConfigError(f"{where}: '{key}' cannot be swept (sweep a scalar key, "
+                              "'parameters.<name>' or 'noise.sigma.<player>')")
+        return
+
+
+def _set(data: dict, key: str, value) -> None:
+    *head, last = key.split(".")
+    for part in head:
+        data = data.setdefault(part, {})
+    data[last] = value
+
+
+def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
+    """Every point of ``cfg.sweep``, each a validated config (ConfigError before any run)."""
+    sw: SweepConfig = cfg.sweep
+    if not sw.active:
+        raise ConfigError(f"{where}: the config has no 'sweep' block (use 'intentdemo run')")
+    if sw.samples < 0:
+        raise ConfigError(f"{where}: key 'sweep.samples' must be ≥ 0, got {sw.samples}")
+    if bool(sw.samples) != bool(sw.uniform):
+        raise ConfigError(f"{where}: keys 'sweep.samples' and 'sweep.uniform' go together "
+                          f"(samples = {sw.samples}, {len(sw.uniform)} uniform keys)")
+    for key, values in sw.grid.items():
+        _check_key(key, f"{where}: key 'sweep.grid.{key}'")
+        if not values:
+            raise ConfigError(f"{where}: key 'sweep.grid.{key}' has no values")
+    bounds = {}
+    for key, lohi in sw.uniform.items():
+        at = f"{where}: key 'sweep.uniform.{key}'"
+        _check_key(key, at)
+        if key in sw.grid:
+            raise ConfigError(f"{at}: the key is also in sweep.grid")
+        try:
+            lo, hi = (np.asarray(v, dtype=float) for v in lohi)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{at}: expected [low, high] (numbers or equal-length lists), "
+                              f"got {lohi!r}") from None
+        if lo.shape != hi.shape or np.any(lo > hi) or not np.all(np.isfinite([lo, hi])):
+            raise ConfigError(f"{at}: need finite low ≤ high of one shape, got {lohi!r}")
+        bounds[key] = (lo, hi)
+    swept = list(sw.grid) + list(sw.uniform)
+    if RATIO in swept and "rho2" in swept:
+        raise ConfigError(f"{where}: sweep both 'ratio' and 'rho2': ρ2 = ratio·ρ1 would be set twice")
+    names = set(sw.path_states)
+    base = cfg.to_dict()
+    base["sweep"] = dataclasses.asdict(SweepConfig())
+    if cfg.scenario.endswith(".py"):
+        base["scenario"] = str(Path(cfg.scenario).resolve())   # workers may run elsewhere
+    defaults = scenario_module(cfg.scenario, where=f"{where}: key 'scenario'").PARAMETERS
+    draws = [{key: np.random.default_rng([sw.seed, k]).uniform(lo, hi).tolist()
+              for key, (lo, hi) in bounds.items()} for k in range(sw.samples)] or [{}]
+    points = []
+    for combo in itertools.product(*sw.grid.values()):
+        for draw in draws:
+            values = dict(zip(sw.grid, combo)) | draw
+            index = len(points)
+            at = f"{where}: sweep point {index} ({_label(values)})"
+            data = json.loads(json.dumps(base))
+            for key, value in values.items():
+                if key == RATIO:
+                    continue
+                if key.startswith("parameters.") and np.shape(defaults.get(key[11:], 0)) == (1,) \
+                        and np.ndim(value) == 0:
+                    value = [value]
+                _set(data, key, value)
+            if RATIO in values:
+                ratio = values[RATIO]
+                if isinstance(ratio, bool) or not isinstance(ratio, (int, float)):
+                    raise ConfigError(f"{at}: 'ratio' must be a number, got {ratio!r}")
+                data["rho2"] = float(ratio) * float(data["rho1"])
+            point_cfg = from_dict(ExperimentConfig, data, at)
+            validate(point_cfg, at)
+            resolve_parameters(defaults, point_cfg.parameters, where=at)
+            points.append(Point(index, values, data, at))
+    if names:
+        state_names = set(_scenario_state_names(cfg, where))
+        if names - state_names:
+            raise ConfigError(f"{where}: key 'sweep.path_states': unknown states "
+                              f"{sorted(names - state_names)} (states: {', '.join(sorted(state_names))})")
+    return points
+
+
+def _scenario_state_names(cfg: ExperimentConfig, where: str) -> list[str]:
+    from .experiment import build_scenario
+    return list(build_scenario(cfg, where).state_names)
+
+
+def _label(values: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in values.items())
+
+
+# -- one point (runs in a worker) --------------------------------------------------------------------
+def run_point(config: dict, where: str) -> dict:
+    """Run one point; never raises (a failure is returned, so the sweep goes on)."""
+    from .experiment import run_experiment
+    from .results import to_dict
+    try:
+        cfg = from_dict(ExperimentConfig, config, where)
+        validate(cfg, where)
+        return {"ok": True, "result": to_dict(run_experiment(cfg, where))}
+    except Exception as exc:  # noqa: BLE001 — any failure of one point is reported, not fatal
+        return {"ok": False, "error": f"{type(exc).__name__}: {exc}",
+                "traceback": traceback.format_exc()}
+
+
+# -- executors -------------------------------------------------------------------------------------
+def _dask_executor(address: str):
+    try:
+        from distributed import Client
+    except ImportError:
+        raise IntentDemoError("--scheduler needs the optional 'distributed' package: "
+                              "pip install 'intentdemo[dask]'") from None
+    try:
+        client = Client(address, timeout="20s")
+    except (OSError, TimeoutError) as exc:
+        raise IntentDemoError(f"cannot connect to the Dask scheduler at {address}: {exc}") from None
+    slots = sum(client.nthreads().values())
+    if slots == 0:
+        client.close()
+        raise IntentDemoError(f"the Dask scheduler at {address} has no workers "
+                              "(start one with: dask worker ADDRESS)")
+    return client, client.get_executor(), slots
+
+
+class _Progress:
+    """One status line on stderr: done/total, failures, elapsed time and ETA."""
+
+    def __init__(self, total: int, resumed: int, stream=sys.stderr):
+        self.total, self.resumed, self.stream = total, resumed, stream
+        self.done = self.failed = 0
+        self.start = time.perf_counter()
+        self.tty = hasattr(stream, "isatty") and stream.isatty()
+        self._last_decile = -1
+
+    def update(self, ok: bool) -> None:
+        self.done += 1
+        self.failed += not ok
+        elapsed = time.perf_counter() - self.start
+        left = self.total - self.resumed - self.done
+        eta = elapsed / self.done * left
+        line = (f"sweep: {self.resumed + self.done}/{self.total} points ({self.resumed} resumed, "
+                f"{self.failed} failed)  {elapsed:6.1f} s elapsed, ETA {eta:6.1f} s")
+        decile = 10 * self.done // max(1, self.total - self.resumed)
+        if self.tty:
+            self.stream.write("\r" + line + ("\n" if left == 0 else ""))
+        elif decile != self._last_decile or left == 0:
+            self.stream.write(line + "\n")
+        self._last_decile = decile
+        self.stream.flush()
+
+
+def _execute(points: list[Point], folder: Path, executor, slots: int, progress: _Progress) -> None:
+    """Submit with a bounded window (2 per slot) and stream each result to disk as it finishes."""
+    queue, running = iter(points), {}
+
+    def submit_next():
+        for p in queue:
+            running[executor.submit(run_point, p.config, p.where)] = p
+            return
+
+    for _ in range(2 * slots):
+        submit_next()
+    while running:
+        finished, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+        for fut in finished:
+            p = running.pop(fut)
+            try:
+                out = fut.result()
+            except Exception as exc:  # noqa: BLE001 — a lost worker fails this point only
+                out = {"ok": False, "error": f"{type(exc).__name__}: {exc}",
+                       "traceback": traceback.format_exc()}
+            meta, ok = {"sweep": {"index": p.index, "id": p.id, "values": p.values}}, out["ok"]
+            if ok:
+                write_json(meta | out["result"], folder / f"{p.id}.json")
+            else:
+                write_json(meta | {"error": out["error"], "traceback": out["traceback"]},
+                           folder / f"{p.id}.error.json")
+            del out
+            progress.update(ok)
+            submit_next()
+
+
+# -- the sweep ---------------------------------------------------------------------------------------
+@dataclass
+class SweepReport:
+    points: int
+    computed: int
+    resumed: int
+    failed: list[tuple[int, str]]
+    table: Path
+    summary: str
+    elapsed_s: float
+
+
+def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", workers: int | None = None,
+              scheduler: str | None = None, progress_stream=sys.stderr) -> SweepReport:
+    """Run (or resume) the sweep of ``cfg`` into ``out``; see the module docstring."""
+    t0 = time.perf_counter()
+    points = plan(cfg, where)
+    out = Path(out)
+    folder = out / "points"
+    folder.mkdir(parents=True, exist_ok=True)
+    (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    pending = [p for p in points if not (folder / f"{p.id}.json").is_file()]
+    for p in pending:
+        (folder / f"{p.id}.error.json").unlink(missing_ok=True)
+    progress = _Progress(len(points), len(points) - len(pending), progress_stream)
+    if pending:
+        if workers is not None and workers < 1:
+            raise ConfigError(f"--workers must be ≥ 1, got {workers}")
+        if scheduler:
+            client, executor, slots = _dask_executor(scheduler)
+            try:
+                _execute(pending, folder, executor, slots, progress)
+            finally:
+                executor.shutdown(wait=True)
+                client.close()
+        else:
+            slots = workers or os.cpu_count() or 1
+            with cf.ProcessPoolExecutor(max_workers=slots) as executor:
+                _execute(pending, folder, executor, slots, progress)
+    rows, series = collect(points, folder, cfg.sweep.path_states)
+    table = out / "sweep.csv"
+    write_table(rows, table)
+    summary = summarize(rows, cfg.sweep, len(points), len(pending))
+    (out / "summary.txt").write_text(summary + "\n")
+    if cfg.plots:
+        from .sweep_plots import plot_sweep
+        plot_sweep(rows, series, cfg.sweep, out)
+    failed = [(r["point"], r["error"]) for r in rows if r["status"] == "failed"]
+    return SweepReport(len(points), len(pending), len(points) - len(pending), failed, table,
+                       summary, time.perf_counter() - t0)
+
+
+# -- table -----------------------------------------------------------------------------------------
+def _cell(value):
+    """A swept value as a table cell: a number for scalars and one-element lists, else JSON."""
+    if isinstance(value, list) and len(value) == 1 and not isinstance(value[0], list):
+        value = value[0]
+    return value if isinstance(value, (int, float, str)) else json.dumps(value)
+
+
+def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
+    """The table rows of one finished point (one per interaction model)."""
+    head = {"point": point.index, "id": point.id} | {k: _cell(v) for k, v in point.values.items()}
+    if "error" in data:
+        return [head | {"model": "", "status": "failed", "error": data["error"]}]
+    names = data["scenario"]["state_names"]
+    idx = [names.index(s) for s in path_states] if path_states else list(range(len(names)))
+    passive = data["models"].get("passive")
+    rows = []
+    for model, m in data["metrics"].items():
+        row = head | {"model": model, "status": "ok"}
+        for player, v in m["total_cost"].items():
+            row[f"cost.{player}"] = v
+        for player, v in m.get("regret", {}).items():
+            row[f"regret.{player}"] = v
+        for player, e in m["estimates"].items():
+            for start, steps in zip(e["segment_starts"], e["steps_to_reach"]):
+                row[f"steps_to_reach.{player}" + (f"@t{start}" if start else "")] = steps
+            row[f"cumulative_squared_error.{player}"] = e["cumulative_squared_error"]
+            row[f"final_error.{player}"] = e["final_error"]
+        if passive is not None:
+            x, xp = np.asarray(data["models"][model]["x"])[:, idx], np.asarray(passive["x"])[:, idx]
+            row["path_deviation"] = float(np.max(np.linalg.norm(x - xp, axis=1)))
+        row["action_time_median_ms"] = 1e3 * m["action_time_median_s"]
+        row["action_time_p99_ms"] = 1e3 * m["action_time_p99_s"]
+        row["solve_time_s"] = m["solve_time_s"]
+        row["point_time_s"] = data["timing"]["total_s"]
+        rows.append(row)
+    return rows
+
+
+def collect(points: list[Point], folder: Path, path_states: list[str]):
+    """Rows of every point and the estimate-error series, reading one point file at a time.
+
+    ``series[(values-of-point, model, player)]`` is |θ̂_t − θ*_t| with t; only the per-point
+    error vectors are kept (T+1 numbers each), never a point's full results.
+    """
+    rows, series = [], []
+    for p in points:
+        path = folder / f"{p.id}.json"
+        if not path.is_file():
+            path = folder / f"{p.id}.error.json"
+        data = json.loads(path.read_text()) if path.is_file() else \
+            {"error": "no result (the sweep was interrupted)"}
+        rows += point_rows(p, data, path_states)
+        for model, run in data.get("models", {}).items():
+            if model == "complete":
+                continue
+            theta = np.asarray(run["theta_true"])
+            for player, est in run["estimate"].items():
+                err = np.linalg.norm(np.asarray(est["mean"]) - theta, axis=1)
+                series.append((p.values, model, player, np.asarray(run["t"]), err))
+        del data
+    return rows, series
+
+
+def columns(rows: list[dict]) -> list[str]:
+    cols: dict[str, None] = {}
+    for r in rows:
+        cols.update(dict.fromkeys(r))
+    if "error" in cols:
+        cols.pop("error")
+        cols["error"] = None
+    return list(cols)
+
+
+def write_table(rows: list[dict], path: Path) -> None:
+    """sweep.csv: every row, the union of the columns (empty where a row has no value)."""
+    cols = columns(rows)
+    tmp = path.with_suffix(".csv.tmp")
+    with tmp.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols, restval="")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    tmp.replace(path)
+
+
+def read_table(path: Path) -> list[dict]:
+    with Path(path).open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+# -- summary ---------------------------------------------------------------------------------------
+def group_key(sweep: SweepConfig) -> str | None:
+    return next(iter(sweep.grid), None)
+
+
+def _mean_std(values) -> str:
+    v = np.array([x for x in values if x is not None and not (isinstance(x, float) and math.isnan(x))],
+                 float)
+    if v.size == 0:
+        return "-"
+    return f"{v.mean():.4g}±{v.std():.2g}" if v.size > 1 else f"{v[0]:.4g}"
+
+
+def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int) -> str:
+    """Mean ± std of every metric column per (first grid key, model), and failures."""
+    key = group_key(sweep)
+    ok = [r for r in rows if r["status"] == "ok"]
+    failed = [r for r in rows if r["status"] == "failed"]
+    metric_cols = [c for c in columns(ok) if c.split(".")[0] in
+                   ("steps_to_reach", "regret", "path_deviation") or c in TIMING_COLUMNS[:2]]
+    groups: dict[tuple, list[dict]] = {}
+    for r in ok:
+        groups.setdefault((r.get(key, "") if key else "", r["model"]), []).append(r)
+    head = [key or "", "model", "n"] + metric_cols
+    table = [head]
+    for (g, model), rs in groups.items():
+        table.append([str(g), model, str(len(rs))] + [_mean_std(r.get(c) for r in rs) for c in metric_cols])
+    widths = [max(len(row[k]) for row in table) for k in range(len(head))]
+    lines = [f"sweep: {n_points} points ({computed} computed now, {n_points - computed} resumed, "
+             f"{len(failed)} failed); mean±std over the points of each group"]
+    lines += ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in table]
+    for r in failed:
+        lines.append(f"point {r['point']} failed: {r['error']}")
+    return "\n".join(lines)
