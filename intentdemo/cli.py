@@ -60,6 +60,9 @@ def cmd_run(args) -> int:
     if cfg.plots:
         from .plots import plot_experiment
         plot_experiment(res, out)
+    if args.animate:
+        from .animate import animate
+        animate(res, out / "animation.gif")
     print(_summary(res))
     print(f"wrote {out / 'results.json'}" + (" and plots" if cfg.plots else ""))
     return 0
@@ -124,6 +127,7 @@ def parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run an experiment config")
     run.add_argument("config", help="YAML config file")
     run.add_argument("--out", help="output folder (default runs/<config name>)")
+    run.add_argument("--animate", action="store_true", help="also write animation.gif")
     run.set_defaults(func=cmd_run)
     rep = sub.add_parser("reproduce", help="check every claim of the paper; write a report")
     rep.add_argument("--out", default="runs/reproduce", help="report folder (default runs/reproduce)")

@@ -8,7 +8,8 @@ declared) is the certain player and knows θ*. Any player's cost may depend on �
 player evaluates it at its own estimate, a certain player at θ*.
 
 A scenario file in ``scenarios/`` (or anywhere, selected by path) defines ``PARAMETERS`` (the
-default numbers, each overridable from a config) and ``build(p) -> Scenario``::
+default numbers, each overridable from a config), ``build(p) -> Scenario`` and optionally
+``draw(ax, x, theta, estimates, p)``, which draws the scene of one animation frame::
 
     sc = ScenarioBuilder("my_game", dt=0.1, horizon=40)
     px, vx = sc.state("px vx")
@@ -27,7 +28,7 @@ import importlib.util
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import casadi as ca
 import numpy as np
@@ -91,6 +92,7 @@ class Scenario:
     control_bounds: dict[str, Bounds] = field(default_factory=dict)
     path_constraints: list[tuple[str, ca.SX, float, float]] = field(default_factory=list)
     source: str = ""
+    draw: Callable | None = None  # draw(ax, x, theta, estimates, parameters): one animation frame
 
     @property
     def n(self) -> int:
@@ -344,6 +346,7 @@ def load_scenario(name_or_path: str, overrides: dict | None = None, *,
     scenario = module.build(params)
     scenario.parameters = params
     scenario.source = str(name_or_path)
+    scenario.draw = getattr(module, "draw", None)
     if not scenario.description:
         scenario.description = (module.__doc__ or "").strip().split("\n")[0]
     return scenario

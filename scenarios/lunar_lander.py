@@ -21,6 +21,8 @@ The paper fixes only the structure, ρ1 = 1, ρ2 = 4 and the θ* schedule 25 →
 H2 config).
 """
 
+import matplotlib.patches
+
 from intentdemo import GradientMLE, ScenarioBuilder
 
 PARAMETERS = {
@@ -58,3 +60,16 @@ def build(p):
             + p["pilot_descent_weight"] * vy ** 2 + p["pilot_effort_weight"] * (a_x ** 2 + a_y ** 2),
             terminal=p["pilot_terminal_weight"] * ((px - goal) ** 2 + vx ** 2 + py ** 2 + vy ** 2))
     return sc.build(x0=p["x0"], theta=p["theta"])
+
+
+def draw(ax, x, theta, estimates, p):
+    """The lander (a box with legs), the human's target and the autopilot's estimate on the ground."""
+    px, py = x["px"], x["py"]
+    ax.axhline(0, color="0.4")
+    ax.plot([theta[0]], [0], "k^", ms=10, label="θ* (human's target)")
+    ax.plot([estimates["autopilot"][0]], [0], "v", color="#ff910a", ms=10, label="θ̂ (autopilot)")
+    ax.add_patch(matplotlib.patches.Rectangle((px - 1.5, py), 3, 2, color="0.3"))
+    ax.plot([px - 1.5, px - 2.5], [py, py - 1.2], color="0.3")
+    ax.plot([px + 1.5, px + 2.5], [py, py - 1.2], color="0.3")
+    ax.set(xlim=(-10, 65), ylim=(-3, p["x0"][1] + 5), xlabel="px [m]", ylabel="py [m]")
+    ax.legend(loc="upper right", fontsize=7)

@@ -103,3 +103,11 @@ def test_scenario_builder_rejects_bad_declarations():
     sc.cost("b", stage=x ** 2)
     with pytest.raises(ScenarioError, match="x0 has 2 entries, expected 1"):
         sc.build(x0=[0.0, 1.0], theta=[1.0])
+
+
+def test_animate_writes_a_gif_with_one_frame_per_step(tmp_path):
+    from PIL import Image
+    cfg = write(tmp_path, "scenario: lunar_lander\nparameters: {horizon: 8}\nrho2: 4.0\nplots: false\n")
+    assert main(["run", str(cfg), "--out", str(tmp_path / "out"), "--animate"]) == 0
+    gif = Image.open(tmp_path / "out" / "animation.gif")
+    assert gif.n_frames == 9 and gif.size[0] > 2 * gif.size[1]     # three panels side by side
