@@ -8,12 +8,17 @@ In ``active`` and ``passive`` each uncertain player j plays πʲ_t(x; mean(bʲ))
 from player 1's *executed* action. θ*_t may follow a piecewise-constant schedule: it enters
 player 1's laws (π̄¹ through the θ* slot of z) and every player's evaluated cost, without any
 re-solve. Optional Gaussian actuation noise is added to each player's executed controls.
+
+The teaching law is any callable (t, z) -> u¹: iLQR's affine law, a TV-LQR about the NLP's
+plan (:func:`.solvers.nlp.feedback_policy`) or receding-horizon NLP re-solves
+(:class:`.solvers.nlp.RecedingHorizon`); ``action_time_s`` records each call's wall time.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -45,7 +50,8 @@ class Run:
 
 
 def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
-             theta_schedule: np.ndarray, *, teaching: AffinePolicy | None = None,
+             theta_schedule: np.ndarray, *,
+             teaching: AffinePolicy | Callable[[int, np.ndarray], np.ndarray] | None = None,
              noise_sigma: np.ndarray | None = None, rng: np.random.Generator | None = None,
              x0: np.ndarray | None = None, beliefs0: list | None = None,
              solve_time_s: float = 0.0) -> Run:

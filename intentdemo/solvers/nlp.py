@@ -388,7 +388,7 @@ class DemonstrationNLP:
                "dual_infeasibility": float(its["inf_du"][-1]) if its.get("inf_du") else np.nan}
         status = st["return_status"]
         f = float(sol["f"])
-        success = status == "Solve_Succeeded" and bool(np.isfinite(f)) and np.all(np.isfinite(w))
+        success = bool(status == "Solve_Succeeded" and np.isfinite(f) and np.all(np.isfinite(w)))
         lam_g = np.asarray(sol["lam_g"]).ravel()
         message = ""
         if not success:

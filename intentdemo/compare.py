@@ -1,0 +1,221 @@
+"""The iLQ approximation against the exact NLP (``intentdemo compare CONFIG``).
+
+Both solve player 1's demonstration problem (paper eq. (1)) over z = (x, beliefs, θ*) from
+z̄_0 = (x₀, priors, θ*_0) with the same game policies p_t: iLQR (:mod:`.solvers.ilqr`) and the
+multiple-shooting NLP (:mod:`.solvers.nlp`) from each selected start. Reported: objectives and
+their relative gap (J_iLQ − J_NLP)/|J_NLP| (≥ 0 when the NLP found the better plan), Ipopt
+status, KKT error, iterations and wall time per start, the largest constraint violation, the
+largest trajectory difference, what the NLP enforces that iLQR cannot (player 1's control
+bounds, path constraints, and iLQR's violation of them), and the closed-loop use of the NLP plan
+(TV-LQR feedback about it, receding-horizon re-solves) against iLQR's feedback law.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .belief_system import BeliefSystem
+from .config import ExperimentConfig, noise_sigma, theta_schedule
+from .errors import SolverError
+from .experiment import build_scenario
+from .game import GameSolution, solve_game
+from .scenario import Scenario
+from .simulate import Run, simulate
+from .solvers.ilqr import ILQRResult, ilqr
+from .solvers.nlp import DemonstrationNLP, NLPResult, RecedingHorizon, feedback_policy
+
+
+@dataclass
+class Comparison:
+    config: ExperimentConfig
+    scenario: Scenario
+    system: BeliefSystem
+    game: GameSolution
+    ilq: ILQRResult
+    nlp: dict[str, NLPResult]        # start -> result (failed solves included, success False)
+    best: str                        # the converged start with the lowest objective
+    constraints: dict
+    closed_loop: dict[str, Run] = field(default_factory=dict)
+    receding: RecedingHorizon | None = None
+    build_time_s: float = 0.0
+
+
+def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
+    """Solve the demonstration problem by iLQR and by the NLP from every start in ``cfg.compare``."""
+    scenario = build_scenario(cfg, where)
+    schedule = theta_schedule(cfg, scenario, where)
+    sigma = noise_sigma(cfg, scenario, where)
+    system = BeliefSystem(scenario, cfg.rho1, cfg.rho2)
+    game = solve_game(scenario, theta=schedule[0], options=cfg.solver.game)
+    if not game.result.converged:
+        raise SolverError(f"{where}: the complete-information game did not converge "
+                          f"({game.result.status} after {game.result.iterations} iterations)")
+    problem, params = system.problem, game.policy.flat()
+    z0 = system.z0(theta_star=schedule[0])
+    ilq = ilqr(problem, z0, params, cfg.solver.demonstration)
+    if not ilq.converged:
+        raise SolverError(f"{where}: iLQR did not converge ({ilq.status} after {ilq.iterations} "
+                          "iterations); nothing to compare against")
+    kw = system.nlp_constraints()
+    t0 = time.perf_counter()
+    nlp = DemonstrationNLP(problem, options=cfg.compare.nlp, **kw)
+    nlp._solver(False), nlp._solver(True)
+    build = time.perf_counter() - t0
+    results = {s: nlp.solve(z0, params, nlp.start_from(s, z0, params, ilq), raise_on_failure=False)
+               for s in cfg.compare.starts}
+    good = {s: r for s, r in results.items() if r.success}
+    if not good:
+        raise SolverError(f"{where}: the NLP converged from no start: "
+                          + "; ".join(r.message for r in results.values()))
+    best = min(good, key=lambda s: good[s].objective)
+    ilq_violation, ilq_where = nlp.violations(nlp.pack(ilq.X, ilq.U), nlp._params(z0, params))
+    other_bounds = [p for p in scenario.control_bounds if p != scenario.players[0].name]
+    constraints = {
+        "control_bounds": kw["control_bounds"] is not None,
+        "path_constraints": [c.name for c in kw["path_constraints"]],
+        "enforced_by": "NLP only (iLQR solves the unconstrained problem)",
+        "ilq_max_violation": ilq_violation, "ilq_violation_in": ilq_where,
+        "not_enforced": [f"control bounds of '{p}' (its controls are the game policy, not a decision "
+                         "of player 1)" for p in other_bounds],
+    }
+    comp = Comparison(cfg, scenario, system, game, ilq, results, best, constraints, build_time_s=build)
+    runs = {"ilq": ilq.policy}
+    if "tvlqr" in cfg.compare.closed_loop:
+        runs["tvlqr"] = feedback_policy(problem, good[best].Z, good[best].U, params)
+    if "receding" in cfg.compare.closed_loop:
+        comp.receding = RecedingHorizon(problem, params, good[best], options=cfg.compare.nlp, **kw)
+        runs["receding"] = comp.receding
+    for name, teaching in runs.items():
+        comp.closed_loop[name] = simulate("active", system, game.policy, schedule, teaching=teaching,
+                                          noise_sigma=sigma, rng=np.random.default_rng(cfg.noise.seed))
+    return comp
+
+
+def _finite(v):
+    """JSON-safe numbers: NaN → None, ±inf → "inf"/"-inf"."""
+    if isinstance(v, dict):
+        return {k: _finite(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_finite(x) for x in v]
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        return None if np.isnan(v) else ("inf" if v == np.inf else "-inf" if v == -np.inf else v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def _gap(J_ilq: float, J_nlp: float) -> float:
+    return (J_ilq - J_nlp) / abs(J_nlp) if J_nlp != 0 else J_ilq - J_nlp
+
+
+def _max_difference(a, b) -> float:
+    """max over t of |z_t − z'_t| and |u¹_t − u¹'_t| (all components)."""
+    return float(max(np.max(np.abs(_states(a) - _states(b))), np.max(np.abs(a.U - b.U))))
+
+
+def _states(r) -> np.ndarray:
+    return r.X if isinstance(r, ILQRResult) else r.Z
+
+
+def comparison_dict(c: Comparison) -> dict:
+    """The content of comparison.json (docs/comparison.md)."""
+    from .results import versions
+    best = c.nlp[c.best]
+    nlp = {}
+    for s, r in c.nlp.items():
+        nlp[s] = {"objective": r.objective, "iterations": r.iterations, "time_s": r.time_s,
+                  "status": r.status, "success": r.success,
+                  "max_constraint_violation": r.max_constraint_violation,
+                  "kkt_error": r.kkt_error,
+                  "relative_gap_to_ilq": _gap(c.ilq.cost, r.objective) if r.success else None,
+                  "max_difference_to_ilq": _max_difference(r, c.ilq),
+                  "message": r.message}
+    names = [p.name for p in c.scenario.players]
+    closed = {}
+    for name, run in c.closed_loop.items():
+        closed[name] = {"total_cost": dict(zip(names, run.total_cost.tolist())),
+                        "action_time_median_s": float(np.median(run.action_time_s)),
+                        "action_time_max_s": float(np.max(run.action_time_s))}
+    if c.receding is not None and "receding" in closed:
+        closed["receding"].update(iterations=c.receding.iterations,
+                                  solve_time_s=c.receding.solve_time_s,
+                                  build_time_s=float(np.sum(c.receding.build_time_s)))
+    return _finite({
+        "scenario": c.scenario.name, "config_source": c.scenario.source, "horizon": c.scenario.horizon,
+        "rho1": c.config.rho1, "rho2": c.config.rho2, "nz": c.system.nz,
+        "ilq": {"objective": c.ilq.cost, "iterations": c.ilq.iterations, "time_s": c.ilq.time_s,
+                "status": c.ilq.status},
+        "nlp": nlp, "nlp_build_time_s": c.build_time_s, "best_start": c.best,
+        "relative_gap": _gap(c.ilq.cost, best.objective),
+        "max_trajectory_difference": _max_difference(best, c.ilq),
+        "max_state_difference": float(np.max(np.abs(best.Z - c.ilq.X))),
+        "max_control_difference": float(np.max(np.abs(best.U - c.ilq.U))),
+        "constraints": c.constraints, "closed_loop": closed, "versions": versions(),
+    })
+
+
+def summary(c: Comparison) -> str:
+    """A short table for the terminal."""
+    d = comparison_dict(c)
+    lines = [f"scenario {c.scenario.name}: demonstration problem, T = {c.scenario.horizon}, "
+             f"nz = {c.system.nz}; NLP build {c.build_time_s:.2f} s",
+             f"{'solver':<22}{'objective':>20}{'iterations':>12}{'time [ms]':>12}{'max viol':>11}  status",
+             f"{'iLQR':<22}{c.ilq.cost:>20.12g}{c.ilq.iterations:>12d}{c.ilq.time_s * 1e3:>12.2f}"
+             f"{c.constraints['ilq_max_violation']:>11.1e}  {c.ilq.status}"]
+    for s, r in c.nlp.items():
+        lines.append(f"{'NLP ' + s:<22}{r.objective:>20.12g}{r.iterations:>12d}{r.time_s * 1e3:>12.2f}"
+                     f"{r.max_constraint_violation:>11.1e}  {r.status}")
+    lines.append(f"relative gap (J_iLQ − J_NLP)/|J_NLP| = {d['relative_gap']:.3e} (best start "
+                 f"{c.best}); max trajectory difference {d['max_trajectory_difference']:.3e}")
+    if c.closed_loop:
+        p1 = c.scenario.players[0].name
+        lines.append("closed loop (active): " + ", ".join(
+            f"{k} cost {v['total_cost'][p1]:.6g} ({v['action_time_median_s'] * 1e3:.2f} ms/action)"
+            for k, v in d["closed_loop"].items()))
+    return "\n".join(lines)
+
+
+def plot_comparison(c: Comparison, path: Path) -> Path:
+    """States, belief means and player 1's controls: iLQR (solid) and every converged NLP start."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sc, system = c.scenario, c.system
+    t = np.arange(sc.horizon + 1) * sc.dt
+    panels = [(name, lambda r, k=k: _states(r)[:, k], t) for k, name in enumerate(sc.state_names)]
+    for j, sl in zip(system.uncertain, system.belief_slices()):
+        for a in range(sc.d):
+            panels.append((f"{sc.players[j].name}: mean of {sc.theta_names[a]}",
+                           lambda r, k=sl.start + a: _states(r)[:, k], t))
+    p1 = sc.players[0]
+    for k, name in enumerate(p1.control_names):
+        panels.append((f"{p1.name}: {name}", lambda r, k=k: r.U[:, k], t[:-1]))
+    cols = min(4, len(panels))
+    rows = int(np.ceil(len(panels) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 2.6 * rows), squeeze=False)
+    styles = {"cold": ("#1f77b4", "--"), "warm_primal": ("#2ca02c", ":"),
+              "warm_primal_dual": ("#ff910a", "-.")}
+    for ax, (title, get, tt) in zip(axes.flat, panels):
+        ax.plot(tt, get(c.ilq), color="k", lw=2.2, alpha=0.6, label=f"iLQR ({c.ilq.cost:.6g})")
+        for s, r in c.nlp.items():
+            if r.success:
+                color, ls = styles[s]
+                ax.plot(tt, get(r), color=color, ls=ls, label=f"NLP {s} ({r.objective:.6g})")
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("time [s]")
+    for ax in list(axes.flat)[len(panels):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle(f"{sc.name}: iLQR vs NLP (relative gap {comparison_dict(c)['relative_gap']:.2e})")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
