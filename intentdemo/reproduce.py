@@ -22,6 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .config import load_config  # noqa: E402
+from .errors import SolverError  # noqa: E402
 from .experiment import ExperimentResult, run_experiment  # noqa: E402
 from .plots import COLORS  # noqa: E402
 from .scenario import SCENARIO_DIR  # noqa: E402
@@ -53,6 +54,60 @@ def _run(name: str, **overrides) -> ExperimentResult:
 
 def _steps(res: ExperimentResult, model: str, player: str) -> list:
     return res.metrics[model]["estimates"][player]["steps_to_reach"]
+
+
+def _sweep(name: str, out: Path, grid: dict | None = None) -> tuple[list[dict], Path]:
+    """Run the sweep of config ``name`` (optionally on a smaller grid) with the sweep machinery;
+    returns its table rows (numbers parsed) and its folder (aggregate plots inside)."""
+    from .sweep import read_table, run_sweep
+    cfg = _config(name)
+    if grid:
+        cfg.sweep.grid.update(grid)
+    folder = out / Path(name).stem
+    report = run_sweep(cfg, folder, where=name)
+    if report.failed:
+        raise SolverError(f"{name}: sweep points failed: {report.failed}")
+
+    def number(v):
+        try:
+            return float(v)
+        except (TypeError, ValueError):
+            return v
+    return [{k: number(v) for k, v in r.items()} for r in read_table(report.table)], folder
+
+
+def _by(rows: list[dict], key: str, model: str) -> dict:
+    """{value of ``key``: [rows of ``model`` at that value]} in ascending order of the value."""
+    groups: dict = {}
+    for r in rows:
+        if r["model"] == model:
+            groups.setdefault(r[key], []).append(r)
+    return dict(sorted(groups.items()))
+
+
+# -- H1: bi-manual manipulation, ratio sweep -------------------------------------------------------
+def check_h1(out: Path, quick: bool) -> Claim:
+    rows, folder = _sweep("h1_bimanual_ratio_sweep.yaml", out,
+                          {"ratio": [0.5, 2.0, 8.0]} if quick else None)
+    col = "steps_to_reach.right"
+    act, pas, com = (_by(rows, "ratio", m) for m in ("active", "passive", "complete"))
+    ratios = list(act)
+    steps_a = [act[r][0][col] for r in ratios]
+    steps_p = [pas[r][0][col] for r in ratios]
+    deviation = [act[r][0]["path_deviation"] for r in ratios]
+    faster = all(a < p for a, p in zip(steps_a, steps_p))
+    monotone = all(b <= a for a, b in zip(steps_a, steps_a[1:]))
+    exaggerates = all(b > a for a, b in zip(deviation, deviation[1:]))
+    return Claim("H1", "Under Algorithm 1 the uncertain arm's estimate converges faster than under "
+                 "passive for every ratio ρ2/ρ1 > 0, no slower as the ratio grows, while the certain "
+                 "arm exaggerates its motion more (larger deviation from its passive path).",
+                 "steps until |θ̂ − θ*| ≤ 10 % of its initial value, per ratio ρ2/ρ1; max distance of the "
+                 "left arm's path from passive",
+                 {"ratio": ratios, "active": steps_a, "passive": steps_p, "path_deviation_m": deviation,
+                  "complete": [com[r][0][col] for r in ratios]},
+                 faster and monotone and exaggerates, str((folder / "sweep_estimate_error.png").relative_to(out)),
+                 notes=[f"faster than passive at every ratio: {faster}; step count non-increasing in the "
+                        f"ratio: {monotone}; deviation increasing in the ratio: {exaggerates}"])
 
 
 # -- H2: lunar lander, θ* switch ------------------------------------------------------------------
@@ -121,7 +176,7 @@ def check_prop2(out: Path, quick: bool) -> Claim:
                  _save(fig, out / "prop2.png").name)
 
 
-CHECKS: list[Callable[[Path, bool], Claim]] = [check_h2, check_prop1, check_prop2]
+CHECKS: list[Callable[[Path, bool], Claim]] = [check_h1, check_h2, check_prop1, check_prop2]
 
 
 # -- report ---------------------------------------------------------------------------------------
