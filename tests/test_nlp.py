@@ -1,0 +1,264 @@
+"""The exact demonstration NLP: LQ exactness against an independent dense QP, warm starts, bounds
+and path constraints, error messages, closed-loop use, and the iLQR-vs-NLP comparison."""
+
+import json
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.optimize import lsq_linear
+
+from intentdemo import GradientMLE, ScenarioBuilder, SolverError
+from intentdemo.belief_system import BeliefSystem
+from intentdemo.cli import main
+from intentdemo.compare import comparison_dict, run_comparison
+from intentdemo.config import ConfigError, load_config
+from intentdemo.game import solve_game
+from intentdemo.scenario import load_scenario
+from intentdemo.simulate import simulate
+from intentdemo.solvers.ilqr import ilqr
+from intentdemo.solvers.nlp import DemonstrationNLP, NLPOptions, RecedingHorizon, feedback_policy
+
+from conftest import REPO
+
+
+def lunar(bound=None, rho2=4.0):
+    sc = load_scenario("lunar_lander")
+    if bound is not None:   # box bound on the human's thrust (player 1)
+        sc.control_bounds["human"] = type("B", (), {"lower": np.array([-bound]),
+                                                     "upper": np.array([bound])})()
+    game = solve_game(sc)
+    system = BeliefSystem(sc, 1.0, rho2)
+    return sc, system, game.policy.flat(), system.z0()
+
+
+def dense_qp(problem, z0, params, bounds=None):
+    """Independent solution of an LQ demonstration problem: condense the dynamics into
+    δZ = G δU, form J(δU) = J₀ + gᵀδU + ½δUᵀHδU with numpy, and solve it exactly (bounded:
+    by scipy's bounded least squares on the Cholesky factor of H)."""
+    T, nz, m = problem.horizon, problem.n, problem.m
+    X0, U0 = problem.rollout(z0, np.zeros((T, m)), np.zeros((T + 1, nz)), np.zeros((T, m, nz)),
+                             np.zeros((T, m)), params)
+    lq = problem.lq_approximation(X0, U0, params)
+    G = np.zeros(((T + 1) * nz, T * m))
+    for t in range(T):
+        G[(t + 1) * nz:(t + 2) * nz] = lq["A"][t] @ G[t * nz:(t + 1) * nz]
+        G[(t + 1) * nz:(t + 2) * nz, t * m:(t + 1) * m] += lq["B"][t]
+    Qz = np.zeros(((T + 1) * nz,) * 2)
+    R = np.zeros((T * m,) * 2)
+    S = np.zeros((T * m, (T + 1) * nz))
+    for t in range(T + 1):
+        Qz[t * nz:(t + 1) * nz, t * nz:(t + 1) * nz] = lq["Q"][t, 0]
+    for t in range(T):
+        R[t * m:(t + 1) * m, t * m:(t + 1) * m] = lq["R"][t, 0]
+        S[t * m:(t + 1) * m, t * nz:(t + 1) * nz] = lq["S"][t, 0]
+    H = G.T @ Qz @ G + R + S @ G + G.T @ S.T
+    g = G.T @ lq["l"][:, 0].ravel() + lq["r"][:, 0].ravel()
+    if bounds is None:
+        dU = np.linalg.solve(H, -g)
+    else:
+        L = np.linalg.cholesky(H).T          # H = LᵀL:  J = ½‖L δU + L⁻ᵀg‖² + const
+        dU = lsq_linear(L, -np.linalg.solve(L.T, g), bounds=bounds, method="bvls", tol=1e-14).x
+    U = U0 + dU.reshape(T, m)
+    X = X0 + (G @ dU).reshape(T + 1, nz)
+    return X, U, float(problem.costs(X, U, params)[0])
+
+
+def test_lq_nlp_equals_exact_lqr_and_costates_are_the_multipliers():
+    sc, system, params, z0 = lunar()
+    problem = system.problem
+    lqr = ilqr(problem, z0, params)                     # exact LQR (one Riccati pass)
+    X, U, J = dense_qp(problem, z0, params)             # independent dense solve
+    assert abs(lqr.cost - J) / abs(J) < 1e-10
+    nlp = DemonstrationNLP(problem, **system.nlp_constraints())
+    res = nlp.solve(z0, params, nlp.cold_start(z0, params))
+    assert res.success and res.status == "Solve_Succeeded"
+    assert abs(res.objective - lqr.cost) / abs(lqr.cost) < 1e-8
+    assert abs(res.objective - J) / abs(J) < 1e-8
+    assert np.max(np.abs(res.Z - lqr.X)) < 1e-6 and np.max(np.abs(res.U - lqr.U)) < 1e-6
+    assert np.max(np.abs(res.Z - X)) < 1e-6 and np.max(np.abs(res.U - U)) < 1e-6
+    assert res.max_constraint_violation < 1e-9
+    # CasADi's λ_g (Lagrangian f + λᵀg) of F_t − z_{t+1} = 0 is ζ_{t+1}, of z_0 = z̄_0 is −ζ_0
+    scale = np.max(np.abs(lqr.costates))
+    assert np.max(np.abs(res.costates - lqr.costates)) < 1e-7 * scale
+    # so the primal+dual warm start from the LQR is already optimal
+    warm = nlp.solve(z0, params, nlp.start_from("warm_primal_dual", z0, params, lqr))
+    assert warm.success and warm.iterations <= 1
+
+
+def test_bounds_enforced_exactly_and_resolve_from_own_solution_is_cheap():
+    sc, system, params, z0 = lunar(bound=1.0)
+    problem = system.problem
+    lqr = ilqr(problem, z0, params)                     # unconstrained: it violates the bound
+    assert np.max(np.abs(lqr.U)) > 1.5
+    nlp = DemonstrationNLP(problem, **system.nlp_constraints())
+    results = {s: nlp.solve(z0, params, nlp.start_from(s, z0, params, lqr)) for s in
+               ("cold", "warm_primal", "warm_primal_dual")}
+    X, U, J = dense_qp(problem, z0, params, bounds=(-1.0, 1.0))
+    for r in results.values():
+        assert r.success and np.max(np.abs(r.U)) <= 1.0 + 1e-8
+        assert abs(r.objective - J) / J < 1e-8 and np.max(np.abs(r.U - U)) < 1e-5
+        assert r.objective > lqr.cost                   # the bound costs something
+    viol, where = nlp.violations(nlp.pack(lqr.X, lqr.U), nlp._params(z0, params))
+    assert viol > 0.5 and "human_ax" in where
+    for r in results.values():                          # re-solve from the NLP's own primal+dual
+        again = nlp.solve(z0, params, nlp.resolve_guess(r))
+        assert again.success and again.iterations <= 2
+        assert abs(again.objective - r.objective) <= 1e-9 * abs(r.objective)
+
+
+def tiny(stage_extra=None, path=None, bounds=None):
+    """A two-player double integrator with a point-estimate follower (for error messages)."""
+    sc = ScenarioBuilder("tiny", dt=0.1, horizon=5)
+    pos, vel = sc.state("position velocity")
+    goal, = sc.intent("goal")
+    u1, = sc.player("leader", "a")
+    u2, = sc.player("follower", "a", estimator=GradientMLE(step=0.1, initial=[0.0]))
+    sc.discrete_dynamics([pos + 0.1 * vel, vel + 0.1 * (u1 + u2)])
+    extra = 0 if stage_extra is None else stage_extra(pos)
+    sc.cost("leader", stage=(pos - goal) ** 2 + u1 ** 2 + extra, terminal=(pos - goal) ** 2)
+    sc.cost("follower", stage=(pos - goal) ** 2 + u2 ** 2)
+    if bounds is not None:
+        sc.control_bounds("leader", *bounds)
+    for name, expr, lo, hi in (path or []):
+        sc.path_constraint(name, expr(pos, vel, u1), lo, hi)
+    scenario = sc.build(x0=[0.0, 0.0], theta=[1.0])
+    system = BeliefSystem(scenario, 1.0, 1.0)
+    params = np.zeros((scenario.horizon, system.n_p))    # zero policies: valid data for the NLP
+    return system, params, system.z0()
+
+
+def solve_tiny(system, params, z0, **options):
+    nlp = DemonstrationNLP(system.problem, options=NLPOptions(**options), **system.nlp_constraints())
+    return nlp, nlp.solve(z0, params, nlp.cold_start(z0, params))
+
+
+def test_nan_in_scenario_expressions_is_named_before_ipopt():
+    system, params, z0 = tiny(stage_extra=lambda p: ca.sqrt(p - 1.0))   # √(−1) at p = 0
+    with pytest.raises(SolverError, match=r"stage cost c̄_t is nan at step t = 0 of the cold"):
+        solve_tiny(system, params, z0)
+    system, params, z0 = tiny(stage_extra=lambda p: ca.sqrt(p))         # √0: derivative inf
+    with pytest.raises(SolverError, match=r"derivative of the stage cost c̄_t with respect to "
+                                          r"position is not finite at step t = 0"):
+        solve_tiny(system, params, z0)
+    sc = ScenarioBuilder("tiny_log", dt=0.1, horizon=3)
+    p, = sc.state("position")
+    sc.intent("goal")
+    a, = sc.player("leader", "a")
+    b, = sc.player("follower", "a", estimator=GradientMLE(step=0.1, initial=[0.0]))
+    sc.discrete_dynamics([p + ca.log(p - 2.0) + a + b])
+    sc.cost("leader", stage=p ** 2 + a ** 2)
+    sc.cost("follower", stage=b ** 2)
+    system = BeliefSystem(sc.build(x0=[0.0], theta=[0.0]), 1.0, 0.0)
+    with pytest.raises(SolverError, match=r"dynamics F_t of 'position' is nan at step t = 0"):
+        solve_tiny(system, np.zeros((3, system.n_p)), system.z0())
+
+
+def test_infeasible_bounds_and_constraints_are_named():
+    system, params, z0 = tiny(path=[("lift", lambda p, v, u: u, 2.0, 1.0)])
+    with pytest.raises(SolverError, match="path constraint 'lift' has infeasible bounds"):
+        solve_tiny(system, params, z0)
+    with pytest.raises(SolverError, match="infeasible bounds on control 'leader_a'"):
+        DemonstrationNLP(system.problem, **dict(system.nlp_constraints(),
+                                                control_bounds=([1.0], [0.0])))
+    system, params, z0 = tiny(path=[("floor", lambda p, v, u: p, 0.5, np.inf)])
+    with pytest.raises(SolverError, match=r"'floor' does not depend on player 1's control and is "
+                                          r"violated by the fixed initial state"):
+        solve_tiny(system, params, z0)
+    # each feasible alone, infeasible together: Ipopt's verdict, translated
+    system, params, z0 = tiny(bounds=(-0.5, 0.5), path=[("push", lambda p, v, u: u, 1.0, np.inf)])
+    with pytest.raises(SolverError, match=r"Infeasible_Problem_Detected.*path constraint 'push'"):
+        solve_tiny(system, params, z0)
+
+
+def test_non_converged_nlp_is_never_reported_as_good():
+    system, params, z0 = tiny(stage_extra=lambda p: p ** 4)
+    with pytest.raises(SolverError, match="Maximum_Iterations_Exceeded"):
+        solve_tiny(system, params, z0, max_iterations=1)
+    nlp = DemonstrationNLP(system.problem, options=NLPOptions(max_iterations=1),
+                           **system.nlp_constraints())
+    res = nlp.solve(z0, params, nlp.cold_start(z0, params), raise_on_failure=False)
+    assert not res.success and "Maximum_Iterations_Exceeded" in res.message
+    # in a comparison a failed start is recorded as failed and never picked as the NLP optimum
+    cfg = load_config(REPO / "configs" / "h2_lunar_lander.yaml")
+    cfg.compare.nlp.max_iterations = 0       # the cold start needs one iteration, the warm none
+    cfg.compare.closed_loop = []
+    comp = run_comparison(cfg)
+    d = comparison_dict(comp)
+    assert d["nlp"]["cold"]["success"] is False and d["nlp"]["cold"]["relative_gap_to_ilq"] is None
+    assert d["best_start"] != "cold" and d["nlp"][d["best_start"]]["success"]
+    cfg.compare.starts = ["cold"]
+    with pytest.raises(SolverError, match="converged from no start"):
+        run_comparison(cfg)
+
+
+NONLINEAR = ["h4_furniture_theta_0.3.yaml", "h4_furniture_theta_1.1.yaml", "h3_platooning.yaml"]
+
+
+@pytest.mark.parametrize("config", NONLINEAR)
+def test_nonlinear_nlp_no_worse_than_ilqr_and_warm_start_helps(config):
+    path = REPO / "configs" / config
+    if not path.is_file():
+        pytest.skip(f"{config} not in the repository")
+    cfg = load_config(path)
+    cfg.compare.closed_loop = ["tvlqr"]
+    comp = run_comparison(cfg)
+    d = comparison_dict(comp)
+    J_ilq = d["ilq"]["objective"]
+    for s, r in d["nlp"].items():
+        assert r["success"], r["message"]
+        assert r["objective"] <= J_ilq + 1e-8 * abs(J_ilq), s       # an optimum, not a worse point
+        assert r["max_constraint_violation"] < 1e-8
+        # and it is a true local minimum of the NLP: the independent iLQR objective at the NLP's
+        # trajectory agrees with Ipopt's
+        res = comp.nlp[s]
+        assert np.isclose(comp.system.problem.costs(res.Z, res.U, comp.game.policy.flat())[0],
+                          res.objective, rtol=1e-12)
+    assert d["nlp"]["warm_primal_dual"]["iterations"] < d["nlp"]["cold"]["iterations"]
+    assert d["nlp"]["warm_primal"]["iterations"] < d["nlp"]["cold"]["iterations"]
+    # TV-LQR about the NLP plan, no noise, constant θ*: the closed loop reproduces the plan
+    run = comp.closed_loop["tvlqr"]
+    best = comp.nlp[comp.best]
+    assert np.max(np.abs(run.x - best.Z[:, :comp.scenario.n])) < 1e-8
+
+
+def test_receding_horizon_reproduces_the_plan_with_cheap_warm_resolves():
+    cfg = load_config(REPO / "configs" / "h2_lunar_lander.yaml")
+    sc, system, params, z0 = lunar(bound=1.0)     # the re-solves must keep the bound active
+    nlp = DemonstrationNLP(system.problem, **system.nlp_constraints())
+    plan = nlp.solve(z0, params, nlp.cold_start(z0, params))
+    rh = RecedingHorizon(system.problem, params, plan, **system.nlp_constraints())
+    game = solve_game(sc)
+    schedule = np.tile(sc.theta_true, (sc.horizon + 1, 1))
+    run = simulate("active", system, game.policy, schedule, teaching=rh)
+    # Bellman: without disturbances every re-solve continues the same plan
+    assert np.max(np.abs(run.x - plan.Z[:, :sc.n])) < 1e-6
+    assert np.max(np.abs(run.u[:, 0] - plan.U[:, 0])) < 1e-6
+    assert len(rh.solve_time_s) == sc.horizon and max(rh.iterations) <= 2
+    assert np.all(np.array(rh.solve_time_s) > 0) and np.all(run.action_time_s > 0)
+    # the TV-LQR law about the plan ignores the bound; it is the LQR at the plan
+    law = feedback_policy(system.problem, plan.Z, plan.U, params)
+    assert np.allclose(law(0, z0), plan.U[0])
+    assert cfg.compare.closed_loop == ["tvlqr", "receding"]
+
+
+def test_cli_compare_writes_json_and_plot(tmp_path, capsys):
+    cfg = tmp_path / "cmp.yaml"
+    cfg.write_text(f"scenario: lunar_lander\nrho1: 1.0\nrho2: 4.0\n"
+                   f"compare:\n  starts: [cold, warm_primal_dual]\n  closed_loop: [tvlqr]\n"
+                   f"  nlp: {{tolerance: 1.0e-10}}\n")
+    assert main(["compare", str(cfg), "--out", str(tmp_path / "out")]) == 0
+    d = json.loads((tmp_path / "out" / "comparison.json").read_text())
+    assert set(d["ilq"]) >= {"objective", "iterations", "time_s"}
+    assert set(d["nlp"]) == {"cold", "warm_primal_dual"}
+    for r in d["nlp"].values():
+        assert set(r) >= {"objective", "iterations", "time_s", "status", "max_constraint_violation"}
+    assert abs(d["relative_gap"]) < 1e-8 and d["max_trajectory_difference"] < 1e-6
+    assert (tmp_path / "out" / "comparison.png").stat().st_size > 10_000
+    out = capsys.readouterr().out
+    assert "NLP warm_primal_dual" in out and "relative gap" in out
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("scenario: lunar_lander\ncompare:\n  starts: [lukewarm]\n")
+    with pytest.raises(ConfigError, match=r"compare.starts.*'lukewarm'"):
+        load_config(bad)
+    assert main(["compare", str(bad)]) == 2
