@@ -15,6 +15,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import NullFormatter  # noqa: E402
 
 from .config import SweepConfig  # noqa: E402
 from .plots import COLORS  # noqa: E402
@@ -23,11 +24,12 @@ from .sweep import _cell, columns, group_key  # noqa: E402
 STYLE = {"active": "-", "passive": "--", "complete": ":"}
 
 
-def _group_values(values: list) -> tuple[list, dict]:
-    """Distinct group values in order and their x positions (numeric, else 0, 1, …)."""
+def _group_values(values: list) -> tuple[list, dict, bool]:
+    """Distinct group values in order, their x positions (the values if numeric, else 0, 1, …)
+    and whether they are numeric."""
     distinct = list(dict.fromkeys(values))
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in distinct)
-    return distinct, {v: (float(v) if numeric else float(k)) for k, v in enumerate(distinct)}
+    return distinct, {v: (float(v) if numeric else float(k)) for k, v in enumerate(distinct)}, numeric
 
 
 def plot_estimate_error(series, sweep: SweepConfig, path: Path) -> Path | None:
@@ -69,7 +71,8 @@ def plot_metrics(rows: list[dict], sweep: SweepConfig, path: Path) -> Path | Non
     panels = [c for c in cols if c.startswith(prefix)] + \
         [c for c in cols if c.startswith("steps_to_reach.")] + \
         (["path_deviation"] if "path_deviation" in cols else [])
-    distinct, xpos = _group_values([r.get(key, "") if key else "" for r in ok])
+    distinct, xpos, numeric = _group_values([r.get(key, "") if key else "" for r in ok])
+    log = numeric and len(distinct) > 2 and min(distinct) > 0 and max(distinct) / min(distinct) > 10
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
     for ax, col in zip(axes[0], panels):
         for model in dict.fromkeys(r["model"] for r in ok):
@@ -87,11 +90,12 @@ def plot_metrics(rows: list[dict], sweep: SweepConfig, path: Path) -> Path | Non
             ax.fill_between(xs, means - stds, means + stds, color=COLORS.get(model), alpha=0.2)
         ax.set_title(col, fontsize=9)
         ax.set_xlabel(key or "")
-        if all(isinstance(g, (int, float)) for g in distinct) and len(distinct) > 2 \
-                and min(distinct) > 0 and max(distinct) / min(distinct) > 10:
+        if log:
             ax.set_xscale("log")
-        if not all(isinstance(g, (int, float)) for g in distinct):
-            ax.set_xticks([xpos[g] for g in distinct], [str(g) for g in distinct], rotation=30)
+            ax.xaxis.set_minor_formatter(NullFormatter())
+        if log or not numeric:
+            ax.set_xticks([xpos[g] for g in distinct], [str(g) for g in distinct],
+                          rotation=0 if numeric else 30)
         ax.legend(fontsize=7)
     return _save(fig, path)
 
