@@ -5,22 +5,33 @@ problem (state z = (x, θ̂², …, θ̂ᴺ, θ*), one player) are :class:`ILQPr
 parameter vector (empty for the game; the uncertain players' policy data for the demonstration).
 
 Every map is built once as a CasADi Function and evaluated over the whole horizon in one call
-(``map`` for the LQ approximation and the costs, ``mapaccum`` for rollouts), so a solver iteration
-does not loop over time steps in Python.
+(``map`` for the LQ approximation and the costs, ``mapaccum`` for rollouts and for the backward
+pass), on the numpy arrays in place (no numpy ↔ DM conversion), so a solver iteration does not
+loop over time steps in Python. :meth:`ILQProblem.feedback_nash` fuses the LQ approximation and
+the Riccati recursion into one per-step SX Function (structural zeros of the Jacobians and
+Hessians are then never multiplied) mapped backwards over the horizon: only (X̄, Ū) go in and
+(P, α) come out. ``jit=True`` runs the same Functions as compiled C (cached on disk, see
+:mod:`.compiled`); the default needs no compiler.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
+from .compiled import Evaluator, contiguous
+from .riccati import check_gains, finalize, reverse_columns, riccati_step, value_symbols
 
-def _stack(blocks):
-    """Horizontally concatenate a list of matrices (CasADi data layout of stacked players)."""
-    return ca.horzcat(*blocks) if blocks else ca.SX(0, 0)
+
+class Gains(NamedTuple):
+    """Feedback-Nash gains of δuₜ = −Pₜ δxₜ − αₜ: P (T, m, n), α (T, m)."""
+
+    P: np.ndarray
+    alpha: np.ndarray
 
 
 @dataclass
@@ -28,7 +39,8 @@ class ILQProblem:
     """Dynamics f(x, u, p), stage costs cᵢ(x, u, p) and terminal costs φᵢ(x), i = 1..N.
 
     ``control_sizes`` partitions u into the players' controls (one entry for a single-player
-    problem). ``horizon`` is T: controls u_0..u_{T−1}, states x_0..x_T.
+    problem). ``horizon`` is T: controls u_0..u_{T−1}, states x_0..x_T. ``jit`` evaluates the
+    maps as compiled C code (a C compiler is needed once; results equal the default's).
     """
 
     x: ca.SX
@@ -40,7 +52,7 @@ class ILQProblem:
     control_sizes: list[int]
     horizon: int
     name: str = "problem"
-    _cache: dict = field(default_factory=dict, repr=False)
+    jit: bool = False
 
     @property
     def n(self) -> int:
@@ -58,7 +70,8 @@ class ILQProblem:
     def n_costs(self) -> int:
         return len(self.stage_costs)
 
-    # -- compiled maps -----------------------------------------------------------------------------
+
+    # -- one step as CasADi Functions (SX) ---------------------------------------------------------
     @cached_property
     def dynamics(self) -> ca.Function:
         return ca.Function(f"{self.name}_f", [self.x, self.u, self.p], [self.x_next])
@@ -71,44 +84,103 @@ class ILQProblem:
     def terminal(self) -> ca.Function:
         return ca.Function(f"{self.name}_cT", [self.x], [ca.vertcat(*self.terminal_costs)])
 
-    @cached_property
-    def _lq_step(self) -> ca.Function:
-        """(x, u, p) -> A, B, Q, l, R, r, S for all costs (players stacked horizontally)."""
+    def _lq_expressions(self):
+        """A = ∂f/∂x, B = ∂f/∂u and per cost Q, l, R, r, S (Hessian/gradient blocks in (x, u)),
+        as structurally sparse SX expressions of (x, u, p)."""
         x, u, n = self.x, self.u, self.n
         xu = ca.vertcat(x, u)
-        A, B = ca.jacobian(self.x_next, x), ca.jacobian(self.x_next, u)
         Q, l, R, r, S = [], [], [], [], []
         for c in self.stage_costs:
             H, g = ca.hessian(c, xu)
             Q.append(H[:n, :n]), l.append(g[:n]), R.append(H[n:, n:]), r.append(g[n:])
             S.append(H[n:, :n])
-        return ca.Function(f"{self.name}_lq", [x, u, self.p],
-                           [A, B, _stack(Q), _stack(l), _stack(R), _stack(r), _stack(S)])
+        return ca.jacobian(self.x_next, x), ca.jacobian(self.x_next, u), Q, l, R, r, S
+
+    def _terminal_expressions(self):
+        """Per terminal cost φᵢ: its Hessian and gradient in x."""
+        out = [ca.hessian(c, self.x) for c in self.terminal_costs]
+        return [H for H, _ in out], [g for _, g in out]
+
+    # -- horizon maps (MX over the SX steps), evaluated in place -----------------------------------
+    def _symbols(self):
+        T, n, m = self.horizon, self.n, self.m
+        return ca.MX.sym("X", n, T + 1), ca.MX.sym("U", m, T), ca.MX.sym("Pm", self.n_p, T)
 
     @cached_property
-    def _lq_terminal(self) -> ca.Function:
-        Q, l = [], []
-        for c in self.terminal_costs:
-            H, g = ca.hessian(c, self.x)
-            Q.append(H), l.append(g)
-        return ca.Function(f"{self.name}_lqT", [self.x], [_stack(Q), _stack(l)])
+    def _lq_eval(self) -> Evaluator:
+        """(X, U, Pm) → A, B, Q, l, R, r, S in the numpy layout of :meth:`lq_approximation`."""
+        T = self.horizon
+        A, B, Q, l, R, r, S = self._lq_expressions()
+        step = ca.Function("lq_step", [self.x, self.u, self.p],
+                           [ca.densify(A.T), ca.densify(B.T), _flat(Q), _cols(l), _flat(R), _cols(r),
+                            _flat(S)])
+        QT, lT = self._terminal_expressions()
+        term = ca.Function("lq_terminal", [self.x], [_flat(QT), _cols(lT)])
+        X, U, Pm = self._symbols()
+        A_, B_, Q_, l_, R_, r_, S_ = step.map(T)(X[:, :T], U, Pm)
+        QT_, lT_ = term(X[:, T])
+        f = ca.Function(f"{self.name}_lq", [X, U, Pm],
+                        [A_, B_, ca.horzcat(Q_, QT_), ca.horzcat(l_, lT_), R_, r_, S_])
+        return finalize(f, self.jit)
 
     @cached_property
-    def _rollout(self) -> ca.Function:
+    def _backward_eval(self) -> Evaluator:
+        """(X, U, Pm, ε) → (P, α): LQ approximation (+ε₀I on every Q, +ε₁I on each player's own
+        R block) and the Riccati step fused per t, mapped backwards from the terminal value."""
+        T, n, m, N = self.horizon, self.n, self.m, self.n_costs
+        sizes = tuple(self.control_sizes)
+        Z, zeta, Zl, zl = value_symbols(n, N)
+        eps = ca.SX.sym("eps", 2)
+        A, B, Q, l, R, r, S = self._lq_expressions()
+        Q = [q + eps[0] * ca.SX.eye(n) for q in Q]
+        R = [Ri + eps[1] * own_block(sizes, i) for i, Ri in enumerate(R)]
+        Zn, zn, P, alpha = riccati_step(Zl, zl, A, B, Q, l, R, r, S, sizes)
+        step = ca.Function("backward_step", [Z, zeta, self.x, self.u, self.p, eps],
+                           [ca.horzcat(*Zn), ca.horzcat(*zn), ca.densify(P.T), ca.densify(alpha)])
+        QT, lT = self._terminal_expressions()
+        term = ca.Function("value_terminal", [self.x, eps],
+                           [ca.horzcat(*[ca.densify(q + eps[0] * ca.SX.eye(n)) for q in QT]),
+                            _cols(lT)])
+        X, U, Pm = self._symbols()
+        e = ca.MX.sym("eps", 2)
+        ZT, zT = term(X[:, T], e)
+        _, _, Ps, alphas = step.mapaccum("backward", T, 2)(
+            ZT, zT, reverse_columns(X[:, :T], 1), reverse_columns(U, 1), reverse_columns(Pm, 1),
+            ca.repmat(e, 1, T))
+        f = ca.Function(f"{self.name}_backward", [X, U, Pm, e],
+                        [reverse_columns(Ps, m), reverse_columns(alphas, 1)])
+        return finalize(f, self.jit)
+
+    @cached_property
+    def _rollout_eval(self) -> Evaluator:
         """mapaccum over T of: u = u_ref − P (x − x_ref) − α;  x⁺ = f(x, u, p)."""
-        n, m = self.n, self.m
+        T, n, m = self.horizon, self.n, self.m
         x, u_ref, x_ref = ca.SX.sym("x", n), ca.SX.sym("u_ref", m), ca.SX.sym("x_ref", n)
-        P, alpha, p = ca.SX.sym("P", m, n), ca.SX.sym("alpha", m), ca.SX.sym("p", self.n_p)
-        u = u_ref - P @ (x - x_ref) - alpha
-        step = ca.Function("step", [x, u_ref, x_ref, P, alpha, p],
-                           [self.dynamics(x, u, p), u])
-        return step.mapaccum(f"{self.name}_rollout", self.horizon)
+        Pt, alpha, p = ca.SX.sym("P", n, m), ca.SX.sym("alpha", m), ca.SX.sym("p", self.n_p)
+        u = u_ref - Pt.T @ (x - x_ref) - alpha
+        step = ca.Function("rollout_step", [x, u_ref, x_ref, Pt, alpha, p],
+                           [ca.densify(self.dynamics(x, u, p)), u])
+        x0, X_ref = ca.MX.sym("x0", n), ca.MX.sym("X_ref", n, T)
+        _, U, Pm = self._symbols()
+        P, A = ca.MX.sym("P", n, T * m), ca.MX.sym("alpha", m, T)
+        f = ca.Function(f"{self.name}_rollout", [x0, U, X_ref, P, A, Pm],
+                        step.mapaccum("rollout", T)(x0, U, X_ref, P, A, Pm))
+        return finalize(f, self.jit)
 
     @cached_property
-    def _costs_map(self) -> ca.Function:
-        return self.stage.map(self.horizon)
+    def _costs_eval(self) -> Evaluator:
+        X, U, Pm = self._symbols()
+        c = ca.sum2(self.stage.map(self.horizon)(X[:, :-1], U, Pm)) + self.terminal(X[:, -1])
+        return finalize(ca.Function(f"{self.name}_costs", [X, U, Pm], [ca.densify(c)]), self.jit)
 
     # -- numeric evaluation over the horizon (numpy in, numpy out) ---------------------------------
+    def _check(self, X, U, Pm):
+        T, n, m = self.horizon, self.n, self.m
+        for what, a, shape in (("X", X, (T + 1, n)), ("U", U, (T, m)), ("Pm", Pm, (T, self.n_p))):
+            if np.shape(a) != shape:
+                raise ValueError(f"{self.name}: {what} has shape {np.shape(a)}, expected {shape}")
+        return contiguous(X), contiguous(U), contiguous(Pm)
+
     def lq_approximation(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray) -> dict:
         """Jacobians/Hessians along (X (T+1, n), U (T, m)) with parameters Pm (T, n_p).
 
@@ -116,27 +188,56 @@ class ILQProblem:
         r (T,N,m), S (T,N,m,n); index T of Q and l is the terminal cost.
         """
         T, n, m, N = self.horizon, self.n, self.m, self.n_costs
-        out = self._lq_step.map(T)(X[:T].T, U.T, Pm.T)
-        A, B, Q, l, R, r, S = (np.asarray(o) for o in out)
-        QT, lT = (np.asarray(o) for o in self._lq_terminal(X[T]))
-        Q = np.concatenate([Q.reshape(n, T, N, n).transpose(1, 2, 0, 3),
-                            QT.reshape(n, 1, N, n).transpose(1, 2, 0, 3)])
-        l = np.concatenate([l.reshape(n, T, N).transpose(1, 2, 0), lT.reshape(n, 1, N).transpose(1, 2, 0)])
-        return dict(A=A.reshape(n, T, n).transpose(1, 0, 2), B=B.reshape(n, T, m).transpose(1, 0, 2),
-                    Q=Q, l=l, R=R.reshape(m, T, N, m).transpose(1, 2, 0, 3),
-                    r=r.reshape(m, T, N).transpose(1, 2, 0), S=S.reshape(m, T, N, n).transpose(1, 2, 0, 3))
+        out = dict(A=np.empty((T, n, n)), B=np.empty((T, n, m)), Q=np.empty((T + 1, N, n, n)),
+                   l=np.empty((T + 1, N, n)), R=np.empty((T, N, m, m)), r=np.empty((T, N, m)),
+                   S=np.empty((T, N, m, n)))
+        self._lq_eval(self._check(X, U, Pm), list(out.values()))
+        return out
+
+    def feedback_nash(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray, state_regularization:
+                      float = 0.0, control_regularization: float = 0.0) -> Gains:
+        """Gains (P (T, m, n), α (T, m)) of the LQ game about (X, U) in one call: the same as
+        ``lq_feedback_nash`` of the ``lq_approximation`` with ε₀I added to every Q (t = 0..T) and
+        ε₁I to each player's own block of R."""
+        T, n, m = self.horizon, self.n, self.m
+        P, alpha = np.empty((T, m, n)), np.empty((T, m))
+        eps = np.array([state_regularization, control_regularization], float)
+        self._backward_eval([*self._check(X, U, Pm), eps], [P, alpha])
+        check_gains(P, alpha, f"{self.name}: ")
+        return Gains(P, alpha)
 
     def rollout(self, x0, U_ref, X_ref, P, alpha, Pm):
         """States (T+1, n) and controls (T, m) under u_t = u_ref_t − P_t (x_t − x_ref_t) − α_t."""
         T, n, m = self.horizon, self.n, self.m
-        Xs, Us = self._rollout(x0, U_ref.T, X_ref[:T].T, P.transpose(1, 0, 2).reshape(m, T * n),
-                               alpha.T, Pm.T)
-        return np.vstack([np.asarray(x0, float).reshape(1, n), np.asarray(Xs).T]), np.asarray(Us).T
+        X, U = np.empty((T + 1, n)), np.empty((T, m))
+        X[0] = x0
+        self._rollout_eval([X[0], contiguous(U_ref), contiguous(X_ref[:T]), contiguous(P),
+                            contiguous(alpha), contiguous(Pm)], [X[1:], U])
+        return X, U
 
     def costs(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray) -> np.ndarray:
         """Each cost's total Σ_t cᵢ(x_t, u_t, p_t) + φᵢ(x_T), shape (N,)."""
-        stage = np.asarray(self._costs_map(X[:-1].T, U.T, Pm.T)).sum(axis=1)
-        return stage + np.asarray(self.terminal(X[-1])).ravel()
+        out = np.empty(self.n_costs)
+        self._costs_eval(self._check(X, U, Pm), [out])
+        return out
 
     def zero_parameters(self) -> np.ndarray:
         return np.zeros((self.horizon, self.n_p))
+
+
+def _flat(Ms) -> ca.SX:
+    """Matrices Mᵢ (a × b) → b × (N·a) with blocks Mᵢᵀ: the numpy layout of a stack (N, a, b)."""
+    return ca.densify(ca.horzcat(*[M.T for M in Ms])) if Ms else ca.SX(0, 0)
+
+
+def _cols(vs) -> ca.SX:
+    """Vectors vᵢ → columns: the numpy layout of a stack (N, len(v))."""
+    return ca.densify(ca.horzcat(*vs)) if vs else ca.SX(0, 0)
+
+
+def own_block(sizes, i: int) -> ca.DM:
+    """The m × m selector of player i's own control block (identity there, zero elsewhere)."""
+    start = sum(sizes[:i])
+    d = np.zeros(sum(sizes))
+    d[start:start + sizes[i]] = 1.0
+    return ca.sparsify(ca.DM(np.diag(d)))

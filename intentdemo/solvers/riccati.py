@@ -12,8 +12,10 @@ and with F = A − BP, β = −Bα:
     Zᵢ ← Qᵢ + PᵀRᵢP − SᵢᵀP − PᵀSᵢ + FᵀZᵢF,
     ζᵢ ← lᵢ + PᵀRᵢα − Pᵀrᵢ − Sᵢᵀα + Fᵀ(ζᵢ + Zᵢβ).
 
-With one player this is the time-varying LQR. One backward step is an SX Function; the whole
-recursion is that step ``mapaccum``-ed over the horizon, built once per problem size.
+With one player this is the time-varying LQR. One backward step is an SX expression
+(:func:`riccati_step`); the recursion is that step ``mapaccum``-ed over the horizon, built once
+per problem size, and called on the numpy arrays in place (see :mod:`.compiled` for the data
+layout). ``jit=True`` runs the same Function as compiled C.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SolverError
+from .compiled import Evaluator, compile_function, contiguous
 
 
 @dataclass
@@ -37,71 +40,112 @@ class LQSolution:
     zeta: np.ndarray   # (T+1, N, n)
 
 
-@lru_cache(maxsize=64)
-def _riccati_step(n: int, sizes: tuple[int, ...]) -> ca.Function:
-    N, m = len(sizes), sum(sizes)
-    Z, zeta = ca.SX.sym("Z", n, N * n), ca.SX.sym("zeta", n, N)
-    A, B = ca.SX.sym("A", n, n), ca.SX.sym("B", n, m)
-    Q, l = ca.SX.sym("Q", n, N * n), ca.SX.sym("l", n, N)
-    R, r, S = ca.SX.sym("R", m, N * m), ca.SX.sym("r", m, N), ca.SX.sym("S", m, N * n)
-    rows_S, rows_Y = [], []
-    start = 0
-    blk = lambda M, i, w: M[:, i * w:(i + 1) * w]  # noqa: E731  (player i's block)
+def riccati_step(Z, zeta, A, B, Q, l, R, r, S, sizes):
+    """One backward step (SX): lists over players of Zᵢ, ζᵢ, Qᵢ, lᵢ, Rᵢ, rᵢ, Sᵢ → (Z⁻, ζ⁻, P, α).
+
+    Zᵢ and Rᵢ are symmetric. Products are ordered so that SX skips the structural zeros of A and
+    B: ZᵢF = ZᵢA − (ZᵢB)P, and FᵀZᵢF is formed from its upper triangle (:func:`gram`).
+    """
+    n = A.shape[0]
+    ZA, ZB = [z @ A for z in Z], [z @ B for z in Z]
+    rows_S, rows_Y, start = [], [], 0
     for i, mi in enumerate(sizes):
-        Zi, zi = blk(Z, i, n), zeta[:, i]
-        Huu = blk(R, i, m) + B.T @ Zi @ B
-        Hux = blk(S, i, n) + B.T @ Zi @ A
-        hu = r[:, i] + B.T @ zi
-        rows_S.append(Huu[start:start + mi, :])
-        rows_Y.append(ca.horzcat(Hux[start:start + mi, :], hu[start:start + mi]))
+        rows = slice(start, start + mi)
+        BZ = ZB[i][:, rows].T
+        rows_S.append(R[i][rows, :] + BZ @ B)
+        rows_Y.append(ca.horzcat(S[i][rows, :] + BZ @ A, r[i][rows] + B[:, rows].T @ zeta[i]))
         start += mi
     sol = ca.solve(ca.vertcat(*rows_S), ca.vertcat(*rows_Y))
     P, alpha = sol[:, :n], sol[:, n]
     F, beta = A - B @ P, -B @ alpha
     Z_new, zeta_new = [], []
-    for i in range(N):
-        Zi, zi, Ri, Si = blk(Z, i, n), zeta[:, i], blk(R, i, m), blk(S, i, n)
-        Zn = blk(Q, i, n) + P.T @ Ri @ P - Si.T @ P - P.T @ Si + F.T @ Zi @ F
-        Z_new.append(0.5 * (Zn + Zn.T))
-        zeta_new.append(l[:, i] + P.T @ Ri @ alpha - P.T @ r[:, i] - Si.T @ alpha
-                        + F.T @ (zi + Zi @ beta))
-    return ca.Function("riccati_step", [Z, zeta, A, B, Q, l, R, r, S],
-                       [ca.horzcat(*Z_new), ca.horzcat(*zeta_new), P, alpha],
-                       ["Z", "zeta", "A", "B", "Q", "l", "R", "r", "S"],
-                       ["Z_prev", "zeta_prev", "P", "alpha"])
+    for i in range(len(sizes)):
+        PS = P.T @ S[i]
+        Z_new.append(Q[i] + gram(P, R[i] @ P) - (PS + PS.T) + gram(F, ZA[i] - ZB[i] @ P))
+        zeta_new.append(l[i] + P.T @ (R[i] @ alpha - r[i]) - S[i].T @ alpha
+                        + F.T @ (zeta[i] + Z[i] @ beta))
+    return Z_new, zeta_new, P, alpha
+
+
+def gram(X, Y):
+    """XᵀY for a product known to be symmetric (Y = MX, M symmetric): the upper triangle is
+    computed and mirrored, which halves the work of FᵀZF and makes Z exactly symmetric."""
+    n = X.shape[1]
+    out = ca.SX(n, n)
+    for j in range(n):
+        for k in range(j, n):
+            out[j, k] = out[k, j] = ca.dot(X[:, j], Y[:, k])
+    return out
+
+
+def blocks(M, N: int, w: int, transpose: bool = True) -> list:
+    """Split an a × (N·w) matrix into N blocks (transposed: numpy C-order slices, see module doc)."""
+    return [M[:, i * w:(i + 1) * w].T if transpose else M[:, i * w:(i + 1) * w] for i in range(N)]
+
+
+def value_symbols(n: int, N: int):
+    """Symbols of the accumulated value (Z: n × N·n, ζ: n × N) and their per-player lists."""
+    Z, zeta = ca.SX.sym("Z", n, N * n), ca.SX.sym("zeta", n, N)
+    return Z, zeta, blocks(Z, N, n, transpose=False), [zeta[:, i] for i in range(N)]
+
+
+def reverse_columns(M: ca.MX, width: int) -> ca.MX:
+    """Reverse the order of the width-column blocks of M (time reversal for the backward pass)."""
+    k = M.shape[1] // width
+    idx = [b * width + c for b in reversed(range(k)) for c in range(width)]
+    return M[:, idx]
+
+
+def finalize(f: ca.Function, jit: bool) -> Evaluator:
+    """The in-place evaluator of ``f`` (compiled to C first when ``jit``)."""
+    return Evaluator(compile_function(f) if jit else f)
 
 
 @lru_cache(maxsize=64)
-def riccati_recursion(n: int, sizes: tuple[int, ...], horizon: int) -> ca.Function:
-    """The backward recursion over ``horizon`` steps as one CasADi Function (data in reverse time)."""
-    return _riccati_step(n, sizes).mapaccum("riccati", horizon, 2)
+def riccati_recursion(n: int, sizes: tuple[int, ...], horizon: int, jit: bool = False) -> Evaluator:
+    """The recursion as one Function on the numpy layout of ``lq_approximation``'s arrays:
+    (A, B, Q, l, R, r, S) → (P, α, Z_{0..T−1}, ζ_{0..T−1})."""
+    N, m, T = len(sizes), sum(sizes), horizon
+    Z, zeta, Zl, zl = value_symbols(n, N)
+    At, Bt = ca.SX.sym("A", n, n), ca.SX.sym("B", m, n)
+    Qt, l = ca.SX.sym("Q", n, N * n), ca.SX.sym("l", n, N)
+    Rt, r, St = ca.SX.sym("R", m, N * m), ca.SX.sym("r", m, N), ca.SX.sym("S", n, N * m)
+    Zn, zn, P, alpha = riccati_step(Zl, zl, At.T, Bt.T, blocks(Qt, N, n), [l[:, i] for i in range(N)],
+                                    blocks(Rt, N, m), [r[:, i] for i in range(N)],
+                                    blocks(St, N, m), sizes)
+    step = ca.Function("riccati_step", [Z, zeta, At, Bt, Qt, l, Rt, r, St],
+                       [ca.horzcat(*Zn), ca.horzcat(*zn), P.T, alpha])
+    acc = step.mapaccum("riccati_acc", T, 2)
+    A, B = ca.MX.sym("A", n, T * n), ca.MX.sym("B", m, T * n)
+    Q, lq = ca.MX.sym("Q", n, (T + 1) * N * n), ca.MX.sym("l", n, (T + 1) * N)
+    R, rq, S = ca.MX.sym("R", m, T * N * m), ca.MX.sym("r", m, T * N), ca.MX.sym("S", n, T * N * m)
+    Zs, zs, Ps, alphas = acc(Q[:, T * N * n:], lq[:, T * N:], reverse_columns(A, n),
+                             reverse_columns(B, n), reverse_columns(Q[:, :T * N * n], N * n),
+                             reverse_columns(lq[:, :T * N], N), reverse_columns(R, N * m),
+                             reverse_columns(rq, N), reverse_columns(S, N * m))
+    f = ca.Function(f"riccati_{n}_{'_'.join(map(str, sizes))}_{T}", [A, B, Q, lq, R, rq, S],
+                    [reverse_columns(Ps, m), reverse_columns(alphas, 1), reverse_columns(Zs, N * n),
+                     reverse_columns(zs, N)])
+    return finalize(f, jit)
 
 
-def _blocks(M: np.ndarray) -> np.ndarray:
-    """(T, N, a, b) → (a, T·N·b): CasADi's horizontal layout, time reversed (backward pass)."""
-    T, N, a, b = M.shape
-    return M[::-1].transpose(2, 0, 1, 3).reshape(a, T * N * b)
-
-
-def lq_feedback_nash(lq: dict, sizes: list[int]) -> LQSolution:
-    """Solve the LQ game (or LQR when len(sizes) == 1) given the arrays of ``lq_approximation``."""
-    A, B, Q, l, R, r, S = (lq[k] for k in ("A", "B", "Q", "l", "R", "r", "S"))
-    T, n, m = B.shape
-    N = len(sizes)
-    rec = riccati_recursion(n, tuple(sizes), T)
-    Zs, zetas, P, alpha = rec(
-        Q[T].transpose(1, 0, 2).reshape(n, N * n), l[T].T,
-        _blocks(A[:, None]), _blocks(B[:, None]), _blocks(Q[:T]),
-        l[:T][::-1].transpose(2, 0, 1).reshape(n, T * N), _blocks(R),
-        r[::-1].transpose(2, 0, 1).reshape(m, T * N), _blocks(S))
-    P = np.asarray(P).reshape(m, T, n).transpose(1, 0, 2)[::-1]
-    alpha = np.asarray(alpha).T[::-1]
+def check_gains(P: np.ndarray, alpha: np.ndarray, where: str = "") -> None:
+    """Raise a SolverError naming the first step t whose gains are not finite."""
     if not (np.all(np.isfinite(P)) and np.all(np.isfinite(alpha))):
         bad = int(np.argmax(~np.isfinite(P).all(axis=(1, 2)) | ~np.isfinite(alpha).all(axis=1)))
-        raise SolverError(f"the feedback-Nash Riccati recursion produced non-finite gains at step "
-                          f"t = {bad} (singular coupled matrix: a player's control Hessian "
+        raise SolverError(f"{where}the feedback-Nash Riccati recursion produced non-finite gains at "
+                          f"step t = {bad} (singular coupled matrix: a player's control Hessian "
                           "R + BᵀZB is not positive definite there)")
-    Z = np.asarray(Zs).reshape(n, T, N, n).transpose(1, 2, 0, 3)[::-1]
-    zeta = np.asarray(zetas).reshape(n, T, N).transpose(1, 2, 0)[::-1]
-    return LQSolution(np.ascontiguousarray(P), np.ascontiguousarray(alpha),
-                      np.concatenate([Z, Q[T][None]]), np.concatenate([zeta, l[T][None]]))
+
+
+def lq_feedback_nash(lq: dict, sizes: list[int], *, jit: bool = False) -> LQSolution:
+    """Solve the LQ game (or LQR when len(sizes) == 1) given the arrays of ``lq_approximation``."""
+    A, B, Q, l, R, r, S = (contiguous(lq[k]) for k in ("A", "B", "Q", "l", "R", "r", "S"))
+    T, n, m = B.shape
+    N = len(sizes)
+    P, alpha = np.empty((T, m, n)), np.empty((T, m))
+    Z, zeta = np.empty((T + 1, N, n, n)), np.empty((T + 1, N, n))
+    riccati_recursion(n, tuple(sizes), T, jit)([A, B, Q, l, R, r, S], [P, alpha, Z[:T], zeta[:T]])
+    check_gains(P, alpha)
+    Z[T], zeta[T] = Q[T], l[T]
+    return LQSolution(P, alpha, Z, zeta)

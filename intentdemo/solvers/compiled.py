@@ -1,0 +1,110 @@
+"""Calling CasADi Functions on numpy arrays in place, optionally as C code compiled once.
+
+* :class:`Evaluator` binds a Function's inputs and outputs to numpy memory (``Function.buffer``):
+  no numpy ↔ DM conversion (≈50 ns per number), about 2 µs of Python per argument. The arrays
+  must be float64, C-contiguous and of the Function's (dense) sizes: a numpy array (T, a, b) in
+  C order is the CasADi matrix b × (T·a) whose t-th block is the transpose of the numpy slice [t].
+* :func:`compile_function` generates C for a Function, compiles it with the C compiler
+  (``$CC``, default gcc) into a shared library cached on disk under
+  ``$INTENTDEMO_CACHE`` (default ``~/.cache/intentdemo``), keyed by a hash of the source and
+  flags, and loads it as an external Function: a second run does not recompile.
+
+Compilation is optional (``jit=True`` in the solvers); the default path needs no compiler and
+evaluates the same Functions in CasADi's virtual machine.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import platform
+import re
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ..errors import SolverError
+
+#: -O2 with the host's vector units: 1.2× faster than -O1 on the unicycle backward pass and as
+#: fast as -O3, which compiles slower. No fused multiply-adds (-ffp-contract=off) and no
+#: -ffast-math: the compiled code then rounds exactly like CasADi's virtual machine, so the fast
+#: path reproduces the default bit for bit even on path-sensitive solves (FMA would be 1.2× faster
+#: but its rounding differences grow to 1e-3 in the benchmark's loosely converged solve).
+FLAGS = ("-O2", "-march=native", "-ffp-contract=off", "-fPIC", "-shared")
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("INTENTDEMO_CACHE", Path.home() / ".cache" / "intentdemo"))
+
+
+def compile_function(f: ca.Function) -> ca.Function:
+    """``f`` as compiled C code (a CasADi external), built once and cached on disk."""
+    name = re.sub(r"\W", "_", f.name())
+    if name != f.name():
+        f = ca.Function(name, f.mx_in(), f.call(f.mx_in()), f.name_in(), f.name_out())
+    cc = os.environ.get("CC", "gcc")
+    cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    cg.add(f)
+    source = cg.dump()
+    key = hashlib.sha256("\0".join([source, cc, *FLAGS, ca.__version__, _host()]).encode())
+    key = key.hexdigest()[:20]
+    so = cache_dir() / f"{name}_{key}.so"
+    if not so.is_file():
+        if shutil.which(cc) is None:
+            raise SolverError(f"jit=True needs a C compiler: '{cc}' is not on PATH (set $CC, or "
+                              "use the default jit=False, which needs none)")
+        so.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=so.parent) as tmp:
+            c_file, tmp_so = Path(tmp) / f"{name}.c", Path(tmp) / so.name
+            c_file.write_text(source)
+            run = subprocess.run([cc, *FLAGS, str(c_file), "-o", str(tmp_so), "-lm"],
+                                 capture_output=True, text=True)
+            if run.returncode != 0:
+                raise SolverError(f"compiling {name} with {cc} failed:\n{run.stderr[-2000:]}")
+            os.replace(tmp_so, so)  # atomic: a concurrent run sees the old file or the new one
+    return ca.external(name, str(so))
+
+
+def _host() -> str:
+    """What -march=native compiles for: the machine and CPU model (so a shared cache is safe)."""
+    try:
+        cpu = next((line for line in Path("/proc/cpuinfo").read_text().splitlines()
+                    if line.startswith("model name")), "")
+    except OSError:
+        cpu = ""
+    return f"{platform.machine()} {cpu}"
+
+
+class Evaluator:
+    """``f`` evaluated on numpy arrays in place (inputs read, outputs written, no conversion)."""
+
+    def __init__(self, f: ca.Function):
+        self.function = f
+        self._buffer, self._eval = f.buffer()
+        self._n_in = [f.nnz_in(i) for i in range(f.n_in())]
+        self._n_out = [f.nnz_out(i) for i in range(f.n_out())]
+        for i in range(f.n_out()):
+            if not f.sparsity_out(i).is_dense():
+                raise ValueError(f"{f.name()}: output {f.name_out(i)} is not dense (densify it)")
+
+    def __call__(self, inputs, outputs) -> None:
+        for i, a in enumerate(inputs):
+            self._buffer.set_arg(i, memoryview(self._check(a, self._n_in[i], "input", i)))
+        for i, a in enumerate(outputs):
+            self._buffer.set_res(i, memoryview(self._check(a, self._n_out[i], "output", i)))
+        self._eval()
+
+    def _check(self, a: np.ndarray, size: int, what: str, i: int) -> np.ndarray:
+        if a.dtype != np.float64 or not a.flags.c_contiguous or a.size != size:
+            raise ValueError(f"{self.function.name()}: {what} {i} must be a C-contiguous float64 "
+                             f"array of {size} numbers, got {a.dtype} {a.shape}")
+        return a
+
+
+def contiguous(a) -> np.ndarray:
+    """``a`` as a C-contiguous float64 array (no copy when it already is one)."""
+    return np.ascontiguousarray(a, dtype=np.float64)
