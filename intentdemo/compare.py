@@ -63,7 +63,7 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
     kw = system.nlp_constraints()
     t0 = time.perf_counter()
     nlp = DemonstrationNLP(problem, options=cfg.compare.nlp, **kw)
-    nlp._solver(False), nlp._solver(True)
+    nlp.solver(False), nlp.solver(True)
     build = time.perf_counter() - t0
     results = {s: nlp.solve(z0, params, nlp.start_from(s, z0, params, ilq), raise_on_failure=False)
                for s in cfg.compare.starts}
@@ -72,7 +72,7 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
         raise SolverError(f"{where}: the NLP converged from no start: "
                           + "; ".join(r.message for r in results.values()))
     best = min(good, key=lambda s: good[s].objective)
-    ilq_violation, ilq_where = nlp.violations(nlp.pack(ilq.X, ilq.U), nlp._params(z0, params))
+    ilq_violation, ilq_where = nlp.violation(ilq.X, ilq.U, z0, params)
     other_bounds = [p for p in scenario.control_bounds if p != scenario.players[0].name]
     constraints = {
         "control_bounds": kw["control_bounds"] is not None,
@@ -87,7 +87,7 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
     if "tvlqr" in cfg.compare.closed_loop:
         runs["tvlqr"] = feedback_policy(problem, good[best].Z, good[best].U, params)
     if "receding" in cfg.compare.closed_loop:
-        comp.receding = RecedingHorizon(problem, params, good[best], options=cfg.compare.nlp, **kw)
+        comp.receding = RecedingHorizon(nlp, params, good[best])
         runs["receding"] = comp.receding
     for name, teaching in runs.items():
         comp.closed_loop[name] = simulate("active", system, game.policy, schedule, teaching=teaching,
@@ -145,8 +145,7 @@ def comparison_dict(c: Comparison) -> dict:
                         "action_time_max_s": float(np.max(run.action_time_s))}
     if c.receding is not None and "receding" in closed:
         closed["receding"].update(iterations=c.receding.iterations,
-                                  solve_time_s=c.receding.solve_time_s,
-                                  build_time_s=float(np.sum(c.receding.build_time_s)))
+                                  solve_time_s=c.receding.solve_time_s)
     return _finite({
         "scenario": c.scenario.name, "config_source": c.scenario.source, "horizon": c.scenario.horizon,
         "rho1": c.config.rho1, "rho2": c.config.rho2, "nz": c.system.nz,

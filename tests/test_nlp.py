@@ -99,7 +99,7 @@ def test_bounds_enforced_exactly_and_resolve_from_own_solution_is_cheap():
         assert r.success and np.max(np.abs(r.U)) <= 1.0 + 1e-8
         assert abs(r.objective - J) / J < 1e-8 and np.max(np.abs(r.U - U)) < 1e-5
         assert r.objective > lqr.cost                   # the bound costs something
-    viol, where = nlp.violations(nlp.pack(lqr.X, lqr.U), nlp._params(z0, params))
+    viol, where = nlp.violation(lqr.X, lqr.U, z0, params)
     assert viol > 0.5 and "human_ax" in where
     for r in results.values():                          # re-solve from the NLP's own primal+dual
         again = nlp.solve(z0, params, nlp.resolve_guess(r))
@@ -227,7 +227,7 @@ def test_receding_horizon_reproduces_the_plan_with_cheap_warm_resolves():
     sc, system, params, z0 = lunar(bound=1.0)     # the re-solves must keep the bound active
     nlp = DemonstrationNLP(system.problem, **system.nlp_constraints())
     plan = nlp.solve(z0, params, nlp.cold_start(z0, params))
-    rh = RecedingHorizon(system.problem, params, plan, **system.nlp_constraints())
+    rh = RecedingHorizon(nlp, params, plan)
     game = solve_game(sc)
     schedule = np.tile(sc.theta_true, (sc.horizon + 1, 1))
     run = simulate("active", system, game.policy, schedule, teaching=rh)
@@ -240,6 +240,24 @@ def test_receding_horizon_reproduces_the_plan_with_cheap_warm_resolves():
     law = feedback_policy(system.problem, plan.Z, plan.U, params)
     assert np.allclose(law(0, z0), plan.U[0])
     assert cfg.compare.closed_loop == ["tvlqr", "receding"]
+
+
+def test_receding_horizon_under_noise_equals_the_exact_lqr_law():
+    """LQ and unconstrained: the LQR law is optimal from every z, so re-solving the tail NLP from
+    each disturbed z must reproduce it step by step (same noise sequence)."""
+    sc, system, params, z0 = lunar()
+    lqr = ilqr(system.problem, z0, params)
+    nlp = DemonstrationNLP(system.problem, **system.nlp_constraints())
+    plan = nlp.solve(z0, params, nlp.start_from("warm_primal_dual", z0, params, lqr))
+    game = solve_game(sc)
+    schedule = np.tile(sc.theta_true, (sc.horizon + 1, 1))
+    schedule[20:] = 40.0                       # an unforeseen change of θ* as well
+    runs = [simulate("active", system, game.policy, schedule, teaching=law,
+                     noise_sigma=np.array([0.3, 0.3]), rng=np.random.default_rng(7))
+            for law in (lqr.policy, RecedingHorizon(nlp, params, plan))]
+    assert np.max(np.abs(runs[0].x - plan.Z[:, :sc.n])) > 1e-2   # the noise did act
+    assert np.max(np.abs(runs[0].x - runs[1].x)) < 1e-6
+    assert np.max(np.abs(runs[0].u - runs[1].u)) < 1e-6
 
 
 def test_cli_compare_writes_json_and_plot(tmp_path, capsys):

@@ -112,19 +112,18 @@ class NLPResult:
 
 
 class DemonstrationNLP:
-    """The multiple-shooting NLP over ``horizon`` steps (default the problem's T) of an ILQProblem.
+    """The multiple-shooting NLP over the horizon T of an ILQProblem.
 
     ``control_bounds`` = (lower, upper) on u¹ (arrays of length m, ±inf allowed);
     ``path_constraints`` = h(z, u¹; p) with bounds; ``z_names`` / ``u_names`` label messages.
     """
 
-    def __init__(self, problem: ILQProblem, *, horizon: int | None = None,
-                 control_bounds: tuple | None = None, path_constraints=(),
+    def __init__(self, problem: ILQProblem, *, control_bounds: tuple | None = None, path_constraints=(),
                  z_names=None, u_names=None, options: NLPOptions | None = None):
         if problem.n_costs != 1:
             raise SolverError(f"{problem.name}: the NLP solves single-player problems (one cost)")
         self.problem, self.options = problem, options or NLPOptions()
-        self.H = problem.horizon if horizon is None else int(horizon)
+        self.H = problem.horizon
         nz, m = problem.n, problem.m
         self.nz, self.m = nz, m
         self.z_names = list(z_names) if z_names is not None else [f"z[{i}]" for i in range(nz)]
@@ -135,6 +134,7 @@ class DemonstrationNLP:
             (np.asarray(control_bounds[0], float).ravel(), np.asarray(control_bounds[1], float).ravel())
         self.u_lower, self.u_upper = lo, hi
         self._check_bounds()
+        self._solvers: dict[bool, ca.Function] = {}
 
     # -- layout --------------------------------------------------------------------------------
     @property
@@ -161,7 +161,8 @@ class DemonstrationNLP:
         dyn = lam_g[self.nz:].reshape(self.H, self.nz + self.nh)[:, :self.nz]
         return np.vstack([-lam_g[:self.nz], dyn])
 
-    def _params(self, z0, params) -> np.ndarray:
+    def parameters(self, z0, params) -> np.ndarray:
+        """The Ipopt parameter vector (z̄_0, p_0, …, p_{H−1})."""
         params = np.asarray(params, float).reshape(-1, self.problem.n_p)
         if params.shape[0] != self.H:
             raise SolverError(f"{self.problem.name}: the NLP over {self.H} steps needs {self.H} rows "
@@ -200,8 +201,9 @@ class DemonstrationNLP:
         s = self._symbols
         return ca.Function("nlp_eval", [s["x"], s["p"]], [s["f"], s["g"]]).expand()
 
-    @cached_property
-    def _bounds(self):
+    def _bounds(self, from_step: int = 0, w0=None):
+        """lbx, ubx, lbg, ubg; with ``from_step`` k > 0 the knots t < k and z_k are fixed at w0
+        and the initial-condition, dynamics and path rows of t < k are relaxed to (−∞, ∞)."""
         nz, H = self.nz, self.H
         inf = np.full(nz, np.inf)
         lbx = np.concatenate([np.tile(np.concatenate([-inf, self.u_lower]), H), -inf])
@@ -210,11 +212,17 @@ class DemonstrationNLP:
         h_hi = np.array([c.upper for c in self.constraints])
         lbg = np.concatenate([np.zeros(nz), np.tile(np.concatenate([np.zeros(nz), h_lo]), H)])
         ubg = np.concatenate([np.zeros(nz), np.tile(np.concatenate([np.zeros(nz), h_hi]), H)])
+        if from_step > 0:
+            fixed = (nz + self.m) * from_step + nz
+            lbx[:fixed] = ubx[:fixed] = w0[:fixed]
+            relaxed = nz + (nz + self.nh) * from_step
+            lbg[:relaxed], ubg[:relaxed] = -np.inf, np.inf
         return lbx, ubx, lbg, ubg
 
-    def _solver(self, warm: bool) -> ca.Function:
-        key = "_solver_warm" if warm else "_solver_default"
-        if key not in self.__dict__:
+    def solver(self, warm: bool) -> ca.Function:
+        """The Ipopt instance with default initialisation, or with the primal+dual warm-start
+        options (built on first use: expanded to SX, exact Hessian of the Lagrangian)."""
+        if warm not in self._solvers:
             o = self.options
             ipopt = {"tol": o.tolerance, "constr_viol_tol": o.constraint_tolerance,
                      "max_iter": o.max_iterations, "print_level": o.print_level, "sb": "yes",
@@ -226,10 +234,10 @@ class DemonstrationNLP:
                               "warm_start_slack_bound_push": o.warm_bound_push,
                               "warm_start_slack_bound_frac": o.warm_bound_push,
                               "warm_start_mult_bound_push": o.warm_mult_bound_push})
-            self.__dict__[key] = ca.nlpsol(f"{self.problem.name}_nlp", "ipopt", self._symbols,
-                                           {"expand": True, "print_time": False,
-                                            "record_time": True, "ipopt": ipopt})
-        return self.__dict__[key]
+            self._solvers[warm] = ca.nlpsol(f"{self.problem.name}_nlp", "ipopt", self._symbols,
+                                            {"expand": True, "print_time": False,
+                                             "record_time": True, "ipopt": ipopt})
+        return self._solvers[warm]
 
     # -- starts ----------------------------------------------------------------------------------
     @cached_property
@@ -339,9 +347,13 @@ class DemonstrationNLP:
                                   f"on player 1's control and is violated by the fixed initial state "
                                   f"z_0 at t = 0 (h = {h0:.6g}, bounds [{c_.lower}, {c_.upper}])")
 
-    def violations(self, w, par) -> tuple[float, str]:
-        """Largest violation of any constraint or bound at w, and which one (with its step)."""
-        lbx, ubx, lbg, ubg = self._bounds
+    def violation(self, Z, U, z0, params) -> tuple[float, str]:
+        """Largest violation of any constraint or bound at (Z, U), and which one (with its step)."""
+        return self._violation(self.pack(np.asarray(Z, float), np.asarray(U, float)),
+                               self.parameters(z0, params))
+
+    def _violation(self, w, par, bounds=None) -> tuple[float, str]:
+        lbx, ubx, lbg, ubg = bounds or self._bounds()
         g = np.asarray(self._eval(w, par)[1]).ravel()
         vg = np.maximum(lbg - g, g - ubg)
         vx = np.maximum(lbx - w, w - ubx)
@@ -359,30 +371,38 @@ class DemonstrationNLP:
         return float(vx[kx]), f"the bound on control '{self.u_names[r - self.nz]}' at step t = {t}"
 
     # -- solve -----------------------------------------------------------------------------------
-    def solve(self, z0, params, guess: InitialGuess, *, raise_on_failure: bool = True) -> NLPResult:
-        """Solve from ``guess``; Ipopt's failure statuses raise SolverError (or are returned)."""
+    def solve(self, z0, params, guess: InitialGuess, *, raise_on_failure: bool = True,
+              from_step: int = 0) -> NLPResult:
+        """Solve from ``guess``; Ipopt's failure statuses raise SolverError (or are returned).
+
+        ``from_step`` = k > 0 solves the tail problem from z_k = ``z0`` (the guess's knots before
+        k are kept fixed; they only add a constant to the objective)."""
         Z0, U0 = np.array(guess.Z, float), np.array(guess.U, float)
         if Z0.shape != (self.H + 1, self.nz) or U0.shape != (self.H, self.m):
             raise SolverError(f"{self.problem.name}: the {guess.start} initial guess has shapes "
                               f"{Z0.shape}, {U0.shape}; expected {(self.H + 1, self.nz)}, "
                               f"{(self.H, self.m)}")
-        par = self._params(z0, params)
+        par = self.parameters(z0, params)
         if not np.all(np.isfinite(par)):
             raise SolverError(f"{self.problem.name}: the initial state z̄_0 or the policy data p_t "
                               "given to the NLP contain non-finite numbers")
         self.check_point(Z0, U0, params, f"{guess.start} initial guess")
         warm = guess.lam_g is not None
-        lbx, ubx, lbg, ubg = self._bounds
-        args = dict(x0=self.pack(Z0, U0), p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        if from_step > 0:
+            Z0[from_step] = np.asarray(z0, float).ravel()
+        w0 = self.pack(Z0, U0)
+        bounds = self._bounds(from_step, w0)
+        lbx, ubx, lbg, ubg = bounds
+        args = dict(x0=w0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         if warm:
             args.update(lam_g0=guess.lam_g, lam_x0=np.zeros(self.n_w) if guess.lam_x is None
                         else guess.lam_x)
-        solver = self._solver(warm)
+        solver = self.solver(warm)
         sol = solver(**args)
         st = solver.stats()
         w = np.asarray(sol["x"]).ravel()
         Z, U = self.unpack(w)
-        viol, where = self.violations(w, par)
+        viol, where = self._violation(w, par, bounds)
         its = st.get("iterations", {})
         kkt = {"primal_infeasibility": float(its["inf_pr"][-1]) if its.get("inf_pr") else np.nan,
                "dual_infeasibility": float(its["inf_du"][-1]) if its.get("inf_du") else np.nan}
@@ -421,51 +441,31 @@ def feedback_policy(problem: ILQProblem, Z: np.ndarray, U: np.ndarray, params: n
 
 
 class RecedingHorizon:
-    """Teaching law u¹_t(z) by shrinking-horizon re-solves of the NLP from (t, z) to T.
+    """Teaching law u¹_t(z) by re-solving the NLP from (t, z) to T at every step.
 
-    Step t solves over t..T−1 with p_t.. p_{T−1}, warm-started (primal and dual) from the previous
-    solution shifted by one step, with z_t replaced by the measured z. One NLP per remaining
-    horizon is built on first use (build time kept apart from the solve time).
+    Step t solves the tail problem over t..T−1 (with p_t..p_{T−1}) in the same Ipopt instance:
+    the knots before t are fixed and their constraints relaxed (see :meth:`DemonstrationNLP.solve`),
+    and the start is the previous solution (primal and dual) with z_t replaced by the measured z.
     """
 
-    def __init__(self, problem: ILQProblem, params: np.ndarray, plan: NLPResult, *,
-                 control_bounds=None, path_constraints=(), z_names=None, u_names=None,
-                 options: NLPOptions | None = None):
-        self.problem, self.params, self.previous = problem, np.asarray(params, float), plan
-        self._kw = dict(control_bounds=control_bounds, path_constraints=path_constraints,
-                        z_names=z_names, u_names=u_names, options=options)
-        self._nlps: dict[int, DemonstrationNLP] = {}
-        self.solve_time_s, self.build_time_s, self.iterations = [], [], []
-
-    def nlp(self, horizon: int) -> DemonstrationNLP:
-        if horizon not in self._nlps:
-            self._nlps[horizon] = DemonstrationNLP(self.problem, horizon=horizon, **self._kw)
-        return self._nlps[horizon]
+    def __init__(self, nlp: DemonstrationNLP, params: np.ndarray, plan: NLPResult):
+        self.nlp, self.params, self.previous = nlp, np.asarray(params, float), plan
+        self.solve_time_s: list[float] = []
+        self.iterations: list[int] = []
 
     def __call__(self, t: int, z: np.ndarray) -> np.ndarray:
-        H = self.problem.horizon - t
-        t0 = time.perf_counter()
-        nlp = self.nlp(H)
-        nlp._solver(True)
-        self.build_time_s.append(time.perf_counter() - t0)
-        prev = self.previous
-        shift = prev.U.shape[0] - H      # 1 after a step, 0 at the first call
-        Z, U = prev.Z[shift:].copy(), prev.U[shift:].copy()
-        Z[0] = z
-        guess = InitialGuess("receding", Z, U, self._shift_duals(prev, shift, nlp),
-                             prev.lam_x[(nlp.nz + nlp.m) * shift:].copy())
+        prev, nz = self.previous, self.nlp.nz
+        Z = prev.Z.copy()
+        Z[t] = z
+        lam_g = prev.lam_g.copy()
+        if t > 0:                                    # multipliers of the relaxed rows
+            lam_g[:nz + t * (nz + self.nlp.nh)] = 0.0
+        guess = InitialGuess("receding", Z, prev.U.copy(), lam_g, prev.lam_x.copy())
         try:
-            res = nlp.solve(z, self.params[t:], guess)
+            res = self.nlp.solve(z, self.params, guess, from_step=t)
         except SolverError as exc:
             raise SolverError(f"receding horizon, step t = {t}: {exc}") from None
         self.solve_time_s.append(res.time_s)
         self.iterations.append(res.iterations)
         self.previous = res
-        return res.U[0]
-
-    @staticmethod
-    def _shift_duals(prev: NLPResult, shift: int, nlp: DemonstrationNLP) -> np.ndarray:
-        nz, nh, H = nlp.nz, nlp.nh, nlp.H
-        blocks = prev.lam_g[nz:].reshape(-1, nz + nh)[shift:]
-        zeta0 = prev.costates[shift]
-        return np.concatenate([-zeta0, blocks[:H].ravel()])
+        return res.U[t]
