@@ -23,7 +23,7 @@ def _summary(res) -> str:
     names = [p.name for p in res.scenario.players]
     uncertain = [p.name for p in res.scenario.players if p.uncertain]
     head = f"{'model':<10}" + "".join(f"{'cost ' + n:>18}" for n in names) \
-        + "".join(f"{'steps→θ* ' + n:>22}" for n in uncertain) + f"{'action [ms]':>13}"
+        + "".join(f"{'steps→θ* ' + n:>22}" for n in uncertain) + f"{'action median/p99 [ms]':>24}"
     lines = [f"scenario {res.scenario.name}: T = {res.scenario.horizon}, ρ1 = {res.config.rho1}, "
              f"ρ2 = {res.config.rho2}; game {res.timing['game_solve_s'] * 1e3:.1f} ms, "
              f"demonstration {res.timing['demonstration_solve_s'] * 1e3:.1f} ms, "
@@ -33,7 +33,8 @@ def _summary(res) -> str:
         for n in uncertain:
             steps = ",".join("-" if s is None else str(s) for s in m["estimates"][n]["steps_to_reach"])
             row += f"{steps:>22}"
-        lines.append(row + f"{m['action_time_median_s'] * 1e3:>13.4f}")
+        timing = f"{m['action_time_median_s'] * 1e3:.4f}/{m['action_time_p99_s'] * 1e3:.4f}"
+        lines.append(row + f"{timing:>24}")
     return "\n".join(lines)
 
 
