@@ -4,8 +4,22 @@
 law in x̃: πⁱ_t(x; θ) = ūⁱ_t − Pⁱ_t (x̃ − x̃̄_t), and ∂πⁱ/∂θ = −Pⁱ_t[:, θ] is read off the gains.
 For an LQ game (linear f, costs quadratic in (x, u, θ)) this is exact for every x and θ: one
 Riccati pass solves the game "for all intents". For a nonlinear game it is iLQGames' local
-equilibrium at the nominal θ̄, and the policy at another θ is its first-order expansion around
-(x̃̄_t, ū_t): exact in θ only where the converged game's gains do not depend on θ.
+equilibrium at the nominal θ̄, and the policy at another θ is the first-order expansion
+πⁱ_t(x; θ̂) = ūⁱ_t − Pⁱ_t (x̃ − x̃̄_t) around (x̃̄_t, ū_t), the paper's (and the authors' code's)
+construction. Where that expansion is exact, and where not (tests/test_ilqgames.py):
+
+* exact for every x and θ: LQ games — the gains do not depend on the nominal;
+* exact to first order (−P_θ = the derivative of the re-solved equilibrium law at x̄_t): games
+  with linear dynamics in which no player's first-order conditions involve another player's
+  nominal-dependent gain, e.g. non-quadratic costs where player 1's problem does not depend on
+  the others (a one-player problem, iLQR);
+* not exact, even to first order: nonlinear dynamics (the LQ step uses the Jacobians of f, not
+  its curvature weighted by the costates) and non-quadratic costs coupled through the others'
+  feedback gains (those gains enter each player's conditions and change with the nominal). Then
+  −P_θ is the θ-gain of the local LQ game, not ∂π/∂θ of the nonlinear equilibrium: on the
+  furniture game the finite-difference derivative of the re-solved law differs from it by up to
+  68 % (θ* = 1.1) and 27 % (θ* = 0.3) of max |P_θ|, with the same sign at every step;
+* beyond first order the expansion's error is O(|θ̂ − θ̄|²) in every case but the LQ one.
 """
 
 from __future__ import annotations

@@ -4,16 +4,23 @@ Each iteration: LQ approximation along the nominal (exact Jacobians of the discr
 simulator runs, exact cost Hessians with their cross terms, optional +εI regularisation of Q and
 of each player's own control block), the coupled Riccati recursion, and a rollout of
 u = ū − P(x − x̄) − ε α. The step ε starts at ``initial_step`` and is multiplied by
-``step_decrease`` until the rollout is finite and stays within ``trust_region`` (L∞ change of
-the state at every knot). Stopping criteria, in this order:
+``step_decrease`` until the rollout is finite, stays within ``trust_region`` (L∞ change of
+the state at every knot) and its LQ game is solvable (the reference C++ solver's rule). With
+``adaptive_step`` the first ε of later iterations is also cut by ``step_decrease`` after every
+iteration that did not contract (its full-step change did not drop below the previous one):
+full steps where the fixed-point iteration contracts, damping where it cycles (as it can on
+non-convex games, e.g. platooning's collision penalty). The LQ game of an accepted candidate is
+the next iteration's. Stopping criteria, in this order:
 
-* converged — the accepted step changed no state by more than ``tolerance`` (L∞ over all knots);
-* line search failed — no step in ``max_backtracking`` halvings was acceptable (nominal kept);
+* converged — the accepted step's state change (L∞ over all knots), scaled to a full step
+  (× initial_step / ε), is below ``tolerance``: a cut step does not fake convergence;
+* line search failed — no step in ``max_backtracking`` reductions was acceptable (nominal kept);
 * iteration limit — ``max_iterations`` reached.
 
-For an LQ game the first iteration lands on the exact feedback Nash equilibrium and the second
-confirms it (its step is zero). The returned policy is u = ū − P(x − x̄) about the final nominal,
-whose rollout from x₀ reproduces that nominal exactly.
+``ILQGamesResult.reason`` says in words why the solver stopped. For an LQ game the first
+iteration lands on the exact feedback Nash equilibrium and the second confirms it (its step is
+zero). The returned policy is u = ū − P(x − x̄) with the gains of the LQ game at the final
+nominal, whose rollout from x₀ reproduces that nominal exactly.
 """
 
 from __future__ import annotations
@@ -26,7 +33,6 @@ import numpy as np
 from ..errors import SolverError
 from ..policy import AffinePolicy
 from .problem import ILQProblem
-from .riccati import lq_feedback_nash
 
 
 @dataclass
@@ -34,11 +40,12 @@ class ILQGamesOptions:
     """Solver settings (every field is a YAML key under ``solver.game``)."""
 
     max_iterations: int = 100          #: iteration limit
-    tolerance: float = 1e-6            #: converged when max_t ‖x_t − x̄_t‖∞ < tolerance
+    tolerance: float = 1e-6            #: converged when a full step moves no state more than this
     initial_step: float = 1.0          #: first feed-forward scale ε of each line search
     step_decrease: float = 0.5         #: ε ← step_decrease·ε on a rejected step
     max_backtracking: int = 30         #: rejected steps allowed per iteration
     trust_region: float = float("inf") #: reject a step if a state moves more than this (L∞)
+    adaptive_step: bool = False        #: cap ε after a non-contracting iteration (see module doc)
     state_regularization: float = 0.0  #: εI added to every player's Q (non-convex costs)
     control_regularization: float = 0.0  #: εI added to every player's own R block
     verbose: bool = False              #: print one line per iteration
@@ -51,26 +58,11 @@ class ILQGamesResult:
     U: np.ndarray
     costs: np.ndarray
     converged: bool
-    status: str
+    status: str                        #: 'converged' | 'line search failed' | 'iteration limit'
     iterations: int
     time_s: float
     history: list = field(default_factory=list)
-
-
-def regularize(lq: dict, sizes: list[int], state_reg: float, control_reg: float) -> dict:
-    """Add εI to each cost's Q (all t) and to each player's own control block of R."""
-    if state_reg == 0 and control_reg == 0:
-        return lq
-    lq = dict(lq)
-    n = lq["Q"].shape[-1]
-    lq["Q"] = lq["Q"] + state_reg * np.eye(n)
-    R = lq["R"].copy()
-    start = 0
-    for i, mi in enumerate(sizes):
-        R[:, i, start:start + mi, start:start + mi] += control_reg * np.eye(mi)
-        start += mi
-    lq["R"] = R
-    return lq
+    reason: str = ""                   #: why the solver stopped, with the numbers
 
 
 def ilqgames(problem: ILQProblem, x0: np.ndarray, options: ILQGamesOptions | None = None, *,
@@ -84,7 +76,6 @@ def ilqgames(problem: ILQProblem, x0: np.ndarray, options: ILQGamesOptions | Non
     """
     opt = options or ILQGamesOptions()
     T, n, m = problem.horizon, problem.n, problem.m
-    sizes = problem.control_sizes
     Pm = problem.zero_parameters() if params is None else params
     lin = linearization or problem
     t0 = time.perf_counter()
@@ -93,31 +84,50 @@ def ilqgames(problem: ILQProblem, x0: np.ndarray, options: ILQGamesOptions | Non
     X, U = problem.rollout(x0, U, np.zeros((T + 1, n)), zeros_P, np.zeros((T, m)), Pm)
     if not np.all(np.isfinite(X)):
         raise SolverError(f"{problem.name}: the initial rollout is not finite")
-    history, status, converged, P = [], "iteration limit", False, zeros_P
-    it = 0
+
+    def lq_game(X, U):  # LQ approximation + regularisation + Riccati in one compiled call
+        return lin.feedback_nash(X, U, Pm, opt.state_regularization, opt.control_regularization)
+
+    sol = lq_game(X, U)
+    history, status, converged, reason = [], "iteration limit", False, ""
+    it, cap, full_change = 0, opt.initial_step, np.inf
     for it in range(1, opt.max_iterations + 1):
-        lq = regularize(lin.lq_approximation(X, U, Pm), sizes, opt.state_regularization,
-                        opt.control_regularization)
-        sol = lq_feedback_nash(lq, sizes)
-        step = opt.initial_step
+        step, sol_n = cap, None
         for _ in range(opt.max_backtracking + 1):
             Xn, Un = problem.rollout(x0, U, X, sol.P, step * sol.alpha, Pm)
             change = np.max(np.abs(Xn - X)) if np.all(np.isfinite(Xn)) else np.inf
             if change <= opt.trust_region:
-                break
+                try:
+                    sol_n = lq_game(Xn, Un)
+                    break
+                except SolverError:      # the LQ game at the candidate is singular: reject it
+                    sol_n = None
             step *= opt.step_decrease
-        else:
+        if sol_n is None:
             status = "line search failed"
+            reason = (f"line search failed at iteration {it}: no step down to "
+                      f"{step / opt.step_decrease:.2e} kept the rollout finite, within the trust "
+                      f"region ({opt.trust_region}) and its LQ game solvable (nominal kept)")
             break
-        X, U, P = Xn, Un, sol.P
+        X, U, sol = Xn, Un, sol_n
+        last, full_change = full_change, change * opt.initial_step / step  # ≈ a full step's change
+        if opt.adaptive_step and full_change >= last:   # not contracting (e.g. cycling): damp
+            cap *= opt.step_decrease
         costs = problem.costs(X, U, Pm)
         history.append(dict(iteration=it, step=step, change=float(change), costs=costs.tolist()))
         if opt.verbose:
             print(f"  iLQGames {it:3d}  step {step:8.4f}  change {change:10.3e}  costs "
                   + " ".join(f"{c:12.5f}" for c in costs))
-        if change < opt.tolerance:
+        if full_change < opt.tolerance:
             status, converged = "converged", True
+            reason = (f"converged at iteration {it}: step {step:.3g} moved no state by more than "
+                      f"{change:.2e} (≈ {full_change:.2e} for a full step < tolerance "
+                      f"{opt.tolerance:g})")
             break
-    return ILQGamesResult(AffinePolicy(X[:T].copy(), U.copy(), P.copy()), X, U,
+    if status == "iteration limit":
+        reason = (f"iteration limit {opt.max_iterations} reached (last step {step:.3g} changed the "
+                  f"state by {change:.2e}, ≈ {full_change:.2e} for a full step; tolerance "
+                  f"{opt.tolerance:g})")
+    return ILQGamesResult(AffinePolicy(X[:T].copy(), U.copy(), sol.P.copy()), X, U,
                           problem.costs(X, U, Pm), converged, status, it,
-                          time.perf_counter() - t0, history)
+                          time.perf_counter() - t0, history, reason)
