@@ -45,7 +45,7 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentRe
     t_game = time.perf_counter() - t0
     if not game.result.converged:
         raise SolverError(f"{where}: the complete-information game did not converge "
-                          f"({game.result.status} after {game.result.iterations} iterations)")
+                          f"({game.result.reason})")
     demo, t_demo = None, 0.0
     if "active" in cfg.models:
         t0 = time.perf_counter()
@@ -54,7 +54,7 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentRe
         t_demo = time.perf_counter() - t0
         if not demo.converged:
             raise SolverError(f"{where}: player 1's demonstration problem did not converge "
-                              f"({demo.status} after {demo.iterations} iterations)")
+                              f"({demo.reason})")
     runs = {}
     for model in cfg.models:
         runs[model] = simulate(model, system, game.policy, schedule,

@@ -54,6 +54,7 @@ class ILQRResult:
     time_s: float
     costates: np.ndarray  # (T+1, n): ∇V_t at the nominal
     history: list = field(default_factory=list)
+    reason: str = ""      # why the solver stopped, with the numbers
 
 
 def ilqr(problem: ILQProblem, x0: np.ndarray, params: np.ndarray,
@@ -71,6 +72,7 @@ def ilqr(problem: ILQProblem, x0: np.ndarray, params: np.ndarray,
     if not np.isfinite(J):
         raise SolverError(f"{problem.name}: the cost of the initial rollout is not finite")
     mu, history, status, converged = opt.regularization, [], "iteration limit", False
+    reason = f"iteration limit {opt.max_iterations} reached"
     sol, it = None, 0
     for it in range(1, opt.max_iterations + 1):
         lq = problem.lq_approximation(X, U, params)
@@ -84,6 +86,8 @@ def ilqr(problem: ILQProblem, x0: np.ndarray, params: np.ndarray,
             if sol is not None:
                 if np.max(np.abs(sol.alpha)) < opt.step_tolerance:
                     status, converged = "converged", True
+                    reason = (f"converged at iteration {it}: feed-forward max|k| = "
+                              f"{np.max(np.abs(sol.alpha)):.2e} < step_tolerance {opt.step_tolerance:g}")
                     break
                 step = 1.0
                 for _ in range(opt.max_backtracking + 1):
@@ -97,6 +101,8 @@ def ilqr(problem: ILQProblem, x0: np.ndarray, params: np.ndarray,
                 mu = max(10 * mu, 1e-6)
                 if mu > opt.regularization_max:
                     status = "line search failed"
+                    reason = (f"line search failed at iteration {it}: no step lowered the cost "
+                              f"{J:.9e}, even with regularisation μ up to {opt.regularization_max:g}")
                     break
         if converged or not accepted:
             break
@@ -108,9 +114,12 @@ def ilqr(problem: ILQProblem, x0: np.ndarray, params: np.ndarray,
             print(f"  iLQR {it:3d}  cost {J:16.9e}  step {step:7.4f}  mu {mu:8.1e}")
         if decrease < opt.tolerance:
             status, converged = "converged", True
+            reason = (f"converged at iteration {it}: relative cost decrease {decrease:.2e} < "
+                      f"tolerance {opt.tolerance:g}")
             sol = lq_feedback_nash(problem.lq_approximation(X, U, params), [m])
             break
     if sol is None:
         raise SolverError(f"{problem.name}: iLQR could not compute a feedback law ({status})")
     return ILQRResult(AffinePolicy(X[:T].copy(), U.copy(), sol.P.copy()), X, U, J, converged,
-                      status, it, time.perf_counter() - t0, sol.zeta[:, 0, :].copy(), history)
+                      status, it, time.perf_counter() - t0, sol.zeta[:, 0, :].copy(), history,
+                      reason)
