@@ -1,0 +1,1 @@
+"""intentdemo's benchmark suite (``python -m benchmarks`` or ``intentdemo bench``): see suite.py."""

@@ -1,0 +1,312 @@
+"""The benchmark suite: ``python -m benchmarks [--quick] [--json FILE] [--only SUBSTRING]``.
+
+Every row is a median over repeated runs, and its ratio is taken against a baseline timed in the
+same run, interleaved with it (the machine is shared and noisy: compare ratios, not seconds
+across runs). Baselines are the plain-numpy implementations of :mod:`benchmarks.baseline` where
+one exists, otherwise the slower alternative named in the row (a cold start, a cold compile, a
+full re-plan). Rows on the path-sensitive unicycle game carry the iterations and the costs of
+the equilibrium reached (``info``). ``jit`` rows run the Functions as compiled C (the first run
+compiles them into the disk cache, timed in the ``build`` rows; later runs load them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import statistics
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from intentdemo.errors import IntentDemoError
+from intentdemo.scenario import load_scenario, scenario_module
+from intentdemo.solvers.ilqgames import ILQGamesResult, ilqgames
+from intentdemo.solvers.problem import ILQProblem
+from intentdemo.solvers.riccati import lq_feedback_nash
+
+from .baseline import UnicycleGameNumpy, lq_feedback_nash_numpy, regularize
+
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+
+
+@dataclass
+class Row:
+    name: str
+    median_s: float
+    baseline_s: float | None
+    runs: int
+    info: str = ""
+
+    @property
+    def ratio(self) -> float | None:
+        return None if self.baseline_s is None else self.median_s / self.baseline_s
+
+    def to_dict(self) -> dict:
+        return dict(name=self.name, median_s=self.median_s, baseline_s=self.baseline_s,
+                    ratio=self.ratio, runs=self.runs, info=self.info)
+
+
+def _time(fn: Callable) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def measure(name: str, fn: Callable, baseline: Callable | None, runs: int,
+            baseline_runs: int | None = None, info: str = "") -> Row:
+    """Median of ``runs`` timings of fn, interleaved with those of the baseline (after one
+    warm-up call of each)."""
+    fn()
+    if baseline is not None:
+        baseline()
+    nb = runs if baseline_runs is None else baseline_runs
+    ts, tb = [], []
+    for k in range(max(runs, nb if baseline else 0)):
+        if k < runs:
+            ts.append(_time(fn))
+        if baseline is not None and k < nb:
+            tb.append(_time(baseline))
+    return Row(name, statistics.median(ts), statistics.median(tb) if tb else None, runs, info)
+
+
+# -- problems -------------------------------------------------------------------------------------
+def point_mass_lq(T: int = 100) -> tuple[dict, list[int]]:
+    """The 2-player point-mass LQ game of the C++/Julia timing suite: x = (position, velocity),
+    ΔT = 0.1, each player one force, Q₁ = I = −Q₂, R₁₁ = R₂₂ = 1, no linear terms."""
+    dt = 0.1
+    A = np.eye(2) + dt * np.array([[0.0, 1.0], [0.0, 0.0]])
+    B = dt * np.array([[0.05, 0.032], [1.0, 0.11]])
+    Q = np.zeros((T + 1, 2, 2, 2))
+    Q[:, 0], Q[:, 1] = np.eye(2), -np.eye(2)
+    R = np.zeros((T, 2, 2, 2))
+    R[:, 0, 0, 0] = R[:, 1, 1, 1] = 1.0
+    return dict(A=np.tile(A, (T, 1, 1)), B=np.tile(B, (T, 1, 1)), Q=Q, l=np.zeros((T + 1, 2, 2)),
+                R=R, r=np.zeros((T, 2, 2)), S=np.zeros((T, 2, 2, 2))), [1, 1]
+
+
+class Unicycle:
+    """The benchmark game: scenario, exact and Euler-linearisation problems (default and jit)."""
+
+    def __init__(self):
+        self.module = scenario_module("unicycle_benchmark")
+        self.scenario = load_scenario("unicycle_benchmark")
+        sc = self.scenario
+        self.problems = {jit: self.module.benchmark_problem(sc) for jit in (False, True)}
+        self.problems[True] = dataclasses.replace(self.problems[True], jit=True)
+        self.euler = {jit: dataclasses.replace(self.module.benchmark_problem(sc, euler=True), jit=jit)
+                      for jit in (False, True)}
+        self.numpy = UnicycleGameNumpy(sc.parameters)
+        T = sc.horizon
+        self.Pm = np.zeros((T, 0))
+        self.X0, self.U0 = self.problems[False].rollout(
+            sc.x0, np.zeros((T, 6)), np.zeros((T + 1, 12)), np.zeros((T, 6, 12)), np.zeros((T, 6)),
+            self.Pm)
+
+    def solve(self, jit: bool, euler: bool = False, **options) -> ILQGamesResult:
+        return ilqgames(self.problems[jit], self.scenario.x0, self.module.benchmark_options(**options),
+                        linearization=self.euler[jit] if euler else None)
+
+    def iteration(self, jit: bool):
+        """One iteration from the zero-control rollout: the LQ game, the line search (α·0.75,
+        halved until the rollout stays within the trust region 2: two rollouts here), costs."""
+        pr, X, U, Pm = self.problems[jit], self.X0, self.U0, self.Pm
+        P, alpha = pr.feedback_nash(X, U, Pm, 5.0, 5.0)
+        step = 0.75
+        while True:
+            Xn, Un = pr.rollout(self.scenario.x0, U, X, P, step * alpha, Pm)
+            if np.max(np.abs(Xn - X)) <= 2.0:
+                return pr.costs(Xn, Un, Pm)
+            step *= 0.5
+
+    def iteration_numpy(self):
+        g, X, U = self.numpy, self.X0, self.U0
+        A, B = g.euler_jacobians(X)
+        P, alpha = lq_feedback_nash_numpy(dict(A=A, B=B, **g.quadratize(X, U, (5.0, 5.0))), [2, 2, 2])
+        step = 0.75
+        while (new := g.rollout(self.scenario.x0, X, U, P, step * alpha, 2.0)) is None:
+            step *= 0.5
+        return g.costs(*new)
+
+
+def _info(res: ILQGamesResult) -> str:
+    return (f"{res.iterations} it, {res.status}, costs " + "/".join(f"{c:.4f}" for c in res.costs)
+            + ", steps " + "/".join(f"{h['step']:g}" for h in res.history))
+
+
+# -- rows -----------------------------------------------------------------------------------------
+def lq_rows(runs: int, uni: Unicycle) -> list[Row]:
+    rows = []
+    lq, sizes = point_mass_lq()
+    lq_u = regularize(uni.problems[False].lq_approximation(uni.X0, uni.U0, uni.Pm), [2, 2, 2], 5, 5)
+    for label, data, sz in (("point_mass_2p T=100", lq, sizes), ("unicycle_3p n=12 T=99", lq_u, [2, 2, 2])):
+        for jit in (False, True):
+            rows.append(measure(f"lq_fne {label} [{'jit' if jit else 'default'}]",
+                                lambda d=data, s=sz, j=jit: lq_feedback_nash(d, s, jit=j),
+                                lambda d=data, s=sz: lq_feedback_nash_numpy(d, s), runs * 5,
+                                runs))
+    return rows
+
+
+def unicycle_rows(runs: int, uni: Unicycle) -> list[Row]:
+    rows = []
+    for jit in (False, True):
+        tag = "jit" if jit else "default"
+        rows.append(measure(f"ilqgames_iteration unicycle [{tag}]", lambda j=jit: uni.iteration(j),
+                            uni.iteration_numpy, runs * 3 if jit else runs, runs))
+    np_res = {}
+
+    def numpy_solve():
+        np_res["r"] = uni.numpy.solve(uni.scenario.x0)
+
+    for jit, euler in ((False, False), (True, False), (True, True)):
+        res = uni.solve(jit, euler)
+        tag = ("jit" if jit else "default") + (", euler jacobians" if euler else "")
+        rows.append(measure(f"ilqgames_solve unicycle cold [{tag}]", lambda j=jit, e=euler: uni.solve(j, e),
+                            numpy_solve, runs * 3 if jit else runs, max(3, runs // 3), _info(res)))
+        rows[-1].info = f"{rows[-1].median_s / res.iterations * 1e3:.3f} ms/it; " + rows[-1].info
+    X, U, costs, its, ok = np_res["r"]
+    rows[-1].info += (f"; numpy baseline (spec's algorithm): {its} it, costs "
+                      + "/".join(f"{c:.4f}" for c in costs))
+    tight = uni.solve(True, tolerance=1e-6, max_iterations=200)
+    rows.append(measure("ilqgames_solve unicycle to 1e-6 fixed point [jit]",
+                        lambda: uni.solve(True, tolerance=1e-6, max_iterations=200), None,
+                        max(3, runs // 2), info=_info(tight)))
+    return rows
+
+
+def build_rows(uni: Unicycle) -> list[Row]:
+    """One-off costs: building the benchmark game's Functions (default), compiling them to C
+    (cold, into an empty cache) and loading them from the disk cache."""
+    mod, sc = uni.module, uni.scenario
+
+    def first_iteration(problem: ILQProblem):
+        T = problem.horizon
+        X, U = problem.rollout(sc.x0, np.zeros((T, 6)), np.zeros((T + 1, 12)), np.zeros((T, 6, 12)),
+                               np.zeros((T, 6)), uni.Pm)
+        problem.feedback_nash(X, U, uni.Pm, 5.0, 5.0)
+        problem.costs(X, U, uni.Pm)
+
+    def build(jit: bool):
+        first_iteration(dataclasses.replace(mod.benchmark_problem(load_scenario("unicycle_benchmark")),
+                                            jit=jit))
+
+    old = os.environ.get("INTENTDEMO_CACHE")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["INTENTDEMO_CACHE"] = tmp
+        try:
+            cold = _time(lambda: build(True))
+        finally:
+            if old is None:
+                del os.environ["INTENTDEMO_CACHE"]
+            else:
+                os.environ["INTENTDEMO_CACHE"] = old
+    build(True)  # make sure the user's cache holds them
+    rows = []
+    for jit in (False, True):
+        t = statistics.median(_time(lambda j=jit: build(j)) for _ in range(3))
+        rows.append(Row(f"build unicycle functions [{'jit, cached' if jit else 'default'}]", t, cold, 3,
+                        "baseline: jit compile into an empty cache (once)"))
+    return rows
+
+
+def demonstration_rows(runs: int) -> list[Row]:
+    """iLQR and NLP (cold, warm) on the demonstration problems of platooning and furniture,
+    the per-action feedback evaluation and a full re-plan. Skipped if those pieces are absent."""
+    try:
+        from intentdemo.belief_system import BeliefSystem
+        from intentdemo.config import load_config
+        from intentdemo.experiment import build_scenario
+        from intentdemo.game import solve_game
+        from intentdemo.solvers.ilqr import ilqr
+        from intentdemo.solvers.nlp import DemonstrationNLP
+    except ImportError as exc:
+        print(f"  (demonstration rows skipped: {exc})", file=sys.stderr)
+        return []
+    rows = []
+    for name, config in (("platooning", "h3_platooning.yaml"), ("furniture", "h4_furniture_theta_0.3.yaml")):
+        path = CONFIGS / config
+        try:
+            cfg = load_config(path)
+            sc = build_scenario(cfg, str(path))
+            system = BeliefSystem(sc, cfg.rho1, cfg.rho2)
+            game = solve_game(sc, options=cfg.solver.game)
+            z0, params, pr = system.z0(), game.policy.flat(), system.problem
+            demo = ilqr(pr, z0, params, cfg.solver.demonstration)
+            nlp = DemonstrationNLP(pr)
+            cold = nlp.start_from("cold", z0, params)
+            warm = nlp.start_from("warm_primal_dual", z0, params, demo)
+            nlp_res = nlp.solve(z0, params, cold)
+        except (IntentDemoError, OSError, TypeError, AttributeError, ValueError) as exc:
+            print(f"  (demonstration rows of {name} skipped: {type(exc).__name__}: {exc})",
+                  file=sys.stderr)
+            continue
+        info = f"iLQR {demo.iterations} it, cost {demo.cost:.6g}; NLP cost {nlp_res.cost:.6g}" \
+            if hasattr(nlp_res, "cost") else f"iLQR {demo.iterations} it, cost {demo.cost:.6g}"
+        r_cold = measure(f"nlp_demonstration {name} cold", lambda: nlp.solve(z0, params, cold), None,
+                         max(3, runs // 3), info=info)
+        rows.append(measure(f"ilqr_demonstration {name} cold", lambda: ilqr(pr, z0, params,
+                                                                              cfg.solver.demonstration),
+                            None, runs, info=info))
+        rows[-1].baseline_s = r_cold.median_s
+        rows[-1].info += "; baseline: NLP cold"
+        rows.append(r_cold)
+        rows.append(measure(f"nlp_demonstration {name} warm (iLQR primal-dual)",
+                            lambda: nlp.solve(z0, params, warm), None, max(3, runs // 3),
+                            info="baseline: NLP cold"))
+        rows[-1].baseline_s = r_cold.median_s
+        T, law = pr.horizon, demo.policy
+        Z = demo.X
+
+        def actions():
+            for t in range(T):
+                law(t, Z[t])
+
+        replan = measure(f"closed_loop {name} full re-plan per action (iLQR, warm)",
+                         lambda: ilqr(pr, z0, params, cfg.solver.demonstration, U0=demo.U), None,
+                         max(3, runs // 2))
+        row = measure(f"closed_loop {name} per action (feedback law)", actions, None, runs * 5)
+        row.median_s /= T
+        row.baseline_s = replan.median_s
+        row.info = "baseline: a full re-plan per action"
+        rows += [row, replan]
+    return rows
+
+
+def print_table(rows: list[Row]) -> None:
+    w = max(len(r.name) for r in rows)
+    print(f"{'benchmark':<{w}}  {'median':>11}  {'baseline':>11}  {'ratio':>8}  {'runs':>4}  info")
+    for r in rows:
+        base = "-" if r.baseline_s is None else f"{r.baseline_s * 1e3:9.3f}ms"
+        ratio = "-" if r.ratio is None else f"{r.ratio:8.4f}"
+        print(f"{r.name:<{w}}  {r.median_s * 1e3:9.3f}ms  {base:>11}  {ratio:>8}  {r.runs:>4}  {r.info}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n")[0])
+    ap.add_argument("--json", help="also write the rows as JSON to this file")
+    ap.add_argument("--quick", action="store_true", help="fewer runs (rough numbers)")
+    ap.add_argument("--only", help="run only the groups whose name contains this "
+                                   "(lq, unicycle, build, demonstration)")
+    args = ap.parse_args(argv)
+    runs = 5 if args.quick else 15
+    uni = Unicycle()
+    groups = {"lq": lambda: lq_rows(runs, uni), "unicycle": lambda: unicycle_rows(runs, uni),
+              "build": lambda: build_rows(uni), "demonstration": lambda: demonstration_rows(runs)}
+    rows = []
+    for name, group in groups.items():
+        if args.only and args.only not in name:
+            continue
+        print(f"  running {name} rows ...", file=sys.stderr, flush=True)
+        rows += group()
+    print_table(rows)
+    if args.json:
+        Path(args.json).write_text(json.dumps([r.to_dict() for r in rows], indent=1))
+        print(f"wrote {args.json}")
+    return 0
