@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 from .belief_system import BeliefSystem
@@ -95,6 +96,29 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
     return comp
 
 
+def run_violation(scenario: Scenario, run: Run) -> tuple[float, str]:
+    """Largest violation of player 1's control bounds and the scenario's path constraints
+    h(x, u; θ*) along an executed run (evaluated on (x, u, θ*_t) directly, not in z-space)."""
+    worst, where = 0.0, "none"
+    p1 = scenario.players[0]
+    bounds = scenario.control_bounds.get(p1.name)
+    if bounds is not None:
+        u1 = run.u[:, scenario.control_slices()[0]]
+        v = np.maximum(bounds.lower - u1, u1 - bounds.upper)
+        t, k = np.unravel_index(int(np.argmax(v)), v.shape)
+        if v[t, k] > worst:
+            worst, where = float(v[t, k]), f"the bound on control '{p1.name}_{p1.control_names[k]}' at t = {t}"
+    T = scenario.horizon
+    for name, expr, lo, hi in scenario.path_constraints:
+        h = ca.Function(name, [scenario.x, scenario.u, scenario.theta], [expr]).map(T)
+        vals = np.asarray(h(run.x[:T].T, run.u.T, run.theta_true[:T].T)).ravel()
+        v = np.maximum(lo - vals, vals - hi)
+        t = int(np.argmax(v))
+        if v[t] > worst:
+            worst, where = float(v[t]), f"path constraint '{name}' at t = {t}"
+    return worst, where
+
+
 def _finite(v):
     """JSON-safe numbers: NaN → None, ±inf → "inf"/"-inf"."""
     if isinstance(v, dict):
@@ -140,9 +164,11 @@ def comparison_dict(c: Comparison) -> dict:
     names = [p.name for p in c.scenario.players]
     closed = {}
     for name, run in c.closed_loop.items():
+        viol, where = run_violation(c.scenario, run)
         closed[name] = {"total_cost": dict(zip(names, run.total_cost.tolist())),
                         "action_time_median_s": float(np.median(run.action_time_s)),
-                        "action_time_max_s": float(np.max(run.action_time_s))}
+                        "action_time_max_s": float(np.max(run.action_time_s)),
+                        "max_constraint_violation": viol, "violation_in": where}
     if c.receding is not None and "receding" in closed:
         closed["receding"].update(iterations=c.receding.iterations,
                                   solve_time_s=c.receding.solve_time_s)
@@ -173,11 +199,17 @@ def summary(c: Comparison) -> str:
                      f"{r.max_constraint_violation:>11.1e}  {r.status}")
     lines.append(f"relative gap (J_iLQ − J_NLP)/|J_NLP| = {d['relative_gap']:.3e} (best start "
                  f"{c.best}); max trajectory difference {d['max_trajectory_difference']:.3e}")
+    tol = c.config.compare.nlp.constraint_tolerance
+    if c.constraints["ilq_max_violation"] > tol:
+        lines.append(f"iLQR cannot enforce the bounds/path constraints: it violates them by "
+                     f"{c.constraints['ilq_max_violation']:.3g} ({c.constraints['ilq_violation_in']}),"
+                     " so its objective is not comparable")
     if c.closed_loop:
         p1 = c.scenario.players[0].name
         lines.append("closed loop (active): " + ", ".join(
-            f"{k} cost {v['total_cost'][p1]:.6g} ({v['action_time_median_s'] * 1e3:.2f} ms/action)"
-            for k, v in d["closed_loop"].items()))
+            f"{k} cost {v['total_cost'][p1]:.6g} ({v['action_time_median_s'] * 1e3:.2f} ms/action"
+            + (f", violation {v['max_constraint_violation']:.2g})" if v["max_constraint_violation"] > tol
+               else ")") for k, v in d["closed_loop"].items()))
     return "\n".join(lines)
 
 

@@ -260,6 +260,40 @@ def test_receding_horizon_under_noise_equals_the_exact_lqr_law():
     assert np.max(np.abs(runs[0].u - runs[1].u)) < 1e-6
 
 
+BOUNDED = """
+import numpy as np
+from intentdemo.scenario import Bounds, scenario_module
+base = scenario_module("lunar_lander")
+PARAMETERS = dict(base.PARAMETERS)
+def build(p):
+    sc = base.build(p)
+    sc.control_bounds["human"] = Bounds(np.array([-10.0]), np.array([10.0]))
+    sc.path_constraints.append(("speed_limit", sc.x[2], -8.0, 8.0))
+    return sc
+"""
+
+
+def test_comparison_says_what_only_the_nlp_enforces(tmp_path):
+    (tmp_path / "bounded.py").write_text(BOUNDED)
+    (tmp_path / "cfg.yaml").write_text("scenario: bounded.py\nrho1: 1.0\nrho2: 4.0\ntheta_schedule:\n"
+                                       "  - {t: 0, theta: [25.0]}\n  - {t: 20, theta: [50.0]}\n")
+    cfg = load_config(tmp_path / "cfg.yaml")
+    cfg.compare.starts = ["cold", "warm_primal_dual"]
+    comp = run_comparison(cfg)
+    d = comparison_dict(comp)
+    assert d["constraints"]["control_bounds"] and d["constraints"]["path_constraints"] == ["speed_limit"]
+    assert d["constraints"]["ilq_max_violation"] > 1.0          # iLQR cannot enforce them
+    best = comp.nlp[comp.best]
+    assert np.max(np.abs(best.U)) <= 10 + 1e-7 and np.max(np.abs(best.Z[:, 2])) <= 8 + 1e-7
+    assert d["nlp"]["cold"]["objective"] > d["ilq"]["objective"]  # constrained optimum costs more
+    assert abs(d["nlp"]["cold"]["objective"] - d["nlp"]["warm_primal_dual"]["objective"]) \
+        < 1e-8 * d["ilq"]["objective"]                             # convex: one optimum
+    cl = d["closed_loop"]
+    assert cl["receding"]["max_constraint_violation"] < 1e-7      # re-solves keep the bounds
+    assert cl["tvlqr"]["max_constraint_violation"] > 1.0          # the LQR feedback does not
+    assert cl["ilq"]["max_constraint_violation"] > 1.0
+
+
 def test_cli_compare_writes_json_and_plot(tmp_path, capsys):
     cfg = tmp_path / "cmp.yaml"
     cfg.write_text(f"scenario: lunar_lander\nrho1: 1.0\nrho2: 4.0\n"
