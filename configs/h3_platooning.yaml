@@ -10,3 +10,9 @@ parameters:
 rho1: 1.0
 rho2: 0.0
 models: [active, passive, complete]
+solver:
+  game:
+    # Full iLQGames steps cycle from some randomised starts (the collision penalty is not
+    # convex); half steps converged on 99 of the sweep's 100 starts within 300 iterations.
+    initial_step: 0.5
+    max_iterations: 1000

@@ -5,12 +5,10 @@ simulator runs, exact cost Hessians with their cross terms, optional +εI regula
 of each player's own control block), the coupled Riccati recursion, and a rollout of
 u = ū − P(x − x̄) − ε α. The step ε starts at ``initial_step`` and is multiplied by
 ``step_decrease`` until the rollout is finite, stays within ``trust_region`` (L∞ change of
-the state at every knot) and its LQ game is solvable (the reference C++ solver's rule). With
-``adaptive_step`` the first ε of later iterations is also cut by ``step_decrease`` after every
-iteration that did not contract (its full-step change did not drop below the previous one):
-full steps where the fixed-point iteration contracts, damping where it cycles (as it can on
-non-convex games, e.g. platooning's collision penalty). The LQ game of an accepted candidate is
-the next iteration's. Stopping criteria, in this order:
+the state at every knot) and its LQ game is solvable (the reference C++ solver's rule); the
+LQ game of an accepted candidate is the next iteration's. Where full steps make the fixed-point
+iteration cycle (non-convex games, e.g. platooning with its collision penalty, from some
+randomised starts), ``initial_step`` < 1 damps it. Stopping criteria, in this order:
 
 * converged — the accepted step's state change (L∞ over all knots), scaled to a full step
   (× initial_step / ε), is below ``tolerance``: a cut step does not fake convergence;
@@ -45,7 +43,6 @@ class ILQGamesOptions:
     step_decrease: float = 0.5         #: ε ← step_decrease·ε on a rejected step
     max_backtracking: int = 30         #: rejected steps allowed per iteration
     trust_region: float = float("inf") #: reject a step if a state moves more than this (L∞)
-    adaptive_step: bool = False        #: cap ε after a non-contracting iteration (see module doc)
     state_regularization: float = 0.0  #: εI added to every player's Q (non-convex costs)
     control_regularization: float = 0.0  #: εI added to every player's own R block
     verbose: bool = False              #: print one line per iteration
@@ -90,9 +87,9 @@ def ilqgames(problem: ILQProblem, x0: np.ndarray, options: ILQGamesOptions | Non
 
     sol = lq_game(X, U)
     history, status, converged, reason = [], "iteration limit", False, ""
-    it, cap, full_change = 0, opt.initial_step, np.inf
+    it, full_change = 0, np.inf
     for it in range(1, opt.max_iterations + 1):
-        step, sol_n = cap, None
+        step, sol_n = opt.initial_step, None
         for _ in range(opt.max_backtracking + 1):
             Xn, Un = problem.rollout(x0, U, X, sol.P, step * sol.alpha, Pm)
             change = np.max(np.abs(Xn - X)) if np.all(np.isfinite(Xn)) else np.inf
@@ -110,9 +107,7 @@ def ilqgames(problem: ILQProblem, x0: np.ndarray, options: ILQGamesOptions | Non
                       f"region ({opt.trust_region}) and its LQ game solvable (nominal kept)")
             break
         X, U, sol = Xn, Un, sol_n
-        last, full_change = full_change, change * opt.initial_step / step  # ≈ a full step's change
-        if opt.adaptive_step and full_change >= last:   # not contracting (e.g. cycling): damp
-            cap *= opt.step_decrease
+        full_change = change * opt.initial_step / step   # ≈ the change of a full step
         costs = problem.costs(X, U, Pm)
         history.append(dict(iteration=it, step=step, change=float(change), costs=costs.tolist()))
         if opt.verbose:
