@@ -280,6 +280,9 @@ def demonstration_rows(runs: int) -> list[Row]:
 
 
 def print_table(rows: list[Row]) -> None:
+    if not rows:
+        print("no benchmark selected")
+        return
     w = max(len(r.name) for r in rows)
     print(f"{'benchmark':<{w}}  {'median':>11}  {'baseline':>11}  {'ratio':>8}  {'runs':>4}  info")
     for r in rows:

@@ -1,0 +1,153 @@
+"""The fast paths give the default's results: in-place calls, the fused LQ step, compiled C."""
+
+import dataclasses
+import json
+import shutil
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from benchmarks.baseline import lq_feedback_nash_numpy, regularize
+from benchmarks.suite import main, measure, point_mass_lq
+from intentdemo import SolverError, load_scenario
+from intentdemo.scenario import scenario_module
+from intentdemo.solvers import compiled
+from intentdemo.solvers.compiled import compile_function
+from intentdemo.solvers.ilqgames import ilqgames
+from intentdemo.solvers.problem import ILQProblem
+from intentdemo.solvers.riccati import lq_feedback_nash
+
+needs_cc = pytest.mark.skipif(shutil.which("gcc") is None, reason="no C compiler")
+
+
+def random_lq(rng, T=30, sizes=(2, 1), n=5):
+    N, m = len(sizes), sum(sizes)
+    sym = lambda M: M + np.swapaxes(M, -1, -2)  # noqa: E731
+    return dict(A=np.eye(n) + 0.2 * rng.normal(size=(T, n, n)), B=0.3 * rng.normal(size=(T, n, m)),
+                Q=sym(0.1 * rng.normal(size=(T + 1, N, n, n))) + 2 * np.eye(n),
+                l=rng.normal(size=(T + 1, N, n)),
+                R=sym(0.1 * rng.normal(size=(T, N, m, m))) + 2 * np.eye(m),
+                r=rng.normal(size=(T, N, m)), S=0.1 * rng.normal(size=(T, N, m, n))), list(sizes)
+
+
+def cross_term_problem(jit=False):
+    """A 2-player nonlinear problem with x–u cross terms and per-step parameters p_t."""
+    x, u, p = ca.SX.sym("x", 3), ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+    x_next = ca.vertcat(x[0] + 0.1 * ca.sin(x[1]) + 0.1 * u[0], x[1] + 0.1 * x[2] * u[1],
+                        x[2] + 0.1 * u[2] + p[0])
+    c1 = ca.sumsqr(x - p[1]) + ca.sumsqr(u[:2]) + x[0] * u[0] + 0.1 * x[1] ** 2 * u[2]
+    c2 = (x[2] - 1) ** 2 + 2 * u[2] ** 2 + x[1] * u[2] + 0.3 * u[0] * u[2]
+    return ILQProblem(x, u, p, x_next, [c1, c2], [ca.sumsqr(x), x[2] ** 4], [2, 1], 25,
+                      name="cross", jit=jit)
+
+
+def test_riccati_matches_numpy_reference():
+    lq, sizes = random_lq(np.random.default_rng(0))
+    sol = lq_feedback_nash(lq, sizes)
+    P, alpha = lq_feedback_nash_numpy(lq, sizes)
+    assert np.allclose(sol.P, P, atol=1e-10) and np.allclose(sol.alpha, alpha, atol=1e-10)
+    lq, sizes = point_mass_lq()
+    sol = lq_feedback_nash(lq, sizes)
+    P, alpha = lq_feedback_nash_numpy(lq, sizes)
+    assert np.allclose(sol.P, P, atol=1e-12) and np.allclose(sol.alpha, alpha, atol=1e-12)
+
+
+def test_fused_lq_step_equals_approximation_plus_riccati():
+    pr = cross_term_problem()
+    rng = np.random.default_rng(1)
+    X, U, Pm = rng.normal(size=(26, 3)), rng.normal(size=(25, 3)), rng.normal(size=(25, 2))
+    lq = pr.lq_approximation(X, U, Pm)
+    assert np.abs(lq["S"]).max() > 0
+    for eps in ((0.0, 0.0), (3.0, 2.0)):
+        ref = lq_feedback_nash(regularize(lq, [2, 1], *eps), [2, 1])
+        P, alpha = pr.feedback_nash(X, U, Pm, *eps)
+        assert np.allclose(P, ref.P, atol=1e-10) and np.allclose(alpha, ref.alpha, atol=1e-10)
+
+
+def test_in_place_maps_match_plain_casadi_calls():
+    pr = cross_term_problem()
+    rng = np.random.default_rng(2)
+    X, U, Pm = rng.normal(size=(26, 3)), rng.normal(size=(25, 3)), rng.normal(size=(25, 2))
+    P, alpha = rng.normal(size=(25, 3, 3)) * 0.1, rng.normal(size=(25, 3))
+    Xr, Ur = pr.rollout(X[0], U, X, P, alpha, Pm)
+    x = X[0]
+    for t in range(25):
+        u = U[t] - P[t] @ (x - X[t]) - alpha[t]
+        assert np.allclose(Ur[t], u, atol=1e-13)
+        x = np.asarray(pr.dynamics(x, u, Pm[t])).ravel()
+        assert np.allclose(Xr[t + 1], x, atol=1e-13)
+    costs = sum(np.asarray(pr.stage(X[t], U[t], Pm[t])).ravel() for t in range(25)) \
+        + np.asarray(pr.terminal(X[25])).ravel()
+    assert np.allclose(pr.costs(X, U, Pm), costs, atol=1e-12)
+    t = 7
+    A = np.asarray(ca.Function("A", [pr.x, pr.u, pr.p], [ca.jacobian(pr.x_next, pr.x)])(X[t], U[t], Pm[t]))
+    assert np.allclose(pr.lq_approximation(X, U, Pm)["A"][t], A, atol=1e-14)
+
+
+def test_wrong_shapes_name_the_problem_and_array():
+    pr = cross_term_problem()
+    X, U, Pm = np.zeros((26, 3)), np.zeros((25, 3)), np.zeros((25, 2))
+    with pytest.raises(ValueError, match=r"cross: X has shape \(25, 3\), expected \(26, 3\)"):
+        pr.costs(X[:-1], U, Pm)
+    with pytest.raises(ValueError, match=r"cross: Pm has shape"):
+        pr.feedback_nash(X, U, Pm[:, :1])
+
+
+@needs_cc
+def test_compiled_path_reproduces_default_exactly():
+    rng = np.random.default_rng(3)
+    lq, sizes = random_lq(rng)
+    a, b = lq_feedback_nash(lq, sizes), lq_feedback_nash(lq, sizes, jit=True)
+    for k in ("P", "alpha", "Z", "zeta"):
+        assert np.allclose(getattr(a, k), getattr(b, k), atol=1e-10, rtol=0)
+    pr, pj = cross_term_problem(), cross_term_problem(jit=True)
+    X, U, Pm = rng.normal(size=(26, 3)), rng.normal(size=(25, 3)), rng.normal(size=(25, 2))
+    for k, v in pr.lq_approximation(X, U, Pm).items():
+        assert np.allclose(v, pj.lq_approximation(X, U, Pm)[k], atol=1e-10, rtol=0)
+    assert np.allclose(pr.costs(X, U, Pm), pj.costs(X, U, Pm), atol=1e-10, rtol=0)
+
+
+@needs_cc
+def test_compiled_benchmark_solve_reproduces_default():
+    """Even the path-sensitive loose solve (spec §8) is reproduced: the C code rounds like
+    CasADi's virtual machine (no fused multiply-adds, no fast-math)."""
+    mod, sc = scenario_module("unicycle_benchmark"), load_scenario("unicycle_benchmark")
+    pr = mod.benchmark_problem(sc)
+    a = ilqgames(pr, sc.x0, mod.benchmark_options())
+    b = ilqgames(dataclasses.replace(pr, jit=True), sc.x0, mod.benchmark_options())
+    assert a.iterations == b.iterations
+    assert np.allclose(a.X, b.X, atol=1e-10, rtol=0) and np.allclose(a.costs, b.costs, atol=1e-10)
+    assert np.allclose(a.policy.P, b.policy.P, atol=1e-10, rtol=0)
+
+
+@needs_cc
+def test_compile_cache_is_reused(tmp_path, monkeypatch):
+    monkeypatch.setenv("INTENTDEMO_CACHE", str(tmp_path))
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("cache_probe", [x], [ca.sin(x) * 3])
+    g = compile_function(f)
+    libs = list(tmp_path.glob("cache_probe_*.so"))
+    assert len(libs) == 1 and np.allclose(g([1.0, 2.0]), f([1.0, 2.0]))
+    mtime = libs[0].stat().st_mtime_ns
+
+    def no_compiler(*args, **kwargs):
+        raise AssertionError("compiled again")
+
+    monkeypatch.setattr(compiled.subprocess, "run", no_compiler)  # a cache hit compiles nothing
+    assert np.allclose(compile_function(f)([1.0, 2.0]), f([1.0, 2.0]))
+    assert libs[0].stat().st_mtime_ns == mtime
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    with pytest.raises(SolverError, match="needs a C compiler: '/nonexistent/cc' is not on PATH"):
+        compile_function(f)
+
+
+def test_suite_rows_and_json(tmp_path):
+    import time
+    row = measure("sleep", lambda: time.sleep(0.002), lambda: time.sleep(0.004), 5, 3, "x")
+    d = row.to_dict()
+    assert set(d) >= {"name", "median_s", "baseline_s", "ratio", "runs"} and d["runs"] == 5
+    assert 0.002 <= d["median_s"] < d["baseline_s"] and d["ratio"] == d["median_s"] / d["baseline_s"]
+    out = tmp_path / "bench.json"
+    assert main(["--only", "nothing", "--json", str(out)]) == 0
+    assert json.loads(out.read_text()) == []
