@@ -73,8 +73,12 @@ def plot_metrics(rows: list[dict], sweep: SweepConfig, path: Path) -> Path | Non
         (["path_deviation"] if "path_deviation" in cols else [])
     distinct, xpos, numeric = _group_values([r.get(key, "") if key else "" for r in ok])
     log = numeric and len(distinct) > 2 and min(distinct) > 0 and max(distinct) / min(distinct) > 10
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
-    for ax, col in zip(axes[0], panels):
+    ncols = min(4, len(panels))
+    nrows = -(-len(panels) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.4 * nrows), squeeze=False)
+    for ax in axes.flat[len(panels):]:
+        ax.axis("off")
+    for ax, col in zip(axes.flat, panels):
         for model in dict.fromkeys(r["model"] for r in ok):
             xs, means, stds = [], [], []
             for g in distinct:
