@@ -135,6 +135,71 @@ def check_h2(out: Path, quick: bool) -> Claim:
                  holds, fig_path.name)
 
 
+# -- H3: platooning, regret sweep ----------------------------------------------------------------
+def check_h3(out: Path, quick: bool) -> Claim:
+    grid = {"parameters.theta": [0.1, 0.5, 0.9], "parameters.start_seed": [0, 1]} if quick else None
+    rows, folder = _sweep("h3_platooning_regret.yaml", out, grid)
+    key = "parameters.theta"
+    stats = {}
+    for model in ("active", "passive", "complete"):
+        by = _by(rows, key, model)
+        stats[model] = {th: float(np.mean([r["regret.human"] for r in rs])) for th, rs in by.items()}
+    thetas = list(stats["active"])
+    holds = all(stats["active"][th] < stats["passive"][th] for th in thetas)
+    n = len(_by(rows, key, "active")[thetas[0]])
+    return Claim("H3", "The certain player lowers its task regret by teaching the uncertain AVs: "
+                 "player 1's mean regret under active is below passive at every θ*.",
+                 f"player 1's regret against the complete-information run, mean over {n} randomised "
+                 "starts per θ*",
+                 {"theta": thetas, **{m: [stats[m][th] for th in thetas] for m in stats}},
+                 holds, str((folder / "sweep_metrics.png").relative_to(out)))
+
+
+# -- H4: furniture moving, ρ2 = 0 -----------------------------------------------------------------
+def check_h4(out: Path, quick: bool) -> list[Claim]:
+    results = {th: _run(f"h4_furniture_theta_{th}.yaml") for th in ("0.3", "1.1")}
+    fig, axes = plt.subplots(3, 2, figsize=(10, 7), sharex=True)
+    cost, angle, belief = {}, {}, {}
+    for col, (th, res) in enumerate(results.items()):
+        target = float(th)
+        cost[th] = {m: float(r.total_cost[0]) for m, r in res.runs.items()}
+        angle[th] = {m: float(np.sum((r.x[:, 2] - target) ** 2)) for m, r in res.runs.items()}
+        belief[th] = {m: res.metrics[m]["estimates"]["robot"]["cumulative_squared_error"]
+                      for m in ("active", "passive")}
+        for model, run in res.runs.items():
+            c = COLORS[model]
+            if model != "complete":
+                mu, var = run.means[:, 0, 0], run.covs[:, 0, 0, 0]
+                axes[0, col].plot(run.t, mu, color=c, label=model)
+                axes[0, col].fill_between(run.t, mu - var, mu + var, color=c, alpha=0.2)
+            axes[1, col].plot(run.t[:-1], run.stage_cost[:-1, 0], color=c, label=model)
+            axes[2, col].plot(run.t, run.x[:, 2], color=c, label=model)
+        for row in (0, 2):
+            axes[row, col].axhline(target, ls="--", color="k")
+        axes[0, col].set_title(f"θ* = {th}: robot's belief μ ± Σ")
+        axes[1, col].set_title("human's stage cost")
+        axes[2, col].set_title("table angle ψ")
+        axes[2, col].set_xlabel("time [s]")
+    axes[2, 0].legend(fontsize=8)
+    fig_path = _save(fig, out / "h4_furniture.png").name
+    task = all(cost[th]["active"] < cost[th]["passive"] for th in results) and \
+        all(angle[th]["active"] < angle[th]["passive"] for th in results)
+    slower_03 = belief["0.3"]["active"] > belief["0.3"]["passive"]
+    faster_11 = belief["1.1"]["active"] < belief["1.1"]["passive"]
+    return [
+        Claim("H4", "With ρ2 = 0, Algorithm 1 still lowers the certain player's task cost below "
+              "passive, and the table angle approaches θ* faster, for θ* = 0.3 and 1.1.",
+              "human's total task cost; Σ_t (ψ_t − θ*)²",
+              {f"cost θ*={th}": cost[th] for th in results} | {f"angle θ*={th}": angle[th] for th in results},
+              task, fig_path),
+        Claim("H4-belief", "The paper's observation: under active the robot's belief converges more "
+              "slowly than passive at θ* = 0.3 (close to ψ₀ = 0.6) and faster at θ* = 1.1.",
+              "Σ_t (μ_t − θ*)², active vs passive",
+              {f"θ*={th}": belief[th] for th in results}, slower_03 and faster_11, fig_path,
+              notes=[f"slower at 0.3: {slower_03}; faster at 1.1: {faster_11}"]),
+    ]
+
+
 # -- Propositions 1 and 2 -------------------------------------------------------------------------
 def check_prop1(out: Path, quick: bool) -> Claim:
     res = _run("prop1_lunar_lander.yaml")
@@ -176,7 +241,8 @@ def check_prop2(out: Path, quick: bool) -> Claim:
                  _save(fig, out / "prop2.png").name)
 
 
-CHECKS: list[Callable[[Path, bool], Claim]] = [check_h1, check_h2, check_prop1, check_prop2]
+CHECKS: list[Callable[[Path, bool], Claim | list[Claim]]] = [
+    check_h1, check_h2, check_h3, check_h4, check_prop1, check_prop2]
 
 
 # -- report ---------------------------------------------------------------------------------------
@@ -193,6 +259,8 @@ def _fmt(values) -> str:
             return f"{v:.4g}"
         if isinstance(v, list):
             return "[" + ", ".join(one(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{" + ", ".join(f"{k}: {one(x)}" for k, x in v.items()) + "}"
         return "–" if v is None else str(v)
     return "; ".join(f"{k}: {one(v)}" for k, v in values.items())
 
@@ -235,9 +303,10 @@ def reproduce(out: Path, quick: bool = False, checks=None) -> list[Claim]:
     claims = []
     for check in checks or CHECKS:
         t0 = time.perf_counter()
-        claim = check(out, quick)
-        print(f"{claim.id:>4}: {'holds' if claim.holds else 'DOES NOT HOLD'}  ({time.perf_counter() - t0:.1f} s)"
-              f"  {_fmt(claim.values)}")
-        claims.append(claim)
+        found = check(out, quick)
+        for claim in found if isinstance(found, list) else [found]:
+            print(f"{claim.id:>9}: {'holds' if claim.holds else 'DOES NOT HOLD'}  "
+                  f"({time.perf_counter() - t0:.1f} s)  {_fmt(claim.values)}")
+            claims.append(claim)
     write_report(claims, out, time.perf_counter() - start, quick)
     return claims
