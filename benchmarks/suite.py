@@ -291,25 +291,34 @@ def print_table(rows: list[Row]) -> None:
         print(f"{r.name:<{w}}  {r.median_s * 1e3:9.3f}ms  {base:>11}  {ratio:>8}  {r.runs:>4}  {r.info}")
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n")[0])
+def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--json", help="also write the rows as JSON to this file")
     ap.add_argument("--quick", action="store_true", help="fewer runs (rough numbers)")
     ap.add_argument("--only", help="run only the groups whose name contains this "
                                    "(lq, unicycle, build, demonstration)")
-    args = ap.parse_args(argv)
+
+
+def run(args: argparse.Namespace) -> int:
     runs = 5 if args.quick else 15
     uni = Unicycle()
     groups = {"lq": lambda: lq_rows(runs, uni), "unicycle": lambda: unicycle_rows(runs, uni),
               "build": lambda: build_rows(uni), "demonstration": lambda: demonstration_rows(runs)}
-    rows = []
+    rows, load = [], os.getloadavg()
     for name, group in groups.items():
         if args.only and args.only not in name:
             continue
         print(f"  running {name} rows ...", file=sys.stderr, flush=True)
         rows += group()
+    print(f"load average (1 min) {load[0]:.2f} before, {os.getloadavg()[0]:.2f} after; "
+          f"{os.cpu_count()} cores")
     print_table(rows)
     if args.json:
         Path(args.json).write_text(json.dumps([r.to_dict() for r in rows], indent=1))
         print(f"wrote {args.json}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n")[0])
+    add_arguments(ap)
+    return run(ap.parse_args(argv))

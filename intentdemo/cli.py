@@ -122,6 +122,20 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def _benchmarks():
+    """The benchmark suite of the source checkout (benchmarks/, beside the package)."""
+    try:
+        from benchmarks import suite
+    except ImportError:
+        sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+        from benchmarks import suite
+    return suite
+
+
+def cmd_bench(args) -> int:
+    return _benchmarks().run(args)
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="intentdemo", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -148,6 +162,9 @@ def parser() -> argparse.ArgumentParser:
     cmp.add_argument("config", help="YAML config file (its 'compare' block selects starts and options)")
     cmp.add_argument("--out", help="output folder (default runs/<config name>)")
     cmp.set_defaults(func=cmd_compare)
+    bench = sub.add_parser("bench", help="run the benchmark suite (same as python -m benchmarks)")
+    _benchmarks().add_arguments(bench)
+    bench.set_defaults(func=cmd_bench)
     return ap
 
 

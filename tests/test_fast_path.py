@@ -128,14 +128,14 @@ def test_compile_cache_is_reused(tmp_path, monkeypatch):
     f = ca.Function("cache_probe", [x], [ca.sin(x) * 3])
     g = compile_function(f)
     libs = list(tmp_path.glob("cache_probe_*.so"))
-    assert len(libs) == 1 and np.allclose(g([1.0, 2.0]), f([1.0, 2.0]))
+    assert len(libs) == 1 and np.allclose(g([1.0, 2.0]).full(), f([1.0, 2.0]).full())
     mtime = libs[0].stat().st_mtime_ns
 
     def no_compiler(*args, **kwargs):
         raise AssertionError("compiled again")
 
     monkeypatch.setattr(compiled.subprocess, "run", no_compiler)  # a cache hit compiles nothing
-    assert np.allclose(compile_function(f)([1.0, 2.0]), f([1.0, 2.0]))
+    assert np.allclose(compile_function(f)([1.0, 2.0]).full(), f([1.0, 2.0]).full())
     assert libs[0].stat().st_mtime_ns == mtime
     monkeypatch.setenv("CC", "/nonexistent/cc")
     with pytest.raises(SolverError, match="needs a C compiler: '/nonexistent/cc' is not on PATH"):

@@ -9,8 +9,9 @@
   ``$INTENTDEMO_CACHE`` (default ``~/.cache/intentdemo``), keyed by a hash of the source and
   flags, and loads it as an external Function: a second run does not recompile.
 
-Compilation is optional (``jit=True`` in the solvers); the default path needs no compiler and
-evaluates the same Functions in CasADi's virtual machine.
+Compilation is optional (``jit=True`` in the solvers, or ``INTENTDEMO_JIT=1`` in the environment
+for every problem that does not say); the default path needs no compiler and evaluates the same
+Functions in CasADi's virtual machine.
 """
 
 from __future__ import annotations
@@ -35,6 +36,11 @@ from ..errors import SolverError
 #: path reproduces the default bit for bit even on path-sensitive solves (FMA would be 1.2× faster
 #: but its rounding differences grow to 1e-3 in the benchmark's loosely converged solve).
 FLAGS = ("-O2", "-march=native", "-ffp-contract=off", "-fPIC", "-shared")
+
+
+def jit_default() -> bool:
+    """Whether problems compile by default: ``$INTENTDEMO_JIT`` set to anything but '' or '0'."""
+    return os.environ.get("INTENTDEMO_JIT", "0") not in ("", "0")
 
 
 def cache_dir() -> Path:

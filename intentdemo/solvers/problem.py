@@ -16,14 +16,14 @@ Hessians are then never multiplied) mapped backwards over the horizon: only (X̄
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
-from .compiled import Evaluator, contiguous
+from .compiled import Evaluator, contiguous, jit_default
 from .riccati import check_gains, finalize, reverse_columns, riccati_step, value_symbols
 
 
@@ -40,7 +40,8 @@ class ILQProblem:
 
     ``control_sizes`` partitions u into the players' controls (one entry for a single-player
     problem). ``horizon`` is T: controls u_0..u_{T−1}, states x_0..x_T. ``jit`` evaluates the
-    maps as compiled C code (a C compiler is needed once; results equal the default's).
+    maps as compiled C code (a C compiler is needed once; results equal the default's; default:
+    ``$INTENTDEMO_JIT``). Set it at construction (``dataclasses.replace(problem, jit=True)``).
     """
 
     x: ca.SX
@@ -52,7 +53,7 @@ class ILQProblem:
     control_sizes: list[int]
     horizon: int
     name: str = "problem"
-    jit: bool = False
+    jit: bool = field(default_factory=jit_default)
 
     @property
     def n(self) -> int:

@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SolverError
-from .compiled import Evaluator, compile_function, contiguous
+from .compiled import Evaluator, compile_function, contiguous, jit_default
 
 
 @dataclass
@@ -138,13 +138,15 @@ def check_gains(P: np.ndarray, alpha: np.ndarray, where: str = "") -> None:
                           "R + BᵀZB is not positive definite there)")
 
 
-def lq_feedback_nash(lq: dict, sizes: list[int], *, jit: bool = False) -> LQSolution:
-    """Solve the LQ game (or LQR when len(sizes) == 1) given the arrays of ``lq_approximation``."""
+def lq_feedback_nash(lq: dict, sizes: list[int], *, jit: bool | None = None) -> LQSolution:
+    """Solve the LQ game (or LQR when len(sizes) == 1) given the arrays of ``lq_approximation``
+    (Rᵢ symmetric); ``jit`` compiles the recursion (default ``$INTENTDEMO_JIT``)."""
     A, B, Q, l, R, r, S = (contiguous(lq[k]) for k in ("A", "B", "Q", "l", "R", "r", "S"))
     T, n, m = B.shape
     N = len(sizes)
     P, alpha = np.empty((T, m, n)), np.empty((T, m))
     Z, zeta = np.empty((T + 1, N, n, n)), np.empty((T + 1, N, n))
+    jit = jit_default() if jit is None else jit
     riccati_recursion(n, tuple(sizes), T, jit)([A, B, Q, l, R, r, S], [P, alpha, Z[:T], zeta[:T]])
     check_gains(P, alpha)
     Z[T], zeta[T] = Q[T], l[T]
