@@ -51,10 +51,11 @@ def to_dict(res: ExperimentResult) -> dict:
         "versions": versions(),
         "models": {m: run_to_dict(r, names, uncertain, sc.control_slices()) for m, r in res.runs.items()},
         "metrics": res.metrics,
-        "solver": {"game": {"status": res.game.result.status, "iterations": res.game.result.iterations},
+        "solver": {"game": {"status": res.game.result.status, "iterations": res.game.result.iterations,
+                            "reason": res.game.result.reason},
                    "demonstration": None if res.demonstration is None else
                    {"status": res.demonstration.status, "iterations": res.demonstration.iterations,
-                    "cost": res.demonstration.cost}},
+                    "cost": res.demonstration.cost, "reason": res.demonstration.reason}},
         "timing": res.timing,
     }
 
