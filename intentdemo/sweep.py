@@ -24,6 +24,7 @@ existing Dask distributed cluster; both give the same numbers (each point is det
 from __future__ import annotations
 
 import concurrent.futures as cf
+import copy
 import csv
 import dataclasses
 import hashlib
@@ -53,17 +54,19 @@ TIMING_COLUMNS = ("action_time_median_ms", "action_time_p99_ms", "solve_time_s",
 
 @dataclass(frozen=True)
 class Point:
-    """One sweep point: its index, the swept values and its full config mapping."""
+    """One sweep point: its index, the swept values, its full config mapping and its file id
+    ``<index>-<hash of the config>``."""
 
     index: int
     values: dict[str, Any]
     config: dict
     where: str
+    id: str
 
-    @property
-    def id(self) -> str:
-        blob = json.dumps(self.config, sort_keys=True, default=str).encode()
-        return f"{self.index:04d}-{hashlib.sha1(blob).hexdigest()[:10]}"
+
+def _point(index: int, values: dict, config: dict, where: str) -> Point:
+    blob = json.dumps(config, sort_keys=True, default=str).encode()
+    return Point(index, values, config, where, f"{index:04d}-{hashlib.sha1(blob).hexdigest()[:10]}")
 
 
 # -- planning ------------------------------------------------------------------------------------
@@ -145,7 +148,7 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
             values = dict(zip(sw.grid, combo)) | draw
             index = len(points)
             at = f"{where}: sweep point {index} ({_label(values)})"
-            data = json.loads(json.dumps(base))
+            data = copy.deepcopy(base)
             for key, value in values.items():
                 if key == RATIO:
                     continue
@@ -161,7 +164,7 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
             point_cfg = from_dict(ExperimentConfig, data, at)
             validate(point_cfg, at)
             resolve_parameters(defaults, point_cfg.parameters, where=at)
-            points.append(Point(index, values, data, at))
+            points.append(_point(index, values, data, at))
     if names:
         state_names = set(_scenario_state_names(cfg, where))
         if names - state_names:
@@ -244,9 +247,9 @@ def _execute(points: list[Point], folder: Path, executor, slots: int, progress: 
     queue, running = iter(points), {}
 
     def submit_next():
-        for p in queue:
+        p = next(queue, None)
+        if p is not None:
             running[executor.submit(run_point, p.config, p.where)] = p
-            return
 
     for _ in range(2 * slots):
         submit_next()
@@ -286,6 +289,9 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
               scheduler: str | None = None, progress_stream=sys.stderr) -> SweepReport:
     """Run (or resume) the sweep of ``cfg`` into ``out``; see the module docstring."""
     t0 = time.perf_counter()
+    if workers is not None and (workers < 1 or scheduler):
+        raise ConfigError(f"--workers must be ≥ 1 and applies to the local pool only "
+                          f"(got {workers}{' with --scheduler' if scheduler else ''})")
     points = plan(cfg, where)
     out = Path(out)
     folder = out / "points"
@@ -296,8 +302,6 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
         (folder / f"{p.id}.error.json").unlink(missing_ok=True)
     progress = _Progress(len(points), len(points) - len(pending), progress_stream)
     if pending:
-        if workers is not None and workers < 1:
-            raise ConfigError(f"--workers must be ≥ 1, got {workers}")
         if scheduler:
             client, executor, slots = _dask_executor(scheduler)
             try:

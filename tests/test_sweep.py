@@ -167,6 +167,8 @@ def test_cli_sweep_and_run_refuse_the_wrong_kind_of_config(tmp_path, capsys):
     assert "intentdemo sweep" in capsys.readouterr().err
     assert main(["sweep", str(REPO / "configs" / "h2_lunar_lander.yaml"), "--out", str(tmp_path)]) == 2
     assert "no 'sweep' block" in capsys.readouterr().err
+    assert main(["sweep", str(cfg), "--out", str(tmp_path), "--workers", "0"]) == 2
+    assert "--workers must be ≥ 1" in capsys.readouterr().err
 
 
 def test_scheduler_without_distributed_is_a_clear_error(tmp_path, monkeypatch):
