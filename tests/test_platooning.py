@@ -2,7 +2,7 @@
 feedback-Nash check of the converged iLQGames solution, and the H3 regret claim.
 
 ``python tests/test_platooning.py`` runs the paper's full sweep (θ* ∈ linspace(0.1, 0.9, 10),
-10 seeded starts each) and prints the regret table; CI runs 2 θ* × 2 starts.
+10 seeded starts each) and prints the regret table; CI runs 3 θ* × 2 starts.
 """
 
 import dataclasses
@@ -106,7 +106,7 @@ def test_converged_game_is_a_local_feedback_nash_equilibrium():
 
 
 def test_h3_player1_regret_active_below_passive_small_sweep():
-    table = h3_regret([0.2, 0.7], seeds=[0, 1])
+    table = h3_regret([0.1, 0.5, 0.9], seeds=[0, 1])
     for theta, rows in table.items():
         assert rows["active"][:, 0].mean() < rows["passive"][:, 0].mean(), theta
 
