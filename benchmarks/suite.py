@@ -12,6 +12,7 @@ compiles them into the disk cache, timed in the ``build`` rows; later runs load 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
@@ -51,6 +52,20 @@ class Row:
     def to_dict(self) -> dict:
         return dict(name=self.name, median_s=self.median_s, baseline_s=self.baseline_s,
                     ratio=self.ratio, runs=self.runs, info=self.info)
+
+
+@contextlib.contextmanager
+def jit_environment(jit: bool):
+    """$INTENTDEMO_JIT set to ``jit`` for the duration (the default of every problem/recursion)."""
+    old = os.environ.get("INTENTDEMO_JIT")
+    os.environ["INTENTDEMO_JIT"] = "1" if jit else "0"
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ["INTENTDEMO_JIT"]
+        else:
+            os.environ["INTENTDEMO_JIT"] = old
 
 
 def _time(fn: Callable) -> float:
@@ -247,31 +262,33 @@ def demonstration_rows(runs: int) -> list[Row]:
             print(f"  (demonstration rows of {name} skipped: {type(exc).__name__}: {exc})",
                   file=sys.stderr)
             continue
-        info = f"iLQR {demo.iterations} it, cost {demo.cost:.6g}; NLP cost {nlp_res.cost:.6g}" \
-            if hasattr(nlp_res, "cost") else f"iLQR {demo.iterations} it, cost {demo.cost:.6g}"
+        warm_res = nlp.solve(z0, params, warm)
+        info = (f"iLQR {demo.iterations} it, cost {demo.cost:.6g}; NLP {nlp_res.iterations} it "
+                f"cold, {warm_res.iterations} warm, objective {nlp_res.objective:.6g}")
         r_cold = measure(f"nlp_demonstration {name} cold", lambda: nlp.solve(z0, params, cold), None,
                          max(3, runs // 3), info=info)
-        rows.append(measure(f"ilqr_demonstration {name} cold", lambda: ilqr(pr, z0, params,
-                                                                              cfg.solver.demonstration),
-                            None, runs, info=info))
-        rows[-1].baseline_s = r_cold.median_s
-        rows[-1].info += "; baseline: NLP cold"
+        for jit in (False, True):
+            p_j = dataclasses.replace(pr, jit=jit)
+            with jit_environment(jit):  # ilqr's own lq_feedback_nash calls follow $INTENTDEMO_JIT
+                rows.append(measure(f"ilqr_demonstration {name} cold [{'jit' if jit else 'default'}]",
+                                    lambda p_j=p_j: ilqr(p_j, z0, params, cfg.solver.demonstration),
+                                    None, runs, info="baseline: NLP cold; " + info))
+            rows[-1].baseline_s = r_cold.median_s
         rows.append(r_cold)
         rows.append(measure(f"nlp_demonstration {name} warm (iLQR primal-dual)",
                             lambda: nlp.solve(z0, params, warm), None, max(3, runs // 3),
                             info="baseline: NLP cold"))
         rows[-1].baseline_s = r_cold.median_s
-        T, law = pr.horizon, demo.policy
-        Z = demo.X
-
-        def actions():
-            for t in range(T):
-                law(t, Z[t])
-
-        replan = measure(f"closed_loop {name} full re-plan per action (iLQR, warm)",
-                         lambda: ilqr(pr, z0, params, cfg.solver.demonstration, U0=demo.U), None,
+        # closed loop: the teaching law's feedback evaluation per action, against a full re-plan
+        # from a perturbed state (as after a noisy action), warm-started from the plan
+        T, law, Z = pr.horizon, demo.policy, demo.X
+        z1 = z0.copy()
+        z1[:sc.n] += 0.05 * np.random.default_rng(0).standard_normal(sc.n)
+        replan = measure(f"closed_loop {name} full re-plan per action (iLQR warm, perturbed x0)",
+                         lambda: ilqr(pr, z1, params, cfg.solver.demonstration, U0=demo.U), None,
                          max(3, runs // 2))
-        row = measure(f"closed_loop {name} per action (feedback law)", actions, None, runs * 5)
+        row = measure(f"closed_loop {name} per action (feedback law)",
+                      lambda: [law(t, Z[t]) for t in range(T)], None, runs * 5)
         row.median_s /= T
         row.baseline_s = replan.median_s
         row.info = "baseline: a full re-plan per action"
