@@ -107,7 +107,8 @@ def run_violation(scenario: Scenario, run: Run) -> tuple[float, str]:
         v = np.maximum(bounds.lower - u1, u1 - bounds.upper)
         t, k = np.unravel_index(int(np.argmax(v)), v.shape)
         if v[t, k] > worst:
-            worst, where = float(v[t, k]), f"the bound on control '{p1.name}_{p1.control_names[k]}' at t = {t}"
+            worst = float(v[t, k])
+            where = f"the bound on control '{p1.name}_{p1.control_names[k]}' at t = {t}"
     T = scenario.horizon
     for name, expr, lo, hi in scenario.path_constraints:
         h = ca.Function(name, [scenario.x, scenario.u, scenario.theta], [expr]).map(T)

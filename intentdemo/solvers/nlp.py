@@ -27,8 +27,7 @@ the initial guess before Ipopt is called, naming the expression, step and variab
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import casadi as ca
@@ -65,7 +64,7 @@ class NLPOptions:
     constraint_tolerance: float = 1e-9  #: Ipopt ``constr_viol_tol`` (absolute)
     max_iterations: int = 1000         #: Ipopt ``max_iter``
     warm_mu_init: float = 1e-4         #: μ_init of the primal+dual warm start
-    warm_bound_push: float = 1e-9      #: warm_start_{bound,slack_bound}_{push,frac} of the primal+dual warm start
+    warm_bound_push: float = 1e-9      #: warm_start_(slack_)bound_push/frac of the primal+dual start
     warm_mult_bound_push: float = 1e-9  #: warm_start_mult_bound_push of the primal+dual warm start
     print_level: int = 0               #: Ipopt ``print_level`` (0 silent, 5 one line per iteration)
 
@@ -108,7 +107,7 @@ class NLPResult:
     lam_g: np.ndarray
     lam_x: np.ndarray
     message: str = ""
-    costates: np.ndarray = field(default=None)  # ζ_t read off the multipliers, (H+1, nz)
+    costates: np.ndarray | None = None  # ζ_t read off the multipliers, (H+1, nz)
 
 
 class DemonstrationNLP:
@@ -118,8 +117,9 @@ class DemonstrationNLP:
     ``path_constraints`` = h(z, u¹; p) with bounds; ``z_names`` / ``u_names`` label messages.
     """
 
-    def __init__(self, problem: ILQProblem, *, control_bounds: tuple | None = None, path_constraints=(),
-                 z_names=None, u_names=None, options: NLPOptions | None = None):
+    def __init__(self, problem: ILQProblem, *, control_bounds: tuple | None = None,
+                 path_constraints=(), z_names=None, u_names=None,
+                 options: NLPOptions | None = None):
         if problem.n_costs != 1:
             raise SolverError(f"{problem.name}: the NLP solves single-player problems (one cost)")
         self.problem, self.options = problem, options or NLPOptions()
@@ -130,9 +130,9 @@ class DemonstrationNLP:
         self.u_names = list(u_names) if u_names is not None else [f"u[{i}]" for i in range(m)]
         self.constraints = list(path_constraints)
         self.nh = len(self.constraints)
-        lo, hi = (np.full(m, -np.inf), np.full(m, np.inf)) if control_bounds is None else \
-            (np.asarray(control_bounds[0], float).ravel(), np.asarray(control_bounds[1], float).ravel())
-        self.u_lower, self.u_upper = lo, hi
+        lo, hi = (-np.inf, np.inf) if control_bounds is None else control_bounds
+        self.u_lower, self.u_upper = (np.resize(np.asarray(b, float).ravel(), m) if np.size(b) == 1
+                                      else np.asarray(b, float).ravel() for b in (lo, hi))
         self._check_bounds()
         self._solvers: dict[bool, ca.Function] = {}
 
@@ -167,7 +167,7 @@ class DemonstrationNLP:
         if params.shape[0] != self.H:
             raise SolverError(f"{self.problem.name}: the NLP over {self.H} steps needs {self.H} rows "
                               f"of policy data p_t, got {params.shape[0]}")
-        return np.concatenate([np.asarray(z0, float).ravel(), params.T.ravel(order="F")])
+        return np.concatenate([np.asarray(z0, float).ravel(), params.ravel()])
 
     # -- symbolic NLP ----------------------------------------------------------------------------
     @cached_property
@@ -328,17 +328,19 @@ class DemonstrationNLP:
                 badJ = ~np.isfinite(J)
                 if badJ.any():
                     r, v = np.unravel_index(int(np.argmax(badJ)), badJ.shape)
-                    raise SolverError(f"{self.problem.name}: the derivative of {self._labels(kind, r)} "
-                                      f"with respect to {var_names[v]} is not finite at step t = {t} "
-                                      f"of the {what} (check the scenario expression)")
+                    raise SolverError(f"{self.problem.name}: the derivative of "
+                                      f"{self._labels(kind, r)} with respect to {var_names[v]} is "
+                                      f"not finite at step t = {t} of the {what} (check the "
+                                      "scenario expression)")
         cT, dcT = (np.asarray(o).ravel() for o in term(Z[self.H]))
         if not np.all(np.isfinite(cT)):
-            raise SolverError(f"{self.problem.name}: the terminal cost c̄_T is {cT[0]} at t = {self.H} "
-                              f"of the {what} (check the scenario expression)")
+            raise SolverError(f"{self.problem.name}: the terminal cost c̄_T is {cT[0]} at "
+                              f"t = {self.H} of the {what} (check the scenario expression)")
         if not np.all(np.isfinite(dcT)):
             v = int(np.argmax(~np.isfinite(dcT)))
-            raise SolverError(f"{self.problem.name}: the derivative of the terminal cost c̄_T with "
-                              f"respect to {self.z_names[v]} is not finite at t = {self.H} of the {what}")
+            raise SolverError(f"{self.problem.name}: the derivative of the terminal cost c̄_T "
+                              f"with respect to {self.z_names[v]} is not finite at t = {self.H} "
+                              f"of the {what}")
         for k, c_ in enumerate(self.constraints):
             h0 = out[2][k, 0]
             if u_free[k] and not (c_.lower - self.options.constraint_tolerance <= h0
@@ -433,9 +435,11 @@ class DemonstrationNLP:
         return InitialGuess("warm_primal_dual", result.Z, result.U, result.lam_g, result.lam_x)
 
 
-def feedback_policy(problem: ILQProblem, Z: np.ndarray, U: np.ndarray, params: np.ndarray) -> AffinePolicy:
+def feedback_policy(problem: ILQProblem, Z: np.ndarray, U: np.ndarray,
+                    params: np.ndarray) -> AffinePolicy:
     """Time-varying LQR about a plan: u¹_t = ū_t − K_t (z − z̄_t), K_t from the LQ approximation
-    of the problem along (Z, U) (the gains iLQR would use there). Ignores bounds and path constraints."""
+    of the problem along (Z, U) (the gains iLQR would use there). Ignores bounds and path
+    constraints."""
     sol = lq_feedback_nash(problem.lq_approximation(Z, U, params), [problem.m])
     return AffinePolicy(Z[:problem.horizon].copy(), U.copy(), sol.P.copy())
 
