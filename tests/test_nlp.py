@@ -152,6 +152,10 @@ def test_nan_in_scenario_expressions_is_named_before_ipopt():
     system = BeliefSystem(sc.build(x0=[0.0], theta=[0.0]), 1.0, 0.0)
     with pytest.raises(SolverError, match=r"dynamics F_t of 'position' is nan at step t = 0"):
         solve_tiny(system, np.zeros((3, system.n_p)), system.z0())
+    nlp = DemonstrationNLP(system.problem, **system.nlp_constraints())   # returned, not raised
+    res = nlp.solve(system.z0(), np.zeros((3, system.n_p)), nlp.cold_start(system.z0(),
+                    np.zeros((3, system.n_p))), raise_on_failure=False)
+    assert not res.success and res.status == "Invalid_Initial_Guess" and "'position'" in res.message
 
 
 def test_infeasible_bounds_and_constraints_are_named():

@@ -22,7 +22,8 @@ initialisation), ``warm_primal`` (the iLQR trajectory, default initialisation of
 lowered push/frac and μ_init so that Ipopt does not move them away). Only Ipopt's
 ``Solve_Succeeded`` counts as converged; every other status becomes a :class:`SolverError`
 naming the constraint that is most violated, and non-finite scenario expressions are caught at
-the initial guess before Ipopt is called, naming the expression, step and variable.
+the initial guess before Ipopt is called, naming the expression, step and variable (status
+``Invalid_Initial_Guess`` when failures are returned rather than raised).
 """
 
 from __future__ import annotations
@@ -388,10 +389,16 @@ class DemonstrationNLP:
         if not np.all(np.isfinite(par)):
             raise SolverError(f"{self.problem.name}: the initial state z̄_0 or the policy data p_t "
                               "given to the NLP contain non-finite numbers")
-        self.check_point(Z0, U0, params, f"{guess.start} initial guess")
-        warm = guess.lam_g is not None
         if from_step > 0:
             Z0[from_step] = np.asarray(z0, float).ravel()
+        try:
+            self.check_point(Z0, U0, params, f"{guess.start} initial guess")
+        except SolverError as exc:
+            if raise_on_failure:
+                raise
+            return NLPResult(guess.start, Z0, U0, np.nan, "Invalid_Initial_Guess", False, 0, 0.0,
+                             {}, np.nan, np.zeros(0), np.zeros(0), str(exc))
+        warm = guess.lam_g is not None
         w0 = self.pack(Z0, U0)
         bounds = self._bounds(from_step, w0)
         lbx, ubx, lbg, ubg = bounds
