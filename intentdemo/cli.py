@@ -83,8 +83,13 @@ def cmd_sweep(args) -> int:
 
     cfg = load_config(args.config)
     out = Path(args.out or Path("runs") / Path(args.config).stem)
-    report = run_sweep(cfg, out, where=str(args.config), workers=args.workers,
-                       scheduler=args.scheduler)
+    try:
+        report = run_sweep(cfg, out, where=str(args.config), workers=args.workers,
+                           scheduler=args.scheduler)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: the finished points are in {out / 'points'}; run the same command "
+              "again to compute only the missing ones", file=sys.stderr)
+        return 130
     print(report.summary)
     print(f"wrote {report.table} and {out / 'points'}/ in {report.elapsed_s:.1f} s")
     return 1 if report.failed else 0

@@ -215,6 +215,13 @@ def _dask_executor(address: str):
     return client, client.get_executor(), slots
 
 
+def default_workers() -> int:
+    """The cores this process may use (its CPU affinity where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 class _Progress:
     """One status line on stderr: done/total, failures, elapsed time and ETA."""
 
@@ -310,7 +317,7 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
                 executor.shutdown(wait=True)
                 client.close()
         else:
-            slots = workers or os.cpu_count() or 1
+            slots = workers or default_workers()
             with cf.ProcessPoolExecutor(max_workers=slots) as executor:
                 _execute(pending, folder, executor, slots, progress)
     rows, series = collect(points, folder, cfg.sweep.path_states)
