@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .config import ExperimentConfig, SweepConfig, from_dict, validate
+from .config import ExperimentConfig, SweepConfig, from_dict, noise_sigma, validate
 from .errors import ConfigError, IntentDemoError
 from .results import write_json
 from .scenario import resolve_parameters, scenario_module
@@ -134,7 +134,12 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
     swept = list(sw.grid) + list(sw.uniform)
     if RATIO in swept and "rho2" in swept:
         raise ConfigError(f"{where}: sweep both 'ratio' and 'rho2': ρ2 = ratio·ρ1 would be set twice")
-    names = set(sw.path_states)
+    from .experiment import build_scenario
+    scenario = build_scenario(cfg, where)              # player and state names for the checks
+    unknown = set(sw.path_states) - set(scenario.state_names)
+    if unknown:
+        raise ConfigError(f"{where}: key 'sweep.path_states': unknown states {sorted(unknown)} "
+                          f"(states: {', '.join(scenario.state_names)})")
     base = cfg.to_dict()
     base["sweep"] = dataclasses.asdict(SweepConfig())
     if cfg.scenario.endswith(".py"):
@@ -152,8 +157,8 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
             for key, value in values.items():
                 if key == RATIO:
                     continue
-                if key.startswith("parameters.") and np.shape(defaults.get(key[11:], 0)) == (1,) \
-                        and np.ndim(value) == 0:
+                name = key.removeprefix("parameters.")
+                if name != key and np.shape(defaults.get(name, 0)) == (1,) and np.ndim(value) == 0:
                     value = [value]
                 _set(data, key, value)
             if RATIO in values:
@@ -164,18 +169,9 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
             point_cfg = from_dict(ExperimentConfig, data, at)
             validate(point_cfg, at)
             resolve_parameters(defaults, point_cfg.parameters, where=at)
+            noise_sigma(point_cfg, scenario, at)
             points.append(_point(index, values, data, at))
-    if names:
-        state_names = set(_scenario_state_names(cfg, where))
-        if names - state_names:
-            raise ConfigError(f"{where}: key 'sweep.path_states': unknown states "
-                              f"{sorted(names - state_names)} (states: {', '.join(sorted(state_names))})")
     return points
-
-
-def _scenario_state_names(cfg: ExperimentConfig, where: str) -> list[str]:
-    from .experiment import build_scenario
-    return list(build_scenario(cfg, where).state_names)
 
 
 def _label(values: dict) -> str:

@@ -71,6 +71,7 @@ def test_plan_grid_ratio_wrapping_and_seeded_draws():
     (dict(grid={"parameters.horizon": [2.5]}), "parameter 'horizon' must be an integer"),
     (dict(grid={"parameters.nope": [1]}), "unknown scenario parameter 'nope'"),
     (dict(grid={"ratio": [1]}, path_states=["p9x"]), "unknown states ['p9x']"),
+    (dict(grid={"noise.sigma.middle": [0.1]}), "'noise.sigma.middle': no such player"),
     (dict(samples=2), "go together"),
     (dict(samples=1, uniform={"rho1": [2, 1]}), "low ≤ high"),
 ])
