@@ -220,6 +220,10 @@ def test_nonlinear_nlp_no_worse_than_ilqr_and_warm_start_helps(config):
                           res.objective, rtol=1e-12)
     assert d["nlp"]["warm_primal_dual"]["iterations"] < d["nlp"]["cold"]["iterations"]
     assert d["nlp"]["warm_primal"]["iterations"] < d["nlp"]["cold"]["iterations"]
+    nlp = DemonstrationNLP(comp.system.problem, **comp.system.nlp_constraints())
+    z0, params = comp.system.z0(theta_star=comp.scenario.theta_true), comp.game.policy.flat()
+    again = nlp.solve(z0, params, nlp.resolve_guess(comp.nlp["cold"]))
+    assert again.success and again.iterations <= 2
     # TV-LQR about the NLP plan, no noise, constant θ*: the closed loop reproduces the plan
     run = comp.closed_loop["tvlqr"]
     best = comp.nlp[comp.best]
