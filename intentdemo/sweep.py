@@ -145,8 +145,7 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
     if cfg.scenario.endswith(".py"):
         base["scenario"] = str(Path(cfg.scenario).resolve())   # workers may run elsewhere
     defaults = scenario_module(cfg.scenario, where=f"{where}: key 'scenario'").PARAMETERS
-    draws = [{key: np.random.default_rng([sw.seed, k]).uniform(lo, hi).tolist()
-              for key, (lo, hi) in bounds.items()} for k in range(sw.samples)] or [{}]
+    draws = [_draw(np.random.default_rng([sw.seed, k]), bounds) for k in range(sw.samples)] or [{}]
     points = []
     for combo in itertools.product(*sw.grid.values()):
         for draw in draws:
@@ -172,6 +171,11 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
             noise_sigma(point_cfg, scenario, at)
             points.append(_point(index, values, data, at))
     return points
+
+
+def _draw(rng: np.random.Generator, bounds: dict) -> dict:
+    """One uniform draw of every key, in key order, from one generator."""
+    return {key: np.asarray(rng.uniform(lo, hi)).tolist() for key, (lo, hi) in bounds.items()}
 
 
 def _label(values: dict) -> str:

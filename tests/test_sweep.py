@@ -45,7 +45,8 @@ def bimanual(**sweep):
 
 def test_plan_grid_ratio_wrapping_and_seeded_draws():
     cfg = bimanual(grid={"ratio": [0.5, 4], "parameters.theta": [-0.1, -0.15]}, samples=3, seed=7,
-                   uniform={"parameters.x0": [[-0.5, -0.1, 0.3, -0.1], [-0.3, 0.1, 0.5, 0.1]]})
+                   uniform={"parameters.x0": [[-0.5, -0.1, 0.3, -0.1], [-0.3, 0.1, 0.5, 0.1]],
+                            "parameters.mle_step": [0.01, 0.02], "parameters.handle_x": [0.01, 0.02]})
     points = plan(cfg, "test")
     assert len(points) == 2 * 2 * 3 and [p.index for p in points] == list(range(12))
     assert len({p.id for p in points}) == 12
@@ -54,6 +55,9 @@ def test_plan_grid_ratio_wrapping_and_seeded_draws():
     assert p.config["parameters"]["theta"] == [-0.15]             # scalar wrapped
     x0 = np.array(p.config["parameters"]["x0"])
     assert np.all(x0 >= [-0.5, -0.1, 0.3, -0.1]) and np.all(x0 <= [-0.3, 0.1, 0.5, 0.1])
+    params = p.config["parameters"]
+    assert 0.01 <= params["mle_step"] <= 0.02 and isinstance(params["mle_step"], float)
+    assert params["mle_step"] != params["handle_x"]              # independent draws per key
     again = plan(cfg, "test")
     assert [q.config for q in again] == [q.config for q in points]      # reproducible
     assert points[1].config["parameters"]["x0"] == points[4].config["parameters"]["x0"]  # draw k shared
