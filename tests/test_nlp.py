@@ -224,6 +224,21 @@ def test_nonlinear_nlp_no_worse_than_ilqr_and_warm_start_helps(config):
     z0, params = comp.system.z0(theta_star=comp.scenario.theta_true), comp.game.policy.flat()
     again = nlp.solve(z0, params, nlp.resolve_guess(comp.nlp["cold"]))
     assert again.success and again.iterations <= 2
+    # stationarity checked without Ipopt: central differences of the single-shooting cost
+    # J(U) = Σ c̄_t + c̄_T along the rollout of U vanish at the NLP's controls
+    pr, best = comp.system.problem, comp.nlp[comp.best]
+    T, nz, m = pr.horizon, pr.n, pr.m
+
+    def J(U):
+        X, U = pr.rollout(z0, U, np.zeros((T + 1, nz)), np.zeros((T, m, nz)), np.zeros((T, m)), params)
+        return pr.costs(X, U, params)[0]
+
+    h, grad = 1e-5, np.zeros(T * m)
+    for k in range(T * m):
+        e = np.zeros(T * m)
+        e[k] = h
+        grad[k] = (J(best.U + e.reshape(T, m)) - J(best.U - e.reshape(T, m))) / (2 * h)
+    assert np.max(np.abs(grad)) < 1e-7 * max(1.0, abs(best.objective))
     # TV-LQR about the NLP plan, no noise, constant θ*: the closed loop reproduces the plan
     run = comp.closed_loop["tvlqr"]
     best = comp.nlp[comp.best]
