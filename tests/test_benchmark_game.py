@@ -2,9 +2,6 @@
 Jacobians), its cold-start solve, and that the tight solution is a local feedback Nash
 equilibrium (a fixed point, and no player gains by re-optimising alone)."""
 
-import dataclasses
-import shutil
-
 import numpy as np
 import pytest
 
@@ -14,15 +11,11 @@ from intentdemo.scenario import scenario_module
 from intentdemo.solvers.ilqgames import ilqgames
 from intentdemo.solvers.nash_check import unilateral_gains
 
-JIT = shutil.which("gcc") is not None  # the compiled path only makes the solves faster
-
-
 @pytest.fixture(scope="module")
 def game():
     mod = scenario_module("unicycle_benchmark")
     sc = load_scenario("unicycle_benchmark")
-    exact = dataclasses.replace(mod.benchmark_problem(sc), jit=JIT)
-    euler = dataclasses.replace(mod.benchmark_problem(sc, euler=True), jit=JIT)
+    exact, euler = mod.benchmark_problem(sc), mod.benchmark_problem(sc, euler=True)
     return mod, sc, exact, euler
 
 
