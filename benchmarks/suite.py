@@ -29,6 +29,7 @@ import numpy as np
 from intentdemo.errors import IntentDemoError
 from intentdemo.scenario import load_scenario, scenario_module
 from intentdemo.solvers.ilqgames import ILQGamesResult, ilqgames
+from intentdemo.solvers.nash_check import unilateral_gains
 from intentdemo.solvers.problem import ILQProblem
 from intentdemo.solvers.riccati import lq_feedback_nash
 
@@ -151,21 +152,40 @@ class Unicycle:
 
 
 def _info(res: ILQGamesResult) -> str:
+    """Iterations, status, costs and the accepted steps (run-length: 0.75×7)."""
+    steps, runs = [h["step"] for h in res.history], []
+    for st in steps:
+        if runs and runs[-1][0] == st:
+            runs[-1][1] += 1
+        else:
+            runs.append([st, 1])
     return (f"{res.iterations} it, {res.status}, costs " + "/".join(f"{c:.4f}" for c in res.costs)
-            + ", steps " + "/".join(f"{h['step']:g}" for h in res.history))
+            + ", steps " + " ".join(f"{st:g}" + (f"×{k}" if k > 1 else "") for st, k in runs))
 
 
 # -- rows -----------------------------------------------------------------------------------------
+def _diff(a, b) -> float:
+    """Largest absolute difference between two results (arrays or tuples of arrays)."""
+    a, b = (a, b) if isinstance(a, tuple) else ((a,), (b,))
+    return max(float(np.max(np.abs(np.asarray(x) - np.asarray(y)))) for x, y in zip(a, b))
+
+
 def lq_rows(runs: int, uni: Unicycle) -> list[Row]:
     rows = []
     lq, sizes = point_mass_lq()
     lq_u = regularize(uni.problems[False].lq_approximation(uni.X0, uni.U0, uni.Pm), [2, 2, 2], 5, 5)
     for label, data, sz in (("point_mass_2p T=100", lq, sizes), ("unicycle_3p n=12 T=99", lq_u, [2, 2, 2])):
+        ref = lq_feedback_nash_numpy(data, sz)
+        default = lq_feedback_nash(data, sz, jit=False)
         for jit in (False, True):
+            sol = lq_feedback_nash(data, sz, jit=jit)
+            info = f"|P, α − numpy| ≤ {_diff((sol.P, sol.alpha), ref):.1e}"
+            if jit:
+                info += f", |jit − default| ≤ {_diff((sol.P, sol.alpha), (default.P, default.alpha)):.1e}"
             rows.append(measure(f"lq_fne {label} [{'jit' if jit else 'default'}]",
                                 lambda d=data, s=sz, j=jit: lq_feedback_nash(d, s, jit=j),
                                 lambda d=data, s=sz: lq_feedback_nash_numpy(d, s), runs * 5,
-                                runs))
+                                runs, info))
     return rows
 
 
@@ -180,19 +200,25 @@ def unicycle_rows(runs: int, uni: Unicycle) -> list[Row]:
     def numpy_solve():
         np_res["r"] = uni.numpy.solve(uni.scenario.x0)
 
+    default = {euler: uni.solve(False, euler) for euler in (False, True)}
     for jit, euler in ((False, False), (True, False), (True, True)):
         res = uni.solve(jit, euler)
         tag = ("jit" if jit else "default") + (", euler jacobians" if euler else "")
-        rows.append(measure(f"ilqgames_solve unicycle cold [{tag}]", lambda j=jit, e=euler: uni.solve(j, e),
-                            numpy_solve, runs * 3 if jit else runs, max(3, runs // 3), _info(res)))
-        rows[-1].info = f"{rows[-1].median_s / res.iterations * 1e3:.3f} ms/it; " + rows[-1].info
+        row = measure(f"ilqgames_solve unicycle cold [{tag}]", lambda j=jit, e=euler: uni.solve(j, e),
+                      numpy_solve, runs * 3 if jit else runs, max(3, runs // 3), _info(res))
+        row.info = f"{row.median_s / res.iterations * 1e3:.3f} ms/it; " + row.info
+        if jit:
+            row.info += f"; |X, P jit − default| ≤ {_diff((res.X, res.policy.P), (default[euler].X, default[euler].policy.P)):.1e}"
+        rows.append(row)
     X, U, costs, its, ok = np_res["r"]
     rows[-1].info += (f"; numpy baseline (spec's algorithm): {its} it, costs "
                       + "/".join(f"{c:.4f}" for c in costs))
     tight = uni.solve(True, tolerance=1e-6, max_iterations=200)
+    gains = unilateral_gains(uni.problems[True], tight.policy, uni.scenario.x0)
     rows.append(measure("ilqgames_solve unicycle to 1e-6 fixed point [jit]",
                         lambda: uni.solve(True, tolerance=1e-6, max_iterations=200), None,
-                        max(3, runs // 2), info=_info(tight)))
+                        max(3, runs // 2), info=_info(tight) + "; unilateral re-optimisation gains "
+                        + "/".join(f"{g.relative_gain:.1e}" for g in gains)))
     return rows
 
 
@@ -270,9 +296,11 @@ def demonstration_rows(runs: int) -> list[Row]:
         for jit in (False, True):
             p_j = dataclasses.replace(pr, jit=jit)
             with jit_environment(jit):  # ilqr's own lq_feedback_nash calls follow $INTENTDEMO_JIT
+                res = ilqr(p_j, z0, params, cfg.solver.demonstration)
+                same = f"; |X, K jit − default| ≤ {_diff((res.X, res.policy.P), (demo.X, demo.policy.P)):.1e}"
                 rows.append(measure(f"ilqr_demonstration {name} cold [{'jit' if jit else 'default'}]",
                                     lambda p_j=p_j: ilqr(p_j, z0, params, cfg.solver.demonstration),
-                                    None, runs, info="baseline: NLP cold; " + info))
+                                    None, runs, info="baseline: NLP cold; " + info + (same if jit else "")))
             rows[-1].baseline_s = r_cold.median_s
         rows.append(r_cold)
         rows.append(measure(f"nlp_demonstration {name} warm (iLQR primal-dual)",
