@@ -98,6 +98,9 @@ class Evaluator:
                 raise ValueError(f"{f.name()}: output {f.name_out(i)} is not dense (densify it)")
 
     def __call__(self, inputs, outputs) -> None:
+        if len(inputs) != len(self._n_in) or len(outputs) != len(self._n_out):
+            raise ValueError(f"{self.function.name()}: needs {len(self._n_in)} inputs and "
+                             f"{len(self._n_out)} outputs, got {len(inputs)} and {len(outputs)}")
         for i, a in enumerate(inputs):
             self._buffer.set_arg(i, memoryview(self._check(a, self._n_in[i], "input", i)))
         for i, a in enumerate(outputs):
