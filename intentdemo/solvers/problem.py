@@ -71,7 +71,6 @@ class ILQProblem:
     def n_costs(self) -> int:
         return len(self.stage_costs)
 
-
     # -- one step as CasADi Functions (SX) ---------------------------------------------------------
     @cached_property
     def dynamics(self) -> ca.Function:
