@@ -20,13 +20,13 @@ import casadi as ca
 import numpy as np
 
 from .belief_system import BeliefSystem
-from .config import ExperimentConfig, noise_sigma, theta_schedule
+from .config import ExperimentConfig
 from .errors import SolverError
-from .experiment import build_scenario
-from .game import GameSolution, solve_game
+from .experiment import prepare, solve_ilqr
+from .game import GameSolution
 from .scenario import Scenario
 from .simulate import Run, simulate
-from .solvers.ilqr import ILQRResult, ilqr
+from .solvers.ilqr import ILQRResult
 from .solvers.nlp import DemonstrationNLP, NLPResult, RecedingHorizon, feedback_policy
 
 
@@ -47,23 +47,14 @@ class Comparison:
 
 def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
     """Solve the demonstration problem by iLQR and by the NLP from every start in ``cfg.compare``."""
-    scenario = build_scenario(cfg, where)
-    schedule = theta_schedule(cfg, scenario, where)
-    sigma = noise_sigma(cfg, scenario, where)
-    system = BeliefSystem(scenario, cfg.rho1, cfg.rho2)
-    game = solve_game(scenario, theta=schedule[0], options=cfg.solver.game)
-    if not game.result.converged:
-        raise SolverError(f"{where}: the complete-information game did not converge "
-                          f"({game.result.status} after {game.result.iterations} iterations)")
-    problem, params = system.problem, game.policy.flat()
-    z0 = system.z0(theta_star=schedule[0])
-    ilq = ilqr(problem, z0, params, cfg.solver.demonstration)
-    if not ilq.converged:
-        raise SolverError(f"{where}: iLQR did not converge ({ilq.status} after {ilq.iterations} "
-                          "iterations); nothing to compare against")
+    setup = prepare(cfg, where)
+    scenario, schedule, sigma, system, game = (setup.scenario, setup.schedule, setup.sigma,
+                                               setup.system, setup.game)
+    problem, params, z0 = system.problem, game.policy.flat(), setup.z0
+    ilq = solve_ilqr(setup, cfg, where)
     kw = system.nlp_constraints()
     t0 = time.perf_counter()
-    nlp = DemonstrationNLP(problem, options=cfg.compare.nlp, **kw)
+    nlp = DemonstrationNLP(problem, options=cfg.solver.nlp, **kw)
     nlp.solver(False), nlp.solver(True)
     build = time.perf_counter() - t0
     results = {s: nlp.solve(z0, params, nlp.start_from(s, z0, params, ilq), raise_on_failure=False)
@@ -200,7 +191,7 @@ def summary(c: Comparison) -> str:
                      f"{r.max_constraint_violation:>11.1e}  {r.status}")
     lines.append(f"relative gap (J_iLQ − J_NLP)/|J_NLP| = {d['relative_gap']:.3e} (best start "
                  f"{c.best}); max trajectory difference {d['max_trajectory_difference']:.3e}")
-    tol = c.config.compare.nlp.constraint_tolerance
+    tol = c.config.solver.nlp.constraint_tolerance
     if c.constraints["ilq_max_violation"] > tol:
         lines.append(f"iLQR cannot enforce the bounds/path constraints: it violates them by "
                      f"{c.constraints['ilq_max_violation']:.3g} ({c.constraints['ilq_violation_in']}),"

@@ -21,6 +21,8 @@ from .solvers.ilqgames import ILQGamesOptions
 from .solvers.ilqr import ILQROptions
 from .solvers.nlp import NLPOptions
 
+DEMONSTRATION_METHODS = ("ilqr", "nlp", "nlp_receding")
+
 
 @dataclass
 class ScheduleEntry:
@@ -42,6 +44,8 @@ class NoiseConfig:
 class SolverConfig:
     game: ILQGamesOptions = field(default_factory=ILQGamesOptions)  #: iLQGames (LQ: exact)
     demonstration: ILQROptions = field(default_factory=ILQROptions)  #: LQR / iLQR of player 1
+    demonstration_method: str = "ilqr"  #: teaching law of the active model: ilqr (iLQR's law), nlp (Ipopt warm-started from iLQR, TV-LQR about its plan) or nlp_receding (NLP re-solved at every step)
+    nlp: NLPOptions = field(default_factory=NLPOptions)  #: Ipopt settings (demonstration_method nlp*, and intentdemo compare)
 
 
 @dataclass
@@ -77,7 +81,6 @@ class CompareConfig:
 
     starts: list[str] = field(default_factory=lambda: ["cold", "warm_primal", "warm_primal_dual"])  #: NLP starts: cold (zero controls), warm_primal (iLQR trajectory), warm_primal_dual (+ duals from iLQR's costates)
     closed_loop: list[str] = field(default_factory=lambda: ["tvlqr", "receding"])  #: closed-loop uses of the NLP plan: tvlqr (plan + LQR feedback), receding (shrinking-horizon re-solves)
-    nlp: NLPOptions = field(default_factory=NLPOptions)  #: Ipopt settings
 
 
 @dataclass
@@ -204,6 +207,9 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
                 raise ConfigError(f"{where}: key 'compare.{key}': unknown entry '{v}' (use {', '.join(known)})")
     if not cfg.compare.starts:
         raise ConfigError(f"{where}: key 'compare.starts' is empty (use {', '.join(STARTS)})")
+    if cfg.solver.demonstration_method not in DEMONSTRATION_METHODS:
+        raise ConfigError(f"{where}: key 'solver.demonstration_method': unknown method "
+                          f"'{cfg.solver.demonstration_method}' (use {', '.join(DEMONSTRATION_METHODS)})")
 
 
 def theta_schedule(cfg: ExperimentConfig, scenario, where: str) -> np.ndarray:

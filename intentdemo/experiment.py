@@ -16,6 +16,7 @@ from .metrics import run_metrics
 from .scenario import Scenario, load_scenario
 from .simulate import Run, simulate
 from .solvers.ilqr import ILQRResult, ilqr
+from .solvers.nlp import DemonstrationNLP, RecedingHorizon, feedback_policy
 
 
 @dataclass
@@ -33,39 +34,81 @@ def build_scenario(cfg: ExperimentConfig, where: str) -> Scenario:
     return load_scenario(cfg.scenario, cfg.parameters, where=f"{where}: key 'scenario'")
 
 
-def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentResult:
-    """Run every model of ``cfg``. Raises ConfigError before any solve, SolverError on failure."""
-    t_start = time.perf_counter()
+@dataclass
+class Setup:
+    """Steps 0–1 of an experiment: the scenario, θ*_t, noise, belief system and the game solve."""
+
+    scenario: Scenario
+    schedule: np.ndarray       # θ*_t, (T+1, d)
+    sigma: np.ndarray          # actuation noise σ per player
+    system: BeliefSystem
+    game: GameSolution
+    game_time_s: float
+
+    @property
+    def z0(self) -> np.ndarray:
+        return self.system.z0(theta_star=self.schedule[0])
+
+
+def prepare(cfg: ExperimentConfig, where: str) -> Setup:
+    """Validate the config against the scenario (no solve before that), then solve the game."""
     scenario = build_scenario(cfg, where)
     schedule = theta_schedule(cfg, scenario, where)
     sigma = noise_sigma(cfg, scenario, where)
     system = BeliefSystem(scenario, cfg.rho1, cfg.rho2)
     t0 = time.perf_counter()
     game = solve_game(scenario, theta=schedule[0], options=cfg.solver.game)
-    t_game = time.perf_counter() - t0
     if not game.result.converged:
         raise SolverError(f"{where}: the complete-information game did not converge "
                           f"({game.result.reason})")
-    demo, t_demo = None, 0.0
+    return Setup(scenario, schedule, sigma, system, game, time.perf_counter() - t0)
+
+
+def solve_ilqr(setup: Setup, cfg: ExperimentConfig, where: str) -> ILQRResult:
+    """Step 2 by iLQR (the exact LQR for LQ games); raises SolverError unless it converged."""
+    demo = ilqr(setup.system.problem, setup.z0, setup.game.policy.flat(), cfg.solver.demonstration)
+    if not demo.converged:
+        raise SolverError(f"{where}: player 1's demonstration problem did not converge ({demo.reason})")
+    return demo
+
+
+def teaching_law(setup: Setup, cfg: ExperimentConfig, demo: ILQRResult, where: str):
+    """The active model's law π̄¹_t(z) for ``solver.demonstration_method``: iLQR's feedback law,
+    or the NLP warm-started from iLQR (primal + dual) executed with the TV-LQR about its plan
+    (``nlp``) or re-solved at every step (``nlp_receding``)."""
+    method = cfg.solver.demonstration_method
+    if method == "ilqr":
+        return demo.policy
+    problem, params = setup.system.problem, setup.game.policy.flat()
+    nlp = DemonstrationNLP(problem, options=cfg.solver.nlp, **setup.system.nlp_constraints())
+    plan = nlp.solve(setup.z0, params, nlp.start_from("warm_primal_dual", setup.z0, params, demo))
+    if method == "nlp":
+        return feedback_policy(problem, plan.Z, plan.U, params)
+    return RecedingHorizon(nlp, params, plan)
+
+
+def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentResult:
+    """Run every model of ``cfg``. Raises ConfigError before any solve, SolverError on failure."""
+    t_start = time.perf_counter()
+    setup = prepare(cfg, where)
+    demo, law, t_demo = None, None, 0.0
     if "active" in cfg.models:
         t0 = time.perf_counter()
-        demo = ilqr(system.problem, system.z0(theta_star=schedule[0]), game.policy.flat(),
-                    cfg.solver.demonstration)
+        demo = solve_ilqr(setup, cfg, where)
+        law = teaching_law(setup, cfg, demo, where)
         t_demo = time.perf_counter() - t0
-        if not demo.converged:
-            raise SolverError(f"{where}: player 1's demonstration problem did not converge "
-                              f"({demo.reason})")
     runs = {}
     for model in cfg.models:
-        runs[model] = simulate(model, system, game.policy, schedule,
-                               teaching=demo.policy if demo else None, noise_sigma=sigma,
+        runs[model] = simulate(model, setup.system, setup.game.policy, setup.schedule,
+                               teaching=law, noise_sigma=setup.sigma,
                                rng=np.random.default_rng(cfg.noise.seed),
-                               solve_time_s=t_game + (t_demo if model == "active" else 0.0))
-    names = [p.name for p in scenario.players]
-    metrics = run_metrics(runs, names, [names[j] for j in system.uncertain],
+                               solve_time_s=setup.game_time_s + (t_demo if model == "active" else 0.0))
+    names = [p.name for p in setup.scenario.players]
+    metrics = run_metrics(runs, names, [names[j] for j in setup.system.uncertain],
                           cfg.metrics.convergence_fraction)
-    timing = {"game_solve_s": t_game, "demonstration_solve_s": t_demo,
-              "game_iterations": game.result.iterations,
+    timing = {"game_solve_s": setup.game_time_s, "demonstration_solve_s": t_demo,
+              "game_iterations": setup.game.result.iterations,
               "demonstration_iterations": demo.iterations if demo else 0,
+              "demonstration_method": cfg.solver.demonstration_method,
               "total_s": time.perf_counter() - t_start}
-    return ExperimentResult(cfg, scenario, game, demo, runs, metrics, timing)
+    return ExperimentResult(cfg, setup.scenario, setup.game, demo, runs, metrics, timing)

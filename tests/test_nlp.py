@@ -13,6 +13,7 @@ from intentdemo.belief_system import BeliefSystem
 from intentdemo.cli import main
 from intentdemo.compare import comparison_dict, run_comparison
 from intentdemo.config import ConfigError, load_config
+from intentdemo.experiment import run_experiment
 from intentdemo.game import solve_game
 from intentdemo.scenario import load_scenario
 from intentdemo.simulate import simulate
@@ -185,7 +186,7 @@ def test_non_converged_nlp_is_never_reported_as_good():
     assert not res.success and "Maximum_Iterations_Exceeded" in res.message
     # in a comparison a failed start is recorded as failed and never picked as the NLP optimum
     cfg = load_config(REPO / "configs" / "h2_lunar_lander.yaml")
-    cfg.compare.nlp.max_iterations = 0       # the cold start needs one iteration, the warm none
+    cfg.solver.nlp.max_iterations = 0       # the cold start needs one iteration, the warm none
     cfg.compare.closed_loop = []
     comp = run_comparison(cfg)
     d = comparison_dict(comp)
@@ -319,9 +320,9 @@ def test_comparison_says_what_only_the_nlp_enforces(tmp_path):
 
 def test_cli_compare_writes_json_and_plot(tmp_path, capsys):
     cfg = tmp_path / "cmp.yaml"
-    cfg.write_text(f"scenario: lunar_lander\nrho1: 1.0\nrho2: 4.0\n"
-                   f"compare:\n  starts: [cold, warm_primal_dual]\n  closed_loop: [tvlqr]\n"
-                   f"  nlp: {{tolerance: 1.0e-10}}\n")
+    cfg.write_text("scenario: lunar_lander\nrho1: 1.0\nrho2: 4.0\n"
+                   "compare:\n  starts: [cold, warm_primal_dual]\n  closed_loop: [tvlqr]\n"
+                   "solver:\n  nlp: {tolerance: 1.0e-10}\n")
     assert main(["compare", str(cfg), "--out", str(tmp_path / "out")]) == 0
     d = json.loads((tmp_path / "out" / "comparison.json").read_text())
     assert set(d["ilq"]) >= {"objective", "iterations", "time_s"}
@@ -337,3 +338,26 @@ def test_cli_compare_writes_json_and_plot(tmp_path, capsys):
     with pytest.raises(ConfigError, match=r"compare.starts.*'lukewarm'"):
         load_config(bad)
     assert main(["compare", str(bad)]) == 2
+
+
+@pytest.mark.parametrize("method", ["nlp", "nlp_receding"])
+def test_run_with_the_nlp_teaching_law_equals_the_exact_lqr_on_an_lq_game(method):
+    """intentdemo run with solver.demonstration_method: nlp / nlp_receding executes the NLP's plan
+    (TV-LQR about it, or re-solved each step); on the LQ lander both equal the exact LQR law,
+    also under noise and the θ* switch."""
+    cfg = load_config(REPO / "configs" / "h2_lunar_lander.yaml")
+    cfg.models, cfg.noise.sigma = ["active"], {"human": 0.3, "autopilot": 0.3}
+    exact = run_experiment(cfg).runs["active"]
+    cfg.solver.demonstration_method = method
+    cfg.solver.nlp.tolerance = 1e-12
+    res = run_experiment(cfg)
+    assert res.timing["demonstration_method"] == method
+    assert np.max(np.abs(res.runs["active"].x - exact.x)) < 1e-6
+    assert np.max(np.abs(res.runs["active"].u - exact.u)) < 1e-6
+
+
+def test_unknown_demonstration_method_is_a_config_error(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("scenario: lunar_lander\nsolver: {demonstration_method: dp}\n")
+    with pytest.raises(ConfigError, match="solver.demonstration_method': unknown method 'dp'"):
+        load_config(path)

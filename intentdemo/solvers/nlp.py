@@ -59,7 +59,7 @@ _STATUS_HINTS = {
 
 @dataclass
 class NLPOptions:
-    """Ipopt settings (every field is a YAML key under ``compare.nlp``)."""
+    """Ipopt settings (every field is a YAML key under ``solver.nlp``)."""
 
     tolerance: float = 1e-9            #: Ipopt ``tol`` (scaled KKT error at convergence)
     constraint_tolerance: float = 1e-9  #: Ipopt ``constr_viol_tol`` (absolute)
