@@ -22,14 +22,16 @@ import casadi as ca
 import numpy as np
 
 from .scenario import Scenario
+from .solvers.compiled import jit_default
 from .solvers.problem import ILQProblem
 
 
 class BeliefSystem:
     """Builds z, F_t(z, u¹; p_t), c̄_t and the closed-loop maps for one scenario and (ρ1, ρ2)."""
 
-    def __init__(self, scenario: Scenario, rho1: float, rho2: float):
+    def __init__(self, scenario: Scenario, rho1: float, rho2: float, jit: bool | None = None):
         self.scenario, self.rho1, self.rho2 = scenario, float(rho1), float(rho2)
+        self.jit = jit_default() if jit is None else jit
         sc = scenario
         n, d, M = sc.n, sc.d, sum(sc.control_sizes)
         nt = n + d
@@ -124,7 +126,7 @@ class BeliefSystem:
         """Player 1's demonstration problem: z⁺ = F_t(z, u¹; p_t), cost Σ c̄_t + c̄_T."""
         return ILQProblem(self.z, self.u1, self.p, self.z_next, [self.stage_cost],
                           [self.terminal_cost], [self.u1.numel()], self.scenario.horizon,
-                          name=f"{self.scenario.name}_demo")
+                          name=f"{self.scenario.name}_demo", jit=self.jit)
 
     @cached_property
     def observe(self) -> ca.Function:

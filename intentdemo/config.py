@@ -46,6 +46,7 @@ class SolverConfig:
     demonstration: ILQROptions = field(default_factory=ILQROptions)  #: LQR / iLQR of player 1
     demonstration_method: str = "ilqr"  #: teaching law of the active model: ilqr (iLQR's law), nlp (Ipopt warm-started from iLQR, TV-LQR about its plan) or nlp_receding (NLP re-solved at every step)
     nlp: NLPOptions = field(default_factory=NLPOptions)  #: Ipopt settings (demonstration_method nlp*, and intentdemo compare)
+    jit: bool = False                #: compile the solvers' CasADi Functions to C (gcc, cached on disk; same results); INTENTDEMO_JIT=1 switches it on for every run
 
 
 @dataclass

@@ -11,10 +11,11 @@ import numpy as np
 from .belief_system import BeliefSystem
 from .config import ExperimentConfig, noise_sigma, theta_schedule
 from .errors import SolverError
-from .game import GameSolution, solve_game
+from .game import GameSolution, game_problem, solve_game
 from .metrics import run_metrics
 from .scenario import Scenario, load_scenario
 from .simulate import Run, simulate
+from .solvers.compiled import jit_default
 from .solvers.ilqr import ILQRResult, ilqr
 from .solvers.nlp import DemonstrationNLP, RecedingHorizon, feedback_policy
 
@@ -55,9 +56,11 @@ def prepare(cfg: ExperimentConfig, where: str) -> Setup:
     scenario = build_scenario(cfg, where)
     schedule = theta_schedule(cfg, scenario, where)
     sigma = noise_sigma(cfg, scenario, where)
-    system = BeliefSystem(scenario, cfg.rho1, cfg.rho2)
+    jit = cfg.solver.jit or jit_default()
+    system = BeliefSystem(scenario, cfg.rho1, cfg.rho2, jit=jit)
     t0 = time.perf_counter()
-    game = solve_game(scenario, theta=schedule[0], options=cfg.solver.game)
+    game = solve_game(scenario, theta=schedule[0], options=cfg.solver.game,
+                      problem=game_problem(scenario, jit=jit))
     if not game.result.converged:
         raise SolverError(f"{where}: the complete-information game did not converge "
                           f"({game.result.reason})")

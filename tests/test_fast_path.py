@@ -151,3 +151,23 @@ def test_suite_rows_and_json(tmp_path):
     out = tmp_path / "bench.json"
     assert main(["--only", "nothing", "--json", str(out)]) == 0
     assert json.loads(out.read_text()) == []
+
+
+@needs_cc
+def test_solver_jit_key_runs_compiled_with_the_default_results(tmp_path, monkeypatch):
+    """``solver.jit: true`` compiles the game, demonstration and closed-loop Functions; every run
+    of the furniture experiment (iLQGames + iLQR, Gaussian beliefs) equals the default path."""
+    from intentdemo.config import load_config
+    from intentdemo.experiment import run_experiment
+    from conftest import REPO
+    monkeypatch.setenv("INTENTDEMO_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("INTENTDEMO_JIT", raising=False)
+    cfg = load_config(REPO / "configs" / "h4_furniture_theta_1.1.yaml")
+    default = run_experiment(cfg)
+    cfg.solver.jit = True
+    fast = run_experiment(cfg)
+    assert any((tmp_path / "cache").iterdir())              # something was compiled
+    assert fast.demonstration.iterations == default.demonstration.iterations
+    for model in default.runs:
+        assert np.max(np.abs(fast.runs[model].x - default.runs[model].x)) < 1e-10
+        assert np.max(np.abs(fast.runs[model].means - default.runs[model].means)) < 1e-10

@@ -80,7 +80,7 @@ def ilqr(problem: ILQProblem, x0: np.ndarray, params: np.ndarray,
         while not accepted:
             try:
                 lq_mu = dict(lq, R=lq["R"] + mu * np.eye(m)) if mu > 0 else lq
-                sol = lq_feedback_nash(lq_mu, [m])
+                sol = lq_feedback_nash(lq_mu, [m], jit=problem.jit)
             except SolverError:
                 sol = None
             if sol is not None:
@@ -116,7 +116,7 @@ def ilqr(problem: ILQProblem, x0: np.ndarray, params: np.ndarray,
             status, converged = "converged", True
             reason = (f"converged at iteration {it}: relative cost decrease {decrease:.2e} < "
                       f"tolerance {opt.tolerance:g}")
-            sol = lq_feedback_nash(problem.lq_approximation(X, U, params), [m])
+            sol = lq_feedback_nash(problem.lq_approximation(X, U, params), [m], jit=problem.jit)
             break
     if sol is None:
         raise SolverError(f"{problem.name}: iLQR could not compute a feedback law ({status})")
