@@ -9,9 +9,9 @@ rho1: 1.0
 rho2: 0.0
 models: [active, passive, complete]
 solver:
-  game:                       # randomised starts: with the defaults 8 of the 100 games stall
-    trust_region: 1.0         # at the iteration limit (100); with an L∞ step limit of 1 and 300
-    max_iterations: 300       # iterations 99 converge (measured; 0.3 or 2 do worse)
+  game:                       # as configs/h3_platooning.yaml: full iLQGames steps cycle from some
+    initial_step: 0.5         # randomised starts (the collision penalty is not convex); half
+    max_iterations: 1000      # steps converge on all 100 starts of this sweep
 sweep:
   grid:
     parameters.theta: [0.1, 0.18888888888888888, 0.2777777777777778, 0.3666666666666667,
