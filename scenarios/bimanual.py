@@ -37,6 +37,8 @@ rising to 5.0 at t = T−1, so the passive error contracts by 1 − 2αK_t² ≈
 condition at every t (the paper's α is 2α here, see intentdemo.estimators).
 """
 
+import matplotlib.patches
+
 from intentdemo import GradientMLE, ScenarioBuilder
 
 PARAMETERS = {
@@ -71,3 +73,16 @@ def build(p):
     sc.cost("right", stage=p["goal_weight"] * dist2 + coll + p["velocity_weight"] * (vx2 ** 2 + vy2 ** 2),
             terminal=p["terminal_weight"] * dist2 + coll)
     return sc.build(x0=p["x0"], theta=p["theta"])
+
+
+def draw(ax, x, theta, estimates, p):
+    """Top view: the pot, its handles, both end-effectors, and the right arm's guess of its handle."""
+    h, hx = abs(p["theta"][0]), p["handle_x"]
+    ax.add_patch(matplotlib.patches.Circle((hx, 0), 0.9 * h, color="0.85"))
+    ax.plot([hx, hx], [-h, h], "ks", ms=6, label="handles")
+    ax.plot([x["p1x"]], [x["p1y"]], "o", color="#1f77b4", ms=9, label="left arm (certain)")
+    ax.plot([x["p2x"]], [x["p2y"]], "o", color="#d62728", ms=9, label="right arm")
+    ax.axhline(-estimates["right"][0], color="#d62728", ls=":", label="right arm's target −θ̂")
+    ax.axhline(theta[0], color="#1f77b4", ls="--", lw=0.8, label="left arm's goal θ*")
+    ax.set(xlim=(-0.5, 0.5), ylim=(-0.35, 0.35), aspect="equal", xlabel="x [m]", ylabel="y [m]")
+    ax.legend(loc="upper center", fontsize=6, ncol=2)

@@ -28,6 +28,7 @@ the authors' robot start p^R₀ = (2, −2).
 """
 
 import casadi as ca
+import numpy as np
 
 from intentdemo import GaussianBelief, ScenarioBuilder
 
@@ -63,3 +64,20 @@ def build(p):
     sc.cost("robot", stage=robot_state_cost + p["effort_weight"] * (urx ** 2 + ury ** 2),
             terminal=robot_state_cost)
     return sc.build(x0=p["x0"], theta=p["theta"])
+
+
+def draw(ax, x, theta, estimates, p):
+    """The table as a rod from the robot's handle to the human's, with θ* and the robot's belief
+    mean drawn as directions from the robot's handle."""
+    L, (rx, ry, psi) = p["rod_length"], (x["pR_x"], x["pR_y"], x["psi"])
+    ax.plot([rx, rx + L * np.cos(psi)], [ry, ry + L * np.sin(psi)], color="#8c564b", lw=6,
+            solid_capstyle="round", label="table")
+    for angle, style, label in ((theta[0], "k--", "θ* (human)"), (estimates["robot"][0], ":", "μ (robot)")):
+        ax.plot([rx, rx + L * np.cos(angle)], [ry, ry + L * np.sin(angle)], style, label=label)
+    ax.plot([rx], [ry], "o", color="#d62728", label="robot")
+    ax.plot([rx + L * np.cos(psi)], [ry + L * np.sin(psi)], "o", color="#1f77b4", label="human")
+    ax.plot([0], [0], "k+", ms=12)
+    x0 = p["x0"]
+    ax.set(xlim=(min(x0[0], 0) - 0.5, max(x0[0], 0) + 1.5), ylim=(min(x0[1], 0) - 0.5, max(x0[1], 0) + 1.5),
+           aspect="equal", xlabel="x [m]", ylabel="y [m]")
+    ax.legend(loc="upper left", fontsize=6)

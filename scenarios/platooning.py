@@ -105,3 +105,19 @@ def build(p):
               + p["collision_weight"] * collision)
         sc.cost(CARS[j], stage=av + effort, terminal=av)
     return sc.build(x0=x0, theta=p["theta"])
+
+
+def draw(ax, x, theta, estimates, p):
+    """The three cars (heading arrows), the target lane θ* and each AV's belief mean of it."""
+    colors = {"human": "#1f77b4", "av2": "#d62728", "av3": "#2ca02c"}
+    ax.axvline(theta[0], color="k", ls="--", label="target lane θ*")
+    for i, name in enumerate(("human", "av2", "av3"), start=1):
+        px, py, psi = x[f"px{i}"], x[f"py{i}"], x[f"psi{i}"]
+        ax.arrow(px, py, 0.25 * np.cos(psi), 0.25 * np.sin(psi), width=0.04, color=colors[name],
+                 length_includes_head=True)
+        ax.plot([px], [py], "o", color=colors[name], label=name)
+        if name in estimates:
+            ax.axvline(estimates[name][0], color=colors[name], ls=":", lw=1)
+    ys = [x[f"py{i}"] for i in (1, 2, 3)]
+    ax.set(xlim=(-0.6, 1.6), ylim=(min(ys) - 1, max(ys) + 1), xlabel="lateral px [m]", ylabel="py [m]")
+    ax.legend(loc="lower right", fontsize=6)
