@@ -38,6 +38,24 @@ def _summary(res) -> str:
     return "\n".join(lines)
 
 
+def _output_folder(args, result: str) -> Path:
+    """The output folder (default runs/<config name>) without stale ``result``/error.txt files."""
+    out = Path(args.out or Path("runs") / Path(args.config).stem)
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in (result, "error.txt"):
+        (out / stale).unlink(missing_ok=True)
+    return out
+
+
+def _solve(out: Path, solve, *args, **kwargs):
+    """Run ``solve``; a SolverError is recorded in ``out/error.txt`` (and re-raised: exit 1)."""
+    try:
+        return solve(*args, **kwargs)
+    except SolverError as exc:
+        (out / "error.txt").write_text(f"{exc}\n")
+        raise
+
+
 def cmd_run(args) -> int:
     from .config import load_config
     from .experiment import run_experiment
@@ -47,16 +65,9 @@ def cmd_run(args) -> int:
     if cfg.sweep.active:
         raise ConfigError(f"{args.config}: the config has a 'sweep' block: run it with "
                           f"'intentdemo sweep {args.config}'")
-    out = Path(args.out or Path("runs") / Path(args.config).stem)
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in ("results.json", "error.txt"):
-        (out / stale).unlink(missing_ok=True)
+    out = _output_folder(args, "results.json")
     (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-    try:
-        res = run_experiment(cfg, where=str(args.config))
-    except SolverError as exc:
-        (out / "error.txt").write_text(f"{exc}\n")
-        raise
+    res = _solve(out, run_experiment, cfg, where=str(args.config))
     write_json(to_dict(res), out / "results.json")
     if cfg.plots:
         from .plots import plot_experiment
@@ -110,15 +121,8 @@ def cmd_compare(args) -> int:
     from .results import write_json
 
     cfg = load_config(args.config)
-    out = Path(args.out or Path("runs") / Path(args.config).stem)
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in ("comparison.json", "error.txt"):
-        (out / stale).unlink(missing_ok=True)
-    try:
-        comp = run_comparison(cfg, where=str(args.config))
-    except SolverError as exc:
-        (out / "error.txt").write_text(f"{exc}\n")
-        raise
+    out = _output_folder(args, "comparison.json")
+    comp = _solve(out, run_comparison, cfg, where=str(args.config))
     write_json(comparison_dict(comp), out / "comparison.json")
     if cfg.plots:
         plot_comparison(comp, out / "comparison.png")

@@ -60,12 +60,13 @@ class Estimator(ABC):
         raise NotImplementedError
 
 
-def _finite_vector(value, size, what, where):
+def finite_vector(value, size: int, what: str) -> np.ndarray:
+    """``value`` as a flat float vector of ``size`` finite entries, or a ScenarioError naming it."""
     arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
     if arr.size != size:
-        raise ScenarioError(f"{where}: {what} has {arr.size} entries, expected {size} (dim θ)")
+        raise ScenarioError(f"{what} has {arr.size} entries, expected {size}")
     if not np.all(np.isfinite(arr)):
-        raise ScenarioError(f"{where}: {what} is not finite: {arr}")
+        raise ScenarioError(f"{what} contains non-finite numbers: {arr}")
     return arr
 
 
@@ -94,7 +95,7 @@ class GradientMLE(Estimator):
     def validate(self, d, m1, where):
         if not (np.isfinite(self.step) and self.step > 0):
             raise ScenarioError(f"{where}: gradient-MLE step α must be positive, got {self.step}")
-        self.initial = _finite_vector(self.initial, d, "initial estimate θ̂₀", where)
+        self.initial = finite_vector(self.initial, d, f"{where}: initial estimate θ̂₀ (dim θ)")
 
     def with_initial(self, initial):
         return GradientMLE(self.step, initial)
@@ -137,7 +138,7 @@ class GaussianBelief(Estimator):
         return ca.vertcat(mu_next, ca.vec(cov_next))
 
     def validate(self, d, m1, where):
-        self.mean0 = _finite_vector(self.mean0, d, "prior mean μ₀", where)
+        self.mean0 = finite_vector(self.mean0, d, f"{where}: prior mean μ₀ (dim θ)")
         if self.cov0.shape == (1, 1) and d > 1:
             self.cov0 = self.cov0[0, 0] * np.eye(d)
         if self.cov0.shape != (d, d) or not np.all(np.isfinite(self.cov0)):

@@ -35,7 +35,7 @@ import numpy as np
 
 from .discretize import discretize
 from .errors import ScenarioError
-from .estimators import Estimator
+from .estimators import Estimator, finite_vector
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -245,8 +245,8 @@ class ScenarioBuilder:
             if p["estimator"] is not None:
                 p["estimator"].validate(len(self._theta), len(self._players[0]["control_names"]),
                                         f"{where}, player '{p['name']}'")
-        x0 = _vector(x0, len(self._x), f"{where}: x0")
-        theta = _vector(theta, len(self._theta), f"{where}: theta")
+        x0 = finite_vector(x0, len(self._x), f"{where}: x0")
+        theta = finite_vector(theta, len(self._theta), f"{where}: theta")
         players = [Player(p["name"], p["control_names"], p["u"], p["stage"], p["terminal"],
                           p["estimator"]) for p in self._players]
         return Scenario(self.name, self.description, ca.vertcat(*self._x), tuple(self._x_names),
@@ -275,15 +275,6 @@ class ScenarioBuilder:
             extra = "" if allow_theta else " (dynamics may not depend on θ)"
             raise ScenarioError(f"scenario '{self.name}': {what} uses undeclared or disallowed "
                                 f"symbols {sorted(free)}{extra}")
-
-
-def _vector(value, size: int, what: str) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
-    if arr.size != size:
-        raise ScenarioError(f"{what} has {arr.size} entries, expected {size}")
-    if not np.all(np.isfinite(arr)):
-        raise ScenarioError(f"{what} contains non-finite numbers: {arr}")
-    return arr
 
 
 # -- loading scenario files -------------------------------------------------------------------------
