@@ -186,6 +186,13 @@ def check_h4(out: Path, quick: bool) -> list[Claim]:
         all(angle[th]["active"] < angle[th]["passive"] for th in results)
     slower_03 = belief["0.3"]["active"] > belief["0.3"]["passive"]
     faster_11 = belief["1.1"]["active"] < belief["1.1"]["passive"]
+    authors = {}                        # the same with the authors' flipped cos-sign of ψ̇
+    for th in results:
+        cfg = _config(f"h4_furniture_theta_{th}.yaml")
+        cfg.parameters = {**cfg.parameters, "authors_angle_sign": True}
+        res = run_experiment(cfg, where=f"h4_furniture_theta_{th}.yaml")
+        authors[th] = {m: round(res.metrics[m]["estimates"]["robot"]["cumulative_squared_error"], 4)
+                       for m in ("active", "passive")}
     return [
         Claim("H4", "With ρ2 = 0, Algorithm 1 still lowers the certain player's task cost below "
               "passive, and the table angle approaches θ* faster, for θ* = 0.3 and 1.1.",
@@ -196,7 +203,13 @@ def check_h4(out: Path, quick: bool) -> list[Claim]:
               "slowly than passive at θ* = 0.3 (close to ψ₀ = 0.6) and faster at θ* = 1.1.",
               "Σ_t (μ_t − θ*)², active vs passive",
               {f"θ*={th}": belief[th] for th in results}, slower_03 and faster_11, fig_path,
-              notes=[f"slower at 0.3: {slower_03}; faster at 1.1: {faster_11}"]),
+              notes=[f"slower at 0.3: {slower_03}; faster at 1.1: {faster_11} (rigid-rod angle rate, "
+                     "the default)",
+                     f"with the authors' flipped cos-sign of the angle rate (parameter "
+                     f"authors_angle_sign): Σ_t (μ_t − θ*)² = {authors}; the observation "
+                     + ("appears" if authors["0.3"]["active"] > authors["0.3"]["passive"]
+                        and authors["1.1"]["active"] < authors["1.1"]["passive"] else "does not appear")
+                     + " there"]),
     ]
 
 
