@@ -123,10 +123,11 @@ def cmd_compare(args) -> int:
     cfg = load_config(args.config)
     out = _output_folder(args, "comparison.json")
     comp = _solve(out, run_comparison, cfg, where=str(args.config))
-    write_json(comparison_dict(comp), out / "comparison.json")
+    data = comparison_dict(comp)
+    write_json(data, out / "comparison.json")
     if cfg.plots:
         plot_comparison(comp, out / "comparison.png")
-    print(summary(comp))
+    print(summary(comp, data))
     print(f"wrote {out / 'comparison.json'}" + (" and comparison.png" if cfg.plots else ""))
     return 0
 

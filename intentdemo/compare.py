@@ -23,6 +23,7 @@ from .belief_system import BeliefSystem
 from .config import ExperimentConfig
 from .errors import SolverError
 from .experiment import prepare, solve_ilqr
+from .results import json_safe, versions
 from .game import GameSolution
 from .scenario import Scenario
 from .simulate import Run, simulate
@@ -111,22 +112,6 @@ def run_violation(scenario: Scenario, run: Run) -> tuple[float, str]:
     return worst, where
 
 
-def _finite(v):
-    """JSON-safe numbers: NaN → None, ±inf → "inf"/"-inf"."""
-    if isinstance(v, dict):
-        return {k: _finite(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_finite(x) for x in v]
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        return None if np.isnan(v) else ("inf" if v == np.inf else "-inf" if v == -np.inf else v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    if isinstance(v, np.integer):
-        return int(v)
-    return v
-
-
 def _gap(J_ilq: float, J_nlp: float) -> float:
     return (J_ilq - J_nlp) / abs(J_nlp) if J_nlp != 0 else J_ilq - J_nlp
 
@@ -142,7 +127,6 @@ def _states(r) -> np.ndarray:
 
 def comparison_dict(c: Comparison) -> dict:
     """The content of comparison.json (docs/comparison.md)."""
-    from .results import versions
     best = c.nlp[c.best]
     nlp = {}
     for s, r in c.nlp.items():
@@ -164,7 +148,7 @@ def comparison_dict(c: Comparison) -> dict:
     if c.receding is not None and "receding" in closed:
         closed["receding"].update(iterations=c.receding.iterations,
                                   solve_time_s=c.receding.solve_time_s)
-    return _finite({
+    return json_safe({
         "scenario": c.scenario.name, "config_source": c.scenario.source, "horizon": c.scenario.horizon,
         "rho1": c.config.rho1, "rho2": c.config.rho2, "nz": c.system.nz,
         "ilq": {"objective": c.ilq.cost, "iterations": c.ilq.iterations, "time_s": c.ilq.time_s,
@@ -178,9 +162,8 @@ def comparison_dict(c: Comparison) -> dict:
     })
 
 
-def summary(c: Comparison) -> str:
-    """A short table for the terminal."""
-    d = comparison_dict(c)
+def summary(c: Comparison, d: dict) -> str:
+    """A short table for the terminal (``d``: the comparison's :func:`comparison_dict`)."""
     lines = [f"scenario {c.scenario.name}: demonstration problem, T = {c.scenario.horizon}, "
              f"nz = {c.system.nz}; NLP build {c.build_time_s:.2f} s",
              f"{'solver':<22}{'objective':>20}{'iterations':>12}{'time [ms]':>12}{'max viol':>11}  status",
@@ -237,7 +220,7 @@ def plot_comparison(c: Comparison, path: Path) -> Path:
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
-    fig.suptitle(f"{sc.name}: iLQR vs NLP (relative gap {comparison_dict(c)['relative_gap']:.2e})")
+    fig.suptitle(f"{sc.name}: iLQR vs NLP (relative gap {_gap(c.ilq.cost, c.nlp[c.best].objective):.2e})")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

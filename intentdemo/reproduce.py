@@ -45,10 +45,10 @@ def _config(name: str):
     return load_config(CONFIG_DIR / name)
 
 
-def _run(name: str, **overrides) -> ExperimentResult:
+def _run(name: str, parameters: dict | None = None) -> ExperimentResult:
+    """Run config ``name``, with extra scenario ``parameters`` merged over the config's."""
     cfg = _config(name)
-    for key, value in overrides.items():
-        setattr(cfg, key, value)
+    cfg.parameters = {**cfg.parameters, **(parameters or {})}
     return run_experiment(cfg, where=name)
 
 
@@ -188,9 +188,7 @@ def check_h4(out: Path, quick: bool) -> list[Claim]:
     faster_11 = belief["1.1"]["active"] < belief["1.1"]["passive"]
     authors = {}                        # the same with the authors' flipped cos-sign of ψ̇
     for th in results:
-        cfg = _config(f"h4_furniture_theta_{th}.yaml")
-        cfg.parameters = {**cfg.parameters, "authors_angle_sign": True}
-        res = run_experiment(cfg, where=f"h4_furniture_theta_{th}.yaml")
+        res = _run(f"h4_furniture_theta_{th}.yaml", {"authors_angle_sign": True})
         authors[th] = {m: round(res.metrics[m]["estimates"]["robot"]["cumulative_squared_error"], 4)
                        for m in ("active", "passive")}
     return [

@@ -47,7 +47,7 @@ def to_dict(res: ExperimentResult) -> dict:
                      "players": names, "uncertain_players": uncertain,
                      "controls": {p.name: list(p.control_names) for p in sc.players},
                      "dt": sc.dt, "horizon": sc.horizon, "parameters": sc.parameters},
-        "config": _finite_or_string(res.config.to_dict()),
+        "config": json_safe(res.config.to_dict()),
         "versions": versions(),
         "models": {m: run_to_dict(r, names, uncertain, sc.control_slices()) for m, r in res.runs.items()},
         "metrics": res.metrics,
@@ -60,15 +60,21 @@ def to_dict(res: ExperimentResult) -> dict:
     }
 
 
-def _finite_or_string(obj):
-    """JSON has no infinity: write ±inf option values (e.g. an unlimited trust region) as strings."""
-    if isinstance(obj, dict):
-        return {k: _finite_or_string(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_finite_or_string(v) for v in obj]
-    if isinstance(obj, float) and np.isinf(obj):
-        return "inf" if obj > 0 else "-inf"
-    return obj
+def json_safe(v):
+    """JSON has no NaN or infinity: NaN → null, ±inf (e.g. an unlimited trust region) → the
+    strings "inf"/"-inf"; numpy scalars → Python numbers."""
+    if isinstance(v, dict):
+        return {k: json_safe(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [json_safe(x) for x in v]
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        return None if np.isnan(v) else ("inf" if v == np.inf else "-inf" if v == -np.inf else v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
 
 
 def write_json(data: dict, path: Path) -> None:
