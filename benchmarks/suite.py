@@ -28,7 +28,7 @@ import numpy as np
 
 from intentdemo.errors import IntentDemoError
 from intentdemo.scenario import load_scenario, scenario_module
-from intentdemo.solvers.ilqgames import ILQGamesResult, ilqgames
+from intentdemo.solvers.ilqgames import ILQGamesResult, solve_ilqgames
 from intentdemo.solvers.nash_check import unilateral_gains
 from intentdemo.solvers.problem import ILQProblem
 from intentdemo.solvers.riccati import lq_feedback_nash
@@ -126,8 +126,9 @@ class Unicycle:
             self.Pm)
 
     def solve(self, jit: bool, euler: bool = False, **options) -> ILQGamesResult:
-        return ilqgames(self.problems[jit], self.scenario.x0, self.module.benchmark_options(**options),
-                        linearization=self.euler[jit] if euler else None)
+        return solve_ilqgames(self.problems[jit], self.scenario.x0,
+                              options=self.module.benchmark_options(**options),
+                              linearization=self.euler[jit] if euler else None)
 
     def iteration(self, jit: bool):
         """One iteration from the zero-control rollout: the LQ game, the line search (α·0.75,
@@ -159,7 +160,7 @@ def _info(res: ILQGamesResult) -> str:
             runs[-1][1] += 1
         else:
             runs.append([st, 1])
-    return (f"{res.iterations} it, {res.status}, costs " + "/".join(f"{c:.4f}" for c in res.costs)
+    return (f"{res.iterations} it, {res.status}, costs " + "/".join(f"{c:.4f}" for c in res.cost)
             + ", steps " + " ".join(f"{st:g}" + (f"×{k}" if k > 1 else "") for st, k in runs))
 
 
@@ -265,8 +266,8 @@ def demonstration_rows(runs: int) -> list[Row]:
         from intentdemo.config import load_config
         from intentdemo.experiment import build_scenario
         from intentdemo.game import solve_game
-        from intentdemo.solvers.ilqr import ilqr
-        from intentdemo.solvers.nlp import DemonstrationNLP
+        from intentdemo.solvers.ilqr import solve_ilqr
+        from intentdemo.solvers.nlp import DemonstrationNLP, solve_nlp
     except ImportError as exc:
         print(f"  (demonstration rows skipped: {exc})", file=sys.stderr)
         return []
@@ -279,32 +280,34 @@ def demonstration_rows(runs: int) -> list[Row]:
             system = BeliefSystem(sc, cfg.rho1, cfg.rho2)
             game = solve_game(sc, options=cfg.solver.game)
             z0, params, pr = system.z0(), game.policy.flat(), system.problem
-            demo = ilqr(pr, z0, params, cfg.solver.demonstration)
+            demo = solve_ilqr(pr, z0, params=params, options=cfg.solver.demonstration)
             nlp = DemonstrationNLP(pr)
             cold = nlp.start_from("cold", z0, params)
             warm = nlp.start_from("warm_primal_dual", z0, params, demo)
-            nlp_res = nlp.solve(z0, params, cold)
+            nlp_res = solve_nlp(nlp, z0, params=params, init=cold)
         except (IntentDemoError, OSError, TypeError, AttributeError, ValueError) as exc:
             print(f"  (demonstration rows of {name} skipped: {type(exc).__name__}: {exc})",
                   file=sys.stderr)
             continue
-        warm_res = nlp.solve(z0, params, warm)
+        warm_res = solve_nlp(nlp, z0, params=params, init=warm)
         info = (f"iLQR {demo.iterations} it, cost {demo.cost:.6g}; NLP {nlp_res.iterations} it "
-                f"cold, {warm_res.iterations} warm, objective {nlp_res.objective:.6g}")
-        r_cold = measure(f"nlp_demonstration {name} cold", lambda: nlp.solve(z0, params, cold), None,
+                f"cold, {warm_res.iterations} warm, objective {nlp_res.cost:.6g}")
+        r_cold = measure(f"nlp_demonstration {name} cold", lambda: solve_nlp(nlp, z0, params=params, init=cold), None,
                          max(3, runs // 3), info=info)
         for jit in (False, True):
             p_j = dataclasses.replace(pr, jit=jit)
             with jit_environment(jit):  # ilqr's own lq_feedback_nash calls follow $INTENTDEMO_JIT
-                res = ilqr(p_j, z0, params, cfg.solver.demonstration)
+                res = solve_ilqr(p_j, z0, params=params, options=cfg.solver.demonstration)
                 same = f"; |X, K jit − default| ≤ {_diff((res.X, res.policy.P), (demo.X, demo.policy.P)):.1e}"
                 rows.append(measure(f"ilqr_demonstration {name} cold [{'jit' if jit else 'default'}]",
-                                    lambda p_j=p_j: ilqr(p_j, z0, params, cfg.solver.demonstration),
+                                    lambda p_j=p_j: solve_ilqr(p_j, z0, params=params,
+                                                               options=cfg.solver.demonstration),
                                     None, runs, info="baseline: NLP cold; " + info + (same if jit else "")))
             rows[-1].baseline_s = r_cold.median_s
         rows.append(r_cold)
         rows.append(measure(f"nlp_demonstration {name} warm (iLQR primal-dual)",
-                            lambda: nlp.solve(z0, params, warm), None, max(3, runs // 3),
+                            lambda: solve_nlp(nlp, z0, params=params, init=warm), None,
+                            max(3, runs // 3),
                             info="baseline: NLP cold"))
         rows[-1].baseline_s = r_cold.median_s
         # closed loop: the teaching law's feedback evaluation per action, against a full re-plan
@@ -313,7 +316,8 @@ def demonstration_rows(runs: int) -> list[Row]:
         z1 = z0.copy()
         z1[:sc.n] += 0.05 * np.random.default_rng(0).standard_normal(sc.n)
         replan = measure(f"closed_loop {name} full re-plan per action (iLQR warm, perturbed x0)",
-                         lambda: ilqr(pr, z1, params, cfg.solver.demonstration, U0=demo.U), None,
+                         lambda: solve_ilqr(pr, z1, params=params, init=demo,
+                                            options=cfg.solver.demonstration), None,
                          max(3, runs // 2))
         row = measure(f"closed_loop {name} per action (feedback law)",
                       lambda: [law(t, Z[t]) for t in range(T)], None, runs * 5)

@@ -23,7 +23,7 @@ cfg.compare.closed_loop = []
 c = run_comparison(cfg)
 print(f"iLQR: objective {c.ilq.cost:.10g}, {c.ilq.iterations} iterations, {c.ilq.time_s * 1e3:.1f} ms")
 for start, r in c.nlp.items():
-    print(f"NLP {start:>16}: objective {r.objective:.10g}, {r.iterations:3d} Ipopt iterations, "
+    print(f"NLP {start:>16}: objective {r.cost:.10g}, {r.iterations:3d} Ipopt iterations, "
           f"{r.time_s * 1e3:6.1f} ms, {r.status}")
 
 # %% [markdown]
@@ -35,7 +35,7 @@ best = c.nlp[c.best]
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.2))
 t = range(c.scenario.horizon + 1)
 ax1.plot(t, c.ilq.X[:, 2], label="iLQR")
-ax1.plot(t, best.Z[:, 2], "--", label=f"NLP ({c.best})")
+ax1.plot(t, best.X[:, 2], "--", label=f"NLP ({c.best})")
 ax1.set(xlabel="step", title="table angle ψ")
 ax2.plot(range(c.scenario.horizon), c.ilq.U[:, 0], label="iLQR")
 ax2.plot(range(c.scenario.horizon), best.U[:, 0], "--", label="NLP")

@@ -22,13 +22,13 @@ import numpy as np
 from .belief_system import BeliefSystem
 from .config import ExperimentConfig
 from .errors import SolverError
-from .experiment import prepare, solve_ilqr
+from .experiment import demonstrate, prepare
 from .results import json_safe, versions
 from .game import GameSolution
 from .scenario import Scenario
 from .simulate import Run, simulate
 from .solvers.ilqr import ILQRResult
-from .solvers.nlp import DemonstrationNLP, NLPResult, RecedingHorizon, feedback_policy
+from .solvers.nlp import DemonstrationNLP, NLPResult, RecedingHorizon, feedback_policy, solve_nlp
 
 
 @dataclass
@@ -38,7 +38,7 @@ class Comparison:
     system: BeliefSystem
     game: GameSolution
     ilq: ILQRResult
-    nlp: dict[str, NLPResult]        # start -> result (failed solves included, success False)
+    nlp: dict[str, NLPResult]        # start -> result (failed solves included, converged False)
     best: str                        # the converged start with the lowest objective
     constraints: dict
     closed_loop: dict[str, Run] = field(default_factory=dict)
@@ -52,19 +52,19 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
     scenario, schedule, sigma, system, game = (setup.scenario, setup.schedule, setup.sigma,
                                                setup.system, setup.game)
     problem, params, z0 = system.problem, game.policy.flat(), setup.z0
-    ilq = solve_ilqr(setup, cfg, where)
+    ilq = demonstrate(setup, cfg, where)
     kw = system.nlp_constraints()
     t0 = time.perf_counter()
     nlp = DemonstrationNLP(problem, options=cfg.solver.nlp, **kw)
     nlp.solver(False), nlp.solver(True)
     build = time.perf_counter() - t0
-    results = {s: nlp.solve(z0, params, nlp.start_from(s, z0, params, ilq), raise_on_failure=False)
+    results = {s: solve_nlp(nlp, z0, params=params, init=nlp.start_from(s, z0, params, ilq))
                for s in cfg.compare.starts}
-    good = {s: r for s, r in results.items() if r.success}
+    good = {s: r for s, r in results.items() if r.converged}
     if not good:
         raise SolverError(f"{where}: the NLP converged from no start: "
-                          + "; ".join(r.message for r in results.values()))
-    best = min(good, key=lambda s: good[s].objective)
+                          + "; ".join(r.reason for r in results.values()))
+    best = min(good, key=lambda s: good[s].cost)
     ilq_violation, ilq_where = nlp.violation(ilq.X, ilq.U, z0, params)
     other_bounds = [p for p in scenario.control_bounds if p != scenario.players[0].name]
     constraints = {
@@ -78,7 +78,7 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
     comp = Comparison(cfg, scenario, system, game, ilq, results, best, constraints, build_time_s=build)
     runs = {"ilq": ilq.policy}
     if "tvlqr" in cfg.compare.closed_loop:
-        runs["tvlqr"] = feedback_policy(problem, good[best].Z, good[best].U, params)
+        runs["tvlqr"] = feedback_policy(problem, good[best].X, good[best].U, params)
     if "receding" in cfg.compare.closed_loop:
         comp.receding = RecedingHorizon(nlp, params, good[best])
         runs["receding"] = comp.receding
@@ -118,11 +118,7 @@ def _gap(J_ilq: float, J_nlp: float) -> float:
 
 def _max_difference(a, b) -> float:
     """max over t of |z_t − z'_t| and |u¹_t − u¹'_t| (all components)."""
-    return float(max(np.max(np.abs(_states(a) - _states(b))), np.max(np.abs(a.U - b.U))))
-
-
-def _states(r) -> np.ndarray:
-    return r.X if isinstance(r, ILQRResult) else r.Z
+    return float(max(np.max(np.abs(a.X - b.X)), np.max(np.abs(a.U - b.U))))
 
 
 def comparison_dict(c: Comparison) -> dict:
@@ -130,13 +126,13 @@ def comparison_dict(c: Comparison) -> dict:
     best = c.nlp[c.best]
     nlp = {}
     for s, r in c.nlp.items():
-        nlp[s] = {"objective": r.objective, "iterations": r.iterations, "time_s": r.time_s,
-                  "status": r.status, "success": r.success,
+        nlp[s] = {"objective": r.cost, "iterations": r.iterations, "time_s": r.time_s,
+                  "status": r.status, "success": r.converged,
                   "max_constraint_violation": r.max_constraint_violation,
                   "kkt_error": r.kkt_error,
-                  "relative_gap_to_ilq": _gap(c.ilq.cost, r.objective) if r.success else None,
+                  "relative_gap_to_ilq": _gap(c.ilq.cost, r.cost) if r.converged else None,
                   "max_difference_to_ilq": _max_difference(r, c.ilq),
-                  "message": r.message}
+                  "message": "" if r.converged else r.reason}
     names = [p.name for p in c.scenario.players]
     closed = {}
     for name, run in c.closed_loop.items():
@@ -154,9 +150,9 @@ def comparison_dict(c: Comparison) -> dict:
         "ilq": {"objective": c.ilq.cost, "iterations": c.ilq.iterations, "time_s": c.ilq.time_s,
                 "status": c.ilq.status},
         "nlp": nlp, "nlp_build_time_s": c.build_time_s, "best_start": c.best,
-        "relative_gap": _gap(c.ilq.cost, best.objective),
+        "relative_gap": _gap(c.ilq.cost, best.cost),
         "max_trajectory_difference": _max_difference(best, c.ilq),
-        "max_state_difference": float(np.max(np.abs(best.Z - c.ilq.X))),
+        "max_state_difference": float(np.max(np.abs(best.X - c.ilq.X))),
         "max_control_difference": float(np.max(np.abs(best.U - c.ilq.U))),
         "constraints": c.constraints, "closed_loop": closed, "versions": versions(),
     })
@@ -170,7 +166,7 @@ def summary(c: Comparison, d: dict) -> str:
              f"{'iLQR':<22}{c.ilq.cost:>20.12g}{c.ilq.iterations:>12d}{c.ilq.time_s * 1e3:>12.2f}"
              f"{c.constraints['ilq_max_violation']:>11.1e}  {c.ilq.status}"]
     for s, r in c.nlp.items():
-        lines.append(f"{'NLP ' + s:<22}{r.objective:>20.12g}{r.iterations:>12d}{r.time_s * 1e3:>12.2f}"
+        lines.append(f"{'NLP ' + s:<22}{r.cost:>20.12g}{r.iterations:>12d}{r.time_s * 1e3:>12.2f}"
                      f"{r.max_constraint_violation:>11.1e}  {r.status}")
     lines.append(f"relative gap (J_iLQ − J_NLP)/|J_NLP| = {d['relative_gap']:.3e} (best start "
                  f"{c.best}); max trajectory difference {d['max_trajectory_difference']:.3e}")
@@ -196,11 +192,11 @@ def plot_comparison(c: Comparison, path: Path) -> Path:
 
     sc, system = c.scenario, c.system
     t = np.arange(sc.horizon + 1) * sc.dt
-    panels = [(name, lambda r, k=k: _states(r)[:, k], t) for k, name in enumerate(sc.state_names)]
+    panels = [(name, lambda r, k=k: r.X[:, k], t) for k, name in enumerate(sc.state_names)]
     for j, sl in zip(system.uncertain, system.belief_slices()):
         for a in range(sc.d):
             panels.append((f"{sc.players[j].name}: mean of {sc.theta_names[a]}",
-                           lambda r, k=sl.start + a: _states(r)[:, k], t))
+                           lambda r, k=sl.start + a: r.X[:, k], t))
     p1 = sc.players[0]
     for k, name in enumerate(p1.control_names):
         panels.append((f"{p1.name}: {name}", lambda r, k=k: r.U[:, k], t[:-1]))
@@ -212,15 +208,15 @@ def plot_comparison(c: Comparison, path: Path) -> Path:
     for ax, (title, get, tt) in zip(axes.flat, panels):
         ax.plot(tt, get(c.ilq), color="k", lw=2.2, alpha=0.6, label=f"iLQR ({c.ilq.cost:.6g})")
         for s, r in c.nlp.items():
-            if r.success:
+            if r.converged:
                 color, ls = styles[s]
-                ax.plot(tt, get(r), color=color, ls=ls, label=f"NLP {s} ({r.objective:.6g})")
+                ax.plot(tt, get(r), color=color, ls=ls, label=f"NLP {s} ({r.cost:.6g})")
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("time [s]")
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
-    fig.suptitle(f"{sc.name}: iLQR vs NLP (relative gap {_gap(c.ilq.cost, c.nlp[c.best].objective):.2e})")
+    fig.suptitle(f"{sc.name}: iLQR vs NLP (relative gap {_gap(c.ilq.cost, c.nlp[c.best].cost):.2e})")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -16,8 +16,8 @@ from .metrics import run_metrics
 from .scenario import Scenario, load_scenario
 from .simulate import Run, simulate
 from .solvers.compiled import jit_default
-from .solvers.ilqr import ILQRResult, ilqr
-from .solvers.nlp import DemonstrationNLP, RecedingHorizon, feedback_policy
+from .solvers.ilqr import ILQRResult, solve_ilqr
+from .solvers.nlp import DemonstrationNLP, RecedingHorizon, feedback_policy, solve_nlp
 
 
 @dataclass
@@ -67,9 +67,10 @@ def prepare(cfg: ExperimentConfig, where: str) -> Setup:
     return Setup(scenario, schedule, sigma, system, game, time.perf_counter() - t0)
 
 
-def solve_ilqr(setup: Setup, cfg: ExperimentConfig, where: str) -> ILQRResult:
+def demonstrate(setup: Setup, cfg: ExperimentConfig, where: str) -> ILQRResult:
     """Step 2 by iLQR (the exact LQR for LQ games); raises SolverError unless it converged."""
-    demo = ilqr(setup.system.problem, setup.z0, setup.game.policy.flat(), cfg.solver.demonstration)
+    demo = solve_ilqr(setup.system.problem, setup.z0, params=setup.game.policy.flat(),
+                      options=cfg.solver.demonstration)
     if not demo.converged:
         raise SolverError(f"{where}: player 1's demonstration problem did not converge ({demo.reason})")
     return demo
@@ -84,9 +85,12 @@ def teaching_law(setup: Setup, cfg: ExperimentConfig, demo: ILQRResult, where: s
         return demo.policy
     problem, params = setup.system.problem, setup.game.policy.flat()
     nlp = DemonstrationNLP(problem, options=cfg.solver.nlp, **setup.system.nlp_constraints())
-    plan = nlp.solve(setup.z0, params, nlp.start_from("warm_primal_dual", setup.z0, params, demo))
+    plan = solve_nlp(nlp, setup.z0, params=params,
+                     init=nlp.start_from("warm_primal_dual", setup.z0, params, demo))
+    if not plan.converged:
+        raise SolverError(f"{where}: {plan.reason}")
     if method == "nlp":
-        return feedback_policy(problem, plan.Z, plan.U, params)
+        return feedback_policy(problem, plan.X, plan.U, params)
     return RecedingHorizon(nlp, params, plan)
 
 
@@ -97,7 +101,7 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentRe
     demo, law, t_demo = None, None, 0.0
     if "active" in cfg.models:
         t0 = time.perf_counter()
-        demo = solve_ilqr(setup, cfg, where)
+        demo = demonstrate(setup, cfg, where)
         law = teaching_law(setup, cfg, demo, where)
         t_demo = time.perf_counter() - t0
     runs = {}

@@ -31,7 +31,7 @@ import numpy as np
 
 from .policy import AffinePolicy
 from .scenario import Scenario
-from .solvers.ilqgames import ILQGamesOptions, ILQGamesResult, ilqgames
+from .solvers.ilqgames import ILQGamesOptions, ILQGamesResult, solve_ilqgames
 from .solvers.compiled import jit_default
 from .solvers.problem import ILQProblem
 
@@ -70,5 +70,5 @@ def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions
     theta = scenario.theta_true if theta is None else np.asarray(theta, float).ravel()
     x0 = scenario.x0 if x0 is None else np.asarray(x0, float).ravel()
     problem = problem or game_problem(scenario)
-    result = ilqgames(problem, np.concatenate([x0, theta]), options)
+    result = solve_ilqgames(problem, np.concatenate([x0, theta]), options=options)
     return GameSolution(result.policy, theta, result)

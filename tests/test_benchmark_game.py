@@ -8,7 +8,7 @@ import pytest
 from benchmarks.baseline import UnicycleGameNumpy, lq_feedback_nash_numpy
 from intentdemo import load_scenario
 from intentdemo.scenario import scenario_module
-from intentdemo.solvers.ilqgames import ilqgames
+from intentdemo.solvers.ilqgames import solve_ilqgames
 from intentdemo.solvers.nash_check import unilateral_gains
 
 @pytest.fixture(scope="module")
@@ -100,10 +100,11 @@ def test_one_euler_iteration_matches_numpy_reference(game):
 
 def test_cold_start_converges_and_tight_solution_is_local_nash(game):
     mod, sc, exact, _ = game
-    loose = ilqgames(exact, sc.x0, mod.benchmark_options())
+    loose = solve_ilqgames(exact, sc.x0, options=mod.benchmark_options())
     assert loose.converged and 5 <= loose.iterations <= 30
     assert loose.history[0]["step"] == 0.375  # the first 0.75 step leaves the trust region
-    tight = ilqgames(exact, sc.x0, mod.benchmark_options(tolerance=1e-6, max_iterations=200))
+    tight = solve_ilqgames(exact, sc.x0,
+                           options=mod.benchmark_options(tolerance=1e-6, max_iterations=200))
     assert tight.converged
     # a fixed point: the LQ game about the solution has (almost) no feed-forward left
     _, alpha = exact.feedback_nash(tight.X, tight.U, exact.zero_parameters(), 5.0, 5.0)
@@ -122,7 +123,7 @@ def test_euler_fixed_point_matches_numpy_reference(game):
     mod, sc, exact, euler = game
     ref = UnicycleGameNumpy(sc.parameters)
     _, _, costs_np, its, ok = ref.solve(sc.x0, tolerance=1e-6)
-    res = ilqgames(exact, sc.x0, mod.benchmark_options(tolerance=1e-6, max_iterations=200),
-                   linearization=euler)
+    res = solve_ilqgames(exact, sc.x0, linearization=euler,
+                         options=mod.benchmark_options(tolerance=1e-6, max_iterations=200))
     assert ok and res.converged
-    assert np.allclose(res.costs, costs_np, rtol=1e-7)
+    assert np.allclose(res.cost, costs_np, rtol=1e-7)

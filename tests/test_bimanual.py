@@ -8,7 +8,7 @@ from intentdemo.config import load_config
 from intentdemo.game import game_problem, solve_game
 from intentdemo.scenario import load_scenario
 from intentdemo.simulate import simulate
-from intentdemo.solvers.ilqr import ilqr
+from intentdemo.solvers.ilqr import solve_ilqr
 from intentdemo.solvers.nash_check import unilateral_gains
 
 from conftest import REPO
@@ -68,7 +68,7 @@ def solved(bimanual):
     out = {}
     for ratio in RATIOS:
         system = BeliefSystem(sc, 1.0, ratio)
-        demo = ilqr(system.problem, system.z0(), game.policy.flat())
+        demo = solve_ilqr(system.problem, system.z0(), params=game.policy.flat())
         assert demo.converged and demo.iterations <= 2                  # exact LQR
         out[ratio] = (system, demo.policy)
     return out

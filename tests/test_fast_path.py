@@ -14,7 +14,7 @@ from intentdemo import SolverError, load_scenario
 from intentdemo.scenario import scenario_module
 from intentdemo.solvers import compiled
 from intentdemo.solvers.compiled import compile_function
-from intentdemo.solvers.ilqgames import ilqgames
+from intentdemo.solvers.ilqgames import solve_ilqgames
 from intentdemo.solvers.problem import ILQProblem
 from intentdemo.solvers.riccati import lq_feedback_nash
 
@@ -114,10 +114,10 @@ def test_compiled_benchmark_solve_reproduces_default():
     CasADi's virtual machine (no fused multiply-adds, no fast-math)."""
     mod, sc = scenario_module("unicycle_benchmark"), load_scenario("unicycle_benchmark")
     pr = mod.benchmark_problem(sc)
-    a = ilqgames(pr, sc.x0, mod.benchmark_options())
-    b = ilqgames(dataclasses.replace(pr, jit=True), sc.x0, mod.benchmark_options())
+    a = solve_ilqgames(pr, sc.x0, options=mod.benchmark_options())
+    b = solve_ilqgames(dataclasses.replace(pr, jit=True), sc.x0, options=mod.benchmark_options())
     assert a.iterations == b.iterations
-    assert np.allclose(a.X, b.X, atol=1e-10, rtol=0) and np.allclose(a.costs, b.costs, atol=1e-10)
+    assert np.allclose(a.X, b.X, atol=1e-10, rtol=0) and np.allclose(a.cost, b.cost, atol=1e-10)
     assert np.allclose(a.policy.P, b.policy.P, atol=1e-10, rtol=0)
 
 

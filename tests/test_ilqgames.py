@@ -6,7 +6,7 @@ import pytest
 
 from intentdemo import GaussianBelief, ScenarioBuilder, load_scenario
 from intentdemo.game import game_problem, solve_game
-from intentdemo.solvers.ilqgames import ILQGamesOptions, ilqgames
+from intentdemo.solvers.ilqgames import ILQGamesOptions, solve_ilqgames
 from intentdemo.solvers.riccati import lq_feedback_nash
 
 from test_riccati import best_response
@@ -23,7 +23,7 @@ def test_one_iteration_from_any_start_is_the_exact_lq_fne():
     sc = load_scenario("lunar_lander")
     prob, x0 = game_problem(sc), augmented_x0(sc)
     U0 = np.random.default_rng(3).normal(size=(sc.horizon, prob.m))
-    res = ilqgames(prob, x0, ILQGamesOptions(max_iterations=1), U0=U0)
+    res = solve_ilqgames(prob, x0, init=U0, options=ILQGamesOptions(max_iterations=1))
     assert res.status == "iteration limit" and res.iterations == 1
     Pm = prob.zero_parameters()
     reference = solve_game(sc).result                     # from zero controls, to convergence
@@ -43,16 +43,17 @@ def test_one_iteration_from_any_start_is_the_exact_lq_fne():
 def test_stopping_reasons():
     sc = load_scenario("furniture")
     prob, x0 = game_problem(sc), augmented_x0(sc)
-    done = ilqgames(prob, x0)
+    done = solve_ilqgames(prob, x0)
     assert done.converged and done.status == "converged" and done.iterations < 40
     assert done.reason.startswith(f"converged at iteration {done.iterations}")
     assert done.history[-1]["change"] < 1e-6
 
-    limited = ilqgames(prob, x0, ILQGamesOptions(max_iterations=2))
+    limited = solve_ilqgames(prob, x0, options=ILQGamesOptions(max_iterations=2))
     assert not limited.converged and limited.status == "iteration limit"
     assert "iteration limit 2 reached" in limited.reason
 
-    stuck = ilqgames(prob, x0, ILQGamesOptions(trust_region=1e-9, max_backtracking=3))
+    stuck = solve_ilqgames(prob, x0, options=ILQGamesOptions(trust_region=1e-9,
+                                                            max_backtracking=3))
     assert stuck.status == "line search failed" and "trust region" in stuck.reason
     zero = prob.rollout(x0, np.zeros((sc.horizon, prob.m)), np.zeros((sc.horizon + 1, prob.n)),
                         np.zeros((sc.horizon, prob.m, prob.n)), np.zeros((sc.horizon, prob.m)),
@@ -63,8 +64,8 @@ def test_stopping_reasons():
 def test_warm_start_from_the_equilibrium_converges_at_once():
     sc = load_scenario("platooning")
     prob, x0 = game_problem(sc), augmented_x0(sc)
-    cold = ilqgames(prob, x0)
-    warm = ilqgames(prob, x0, U0=cold.U)
+    cold = solve_ilqgames(prob, x0)
+    warm = solve_ilqgames(prob, x0, init=cold.U)
     assert cold.converged and cold.iterations > 5
     assert warm.converged and warm.iterations == 1
     np.testing.assert_allclose(warm.U, cold.U, atol=1e-5)
@@ -75,8 +76,8 @@ def test_a_cut_step_is_not_convergence():
     """With a tiny trust region every step is cut: small state changes must not count as
     convergence (the change is scaled back to a full step before the test)."""
     sc = load_scenario("furniture")
-    res = ilqgames(game_problem(sc), augmented_x0(sc),
-                   ILQGamesOptions(trust_region=1e-3, max_iterations=20, max_backtracking=40))
+    res = solve_ilqgames(game_problem(sc), augmented_x0(sc), options=ILQGamesOptions(
+        trust_region=1e-3, max_iterations=20, max_backtracking=40))
     assert all(h["change"] <= 1e-3 for h in res.history)
     assert not res.converged and res.status == "iteration limit"
 

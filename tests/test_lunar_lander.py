@@ -9,7 +9,7 @@ from intentdemo.experiment import run_experiment
 from intentdemo.game import solve_game
 from intentdemo.scenario import load_scenario
 from intentdemo.simulate import simulate
-from intentdemo.solvers.ilqr import ilqr
+from intentdemo.solvers.ilqr import solve_ilqr
 
 from conftest import REPO
 
@@ -18,7 +18,7 @@ def test_lq_demonstration_is_exact_lqr_and_closed_loop_reproduces_it():
     sc = load_scenario("lunar_lander")
     game = solve_game(sc)
     system = BeliefSystem(sc, 1.0, 4.0)
-    demo = ilqr(system.problem, system.z0(), game.policy.flat())
+    demo = solve_ilqr(system.problem, system.z0(), params=game.policy.flat())
     assert demo.converged and demo.iterations <= 2      # exact after one LQR pass
     # the law is exact for every z: it is the LQR of a linear-quadratic problem, so a second
     # LQ approximation at any other nominal gives the same gains

@@ -2,6 +2,7 @@
 and path constraints, error messages, closed-loop use, and the iLQR-vs-NLP comparison."""
 
 import json
+import re
 
 import casadi as ca
 import numpy as np
@@ -17,8 +18,9 @@ from intentdemo.experiment import run_experiment
 from intentdemo.game import solve_game
 from intentdemo.scenario import load_scenario
 from intentdemo.simulate import simulate
-from intentdemo.solvers.ilqr import ilqr
-from intentdemo.solvers.nlp import DemonstrationNLP, NLPOptions, RecedingHorizon, feedback_policy
+from intentdemo.solvers.ilqr import solve_ilqr
+from intentdemo.solvers.nlp import (DemonstrationNLP, NLPOptions, RecedingHorizon, feedback_policy,
+                                   solve_nlp)
 
 from conftest import REPO
 
@@ -68,44 +70,44 @@ def dense_qp(problem, z0, params, bounds=None):
 def test_lq_nlp_equals_exact_lqr_and_costates_are_the_multipliers():
     sc, system, params, z0 = lunar()
     problem = system.problem
-    lqr = ilqr(problem, z0, params)                     # exact LQR (one Riccati pass)
+    lqr = solve_ilqr(problem, z0, params=params)        # exact LQR (one Riccati pass)
     X, U, J = dense_qp(problem, z0, params)             # independent dense solve
     assert abs(lqr.cost - J) / abs(J) < 1e-10
     nlp = DemonstrationNLP(problem, **system.nlp_constraints())
-    res = nlp.solve(z0, params, nlp.cold_start(z0, params))
-    assert res.success and res.status == "Solve_Succeeded"
-    assert abs(res.objective - lqr.cost) / abs(lqr.cost) < 1e-8
-    assert abs(res.objective - J) / abs(J) < 1e-8
-    assert np.max(np.abs(res.Z - lqr.X)) < 1e-6 and np.max(np.abs(res.U - lqr.U)) < 1e-6
-    assert np.max(np.abs(res.Z - X)) < 1e-6 and np.max(np.abs(res.U - U)) < 1e-6
+    res = solve_nlp(nlp, z0, params=params)
+    assert res.converged and res.status == "Solve_Succeeded"
+    assert abs(res.cost - lqr.cost) / abs(lqr.cost) < 1e-8
+    assert abs(res.cost - J) / abs(J) < 1e-8
+    assert np.max(np.abs(res.X - lqr.X)) < 1e-6 and np.max(np.abs(res.U - lqr.U)) < 1e-6
+    assert np.max(np.abs(res.X - X)) < 1e-6 and np.max(np.abs(res.U - U)) < 1e-6
     assert res.max_constraint_violation < 1e-9
     # CasADi's λ_g (Lagrangian f + λᵀg) of F_t − z_{t+1} = 0 is ζ_{t+1}, of z_0 = z̄_0 is −ζ_0
     scale = np.max(np.abs(lqr.costates))
     assert np.max(np.abs(res.costates - lqr.costates)) < 1e-7 * scale
     # so the primal+dual warm start from the LQR is already optimal
-    warm = nlp.solve(z0, params, nlp.start_from("warm_primal_dual", z0, params, lqr))
-    assert warm.success and warm.iterations <= 1
+    warm = solve_nlp(nlp, z0, params=params, init=nlp.start_from("warm_primal_dual", z0, params, lqr))
+    assert warm.converged and warm.iterations <= 1
 
 
 def test_bounds_enforced_exactly_and_resolve_from_own_solution_is_cheap():
     sc, system, params, z0 = lunar(bound=1.0)
     problem = system.problem
-    lqr = ilqr(problem, z0, params)                     # unconstrained: it violates the bound
+    lqr = solve_ilqr(problem, z0, params=params)        # unconstrained: it violates the bound
     assert np.max(np.abs(lqr.U)) > 1.5
     nlp = DemonstrationNLP(problem, **system.nlp_constraints())
-    results = {s: nlp.solve(z0, params, nlp.start_from(s, z0, params, lqr)) for s in
+    results = {s: solve_nlp(nlp, z0, params=params, init=nlp.start_from(s, z0, params, lqr)) for s in
                ("cold", "warm_primal", "warm_primal_dual")}
     X, U, J = dense_qp(problem, z0, params, bounds=(-1.0, 1.0))
     for r in results.values():
-        assert r.success and np.max(np.abs(r.U)) <= 1.0 + 1e-8
-        assert abs(r.objective - J) / J < 1e-8 and np.max(np.abs(r.U - U)) < 1e-5
-        assert r.objective > lqr.cost                   # the bound costs something
+        assert r.converged and np.max(np.abs(r.U)) <= 1.0 + 1e-8
+        assert abs(r.cost - J) / J < 1e-8 and np.max(np.abs(r.U - U)) < 1e-5
+        assert r.cost > lqr.cost                   # the bound costs something
     viol, where = nlp.violation(lqr.X, lqr.U, z0, params)
     assert viol > 0.5 and "human_ax" in where
     for r in results.values():                          # re-solve from the NLP's own primal+dual
-        again = nlp.solve(z0, params, nlp.resolve_guess(r))
-        assert again.success and again.iterations <= 2
-        assert abs(again.objective - r.objective) <= 1e-9 * abs(r.objective)
+        again = solve_nlp(nlp, z0, params=params, init=nlp.resolve_guess(r))
+        assert again.converged and again.iterations <= 2
+        assert abs(again.cost - r.cost) <= 1e-9 * abs(r.cost)
 
 
 def tiny(stage_extra=None, path=None, bounds=None):
@@ -131,7 +133,7 @@ def tiny(stage_extra=None, path=None, bounds=None):
 
 def solve_tiny(system, params, z0, **options):
     nlp = DemonstrationNLP(system.problem, options=NLPOptions(**options), **system.nlp_constraints())
-    return nlp, nlp.solve(z0, params, nlp.cold_start(z0, params))
+    return solve_nlp(nlp, z0, params=params)
 
 
 def test_nan_in_scenario_expressions_is_named_before_ipopt():
@@ -153,10 +155,6 @@ def test_nan_in_scenario_expressions_is_named_before_ipopt():
     system = BeliefSystem(sc.build(x0=[0.0], theta=[0.0]), 1.0, 0.0)
     with pytest.raises(SolverError, match=r"dynamics F_t of 'position' is nan at step t = 0"):
         solve_tiny(system, np.zeros((3, system.n_p)), system.z0())
-    nlp = DemonstrationNLP(system.problem, **system.nlp_constraints())   # returned, not raised
-    res = nlp.solve(system.z0(), np.zeros((3, system.n_p)), nlp.cold_start(system.z0(),
-                    np.zeros((3, system.n_p))), raise_on_failure=False)
-    assert not res.success and res.status == "Invalid_Initial_Guess" and "'position'" in res.message
 
 
 def test_infeasible_bounds_and_constraints_are_named():
@@ -170,20 +168,21 @@ def test_infeasible_bounds_and_constraints_are_named():
     with pytest.raises(SolverError, match=r"'floor' does not depend on player 1's control and is "
                                           r"violated by the fixed initial state"):
         solve_tiny(system, params, z0)
-    # each feasible alone, infeasible together: Ipopt's verdict, translated
+    # each feasible alone, infeasible together: Ipopt's verdict, translated (a result, not raised)
     system, params, z0 = tiny(bounds=(-0.5, 0.5), path=[("push", lambda p, v, u: u, 1.0, np.inf)])
-    with pytest.raises(SolverError, match=r"Infeasible_Problem_Detected.*path constraint 'push'"):
-        solve_tiny(system, params, z0)
+    res = solve_tiny(system, params, z0)
+    assert not res.converged
+    assert re.search(r"Infeasible_Problem_Detected.*path constraint 'push'", res.reason)
 
 
 def test_non_converged_nlp_is_never_reported_as_good():
     system, params, z0 = tiny(stage_extra=lambda p: p ** 4)
-    with pytest.raises(SolverError, match="Maximum_Iterations_Exceeded"):
-        solve_tiny(system, params, z0, max_iterations=1)
-    nlp = DemonstrationNLP(system.problem, options=NLPOptions(max_iterations=1),
-                           **system.nlp_constraints())
-    res = nlp.solve(z0, params, nlp.cold_start(z0, params), raise_on_failure=False)
-    assert not res.success and "Maximum_Iterations_Exceeded" in res.message
+    res = solve_tiny(system, params, z0, max_iterations=1)
+    assert not res.converged and "Maximum_Iterations_Exceeded" in res.reason
+    nlp = DemonstrationNLP(system.problem, **system.nlp_constraints())   # options per solve
+    res = solve_nlp(nlp, z0, params=params, options=NLPOptions(max_iterations=1))
+    assert not res.converged and res.status == "Maximum_Iterations_Exceeded"
+    assert solve_nlp(nlp, z0, params=params).converged
     # in a comparison a failed start is recorded as failed and never picked as the NLP optimum
     cfg = load_config(REPO / "configs" / "h2_lunar_lander.yaml")
     cfg.solver.nlp.max_iterations = 0       # the cold start needs one iteration, the warm none
@@ -217,14 +216,14 @@ def test_nonlinear_nlp_no_worse_than_ilqr_and_warm_start_helps(config):
         # and it is a true local minimum of the NLP: the independent iLQR objective at the NLP's
         # trajectory agrees with Ipopt's
         res = comp.nlp[s]
-        assert np.isclose(comp.system.problem.costs(res.Z, res.U, comp.game.policy.flat())[0],
-                          res.objective, rtol=1e-12)
+        assert np.isclose(comp.system.problem.costs(res.X, res.U, comp.game.policy.flat())[0],
+                          res.cost, rtol=1e-12)
     assert d["nlp"]["warm_primal_dual"]["iterations"] < d["nlp"]["cold"]["iterations"]
     assert d["nlp"]["warm_primal"]["iterations"] < d["nlp"]["cold"]["iterations"]
     nlp = DemonstrationNLP(comp.system.problem, **comp.system.nlp_constraints())
     z0, params = comp.system.z0(theta_star=comp.scenario.theta_true), comp.game.policy.flat()
-    again = nlp.solve(z0, params, nlp.resolve_guess(comp.nlp["cold"]))
-    assert again.success and again.iterations <= 2
+    again = solve_nlp(nlp, z0, params=params, init=nlp.resolve_guess(comp.nlp["cold"]))
+    assert again.converged and again.iterations <= 2
     # stationarity checked without Ipopt: central differences of the single-shooting cost
     # J(U) = Σ c̄_t + c̄_T along the rollout of U vanish at the NLP's controls
     pr, best = comp.system.problem, comp.nlp[comp.best]
@@ -239,29 +238,29 @@ def test_nonlinear_nlp_no_worse_than_ilqr_and_warm_start_helps(config):
         e = np.zeros(T * m)
         e[k] = h
         grad[k] = (J(best.U + e.reshape(T, m)) - J(best.U - e.reshape(T, m))) / (2 * h)
-    assert np.max(np.abs(grad)) < 1e-7 * max(1.0, abs(best.objective))
+    assert np.max(np.abs(grad)) < 1e-7 * max(1.0, abs(best.cost))
     # TV-LQR about the NLP plan, no noise, constant θ*: the closed loop reproduces the plan
     run = comp.closed_loop["tvlqr"]
     best = comp.nlp[comp.best]
-    assert np.max(np.abs(run.x - best.Z[:, :comp.scenario.n])) < 1e-8
+    assert np.max(np.abs(run.x - best.X[:, :comp.scenario.n])) < 1e-8
 
 
 def test_receding_horizon_reproduces_the_plan_with_cheap_warm_resolves():
     cfg = load_config(REPO / "configs" / "h2_lunar_lander.yaml")
     sc, system, params, z0 = lunar(bound=1.0)     # the re-solves must keep the bound active
     nlp = DemonstrationNLP(system.problem, **system.nlp_constraints())
-    plan = nlp.solve(z0, params, nlp.cold_start(z0, params))
+    plan = solve_nlp(nlp, z0, params=params)
     rh = RecedingHorizon(nlp, params, plan)
     game = solve_game(sc)
     schedule = np.tile(sc.theta_true, (sc.horizon + 1, 1))
     run = simulate("active", system, game.policy, schedule, teaching=rh)
     # Bellman: without disturbances every re-solve continues the same plan
-    assert np.max(np.abs(run.x - plan.Z[:, :sc.n])) < 1e-6
+    assert np.max(np.abs(run.x - plan.X[:, :sc.n])) < 1e-6
     assert np.max(np.abs(run.u[:, 0] - plan.U[:, 0])) < 1e-6
     assert len(rh.solve_time_s) == sc.horizon and max(rh.iterations) <= 2
     assert np.all(np.array(rh.solve_time_s) > 0) and np.all(run.action_time_s > 0)
     # the TV-LQR law about the plan ignores the bound; it is the LQR at the plan
-    law = feedback_policy(system.problem, plan.Z, plan.U, params)
+    law = feedback_policy(system.problem, plan.X, plan.U, params)
     assert np.allclose(law(0, z0), plan.U[0])
     assert cfg.compare.closed_loop == ["tvlqr", "receding"]
 
@@ -270,16 +269,16 @@ def test_receding_horizon_under_noise_equals_the_exact_lqr_law():
     """LQ and unconstrained: the LQR law is optimal from every z, so re-solving the tail NLP from
     each disturbed z must reproduce it step by step (same noise sequence)."""
     sc, system, params, z0 = lunar()
-    lqr = ilqr(system.problem, z0, params)
+    lqr = solve_ilqr(system.problem, z0, params=params)
     nlp = DemonstrationNLP(system.problem, **system.nlp_constraints())
-    plan = nlp.solve(z0, params, nlp.start_from("warm_primal_dual", z0, params, lqr))
+    plan = solve_nlp(nlp, z0, params=params, init=nlp.start_from("warm_primal_dual", z0, params, lqr))
     game = solve_game(sc)
     schedule = np.tile(sc.theta_true, (sc.horizon + 1, 1))
     schedule[20:] = 40.0                       # an unforeseen change of θ* as well
     runs = [simulate("active", system, game.policy, schedule, teaching=law,
                      noise_sigma=np.array([0.3, 0.3]), rng=np.random.default_rng(7))
             for law in (lqr.policy, RecedingHorizon(nlp, params, plan))]
-    assert np.max(np.abs(runs[0].x - plan.Z[:, :sc.n])) > 1e-2   # the noise did act
+    assert np.max(np.abs(runs[0].x - plan.X[:, :sc.n])) > 1e-2   # the noise did act
     assert np.max(np.abs(runs[0].x - runs[1].x)) < 1e-6
     assert np.max(np.abs(runs[0].u - runs[1].u)) < 1e-6
 
@@ -308,7 +307,7 @@ def test_comparison_says_what_only_the_nlp_enforces(tmp_path):
     assert d["constraints"]["control_bounds"] and d["constraints"]["path_constraints"] == ["speed_limit"]
     assert d["constraints"]["ilq_max_violation"] > 1.0          # iLQR cannot enforce them
     best = comp.nlp[comp.best]
-    assert np.max(np.abs(best.U)) <= 10 + 1e-7 and np.max(np.abs(best.Z[:, 2])) <= 8 + 1e-7
+    assert np.max(np.abs(best.U)) <= 10 + 1e-7 and np.max(np.abs(best.X[:, 2])) <= 8 + 1e-7
     assert d["nlp"]["cold"]["objective"] > d["ilq"]["objective"]  # constrained optimum costs more
     assert abs(d["nlp"]["cold"]["objective"] - d["nlp"]["warm_primal_dual"]["objective"]) \
         < 1e-8 * d["ilq"]["objective"]                             # convex: one optimum

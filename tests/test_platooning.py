@@ -18,7 +18,7 @@ from intentdemo.config import load_config
 from intentdemo.experiment import run_experiment
 from intentdemo.game import game_problem, solve_game
 from intentdemo.policy import AffinePolicy
-from intentdemo.solvers.ilqr import ILQROptions, ilqr
+from intentdemo.solvers.ilqr import ILQROptions, solve_ilqr
 from intentdemo.solvers.nash_check import unilateral_gains, unilateral_problem
 
 from conftest import REPO
@@ -97,8 +97,8 @@ def test_converged_game_is_a_local_feedback_nash_equilibrium():
     assert max(g.relative_gain for g in gains) < 1e-6
     data = game.policy.flat()
     for g in gains:                    # cold start: the same local optimum, not a better one
-        cold = ilqr(unilateral_problem(problem, g.player), x0, data, ILQROptions(tolerance=1e-14),
-                    U0=np.zeros((sc.horizon, sc.control_sizes[g.player])))
+        cold = solve_ilqr(unilateral_problem(problem, g.player), x0, params=data,
+                          options=ILQROptions(tolerance=1e-14))     # init: zero controls
         assert cold.cost >= g.equilibrium_cost - 1e-6 * max(1.0, abs(g.equilibrium_cost))
     pol = game.policy
     detuned = AffinePolicy(pol.x_ref, pol.u_ref, pol.P * 0.7)

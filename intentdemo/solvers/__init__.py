@@ -1,7 +1,10 @@
-"""Numerical solvers, independent of scenarios: each works on an :class:`ILQProblem`.
+"""Numerical solvers, independent of scenarios: each works on an :class:`ILQProblem`, is called
+as ``solve_…(problem, x0, *, params=None, init=None, options=None)`` and returns a
+:class:`~.result.SolverResult` (see :mod:`.result` for the convention and the failure policy).
 
+* ``result``   — the result base and the calling convention;
 * ``riccati``  — the coupled feedback-Nash Riccati recursion (N = 1: time-varying LQR);
 * ``ilqgames`` — iterative LQ games (exact in one iteration for LQ games);
 * ``ilqr``     — iterative LQR for one player (exact in one iteration for LQ problems);
-* ``nlp``      — multiple-shooting NLP solved by Ipopt.
+* ``nlp``      — multiple-shooting NLP solved by Ipopt (``solve_nlp``).
 """

@@ -24,13 +24,14 @@ nominal, whose rollout from x₀ reproduces that nominal exactly.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import SolverError
 from ..policy import AffinePolicy
 from .problem import ILQProblem
+from .result import SolverResult, initial_controls
 
 
 @dataclass
@@ -48,26 +49,19 @@ class ILQGamesOptions:
     verbose: bool = False              #: print one line per iteration
 
 
-@dataclass
-class ILQGamesResult:
-    policy: AffinePolicy
-    X: np.ndarray
-    U: np.ndarray
-    costs: np.ndarray
-    converged: bool
-    status: str                        #: 'converged' | 'line search failed' | 'iteration limit'
-    iterations: int
-    time_s: float
-    history: list = field(default_factory=list)
-    reason: str = ""                   #: why the solver stopped, with the numbers
+@dataclass(kw_only=True)
+class ILQGamesResult(SolverResult):
+    """``cost`` is every player's total cost (N,); the policy is the FNE feedback law."""
+
+    policy: AffinePolicy               #: u = ū − P(x − x̄) with the gains at the final nominal
 
 
-def ilqgames(problem: ILQProblem, x0: np.ndarray, options: ILQGamesOptions | None = None, *,
-             U0: np.ndarray | None = None, params: np.ndarray | None = None,
-             linearization: ILQProblem | None = None) -> ILQGamesResult:
-    """Solve for a (local) feedback Nash equilibrium from x₀.
+def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None = None,
+                   init=None, options: ILQGamesOptions | None = None,
+                   linearization: ILQProblem | None = None) -> ILQGamesResult:
+    """Solve for a (local) feedback Nash equilibrium from x₀ (the convention of :mod:`.result`).
 
-    ``U0`` warm-starts the nominal controls (default zeros: the zero-control rollout).
+    ``init`` warm-starts the nominal controls (default zeros: the zero-control rollout).
     ``linearization`` optionally supplies a different model for the LQ step (e.g. the
     Euler-discretised Jacobians of a benchmark); rollouts always use ``problem``.
     """
@@ -76,7 +70,7 @@ def ilqgames(problem: ILQProblem, x0: np.ndarray, options: ILQGamesOptions | Non
     Pm = problem.zero_parameters() if params is None else params
     lin = linearization or problem
     t0 = time.perf_counter()
-    U = np.zeros((T, m)) if U0 is None else np.asarray(U0, float).reshape(T, m)
+    U = initial_controls(init, T, m, problem.name)
     zeros_P = np.zeros((T, m, n))
     X, U = problem.rollout(x0, U, np.zeros((T + 1, n)), zeros_P, np.zeros((T, m)), Pm)
     if not np.all(np.isfinite(X)):
@@ -123,6 +117,7 @@ def ilqgames(problem: ILQProblem, x0: np.ndarray, options: ILQGamesOptions | Non
         reason = (f"iteration limit {opt.max_iterations} reached (last step {step:.3g} changed the "
                   f"state by {change:.2e}, ≈ {full_change:.2e} for a full step; tolerance "
                   f"{opt.tolerance:g})")
-    return ILQGamesResult(AffinePolicy(X[:T].copy(), U.copy(), sol.P.copy()), X, U,
-                          problem.costs(X, U, Pm), converged, status, it,
-                          time.perf_counter() - t0, history, reason)
+    return ILQGamesResult(X=X, U=U, cost=problem.costs(X, U, Pm), converged=converged,
+                          status=status, reason=reason, iterations=it,
+                          time_s=time.perf_counter() - t0, history=history,
+                          policy=AffinePolicy(X[:T].copy(), U.copy(), sol.P.copy()))

@@ -19,13 +19,14 @@ the NLP's multipliers.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import SolverError
 from ..policy import AffinePolicy
 from .problem import ILQProblem
+from .result import SolverResult, initial_controls
 from .riccati import lq_feedback_nash
 
 
@@ -42,30 +43,26 @@ class ILQROptions:
     verbose: bool = False              #: print one line per iteration
 
 
-@dataclass
-class ILQRResult:
-    policy: AffinePolicy
-    X: np.ndarray
-    U: np.ndarray
-    cost: float
-    converged: bool
-    status: str
-    iterations: int
-    time_s: float
-    costates: np.ndarray  # (T+1, n): ∇V_t at the nominal
-    history: list = field(default_factory=list)
-    reason: str = ""      # why the solver stopped, with the numbers
+@dataclass(kw_only=True)
+class ILQRResult(SolverResult):
+    """``cost`` is the single cost; the policy is the (time-varying LQR) feedback law."""
+
+    policy: AffinePolicy               #: u = ū − K(z − z̄) with the gains at the final nominal
+    costates: np.ndarray               #: (T+1, n): ζ_t = ∇V_t at the nominal
 
 
-def ilqr(problem: ILQProblem, x0: np.ndarray, params: np.ndarray,
-         options: ILQROptions | None = None, *, U0: np.ndarray | None = None) -> ILQRResult:
-    """Minimise the problem's single cost from x₀ (parameters ``params``: (T, n_p))."""
+def solve_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None = None,
+               init=None, options: ILQROptions | None = None) -> ILQRResult:
+    """Minimise the problem's single cost from x₀ (the convention of :mod:`.result`;
+    ``params``: (T, n_p), ``init``: nominal controls or a previous result)."""
     if problem.n_costs != 1 or len(problem.control_sizes) != 1:
-        raise SolverError("ilqr solves single-player problems; use ilqgames for games")
+        raise SolverError(f"{problem.name}: solve_ilqr solves single-player problems; use "
+                          "solve_ilqgames for games")
     opt = options or ILQROptions()
     T, n, m = problem.horizon, problem.n, problem.m
+    params = problem.zero_parameters() if params is None else params
     t0 = time.perf_counter()
-    U = np.zeros((T, m)) if U0 is None else np.asarray(U0, float).reshape(T, m)
+    U = initial_controls(init, T, m, problem.name)
     zeros_P = np.zeros((T, m, n))
     X, U = problem.rollout(x0, U, np.zeros((T + 1, n)), zeros_P, np.zeros((T, m)), params)
     J = float(problem.costs(X, U, params)[0])
@@ -120,6 +117,7 @@ def ilqr(problem: ILQProblem, x0: np.ndarray, params: np.ndarray,
             break
     if sol is None:
         raise SolverError(f"{problem.name}: iLQR could not compute a feedback law ({status})")
-    return ILQRResult(AffinePolicy(X[:T].copy(), U.copy(), sol.P.copy()), X, U, J, converged,
-                      status, it, time.perf_counter() - t0, sol.zeta[:, 0, :].copy(), history,
-                      reason)
+    return ILQRResult(X=X, U=U, cost=J, converged=converged, status=status, reason=reason,
+                      iterations=it, time_s=time.perf_counter() - t0, history=history,
+                      policy=AffinePolicy(X[:T].copy(), U.copy(), sol.P.copy()),
+                      costates=sol.zeta[:, 0, :].copy())

@@ -14,7 +14,7 @@ import casadi as ca
 import numpy as np
 
 from ..policy import AffinePolicy
-from .ilqr import ILQROptions, ilqr
+from .ilqr import ILQROptions, solve_ilqr
 from .problem import ILQProblem
 
 
@@ -54,8 +54,9 @@ def unilateral_gains(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray,
     data = policy.flat()
     starts, out = np.cumsum([0] + list(game.control_sizes)), []
     for i in range(len(game.control_sizes)):
-        br = ilqr(unilateral_problem(game, i), x0, data, options or ILQROptions(tolerance=1e-14),
-                  U0=U[:, starts[i]:starts[i + 1]])
+        br = solve_ilqr(unilateral_problem(game, i), x0, params=data,
+                        init=U[:, starts[i]:starts[i + 1]],
+                        options=options or ILQROptions(tolerance=1e-14))
         out.append(UnilateralGain(i, float(J_eq[i]), br.cost,
                                   (float(J_eq[i]) - br.cost) / max(1.0, abs(float(J_eq[i]))),
                                   br.converged))

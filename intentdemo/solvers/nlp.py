@@ -19,15 +19,18 @@ This is how iLQR's value gradients (``ILQRResult.costates``) warm-start the dual
 Starts: ``cold`` (rollout of zero controls, clipped to the bounds; Ipopt's default
 initialisation), ``warm_primal`` (the iLQR trajectory, default initialisation of the duals),
 ``warm_primal_dual`` (the iLQR trajectory and costates with ``warm_start_init_point = yes`` and
-lowered push/frac and μ_init so that Ipopt does not move them away). Only Ipopt's
-``Solve_Succeeded`` counts as converged; every other status becomes a :class:`SolverError`
-naming the constraint that is most violated, and non-finite scenario expressions are caught at
-the initial guess before Ipopt is called, naming the expression, step and variable (status
-``Invalid_Initial_Guess`` when failures are returned rather than raised).
+lowered push/frac and μ_init so that Ipopt does not move them away).
+
+:func:`solve_nlp` follows the solver convention of :mod:`.result`. Only Ipopt's
+``Solve_Succeeded`` counts as converged; any other status is a result with ``converged = False``
+whose ``reason`` names the constraint that is most violated. Invalid input (bad bounds, wrong
+shapes, non-finite parameters) and non-finite scenario expressions at the initial guess raise a
+:class:`SolverError` before Ipopt is called, naming the expression, step and variable.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -37,6 +40,7 @@ import numpy as np
 from ..errors import SolverError
 from ..policy import AffinePolicy
 from .problem import ILQProblem
+from .result import SolverResult
 from .riccati import lq_feedback_nash
 
 STARTS = ("cold", "warm_primal", "warm_primal_dual")
@@ -91,31 +95,25 @@ class InitialGuess:
     lam_x: np.ndarray | None = None  # bound multipliers, or None
 
 
-@dataclass
-class NLPResult:
-    """One Ipopt solve. ``success`` only for Ipopt's ``Solve_Succeeded``."""
+@dataclass(kw_only=True)
+class NLPResult(SolverResult):
+    """One Ipopt solve: ``X`` = Z (H+1, nz), ``cost`` = the objective, ``converged`` only for
+    Ipopt's ``Solve_Succeeded``, ``time_s`` = Ipopt's wall time (stats t_wall_total)."""
 
-    start: str
-    Z: np.ndarray
-    U: np.ndarray
-    objective: float
-    status: str
-    success: bool
-    iterations: int
-    time_s: float                    # Ipopt wall time (stats t_wall_total)
-    kkt_error: dict                  # final primal / dual infeasibility reported by Ipopt
-    max_constraint_violation: float  # recomputed here from the returned point
-    lam_g: np.ndarray
-    lam_x: np.ndarray
-    message: str = ""
-    costates: np.ndarray | None = None  # ζ_t read off the multipliers, (H+1, nz)
+    start: str                       #: the initial guess's name
+    kkt_error: dict                  #: final primal / dual infeasibility reported by Ipopt
+    max_constraint_violation: float  #: recomputed here from the returned point
+    lam_g: np.ndarray                #: constraint multipliers
+    lam_x: np.ndarray                #: bound multipliers
+    costates: np.ndarray             #: ζ_t read off the multipliers, (H+1, nz)
 
 
 class DemonstrationNLP:
     """The multiple-shooting NLP over the horizon T of an ILQProblem.
 
     ``control_bounds`` = (lower, upper) on u¹ (arrays of length m, ±inf allowed);
-    ``path_constraints`` = h(z, u¹; p) with bounds; ``z_names`` / ``u_names`` label messages.
+    ``path_constraints`` = h(z, u¹; p) with bounds; ``z_names`` / ``u_names`` label messages;
+    ``options`` are the Ipopt settings :func:`solve_nlp` uses unless it is given others.
     """
 
     def __init__(self, problem: ILQProblem, *, control_bounds: tuple | None = None,
@@ -135,7 +133,7 @@ class DemonstrationNLP:
         self.u_lower, self.u_upper = (np.resize(np.asarray(b, float).ravel(), m) if np.size(b) == 1
                                       else np.asarray(b, float).ravel() for b in (lo, hi))
         self._check_bounds()
-        self._solvers: dict[bool, ca.Function] = {}
+        self._solvers: dict[tuple, ca.Function] = {}
 
     # -- layout --------------------------------------------------------------------------------
     @property
@@ -220,11 +218,13 @@ class DemonstrationNLP:
             lbg[:relaxed], ubg[:relaxed] = -np.inf, np.inf
         return lbx, ubx, lbg, ubg
 
-    def solver(self, warm: bool) -> ca.Function:
+    def solver(self, warm: bool, options: NLPOptions | None = None) -> ca.Function:
         """The Ipopt instance with default initialisation, or with the primal+dual warm-start
-        options (built on first use: expanded to SX, exact Hessian of the Lagrangian)."""
-        if warm not in self._solvers:
-            o = self.options
+        options (built on first use per set of ``options``, default the NLP's: expanded to SX,
+        exact Hessian of the Lagrangian)."""
+        o = options or self.options
+        key = (warm, dataclasses.astuple(o))
+        if key not in self._solvers:
             ipopt = {"tol": o.tolerance, "constr_viol_tol": o.constraint_tolerance,
                      "max_iter": o.max_iterations, "print_level": o.print_level, "sb": "yes",
                      "linear_solver": "mumps"}
@@ -235,10 +235,10 @@ class DemonstrationNLP:
                               "warm_start_slack_bound_push": o.warm_bound_push,
                               "warm_start_slack_bound_frac": o.warm_bound_push,
                               "warm_start_mult_bound_push": o.warm_mult_bound_push})
-            self._solvers[warm] = ca.nlpsol(f"{self.problem.name}_nlp", "ipopt", self._symbols,
+            self._solvers[key] = ca.nlpsol(f"{self.problem.name}_nlp", "ipopt", self._symbols,
                                             {"expand": True, "print_time": False,
                                              "record_time": True, "ipopt": ipopt})
-        return self._solvers[warm]
+        return self._solvers[key]
 
     # -- starts ----------------------------------------------------------------------------------
     @cached_property
@@ -373,73 +373,78 @@ class DemonstrationNLP:
         t, r = divmod(kx, self.nz + self.m)
         return float(vx[kx]), f"the bound on control '{self.u_names[r - self.nz]}' at step t = {t}"
 
-    # -- solve -----------------------------------------------------------------------------------
-    def solve(self, z0, params, guess: InitialGuess, *, raise_on_failure: bool = True,
-              from_step: int = 0) -> NLPResult:
-        """Solve from ``guess``; Ipopt's failure statuses raise SolverError (or are returned).
-
-        ``from_step`` = k > 0 solves the tail problem from z_k = ``z0`` (the guess's knots before
-        k are kept fixed; they only add a constant to the objective)."""
-        Z0, U0 = np.array(guess.Z, float), np.array(guess.U, float)
-        if Z0.shape != (self.H + 1, self.nz) or U0.shape != (self.H, self.m):
-            raise SolverError(f"{self.problem.name}: the {guess.start} initial guess has shapes "
-                              f"{Z0.shape}, {U0.shape}; expected {(self.H + 1, self.nz)}, "
-                              f"{(self.H, self.m)}")
-        par = self.parameters(z0, params)
-        if not np.all(np.isfinite(par)):
-            raise SolverError(f"{self.problem.name}: the initial state z̄_0 or the policy data p_t "
-                              "given to the NLP contain non-finite numbers")
-        if from_step > 0:
-            Z0[from_step] = np.asarray(z0, float).ravel()
-        try:
-            self.check_point(Z0, U0, params, f"{guess.start} initial guess")
-        except SolverError as exc:
-            if raise_on_failure:
-                raise
-            return NLPResult(guess.start, Z0, U0, np.nan, "Invalid_Initial_Guess", False, 0, 0.0,
-                             {}, np.nan, np.zeros(0), np.zeros(0), str(exc))
-        warm = guess.lam_g is not None
-        w0 = self.pack(Z0, U0)
-        bounds = self._bounds(from_step, w0)
-        lbx, ubx, lbg, ubg = bounds
-        args = dict(x0=w0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        if warm:
-            args.update(lam_g0=guess.lam_g, lam_x0=np.zeros(self.n_w) if guess.lam_x is None
-                        else guess.lam_x)
-        solver = self.solver(warm)
-        sol = solver(**args)
-        st = solver.stats()
-        w = np.asarray(sol["x"]).ravel()
-        Z, U = self.unpack(w)
-        viol, where = self._violation(w, par, bounds)
-        its = st.get("iterations", {})
-        kkt = {"primal_infeasibility": float(its["inf_pr"][-1]) if its.get("inf_pr") else np.nan,
-               "dual_infeasibility": float(its["inf_du"][-1]) if its.get("inf_du") else np.nan}
-        status = st["return_status"]
-        f = float(sol["f"])
-        success = bool(status == "Solve_Succeeded" and np.isfinite(f) and np.all(np.isfinite(w)))
-        lam_g = np.asarray(sol["lam_g"]).ravel()
-        message = ""
-        if not success:
-            message = (f"{self.problem.name}: Ipopt did not converge from the {guess.start} start: "
-                       f"{status} ({_STATUS_HINTS.get(status, 'see the Ipopt documentation')}) after "
-                       f"{st['iter_count']} iterations; the largest constraint violation, {viol:.3g}, "
-                       f"is in {where}")
-            if status == "Invalid_Number_Detected":
-                try:
-                    self.check_point(Z, U, params, "last Ipopt iterate")
-                except SolverError as exc:
-                    message += f"; {exc}"
-        res = NLPResult(guess.start, Z, U, f, status, success, int(st["iter_count"]),
-                        float(st["t_wall_total"]), kkt, viol, lam_g,
-                        np.asarray(sol["lam_x"]).ravel(), message, self.costates_from_duals(lam_g))
-        if not success and raise_on_failure:
-            raise SolverError(message)
-        return res
-
     def resolve_guess(self, result: NLPResult) -> InitialGuess:
         """Primal+dual start at a previous solution (for re-solves)."""
-        return InitialGuess("warm_primal_dual", result.Z, result.U, result.lam_g, result.lam_x)
+        return InitialGuess("warm_primal_dual", result.X, result.U, result.lam_g, result.lam_x)
+
+
+def solve_nlp(problem: DemonstrationNLP, x0, *, params=None, init: InitialGuess | None = None,
+              options: NLPOptions | None = None, from_step: int = 0) -> NLPResult:
+    """Solve the NLP from z̄_0 = ``x0`` with policy data ``params`` (H, n_p) (default zeros) from
+    the initial guess ``init`` (default :meth:`DemonstrationNLP.cold_start`) with Ipopt
+    ``options`` (default the NLP's); see the module doc for the failure policy.
+
+    ``from_step`` = k > 0 solves the tail problem from z_k = ``x0`` (the guess's knots before
+    k are kept fixed; they only add a constant to the objective)."""
+    nlp = problem
+    name, H, nz, m = nlp.problem.name, nlp.H, nlp.nz, nlp.m
+    params = nlp.problem.zero_parameters() if params is None else params
+    guess = nlp.cold_start(x0, params) if init is None else init
+    Z0, U0 = np.array(guess.Z, float), np.array(guess.U, float)
+    if Z0.shape != (H + 1, nz) or U0.shape != (H, m):
+        raise SolverError(f"{name}: the {guess.start} initial guess has shapes {Z0.shape}, "
+                          f"{U0.shape}; expected {(H + 1, nz)}, {(H, m)}")
+    par = nlp.parameters(x0, params)
+    if not np.all(np.isfinite(par)):
+        raise SolverError(f"{name}: the initial state z̄_0 or the policy data p_t given to the NLP "
+                          "contain non-finite numbers")
+    if from_step > 0:
+        Z0[from_step] = np.asarray(x0, float).ravel()
+    nlp.check_point(Z0, U0, params, f"{guess.start} initial guess")
+    warm = guess.lam_g is not None
+    w0 = nlp.pack(Z0, U0)
+    bounds = nlp._bounds(from_step, w0)
+    lbx, ubx, lbg, ubg = bounds
+    args = dict(x0=w0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    if warm:
+        args.update(lam_g0=guess.lam_g, lam_x0=np.zeros(nlp.n_w) if guess.lam_x is None
+                    else guess.lam_x)
+    solver = nlp.solver(warm, options)
+    sol = solver(**args)
+    st = solver.stats()
+    w = np.asarray(sol["x"]).ravel()
+    Z, U = nlp.unpack(w)
+    viol, where = nlp._violation(w, par, bounds)
+    its = st.get("iterations", {})
+    kkt = {"primal_infeasibility": float(its["inf_pr"][-1]) if its.get("inf_pr") else np.nan,
+           "dual_infeasibility": float(its["inf_du"][-1]) if its.get("inf_du") else np.nan}
+    history = [dict(iteration=k, cost=float(f), primal_infeasibility=float(pr),
+                    dual_infeasibility=float(du))
+               for k, (f, pr, du) in enumerate(zip(its.get("obj", []), its.get("inf_pr", []),
+                                                   its.get("inf_du", [])))]
+    status = st["return_status"]
+    f = float(sol["f"])
+    converged = bool(status == "Solve_Succeeded" and np.isfinite(f) and np.all(np.isfinite(w)))
+    if converged:
+        reason = (f"Ipopt: {status} after {st['iter_count']} iterations from the {guess.start} "
+                  f"start (largest constraint violation {viol:.3g})")
+    else:
+        reason = (f"{name}: Ipopt did not converge from the {guess.start} start: {status} "
+                  f"({_STATUS_HINTS.get(status, 'see the Ipopt documentation')}) after "
+                  f"{st['iter_count']} iterations; the largest constraint violation, {viol:.3g}, "
+                  f"is in {where}")
+        if status == "Invalid_Number_Detected":
+            try:
+                nlp.check_point(Z, U, params, "last Ipopt iterate")
+            except SolverError as exc:
+                reason += f"; {exc}"
+    lam_g = np.asarray(sol["lam_g"]).ravel()
+    return NLPResult(X=Z, U=U, cost=f, converged=converged, status=status, reason=reason,
+                     iterations=int(st["iter_count"]), time_s=float(st["t_wall_total"]),
+                     history=history, start=guess.start, kkt_error=kkt,
+                     max_constraint_violation=viol, lam_g=lam_g,
+                     lam_x=np.asarray(sol["lam_x"]).ravel(),
+                     costates=nlp.costates_from_duals(lam_g))
 
 
 def feedback_policy(problem: ILQProblem, Z: np.ndarray, U: np.ndarray,
@@ -455,7 +460,7 @@ class RecedingHorizon:
     """Teaching law u¹_t(z) by re-solving the NLP from (t, z) to T at every step.
 
     Step t solves the tail problem over t..T−1 (with p_t..p_{T−1}) in the same Ipopt instance:
-    the knots before t are fixed and their constraints relaxed (see :meth:`DemonstrationNLP.solve`),
+    the knots before t are fixed and their constraints relaxed (see :func:`solve_nlp`),
     and the start is the previous solution (primal and dual) with z_t replaced by the measured z.
     """
 
@@ -466,16 +471,18 @@ class RecedingHorizon:
 
     def __call__(self, t: int, z: np.ndarray) -> np.ndarray:
         prev, nz = self.previous, self.nlp.nz
-        Z = prev.Z.copy()
+        Z = prev.X.copy()
         Z[t] = z
         lam_g = prev.lam_g.copy()
         if t > 0:                                    # multipliers of the relaxed rows
             lam_g[:nz + t * (nz + self.nlp.nh)] = 0.0
         guess = InitialGuess("receding", Z, prev.U.copy(), lam_g, prev.lam_x.copy())
         try:
-            res = self.nlp.solve(z, self.params, guess, from_step=t)
+            res = solve_nlp(self.nlp, z, params=self.params, init=guess, from_step=t)
         except SolverError as exc:
             raise SolverError(f"receding horizon, step t = {t}: {exc}") from None
+        if not res.converged:
+            raise SolverError(f"receding horizon, step t = {t}: {res.reason}")
         self.solve_time_s.append(res.time_s)
         self.iterations.append(res.iterations)
         self.previous = res
