@@ -17,7 +17,7 @@ import numpy as np
 import yaml
 
 from .errors import ConfigError
-from .solvers.ilqgames import ILQGamesOptions
+from .game import GameOptions
 from .solvers.ilqr import ILQROptions
 from .solvers.nlp import NLPOptions
 
@@ -42,7 +42,7 @@ class NoiseConfig:
 
 @dataclass
 class SolverConfig:
-    game: ILQGamesOptions = field(default_factory=ILQGamesOptions)  #: iLQGames (LQ: exact)
+    game: GameOptions = field(default_factory=GameOptions)  #: iLQGames (LQ: exact), θ-gain and policy family
     demonstration: ILQROptions = field(default_factory=ILQROptions)  #: LQR / iLQR of player 1
     demonstration_method: str = "ilqr"  #: teaching law of the active model: ilqr (iLQR's law), nlp (Ipopt warm-started from iLQR, TV-LQR about its plan) or nlp_receding (NLP re-solved at every step)
     nlp: NLPOptions = field(default_factory=NLPOptions)  #: Ipopt settings (demonstration_method nlp*, and intentdemo compare)
@@ -208,6 +208,7 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
                 raise ConfigError(f"{where}: key 'compare.{key}': unknown entry '{v}' (use {', '.join(known)})")
     if not cfg.compare.starts:
         raise ConfigError(f"{where}: key 'compare.starts' is empty (use {', '.join(STARTS)})")
+    cfg.solver.game.validate(where)
     if cfg.solver.demonstration_method not in DEMONSTRATION_METHODS:
         raise ConfigError(f"{where}: key 'solver.demonstration_method': unknown method "
                           f"'{cfg.solver.demonstration_method}' (use {', '.join(DEMONSTRATION_METHODS)})")
@@ -242,10 +243,11 @@ def _field_docs(cls) -> dict[str, str]:
     import inspect
     import re
     docs = {}
-    for line in inspect.getsource(cls).splitlines():
-        m = re.match(r"\s+(\w+):[^#]*#:\s*(.*)$", line)
-        if m:
-            docs[m.group(1)] = m.group(2).strip()
+    for base in reversed([c for c in cls.__mro__ if dataclasses.is_dataclass(c)]):
+        for line in inspect.getsource(base).splitlines():
+            m = re.match(r"\s+(\w+):[^#]*#:\s*(.*)$", line)
+            if m:
+                docs[m.group(1)] = m.group(2).strip()
     return docs
 
 

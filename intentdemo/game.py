@@ -20,20 +20,57 @@ construction. Where that expansion is exact, and where not (tests/test_ilqgames.
   furniture game the finite-difference derivative of the re-solved law differs from it by up to
   68 % (θ* = 1.1) and 27 % (θ* = 0.3) of max |P_θ|, with the same sign at every step;
 * beyond first order the expansion's error is O(|θ̂ − θ̄|²) in every case but the LQ one.
+
+``solver.game.theta_gain`` chooses the θ-columns: ``lq`` (default, −P_θ as above), ``implicit``
+(the exact derivative of the iLQGames fixed point) or ``fd`` (finite differences of re-solves),
+see :mod:`.sensitivity`; the policy's θ-columns are then −K, so every consumer of the law sees
+the chosen gain. ``solver.game.expansion`` chooses where the learners' family is expanded
+(:mod:`.family`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
 
+from .errors import ConfigError
 from .policy import AffinePolicy
 from .scenario import Scenario
+from .sensitivity import THETA_GAINS, ThetaGain, theta_gain
 from .solvers.ilqgames import ILQGamesOptions, ILQGamesResult, solve_ilqgames
 from .solvers.compiled import jit_default
 from .solvers.problem import ILQProblem
+
+
+EXPANSIONS = ("truth", "prior", "grid")
+
+
+@dataclass
+class GameOptions(ILQGamesOptions):
+    """``solver.game``: the iLQGames settings, the θ-gain and the learners' policy family."""
+
+    theta_gain: str = "lq"             #: ∂π/∂θ of the equilibrium: lq (−P_θ of the local LQ game, the paper's), implicit (exact derivative of the iLQGames fixed point), fd (central differences of warm-started re-solves)
+    expansion: str = "truth"           #: where the learners' policies πʲ(x; θ̂) are expanded: truth (the equilibrium at θ*, the paper's), prior (at each uncertain player's prior mean), grid (cubic Hermite in θ between grid_nodes equilibria)
+    grid_nodes: int = 9                #: K, the number of θ-nodes of the grid expansion (≥ 2)
+    grid_sigmas: float = 3.0           #: the grid spans prior mean ± grid_sigmas·σ₀ (Gaussian beliefs; union over the uncertain players)
+    grid_range: list[float] = field(default_factory=list)  #: [lo, hi] of the grid (overrides grid_sigmas; needed for point estimates)
+
+    def validate(self, where: str = "solver.game") -> None:
+        """A ConfigError naming the key for a setting outside its range."""
+        for key, value, known in (("theta_gain", self.theta_gain, THETA_GAINS),
+                                  ("expansion", self.expansion, EXPANSIONS)):
+            if value not in known:
+                raise ConfigError(f"{where}: key 'solver.game.{key}': unknown value '{value}' "
+                                  f"(use {', '.join(known)})")
+        if self.grid_nodes < 2:
+            raise ConfigError(f"{where}: key 'solver.game.grid_nodes' must be ≥ 2, got {self.grid_nodes}")
+        if not self.grid_sigmas > 0:
+            raise ConfigError(f"{where}: key 'solver.game.grid_sigmas' must be > 0, got {self.grid_sigmas}")
+        if self.grid_range and not (len(self.grid_range) == 2 and self.grid_range[0] < self.grid_range[1]):
+            raise ConfigError(f"{where}: key 'solver.game.grid_range' must be [lo, hi] with lo < hi, "
+                              f"got {self.grid_range}")
 
 
 def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | None = None) -> ILQProblem:
@@ -52,23 +89,34 @@ def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | Non
 class GameSolution:
     """The players' FNE feedback laws over x̃ = (x, θ) and the equilibrium trajectory at θ̄."""
 
-    policy: AffinePolicy  # joint control u = (u¹, …, uᴺ) as a function of x̃
+    policy: AffinePolicy  # joint control u = (u¹, …, uᴺ) as a function of x̃ (θ-columns −K)
     theta: np.ndarray     # the nominal θ̄ the game was solved at
     result: ILQGamesResult
+    gain: ThetaGain       # K = ∂u/∂θ at (x̄, θ̄), its method and fixed-point residual
 
     def player_policy(self, scenario: Scenario, player: int) -> AffinePolicy:
         return self.policy.rows(scenario.control_slices()[player])
 
     def theta_gain(self, scenario: Scenario, player: int) -> np.ndarray:
-        """∂πⁱ_t/∂θ = −Pⁱ_t[:, θ], shape (T, mᵢ, d)."""
+        """∂πⁱ_t/∂θ at (x̄_t, θ̄) by the solve's method (lq: −Pⁱ_t[:, θ]), shape (T, mᵢ, d)."""
         return -self.player_policy(scenario, player).P[:, :, scenario.n:]
 
 
 def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions | None = None,
-               problem: ILQProblem | None = None) -> GameSolution:
-    """Solve the complete-information game at θ̄ (default θ*) from x₀ (default the scenario's)."""
+               problem: ILQProblem | None = None, *, theta_gain_method: str | None = None,
+               init=None) -> GameSolution:
+    """Solve the complete-information game at θ̄ (default θ*) from x₀ (default the scenario's),
+    optionally warm-started from ``init`` (controls or a result, see ``solve_ilqgames``); the θ-gain by ``theta_gain_method`` (default
+    ``options.theta_gain``, else ``lq``)."""
     theta = scenario.theta_true if theta is None else np.asarray(theta, float).ravel()
     x0 = scenario.x0 if x0 is None else np.asarray(x0, float).ravel()
+    options = options or GameOptions()
+    method = theta_gain_method or getattr(options, "theta_gain", "lq")
+    if method not in THETA_GAINS:
+        raise ConfigError(f"solve_game: unknown theta_gain '{method}' (use {', '.join(THETA_GAINS)})")
     problem = problem or game_problem(scenario)
-    result = solve_ilqgames(problem, np.concatenate([x0, theta]), options=options)
-    return GameSolution(result.policy, theta, result)
+    result = solve_ilqgames(problem, np.concatenate([x0, theta]), init=init, options=options)
+    gain = theta_gain(problem, result, scenario.n, method, options)
+    P = result.policy.P.copy()
+    P[:, :, scenario.n:] = -gain.K
+    return GameSolution(replace(result.policy, P=P), theta, result, gain)

@@ -16,6 +16,7 @@ Hessians are then never multiplied) mapped backwards over the horizon: only (X̄
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import NamedTuple
@@ -172,6 +173,21 @@ class ILQProblem:
         X, U, Pm = self._symbols()
         c = ca.sum2(self.stage.map(self.horizon)(X[:, :-1], U, Pm)) + self.terminal(X[:, -1])
         return finalize(ca.Function(f"{self.name}_costs", [X, U, Pm], [ca.densify(c)]), self.jit)
+
+    @cached_property
+    def feedforward(self) -> ca.Function:
+        """(x₀, U) → (α, X): the feed-forward of the (unregularised) LQ game about the open-loop
+        rollout X of U from x₀. Zero exactly at a fixed point of iLQGames, so it is the residual
+        the implicit function theorem differentiates. Built from the default (interpreted) maps,
+        whatever ``jit`` says, so CasADi can differentiate it."""
+        plain = self if not self.jit else dataclasses.replace(self, jit=False)
+        T, n, m = self.horizon, self.n, self.m
+        x0, (_, U, Pm) = ca.MX.sym("x0", n), self._symbols()
+        X, _ = plain._rollout_eval.function(x0, U, ca.MX.zeros(n, T), ca.MX.zeros(n, T * m),
+                                            ca.MX.zeros(m, T), Pm)
+        X = ca.horzcat(x0, X)
+        _, alpha = plain._backward_eval.function(X, U, Pm, ca.MX.zeros(2))
+        return ca.Function(f"{self.name}_feedforward", [x0, U, Pm], [alpha, X])
 
     # -- numeric evaluation over the horizon (numpy in, numpy out) ---------------------------------
     def _check(self, X, U, Pm):

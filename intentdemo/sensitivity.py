@@ -1,0 +1,140 @@
+"""∂π/∂θ of a converged complete-information equilibrium, three ways (``solver.game.theta_gain``).
+
+The game is solved over x̃ = (x, θ) from x̃₀ = (x₀, θ̄). The equilibrium law at another θ, evaluated
+at the nominal state x̄_t(θ̄), is πᵢ_t(x̄_t; θ) = ū_t(θ) + Pˣ_t(θ) (x̄_t(θ̄) − x̄_t(θ)), so its
+θ-derivative at θ̄ is
+
+    K_t = dū_t/dθ + Pˣ_t dx̄_t/dθ      (T, m, d), the joint control's θ-gain at (x̄_t, θ̄).
+
+* ``lq`` — K_t = −P_t[:, θ], the θ-columns of the local LQ game's gains: the paper's (and the
+  authors' code's) choice. Exact for LQ games; for nonlinear games it leaves out the dynamics'
+  curvature weighted by the costates and the change of the other players' gains.
+* ``implicit`` — the exact derivative of the iLQGames fixed point. A fixed point (X̄, Ū) of the
+  iteration is a zero of the feed-forward α(x̃₀, U) of the LQ game about the rollout of U
+  (:attr:`ILQProblem.feedforward`, every dependency live: Jacobians, Hessians, the Riccati
+  recursion). By the implicit function theorem dU/dθ = −(∂α/∂U)⁻¹ ∂α/∂θ: one linear solve per θ
+  direction, here matrix-free GMRES on CasADi forward derivatives (Jacobian-vector products),
+  right-preconditioned by the iLQGames step itself (the closed-loop linear rollout δu = −v − Pδx),
+  so it needs about as many products as iLQGames needed iterations. It holds at the nominal
+  (x̄, θ̄) to the accuracy of the fixed point: ``ThetaGain.residual`` = max |α| there.
+* ``fd`` — central differences of re-solves at θ̄ ± h (h = 1e-4·max(1, |θ̄_k|)), warm-started from
+  Ū and converged to 1e-12: the reference (2d extra solves).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.sparse.linalg import LinearOperator, gmres
+
+from .errors import SolverError
+from .solvers.ilqgames import ILQGamesResult, solve_ilqgames
+from .solvers.problem import ILQProblem
+
+THETA_GAINS = ("lq", "implicit", "fd")
+FD_STEP = 1e-4          #: relative central-difference step of ``fd``
+FD_TOLERANCE = 1e-12    #: iLQGames tolerance of the ``fd`` re-solves
+KRYLOV_TOLERANCE = 1e-12  #: relative residual of the ``implicit`` linear solve
+
+
+@dataclass
+class ThetaGain:
+    """K_t = ∂uₜ/∂θ of the joint control at (x̄_t, θ̄), and where and how it was obtained."""
+
+    K: np.ndarray          # (T, m, d)
+    method: str
+    theta: np.ndarray      # θ̄, the intent the equilibrium was solved at
+    residual: float        # implicit: max_t |α_t| at the nominal, its distance from a fixed point
+    time_s: float
+    products: int = 0      # Jacobian-vector products (implicit) or re-solves (fd)
+
+
+def theta_gain(problem: ILQProblem, result: ILQGamesResult, n: int, method: str = "lq",
+               options=None) -> ThetaGain:
+    """K of the equilibrium ``result`` of the game ``problem`` over x̃ = (x, θ), x of size n."""
+    if method not in THETA_GAINS:
+        raise ValueError(f"theta_gain: unknown method '{method}' (use {', '.join(THETA_GAINS)})")
+    t0 = time.perf_counter()
+    theta, residual = result.X[0, n:].copy(), float("nan")
+    if method == "lq":
+        K, count = -result.policy.P[:, :, n:], 0
+    elif method == "implicit":
+        K, count, residual = _implicit(problem, result, n)
+    else:
+        K, count = _finite_differences(problem, result, n, options)
+    return ThetaGain(np.ascontiguousarray(K), method, theta, residual, time.perf_counter() - t0, count)
+
+
+def _implicit(problem: ILQProblem, result: ILQGamesResult, n: int):
+    T, nt, m = problem.horizon, problem.n, problem.m
+    d = nt - n
+    x0, U, params = result.X[0], result.U.T, problem.zero_parameters().T
+    alpha, X = problem.feedforward(x0, U, params)
+    forward = problem.feedforward.forward(1)
+    zero_p = np.zeros(params.shape)
+
+    def jvp(dx0, dU):  # (∂α/∂x̃₀ dx̃₀ + ∂α/∂U dU, dX) at the nominal
+        dalpha, dX = forward(x0, U, params, alpha, X, dx0, dU, zero_p)
+        return np.asarray(dalpha).T, np.asarray(dX).T
+
+    lq = problem.lq_approximation(result.X, result.U, problem.zero_parameters())
+    A, B, P = lq["A"], lq["B"], result.policy.P
+
+    def step(v):  # the iLQGames step's response to a feed-forward v: δu = −v − P δx
+        v, dx, out = v.reshape(T, m), np.zeros(nt), np.empty((T, m))
+        for t in range(T):
+            out[t] = -v[t] - P[t] @ dx
+            dx = A[t] @ dx + B[t] @ out[t]
+        return out
+
+    count = [0]
+
+    def matvec(y):
+        count[0] += 1
+        return jvp(np.zeros(nt), step(y).T)[0].ravel()
+
+    op = LinearOperator((T * m, T * m), matvec=matvec, dtype=float)
+    K = np.empty((T, m, d))
+    for k in range(d):
+        e = np.zeros(nt)
+        e[n + k] = 1.0
+        rhs = -jvp(e, np.zeros((m, T)))[0].ravel()
+        if not np.any(rhs):
+            y, info = np.zeros_like(rhs), 0
+        else:
+            y, info = gmres(op, rhs, rtol=KRYLOV_TOLERANCE, atol=0.0, restart=min(200, T * m),
+                            maxiter=20)
+        if info != 0:
+            raise SolverError(f"{problem.name}: theta_gain implicit: the linear solve for θ[{k}] did "
+                              f"not converge (the fixed point is singular or ill-conditioned in θ)")
+        dU = step(y)
+        dX = jvp(e, dU.T)[1]
+        K[:, :, k] = dU + np.einsum("tij,tj->ti", P[:, :, :n], dX[:T, :n])
+    return K, count[0], float(np.max(np.abs(np.asarray(alpha))))
+
+
+def _finite_differences(problem: ILQProblem, result: ILQGamesResult, n: int, options):
+    T, m = problem.horizon, problem.m
+    x0, Xbar = result.X[0], result.X
+    d = x0.size - n
+    tight = dataclasses.replace(options, tolerance=FD_TOLERANCE,
+                                max_iterations=max(options.max_iterations, 500), verbose=False)
+    K = np.empty((T, m, d))
+    for k in range(d):
+        h = FD_STEP * max(1.0, abs(x0[n + k]))
+        laws = []
+        for sign in (1.0, -1.0):
+            xs = x0.copy()
+            xs[n + k] += sign * h
+            res = solve_ilqgames(problem, xs, init=result.U, options=tight)
+            if not res.converged:
+                raise SolverError(f"{problem.name}: theta_gain fd: the re-solve at θ[{k}] "
+                                  f"{'+' if sign > 0 else '−'} {h:g} did not converge ({res.reason})")
+            laws.append(np.array([res.policy(t, np.concatenate([Xbar[t, :n], xs[n:]]))
+                                  for t in range(T)]))
+        K[:, :, k] = (laws[0] - laws[1]) / (2 * h)
+    return K, 2 * d
