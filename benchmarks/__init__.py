@@ -1,1 +1,1 @@
-"""intentdemo's benchmark suite (``python -m benchmarks`` or ``intentdemo bench``): see suite.py."""
+"""intentdemo's benchmark suite (``python -m intentdemo.benchmarks`` or ``intentdemo bench``): see suite.py."""

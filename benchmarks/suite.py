@@ -1,8 +1,8 @@
-"""The benchmark suite: ``python -m benchmarks [--quick] [--json FILE] [--only SUBSTRING]``.
+"""The benchmark suite: ``python -m intentdemo.benchmarks [--quick] [--json FILE] [--only SUBSTRING]``.
 
 Every row is a median over repeated runs, and its ratio is taken against a baseline timed in the
 same run, interleaved with it (the machine is shared and noisy: compare ratios, not seconds
-across runs). Baselines are the plain-numpy implementations of :mod:`benchmarks.baseline` where
+across runs). Baselines are the plain-numpy implementations of :mod:`intentdemo.benchmarks.baseline` where
 one exists, otherwise the slower alternative named in the row (a cold start, a cold compile, a
 full re-plan). Rows on the path-sensitive unicycle game carry the iterations and the costs of
 the equilibrium reached (``info``). ``jit`` rows run the Functions as compiled C (the first run
@@ -26,6 +26,7 @@ from typing import Callable
 
 import numpy as np
 
+from intentdemo.catalog import config_folder
 from intentdemo.errors import IntentDemoError
 from intentdemo.scenario import load_scenario, scenario_module
 from intentdemo.solvers.ilqgames import ILQGamesResult, solve_ilqgames
@@ -35,7 +36,6 @@ from intentdemo.solvers.riccati import lq_feedback_nash
 
 from .baseline import UnicycleGameNumpy, lq_feedback_nash_numpy, regularize
 
-CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
 
 @dataclass
@@ -273,7 +273,7 @@ def demonstration_rows(runs: int) -> list[Row]:
         return []
     rows = []
     for name, config in (("platooning", "h3_platooning.yaml"), ("furniture", "h4_furniture_theta_0.3.yaml")):
-        path = CONFIGS / config
+        path = config_folder() / config
         try:
             cfg = load_config(path)
             sc = build_scenario(cfg, str(path))
@@ -368,6 +368,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m intentdemo.benchmarks", description=__doc__.split("\n")[0])
     add_arguments(ap)
     return run(ap.parse_args(argv))

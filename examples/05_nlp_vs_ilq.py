@@ -16,9 +16,8 @@ import matplotlib.pyplot as plt
 
 from intentdemo.compare import run_comparison
 from intentdemo.config import load_config
-from intentdemo.scenario import SCENARIO_DIR
 
-cfg = load_config(SCENARIO_DIR.parent / "configs" / "h4_furniture_theta_1.1.yaml")
+cfg = load_config("h4_furniture_theta_1.1")                 # a shipped config, by name
 cfg.compare.closed_loop = []
 c = run_comparison(cfg)
 print(f"iLQR: objective {c.ilq.cost:.10g}, {c.ilq.iterations} iterations, {c.ilq.time_s * 1e3:.1f} ms")

@@ -8,7 +8,7 @@ from .errors import ConfigError, IntentDemoError, ScenarioError, SolverError
 from .estimators import GaussianBelief, GradientMLE
 from .scenario import Scenario, ScenarioBuilder, load_scenario
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = ["ConfigError", "GaussianBelief", "GradientMLE", "IntentDemoError", "Scenario",
            "ScenarioBuilder", "ScenarioError", "SolverError", "load_scenario", "__version__"]

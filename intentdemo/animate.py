@@ -10,13 +10,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+from matplotlib.animation import FuncAnimation, PillowWriter
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
-
-from .experiment import ExperimentResult  # noqa: E402
+from .experiment import ExperimentResult
 
 
 def _default_draw(ax, x, theta, estimates, p, trail):

@@ -1,4 +1,9 @@
-"""Command line: ``intentdemo run CONFIG [--out DIR]`` (and ``intentdemo scenarios``).
+"""Command line: ``intentdemo run CONFIG [--out DIR] [--set KEY=VALUE ...]``.
+
+CONFIG is a path or the name of a shipped config (``intentdemo configs`` lists them;
+``intentdemo init NAME DIR`` copies one to edit); ``--set`` overrides any dotted key of it,
+checked like a key in the file (``--set rho2=8 --set noise.seed=3``). ``intentdemo scenarios``
+lists the shipped scenarios.
 
 ``intentdemo sweep CONFIG [--out DIR] [--workers N] [--scheduler ADDRESS]`` runs (or resumes) the
 sweep of a config with a ``sweep:`` block (docs/sweeps.md); it exits with 1 if any point failed
@@ -56,12 +61,18 @@ def _solve(out: Path, solve, *args, **kwargs):
         raise
 
 
+def _load(args):
+    """The config named by ``args.config`` with the ``--set`` overrides applied and checked."""
+    from .config import load_config, parse_assignment
+    overrides = dict(parse_assignment(text) for text in args.set or [])
+    return load_config(args.config, overrides, origin="--set")
+
+
 def cmd_run(args) -> int:
-    from .config import load_config
     from .experiment import run_experiment
     from .results import to_dict, write_json
 
-    cfg = load_config(args.config)
+    cfg = _load(args)
     if cfg.sweep.active:
         raise ConfigError(f"{args.config}: the config has a 'sweep' block: run it with "
                           f"'intentdemo sweep {args.config}'")
@@ -89,10 +100,9 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .config import load_config
     from .sweep import run_sweep
 
-    cfg = load_config(args.config)
+    cfg = _load(args)
     out = Path(args.out or Path("runs") / Path(args.config).stem)
     try:
         report = run_sweep(cfg, out, where=str(args.config), workers=args.workers,
@@ -107,20 +117,61 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_scenarios(args) -> int:
-    from .scenario import available_scenarios, scenario_module
-    for name in available_scenarios():
-        doc = (scenario_module(name).__doc__ or "").strip().split("\n")[0]
-        print(f"{name:<24} {doc}")
+    from .catalog import description, shipped_scenarios
+    from .scenario import scenario_module
+    for name, path in shipped_scenarios().items():
+        print(f"{name:<24} {description(path)}")
+    for path in args.paths:
+        doc = (scenario_module(path, where="intentdemo scenarios").__doc__ or "").strip()
+        print(f"{path:<24} {doc.split(chr(10))[0]}")
+    return 0
+
+
+def cmd_configs(args) -> int:
+    from .catalog import description, shipped_configs
+    for name, path in shipped_configs().items():
+        print(f"{name:<28} {description(path)}")
+    return 0
+
+
+def cmd_init(args) -> int:
+    """Copy a shipped config (and with --with-scenario its scenario file) into a folder."""
+    import re
+
+    from .catalog import shipped_configs, shipped_scenarios
+    from .config import load_config
+    configs = shipped_configs()
+    if args.name not in configs:
+        raise ConfigError(f"intentdemo init: no shipped config '{args.name}' "
+                          f"(shipped: {', '.join(configs)})")
+    source, folder = configs[args.name], Path(args.dir)
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError(f"intentdemo init: {folder} exists and is not a folder")
+    text = source.read_text(encoding="utf-8")
+    copies = {folder / source.name: text}
+    if args.with_scenario:
+        scenario = load_config(source).scenario
+        scenario_file = shipped_scenarios()[scenario]
+        copies[folder / scenario_file.name] = scenario_file.read_text(encoding="utf-8")
+        copies[folder / source.name] = re.sub(r"(?m)^scenario:\s*\S+", f"scenario: {scenario_file.name}",
+                                              text, count=1)
+    existing = [str(p) for p in copies if p.exists()]
+    if existing and not args.force:
+        raise ConfigError(f"intentdemo init: {', '.join(existing)} exists (use --force to overwrite)")
+    folder.mkdir(parents=True, exist_ok=True)
+    for path, content in copies.items():
+        path.write_text(content, encoding="utf-8")
+        print(f"wrote {path}")
+    print(f"run it with: intentdemo run {folder / source.name}")
     return 0
 
 
 def cmd_compare(args) -> int:
     """iLQR vs the exact NLP: comparison.json (+ comparison.png) in the output folder."""
     from .compare import comparison_dict, plot_comparison, run_comparison, summary
-    from .config import load_config
     from .results import write_json
 
-    cfg = load_config(args.config)
+    cfg = _load(args)
     out = _output_folder(args, "comparison.json")
     comp = _solve(out, run_comparison, cfg, where=str(args.config))
     data = comparison_dict(comp)
@@ -132,25 +183,26 @@ def cmd_compare(args) -> int:
     return 0
 
 
-def _benchmarks():
-    """The benchmark suite of the source checkout (benchmarks/, beside the package)."""
-    try:
-        from benchmarks import suite
-    except ImportError:
-        sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-        from benchmarks import suite
-    return suite
-
-
 def cmd_bench(args) -> int:
-    return _benchmarks().run(args)
+    from .benchmarks import suite
+    return suite.run(args)
+
+
+def _config_arguments(cmd: argparse.ArgumentParser, what: str) -> None:
+    cmd.add_argument("config", help=f"{what}: a YAML file or the name of a shipped config "
+                     "(intentdemo configs)")
+    cmd.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a config key (dotted, YAML value; repeatable), e.g. "
+                     "--set rho2=8 --set noise.seed=3")
 
 
 def parser() -> argparse.ArgumentParser:
+    from . import __version__
     ap = argparse.ArgumentParser(prog="intentdemo", description=__doc__.split("\n")[0])
+    ap.add_argument("--version", action="version", version=f"intentdemo {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run an experiment config")
-    run.add_argument("config", help="YAML config file")
+    _config_arguments(run, "the experiment")
     run.add_argument("--out", help="output folder (default runs/<config name>)")
     run.add_argument("--animate", action="store_true", help="also write animation.gif")
     run.set_defaults(func=cmd_run)
@@ -159,26 +211,39 @@ def parser() -> argparse.ArgumentParser:
     rep.add_argument("--quick", action="store_true", help="fewer sweep points (< 2 minutes)")
     rep.set_defaults(func=cmd_reproduce)
     sw = sub.add_parser("sweep", help="run (or resume) the sweep of a config with a 'sweep:' block")
-    sw.add_argument("config", help="YAML config file with a 'sweep:' block")
+    _config_arguments(sw, "a config with a 'sweep:' block")
     sw.add_argument("--out", help="output folder (default runs/<config name>); re-running into "
                     "it computes only the points without a result")
     sw.add_argument("--workers", type=int, help="local worker processes (default: the cores)")
     sw.add_argument("--scheduler", help="address of a Dask distributed scheduler to run on "
                     "instead (e.g. tcp://127.0.0.1:8786; needs intentdemo[dask])")
     sw.set_defaults(func=cmd_sweep)
-    sc = sub.add_parser("scenarios", help="list the scenarios in scenarios/")
+    sc = sub.add_parser("scenarios", help="list the shipped scenarios (and any given by path)")
+    sc.add_argument("paths", nargs="*", metavar="PATH", help="scenario .py files to describe too")
     sc.set_defaults(func=cmd_scenarios)
+    cf = sub.add_parser("configs", help="list the shipped experiment configs")
+    cf.set_defaults(func=cmd_configs)
+    init = sub.add_parser("init", help="copy a shipped config into a folder to edit and run")
+    init.add_argument("name", help="a shipped config (intentdemo configs)")
+    init.add_argument("dir", help="destination folder (created if needed)")
+    init.add_argument("--with-scenario", action="store_true",
+                      help="copy its scenario file too, and point the config at the copy")
+    init.add_argument("--force", action="store_true", help="overwrite existing files")
+    init.set_defaults(func=cmd_init)
     cmp = sub.add_parser("compare", help="iLQR vs the exact NLP on a config's demonstration problem")
-    cmp.add_argument("config", help="YAML config file (its 'compare' block selects starts and options)")
+    _config_arguments(cmp, "the config (its 'compare' block selects starts and options)")
     cmp.add_argument("--out", help="output folder (default runs/<config name>)")
     cmp.set_defaults(func=cmd_compare)
-    bench = sub.add_parser("bench", help="run the benchmark suite (same as python -m benchmarks)")
-    _benchmarks().add_arguments(bench)
+    bench = sub.add_parser("bench", help="run the benchmark suite (same as python -m intentdemo.benchmarks)")
+    from .benchmarks import suite
+    suite.add_arguments(bench)
     bench.set_defaults(func=cmd_bench)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
+    import matplotlib
+    matplotlib.use("Agg")               # the command line draws files only (the library selects nothing)
     args = parser().parse_args(argv)
     try:
         return args.func(args)

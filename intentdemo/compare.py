@@ -23,7 +23,8 @@ from .belief_system import BeliefSystem
 from .config import ExperimentConfig
 from .errors import SolverError
 from .experiment import demonstrate, prepare
-from .results import json_safe, versions
+from .provenance import provenance
+from .results import json_safe
 from .game import GameSolution
 from .scenario import Scenario
 from .simulate import Run, simulate
@@ -154,7 +155,8 @@ def comparison_dict(c: Comparison) -> dict:
         "max_trajectory_difference": _max_difference(best, c.ilq),
         "max_state_difference": float(np.max(np.abs(best.X - c.ilq.X))),
         "max_control_difference": float(np.max(np.abs(best.U - c.ilq.U))),
-        "constraints": c.constraints, "closed_loop": closed, "versions": versions(),
+        "constraints": c.constraints, "closed_loop": closed,
+        "provenance": provenance(c.config.to_dict()),
     })
 
 
@@ -186,8 +188,6 @@ def summary(c: Comparison, d: dict) -> str:
 
 def plot_comparison(c: Comparison, path: Path) -> Path:
     """States, belief means and player 1's controls: iLQR (solid) and every converged NLP start."""
-    import matplotlib
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     sc, system = c.scenario, c.system

@@ -8,6 +8,7 @@ naming the file and the dotted key.
 from __future__ import annotations
 
 import dataclasses
+import json
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +17,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .catalog import resolve_config
 from .errors import ConfigError
 from .game import GameOptions
 from .solvers.ilqr import ILQROptions
@@ -88,7 +90,7 @@ class CompareConfig:
 class ExperimentConfig:
     """One experiment: a scenario, player 1's weights, the models to run and their settings."""
 
-    scenario: str = ""               #: scenario name (a file in scenarios/) or path to a .py file
+    scenario: str = ""               #: scenario: a shipped name (intentdemo scenarios) or a path to a .py file (relative: beside the config file)
     parameters: dict[str, Any] = field(default_factory=dict)  #: overrides of the scenario's PARAMETERS
     rho1: float = 1.0                #: ρ1, weight of player 1's task cost
     rho2: float = 0.0                #: ρ2, weight of the demonstration cost Σⱼ‖θ̂ʲ − θ*‖²
@@ -163,26 +165,63 @@ def from_dict(cls, data: dict, file: str, prefix: str = ""):
     return cls(**{k: _convert(v, hints[k], file, prefix + str(k)) for k, v in data.items()})
 
 
-def load_config(path: str | Path) -> ExperimentConfig:
-    """Read and validate a YAML config; the scenario is resolved relative to the file if a path."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"config file not found: {path}")
+def load_config(source: str | Path, overrides: dict[str, Any] | None = None, *,
+                origin: str = "override") -> ExperimentConfig:
+    """Read and validate a YAML config: a path, or the name of a shipped config
+    (:func:`.catalog.resolve_config`). ``overrides`` maps dotted keys to values
+    (``{"rho2": 8, "noise.seed": 3, "solver.game.max_iterations": 50}``); each is checked exactly
+    like a key in the file, and an error names it (``origin`` says where it came from, e.g.
+    ``--set``). A scenario given as a relative path is resolved beside the file."""
+    path = resolve_config(source)
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    try:
+        data = yaml.safe_load(text) or {}
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping of keys")
-    cfg = from_dict(ExperimentConfig, data, str(path))
+    cfg = _config(data, path, str(path))
+    for key, value in (overrides or {}).items():
+        where = f"{origin} {key}={value if isinstance(value, str) else json.dumps(value, default=str)}"
+        set_dotted(data, key, value, where)
+        cfg = _config(data, path, where)
+    return cfg
+
+
+def _config(data: dict, path: Path, where: str) -> ExperimentConfig:
+    cfg = from_dict(ExperimentConfig, data, where)
     if not cfg.scenario:
-        raise ConfigError(f"{path}: key 'scenario' is required (a name or a path to a .py file)")
+        raise ConfigError(f"{where}: key 'scenario' is required (a name or a path to a .py file)")
     if cfg.scenario.endswith(".py") and not Path(cfg.scenario).is_absolute():
         local = path.parent / cfg.scenario
         if local.is_file():
-            cfg.scenario = str(local)
-    validate(cfg, str(path))
+            cfg.scenario = str(local.resolve())
+    validate(cfg, where)
     return cfg
+
+
+def set_dotted(data: dict, key: str, value, where: str = "config") -> None:
+    """``data[a][b][c] = value`` for the dotted key ``a.b.c`` (blocks created as needed)."""
+    *head, last = key.split(".")
+    for k, part in enumerate(head):
+        data = data.setdefault(part, {})
+        if not isinstance(data, dict):
+            raise ConfigError(f"{where}: '{'.'.join(head[:k + 1])}' is not a block of keys")
+    data[last] = value
+
+
+def parse_assignment(text: str, where: str = "--set") -> tuple[str, Any]:
+    """``KEY=VALUE`` → (key, YAML-parsed value), e.g. ``noise.seed=3`` → ("noise.seed", 3)."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip() or any(not part for part in key.strip().split(".")):
+        raise ConfigError(f"{where} {text!r}: expected KEY=VALUE with a dotted key, e.g. rho2=8")
+    try:
+        return key.strip(), yaml.safe_load(raw)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{where} {text!r}: the value is not valid YAML: {exc}") from None
 
 
 def validate(cfg: ExperimentConfig, where: str) -> None:

@@ -1,9 +1,11 @@
-"""``intentdemo reproduce``: every claim of the paper checked from the configs in configs/.
+"""``intentdemo reproduce``: every claim of the paper checked from the shipped configs
+(``intentdemo.configs``, the repository's configs/).
 
 Each check runs its experiments, draws one figure in the spirit of the paper's, and returns a
 :class:`Claim` whose verdict ``holds`` is computed from the numbers it reports. The report is
 ``report.md`` (and ``report.html``) with the figures and the claims table, plus ``claims.json``
-(``[{"id", "claim", "metric", "values", "holds"}]``). ``--quick`` runs fewer sweep points.
+(``{"claims": [{"id", "claim", "metric", "values", "holds"}], "provenance"}``, with the
+sha256 of every shipped config). ``--quick`` runs fewer sweep points.
 """
 
 from __future__ import annotations
@@ -15,19 +17,15 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .config import load_config  # noqa: E402
-from .errors import SolverError  # noqa: E402
-from .experiment import ExperimentResult, run_experiment  # noqa: E402
-from .plots import COLORS  # noqa: E402
-from .scenario import SCENARIO_DIR  # noqa: E402
-
-CONFIG_DIR = SCENARIO_DIR.parent / "configs"
+from .catalog import config_folder, shipped_configs
+from .config import load_config
+from .errors import SolverError
+from .experiment import ExperimentResult, run_experiment
+from .plots import COLORS
+from .provenance import config_sha256, provenance
 
 
 @dataclass
@@ -42,7 +40,8 @@ class Claim:
 
 
 def _config(name: str):
-    return load_config(CONFIG_DIR / name)
+    """A shipped config (never a same-named file in the working folder)."""
+    return load_config(config_folder() / name)
 
 
 def _run(name: str, parameters: dict | None = None) -> ExperimentResult:
@@ -302,9 +301,12 @@ def write_report(claims: list[Claim], out: Path, elapsed_s: float, quick: bool) 
         "<style>td,th{border:1px solid #999;padding:4px}table{border-collapse:collapse}</style>"
         f"<h1>Paper claims</h1><table><tr><th>id</th><th>claim</th><th>metric</th><th>measured</th>"
         f"<th>holds</th></tr>{table}</table>{figs}")
-    (out / "claims.json").write_text(json.dumps(
-        [{k: v for k, v in asdict(c).items() if k in ("id", "claim", "metric", "values", "holds")}
-         for c in claims], indent=1))
+    configs = {name: config_sha256(load_config(path).to_dict())
+               for name, path in shipped_configs().items()}
+    (out / "claims.json").write_text(json.dumps({
+        "claims": [{k: v for k, v in asdict(c).items() if k in ("id", "claim", "metric", "values", "holds")}
+                   for c in claims],
+        "provenance": provenance(None) | {"config_sha256": configs}}, indent=1))
     return md
 
 

@@ -3,23 +3,13 @@
 from __future__ import annotations
 
 import json
-import platform
 from pathlib import Path
 
-import casadi
 import numpy as np
 
 from .experiment import ExperimentResult
+from .provenance import provenance
 from .simulate import Run
-
-FORMAT_VERSION = 1
-
-
-def versions() -> dict:
-    from . import __version__
-    return {"intentdemo": __version__, "casadi": casadi.__version__, "numpy": np.__version__,
-            "python": platform.python_version(), "format": FORMAT_VERSION}
-
 
 def run_to_dict(run: Run, player_names: list[str], uncertain_names: list[str], slices) -> dict:
     return {
@@ -48,7 +38,7 @@ def to_dict(res: ExperimentResult) -> dict:
                      "controls": {p.name: list(p.control_names) for p in sc.players},
                      "dt": sc.dt, "horizon": sc.horizon, "parameters": sc.parameters},
         "config": json_safe(res.config.to_dict()),
-        "versions": versions(),
+        "provenance": provenance(res.config.to_dict()),
         "models": {m: run_to_dict(r, names, uncertain, sc.control_slices()) for m, r in res.runs.items()},
         "metrics": res.metrics,
         "solver": {"game": {"status": res.game.result.status, "iterations": res.game.result.iterations,

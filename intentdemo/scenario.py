@@ -7,7 +7,8 @@ estimator that updates its estimate θ̂ʲ from player 1's observed action. Play
 declared) is the certain player and knows θ*. Any player's cost may depend on θ: an uncertain
 player evaluates it at its own estimate, a certain player at θ*.
 
-A scenario file in ``scenarios/`` (or anywhere, selected by path) defines ``PARAMETERS`` (the
+A scenario file shipped in ``intentdemo.scenarios`` (the repository's ``scenarios/``; selected by
+name) or anywhere (selected by path) defines ``PARAMETERS`` (the
 default numbers, each overridable from a config), ``build(p) -> Scenario`` and optionally
 ``draw(ax, x, theta, estimates, p)``, which draws the scene of one animation frame::
 
@@ -33,11 +34,10 @@ from typing import Any, Callable, Sequence
 import casadi as ca
 import numpy as np
 
+from .catalog import shipped_scenarios
 from .discretize import discretize
 from .errors import ScenarioError
 from .estimators import Estimator, finite_vector
-
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 
 
 @dataclass(frozen=True)
@@ -279,14 +279,16 @@ class ScenarioBuilder:
 
 # -- loading scenario files -------------------------------------------------------------------------
 def scenario_module(name_or_path: str, *, where: str = "scenario"):
-    """Import a scenario module by name (a file in scenarios/) or by path to a .py file."""
+    """Import a scenario module by shipped name or by path to a .py file."""
     path = Path(name_or_path)
     if path.suffix != ".py":
-        path = SCENARIO_DIR / f"{name_or_path}.py"
+        shipped = shipped_scenarios()
+        if name_or_path not in shipped:
+            raise ScenarioError(f"{where}: unknown scenario '{name_or_path}' (shipped: "
+                                f"{', '.join(shipped)}; or give a path to a .py file)")
+        path = shipped[name_or_path]
     if not path.is_file():
-        known = sorted(p.stem for p in SCENARIO_DIR.glob("*.py") if not p.stem.startswith("_"))
-        raise ScenarioError(f"{where}: unknown scenario '{name_or_path}' (known: {', '.join(known)};"
-                            " or give a path to a .py file)")
+        raise ScenarioError(f"{where}: scenario file {path} not found")
     mod_name = f"intentdemo_scenario_{path.stem}_{abs(hash(str(path.resolve())))}"
     if mod_name in sys.modules:
         return sys.modules[mod_name]
@@ -341,7 +343,3 @@ def load_scenario(name_or_path: str, overrides: dict | None = None, *,
     if not scenario.description:
         scenario.description = (module.__doc__ or "").strip().split("\n")[0]
     return scenario
-
-
-def available_scenarios() -> list[str]:
-    return sorted(p.stem for p in SCENARIO_DIR.glob("*.py") if not p.stem.startswith("_"))

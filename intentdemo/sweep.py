@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .config import ExperimentConfig, SweepConfig, from_dict, noise_sigma, validate
+from .config import ExperimentConfig, SweepConfig, from_dict, noise_sigma, set_dotted, validate
 from .errors import ConfigError, IntentDemoError
 from .results import write_json
 from .scenario import resolve_parameters, scenario_module
@@ -94,13 +94,6 @@ def _check_key(key: str, where: str) -> None:
             raise ConfigError(f"{where}: '{key}' cannot be swept (sweep a scalar key, "
                               "'parameters.<name>' or 'noise.sigma.<player>')")
         return
-
-
-def _set(data: dict, key: str, value) -> None:
-    *head, last = key.split(".")
-    for part in head:
-        data = data.setdefault(part, {})
-    data[last] = value
 
 
 def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
@@ -159,7 +152,7 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
                 name = key.removeprefix("parameters.")
                 if name != key and np.shape(defaults.get(name, 0)) == (1,) and np.ndim(value) == 0:
                     value = [value]
-                _set(data, key, value)
+                set_dotted(data, key, value, at)
             if RATIO in values:
                 ratio = values[RATIO]
                 if isinstance(ratio, bool) or not isinstance(ratio, (int, float)):

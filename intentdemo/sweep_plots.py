@@ -10,16 +10,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.ticker import NullFormatter
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.ticker import NullFormatter  # noqa: E402
-
-from .config import SweepConfig  # noqa: E402
-from .plots import COLORS  # noqa: E402
-from .sweep import _cell, columns, group_key  # noqa: E402
+from .config import SweepConfig
+from .plots import COLORS
+from .sweep import _cell, columns, group_key
 
 STYLE = {"active": "-", "passive": "--", "complete": ":"}
 

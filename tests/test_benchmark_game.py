@@ -5,7 +5,7 @@ equilibrium (a fixed point, and no player gains by re-optimising alone)."""
 import numpy as np
 import pytest
 
-from benchmarks.baseline import UnicycleGameNumpy, lq_feedback_nash_numpy
+from intentdemo.benchmarks.baseline import UnicycleGameNumpy, lq_feedback_nash_numpy
 from intentdemo import load_scenario
 from intentdemo.scenario import scenario_module
 from intentdemo.solvers.ilqgames import solve_ilqgames

@@ -36,7 +36,7 @@ def test_config_errors_name_file_and_key(tmp_path, text, match):
 
 
 @pytest.mark.parametrize("text,match", [
-    ("scenario: moon_base\n", r"unknown scenario 'moon_base' \(known: .*lunar_lander"),
+    ("scenario: moon_base\n", r"unknown scenario 'moon_base' \(shipped: .*lunar_lander"),
     ("scenario: lunar_lander\nparameters: {gravty: 1}\n", r"unknown scenario parameter 'gravty'"),
     ("scenario: lunar_lander\nparameters: {x0: [0, 1]}\n", r"parameter 'x0' must have shape \(4,\)"),
     ("scenario: lunar_lander\ntheta_schedule: [{t: 0, theta: [1, 2]}]\n",
@@ -68,7 +68,7 @@ def test_h2_run_writes_results_and_plots(tmp_path):
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     data = json.loads((out / "results.json").read_text())
-    assert {"scenario", "config", "versions", "models", "metrics"} <= set(data)
+    assert {"scenario", "config", "provenance", "models", "metrics"} <= set(data)
     T = data["scenario"]["horizon"]
     for model in ("active", "passive", "complete"):
         run = data["models"][model]

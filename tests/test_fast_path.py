@@ -8,8 +8,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from benchmarks.baseline import lq_feedback_nash_numpy, regularize
-from benchmarks.suite import main, measure, point_mass_lq
+from intentdemo.benchmarks.baseline import lq_feedback_nash_numpy, regularize
+from intentdemo.benchmarks.suite import main, measure, point_mass_lq
 from intentdemo import SolverError, load_scenario
 from intentdemo.scenario import scenario_module
 from intentdemo.solvers import compiled

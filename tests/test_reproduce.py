@@ -10,7 +10,9 @@ from intentdemo.cli import main
 def test_reproduce_quick_writes_report_with_computed_verdicts(tmp_path):
     out = tmp_path / "report"
     assert main(["reproduce", "--quick", "--out", str(out)]) == 0
-    claims = json.loads((out / "claims.json").read_text())
+    report = json.loads((out / "claims.json").read_text())
+    assert report["provenance"]["config_sha256"].keys() >= {"h2_lunar_lander", "h3_platooning"}
+    claims = report["claims"]
     ids = [c["id"] for c in claims]
     assert {"H1", "H2", "H3", "H4", "P1", "P2"} <= set(ids)
     for c in claims:
