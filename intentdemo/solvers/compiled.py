@@ -24,6 +24,7 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
+from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -98,14 +99,30 @@ class Evaluator:
                 raise ValueError(f"{f.name()}: output {f.name_out(i)} is not dense (densify it)")
 
     def __call__(self, inputs, outputs) -> None:
+        self._set(self._buffer, inputs, outputs)
+        self._eval()
+
+    def bind(self, inputs, outputs) -> Callable[[], None]:
+        """A call of f on these arrays, checked and bound once: each call of the returned
+        function only evaluates (reading the inputs' and writing the outputs' current memory,
+        so update them in place, never rebind the names)."""
+        buffer, evaluate = self.function.buffer()
+        self._set(buffer, inputs, outputs)
+        arrays = (buffer, tuple(inputs), tuple(outputs))  # kept alive with the call
+
+        def call() -> None:
+            evaluate()
+        call.arrays = arrays
+        return call
+
+    def _set(self, buffer, inputs, outputs) -> None:
         if len(inputs) != len(self._n_in) or len(outputs) != len(self._n_out):
             raise ValueError(f"{self.function.name()}: needs {len(self._n_in)} inputs and "
                              f"{len(self._n_out)} outputs, got {len(inputs)} and {len(outputs)}")
         for i, a in enumerate(inputs):
-            self._buffer.set_arg(i, memoryview(self._check(a, self._n_in[i], "input", i)))
+            buffer.set_arg(i, memoryview(self._check(a, self._n_in[i], "input", i)))
         for i, a in enumerate(outputs):
-            self._buffer.set_res(i, memoryview(self._check(a, self._n_out[i], "output", i)))
-        self._eval()
+            buffer.set_res(i, memoryview(self._check(a, self._n_out[i], "output", i)))
 
     def _check(self, a: np.ndarray, size: int, what: str, i: int) -> np.ndarray:
         if a.dtype != np.float64 or not a.flags.c_contiguous or a.size != size:

@@ -17,8 +17,9 @@ randomised starts), ``initial_step`` < 1 damps it. Stopping criteria, in this or
 
 ``ILQGamesResult.reason`` says in words why the solver stopped. For an LQ game the first
 iteration lands on the exact feedback Nash equilibrium and the second confirms it (its step is
-zero). The returned policy is u = ū − P(x − x̄) with the gains of the LQ game at the final
-nominal, whose rollout from x₀ reproduces that nominal exactly.
+zero). The returned policy is u = ū − P(x − x̄) about the final nominal, whose rollout from x₀
+reproduces that nominal exactly; its gains are those of the LQ game that produced the last step
+(at the previous nominal, within the tolerance of the final one when converged).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from ..errors import SolverError
 from ..policy import AffinePolicy
 from .problem import ILQProblem
 from .result import SolverResult, initial_controls
+from .riccati import check_gains
 
 
 @dataclass
@@ -53,7 +55,7 @@ class ILQGamesOptions:
 class ILQGamesResult(SolverResult):
     """``cost`` is every player's total cost (N,); the policy is the FNE feedback law."""
 
-    policy: AffinePolicy               #: u = ū − P(x − x̄) with the gains at the final nominal
+    policy: AffinePolicy               #: u = ū − P(x − x̄) with the gains of the last step
 
 
 def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None = None,
@@ -64,51 +66,63 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
     ``init`` warm-starts the nominal controls (default zeros: the zero-control rollout).
     ``linearization`` optionally supplies a different model for the LQ step (e.g. the
     Euler-discretised Jacobians of a benchmark); rollouts always use ``problem``.
+
+    The loop is lean: the nominals and gains live in the two slots of a
+    :class:`~.problem.Workspace` bound to the compiled maps once, so an iteration is one
+    backward pass and its rollouts with no argument passing; the costs are evaluated once at
+    the end (per iteration only when ``verbose``); the LQ game of the converged point is not
+    solved (as in the reference C++ solver): the returned gains are those that produced the
+    converged step, about the previous nominal (within the tolerance of the returned one).
     """
     opt = options or ILQGamesOptions()
     T, n, m = problem.horizon, problem.n, problem.m
     Pm = problem.zero_parameters() if params is None else params
-    lin = linearization or problem
     t0 = time.perf_counter()
     U = initial_controls(init, T, m, problem.name)
-    zeros_P = np.zeros((T, m, n))
-    X, U = problem.rollout(x0, U, np.zeros((T + 1, n)), zeros_P, np.zeros((T, m)), Pm)
+    X, U = problem.rollout(x0, U, np.zeros((T + 1, n)), np.zeros((T, m, n)), np.zeros((T, m)), Pm)
     if not np.all(np.isfinite(X)):
         raise SolverError(f"{problem.name}: the initial rollout is not finite")
-
-    def lq_game(X, U):  # LQ approximation + regularisation + Riccati in one compiled call
-        return lin.feedback_nash(X, U, Pm, opt.state_regularization, opt.control_regularization)
-
-    sol = lq_game(X, U)
+    ws = problem.workspace(x0, Pm, opt.state_regularization, opt.control_regularization,
+                           linearization)
+    c = 0                                # the slot of the current nominal; 1 - c: the candidate
+    ws.X[c][:], ws.U[c][:] = X, U
+    ws.backward[c]()
+    check_gains(ws.P[c], ws.alpha[c], f"{problem.name}: ")
+    gains = c                            # the slot whose gains the returned policy uses
     history, status, converged, reason = [], "iteration limit", False, ""
-    it, full_change = 0, np.inf
+    it, step, change, full_change = 0, opt.initial_step, np.inf, np.inf
     for it in range(1, opt.max_iterations + 1):
-        step, sol_n = opt.initial_step, None
+        step, accepted = opt.initial_step, False
         for _ in range(opt.max_backtracking + 1):
-            Xn, Un = problem.rollout(x0, U, X, sol.P, step * sol.alpha, Pm)
-            change = np.max(np.abs(Xn - X)) if np.all(np.isfinite(Xn)) else np.inf
+            ws.step[0] = step
+            ws.rollout[c]()
+            Xn = ws.X[1 - c]
+            change = float(np.max(np.abs(Xn - ws.X[c]))) if np.isfinite(Xn).all() else np.inf
             if change <= opt.trust_region:
-                try:
-                    sol_n = lq_game(Xn, Un)
+                full_change = change * opt.initial_step / step   # ≈ the change of a full step
+                if full_change < opt.tolerance:                   # converged: no LQ game here
+                    converged, gains, accepted = True, c, True
                     break
-                except SolverError:      # the LQ game at the candidate is singular: reject it
-                    sol_n = None
+                ws.backward[1 - c]()
+                if ws.finite_gains(1 - c):   # else the candidate's LQ game is singular: reject
+                    gains, accepted = 1 - c, True
+                    break
             step *= opt.step_decrease
-        if sol_n is None:
+        if not accepted:
             status = "line search failed"
             reason = (f"line search failed at iteration {it}: no step down to "
                       f"{step / opt.step_decrease:.2e} kept the rollout finite, within the trust "
                       f"region ({opt.trust_region}) and its LQ game solvable (nominal kept)")
             break
-        X, U, sol = Xn, Un, sol_n
-        full_change = change * opt.initial_step / step   # ≈ the change of a full step
-        costs = problem.costs(X, U, Pm)
-        history.append(dict(iteration=it, step=step, change=float(change), costs=costs.tolist()))
+        c = 1 - c
+        history.append(dict(iteration=it, step=step, change=change))
         if opt.verbose:
+            costs = problem.costs(ws.X[c], ws.U[c], Pm)
+            history[-1]["costs"] = costs.tolist()
             print(f"  iLQGames {it:3d}  step {step:8.4f}  change {change:10.3e}  costs "
-                  + " ".join(f"{c:12.5f}" for c in costs))
-        if full_change < opt.tolerance:
-            status, converged = "converged", True
+                  + " ".join(f"{v:12.5f}" for v in costs))
+        if converged:
+            status = "converged"
             reason = (f"converged at iteration {it}: step {step:.3g} moved no state by more than "
                       f"{change:.2e} (≈ {full_change:.2e} for a full step < tolerance "
                       f"{opt.tolerance:g})")
@@ -117,7 +131,8 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
         reason = (f"iteration limit {opt.max_iterations} reached (last step {step:.3g} changed the "
                   f"state by {change:.2e}, ≈ {full_change:.2e} for a full step; tolerance "
                   f"{opt.tolerance:g})")
+    X, U = ws.X[c].copy(), ws.U[c].copy()
     return ILQGamesResult(X=X, U=U, cost=problem.costs(X, U, Pm), converged=converged,
                           status=status, reason=reason, iterations=it,
                           time_s=time.perf_counter() - t0, history=history,
-                          policy=AffinePolicy(X[:T].copy(), U.copy(), sol.P.copy()))
+                          policy=AffinePolicy(X[:T].copy(), U.copy(), ws.P[gains].copy()))

@@ -154,18 +154,19 @@ class ILQProblem:
 
     @cached_property
     def _rollout_eval(self) -> Evaluator:
-        """mapaccum over T of: u = u_ref − P (x − x_ref) − α;  x⁺ = f(x, u, p)."""
+        """mapaccum over T of: u = u_ref − P (x − x_ref) − ε α;  x⁺ = f(x, u, p)."""
         T, n, m = self.horizon, self.n, self.m
         x, u_ref, x_ref = ca.SX.sym("x", n), ca.SX.sym("u_ref", m), ca.SX.sym("x_ref", n)
         Pt, alpha, p = ca.SX.sym("P", n, m), ca.SX.sym("alpha", m), ca.SX.sym("p", self.n_p)
-        u = u_ref - Pt.T @ (x - x_ref) - alpha
-        step = ca.Function("rollout_step", [x, u_ref, x_ref, Pt, alpha, p],
+        eps = ca.SX.sym("step")
+        u = u_ref - Pt.T @ (x - x_ref) - eps * alpha
+        step = ca.Function("rollout_step", [x, u_ref, x_ref, Pt, alpha, p, eps],
                            [ca.densify(self.dynamics(x, u, p)), u])
         x0, X_ref = ca.MX.sym("x0", n), ca.MX.sym("X_ref", n, T)
         _, U, Pm = self._symbols()
-        P, A = ca.MX.sym("P", n, T * m), ca.MX.sym("alpha", m, T)
-        f = ca.Function(f"{self.name}_rollout", [x0, U, X_ref, P, A, Pm],
-                        step.mapaccum("rollout", T)(x0, U, X_ref, P, A, Pm))
+        P, A, e = ca.MX.sym("P", n, T * m), ca.MX.sym("alpha", m, T), ca.MX.sym("step")
+        f = ca.Function(f"{self.name}_rollout", [x0, U, X_ref, P, A, Pm, e],
+                        step.mapaccum("rollout", T)(x0, U, X_ref, P, A, Pm, ca.repmat(e, 1, T)))
         return finalize(f, self.jit)
 
     @cached_property
@@ -228,8 +229,29 @@ class ILQProblem:
         X, U = np.empty((T + 1, n)), np.empty((T, m))
         X[0] = x0
         self._rollout_eval([X[0], contiguous(U_ref), contiguous(X_ref[:T]), contiguous(P),
-                            contiguous(alpha), contiguous(Pm)], [X[1:], U])
+                            contiguous(alpha), contiguous(Pm), np.ones(1)], [X[1:], U])
         return X, U
+
+    def workspace(self, x0, Pm, state_regularization: float = 0.0,
+                  control_regularization: float = 0.0, linearization: ILQProblem | None = None
+                  ) -> Workspace:
+        """Two slots of (X, U, P, α) with the rollout and the fused backward pass bound to them
+        once (see :class:`Workspace`); ``linearization`` supplies the backward pass's model."""
+        T, n, m = self.horizon, self.n, self.m
+        lin = linearization or self
+        X = [np.empty((T + 1, n)) for _ in range(2)]
+        U, P, alpha = ([np.empty(shape) for _ in range(2)] for shape in ((T, m), (T, m, n), (T, m)))
+        for k in range(2):
+            X[k][0] = x0
+        Pm = contiguous(Pm)
+        self._check(X[0], U[0], Pm)
+        step = np.ones(1)
+        eps = np.array([state_regularization, control_regularization], float)
+        rollout = [self._rollout_eval.bind([X[k][0], U[k], X[k][:T], P[k], alpha[k], Pm, step],
+                                           [X[1 - k][1:], U[1 - k]]) for k in range(2)]
+        backward = [lin._backward_eval.bind([X[k], U[k], Pm, eps], [P[k], alpha[k]])
+                    for k in range(2)]
+        return Workspace(X, U, P, alpha, step, rollout, backward)
 
     def costs(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray) -> np.ndarray:
         """Each cost's total Σ_t cᵢ(x_t, u_t, p_t) + φᵢ(x_T), shape (N,)."""
@@ -239,6 +261,28 @@ class ILQProblem:
 
     def zero_parameters(self) -> np.ndarray:
         return np.zeros((self.horizon, self.n_p))
+
+
+@dataclass
+class Workspace:
+    """Buffers of an iterative solve, bound to the compiled maps once per solve.
+
+    Slot k holds a nominal (X[k], U[k]) and the gains (P[k], α[k]) of its LQ game.
+    ``rollout[k]()`` writes the rollout of u = U[k] − P[k](x − X[k]) − ``step``·α[k] into
+    slot 1 − k's nominal; ``backward[k]()`` writes slot k's gains (not checked: see
+    :meth:`finite_gains`). Both X[k][0] hold x₀.
+    """
+
+    X: list
+    U: list
+    P: list
+    alpha: list
+    step: np.ndarray
+    rollout: list
+    backward: list
+
+    def finite_gains(self, k: int) -> bool:
+        return bool(np.isfinite(self.P[k]).all() and np.isfinite(self.alpha[k]).all())
 
 
 def _flat(Ms) -> ca.SX:
