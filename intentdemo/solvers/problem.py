@@ -185,7 +185,7 @@ class ILQProblem:
         T, n, m = self.horizon, self.n, self.m
         x0, (_, U, Pm) = ca.MX.sym("x0", n), self._symbols()
         X, _ = plain._rollout_eval.function(x0, U, ca.MX.zeros(n, T), ca.MX.zeros(n, T * m),
-                                            ca.MX.zeros(m, T), Pm)
+                                            ca.MX.zeros(m, T), Pm, 1)
         X = ca.horzcat(x0, X)
         _, alpha = plain._backward_eval.function(X, U, Pm, ca.MX.zeros(2))
         return ca.Function(f"{self.name}_feedforward", [x0, U, Pm], [alpha, X])
