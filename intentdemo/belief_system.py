@@ -72,6 +72,11 @@ class BeliefSystem:
             b, u1, lambda th: self._policy(0, x, th), d) for j, b in zip(self.uncertain, self.beliefs)]
         return ca.vertcat(x_next, *b_next, self.theta_star)
 
+    def policy(self, i: int, x, theta):
+        """πⁱ_t(x; θ) as an expression of x, θ and the policy data p (:attr:`p`): the policy
+        family the uncertain players act with and predict player 1 with."""
+        return self._policy(i, x, theta)
+
     # -- sizes and layout ----------------------------------------------------------------------------
     @property
     def nz(self) -> int:

@@ -20,6 +20,7 @@ import yaml
 from .catalog import resolve_config
 from .errors import ConfigError
 from .game import GameOptions
+from .inference import FitOptions
 from .solvers.ilqr import ILQROptions
 from .solvers.nlp import NLPOptions
 
@@ -102,6 +103,7 @@ class ExperimentConfig:
     plots: bool = True               #: write PNG plots
     sweep: SweepConfig = field(default_factory=SweepConfig)  #: parameter sweep (run with ``intentdemo sweep``)
     compare: CompareConfig = field(default_factory=CompareConfig)  #: iLQR vs NLP comparison (run with ``intentdemo compare``)
+    fit: FitOptions = field(default_factory=FitOptions)  #: learner inference from observed play (``intentdemo fit``, docs/inference.md)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

@@ -16,6 +16,7 @@ prediction π¹(x; θ) of player 1's action (the complete-information FNE policy
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from typing import Callable
 
@@ -59,6 +60,29 @@ class Estimator(ABC):
         """A copy with another prior (mean) θ̂₀."""
         raise NotImplementedError
 
+    #: the estimator's numbers a learner model is made of: public name -> attribute
+    PARAMETERS: dict[str, str] = {}
+
+    def parameter_values(self, m1: int) -> dict[str, np.ndarray]:
+        """The current value of every parameter in :attr:`PARAMETERS` (scalars as shape ())."""
+        return {name: np.asarray(getattr(self, attr), float) for name, attr in self.PARAMETERS.items()}
+
+    def with_parameters(self, **values) -> "Estimator":
+        """A copy with some parameters replaced; values may be CasADi expressions (the learner
+        fit builds g with symbolic α, θ̂₀, μ₀, Σ₀, R). Numbers are not validated here."""
+        unknown = set(values) - set(self.PARAMETERS)
+        if unknown:
+            raise ScenarioError(f"{self.kind} estimator has no parameter '{sorted(unknown)[0]}' "
+                                f"(parameters: {', '.join(self.PARAMETERS)})")
+        out = copy.copy(self)
+        for name, value in values.items():
+            setattr(out, self.PARAMETERS[name], value)
+        return out
+
+
+def _symbolic(value) -> bool:
+    return isinstance(value, (ca.SX, ca.MX))
+
 
 def finite_vector(value, size: int, what: str) -> np.ndarray:
     """``value`` as a flat float vector of ``size`` finite entries, or a ScenarioError naming it."""
@@ -74,6 +98,7 @@ class GradientMLE(Estimator):
     """θ̂⁺ = θ̂ − α ∇_θ̂ ‖u¹ − π¹(x; θ̂)‖² (exact gradient; the paper's α is 2α here)."""
 
     kind = "gradient_mle"
+    PARAMETERS = {"step": "step", "initial": "initial"}
 
     def __init__(self, step: float, initial):
         self.step = float(step)
@@ -83,7 +108,7 @@ class GradientMLE(Estimator):
         return d
 
     def initial_state(self, d):
-        return self.initial.copy()
+        return self.initial if _symbolic(self.initial) else np.array(self.initial, float).ravel()
 
     def mean(self, b, d):
         return b
@@ -105,6 +130,7 @@ class GaussianBelief(Estimator):
     """Gaussian belief N(μ, Σ) with the Bayes (Kalman) update of paper Sec. V-B."""
 
     kind = "gaussian"
+    PARAMETERS = {"prior_mean": "mean0", "prior_cov": "cov0", "noise_cov": "noise_cov"}
 
     def __init__(self, mean, cov, noise_cov=None):
         self.mean0 = np.atleast_1d(np.asarray(mean, dtype=float)).ravel()
@@ -115,7 +141,13 @@ class GaussianBelief(Estimator):
         return d + d * d
 
     def initial_state(self, d):
-        return np.concatenate([self.mean0, self.cov0.ravel(order="F")])
+        if _symbolic(self.mean0) or _symbolic(self.cov0):
+            return ca.vertcat(ca.vec(ca.SX(self.mean0)), ca.vec(ca.SX(self.cov0)))
+        return np.concatenate([np.ravel(self.mean0), np.asarray(self.cov0).ravel(order="F")])
+
+    def parameter_values(self, m1):
+        return {"prior_mean": np.asarray(self.mean0, float), "prior_cov": np.asarray(self.cov0, float),
+                "noise_cov": np.eye(m1) if self.noise_cov is None else np.asarray(self.noise_cov, float)}
 
     def mean(self, b, d):
         return b[:d]
@@ -129,7 +161,7 @@ class GaussianBelief(Estimator):
         gain_expr = ca.jacobian(predict(theta), theta)          # G = ∂π¹/∂θ
         G = ca.substitute(gain_expr, theta, mu)
         m1 = u1.numel()
-        R = ca.DM.eye(m1) if self.noise_cov is None else ca.DM(self.noise_cov)
+        R = ca.DM.eye(m1) if self.noise_cov is None else ca.SX(self.noise_cov)
         S = R + G @ cov @ G.T
         K = ca.solve(S, G @ cov).T                              # Σ Gᵀ S⁻¹ (S, Σ symmetric)
         mu_next = mu + K @ (u1 - predict(mu))
