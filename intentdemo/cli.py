@@ -19,8 +19,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import yaml
-
 from .errors import ConfigError, IntentDemoError, ScenarioError, SolverError
 
 
@@ -70,22 +68,16 @@ def _load(args):
 
 def cmd_run(args) -> int:
     from .experiment import run_experiment
-    from .results import to_dict, write_json
+    from .results import write_config
 
     cfg = _load(args)
     if cfg.sweep.active:
         raise ConfigError(f"{args.config}: the config has a 'sweep' block: run it with "
                           f"'intentdemo sweep {args.config}'")
     out = _output_folder(args, "results.json")
-    (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    write_config(cfg, out)
     res = _solve(out, run_experiment, cfg, where=str(args.config))
-    write_json(to_dict(res), out / "results.json")
-    if cfg.plots:
-        from .plots import plot_experiment
-        plot_experiment(res, out)
-    if args.animate:
-        from .animate import animate
-        animate(res, out / "animation.gif")
+    res.save(out, animate=args.animate)
     print(_summary(res))
     print(f"wrote {out / 'results.json'}" + (" and plots" if cfg.plots else ""))
     return 0

@@ -30,6 +30,16 @@ class ExperimentResult:
     metrics: dict
     timing: dict = field(default_factory=dict)
 
+    def to_dict(self) -> dict:
+        """The content of results.json (docs/results.md)."""
+        from .results import to_dict
+        return to_dict(self)
+
+    def save(self, out, *, animate: bool = False):
+        """Write what ``intentdemo run CONFIG --out DIR`` writes (see :func:`.results.save`)."""
+        from .results import save
+        return save(self, out, animate=animate)
+
 
 def build_scenario(cfg: ExperimentConfig, where: str) -> Scenario:
     return load_scenario(cfg.scenario, cfg.parameters, where=f"{where}: key 'scenario'")

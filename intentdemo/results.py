@@ -1,30 +1,23 @@
-"""results.json: every run of an experiment in one documented, tool-neutral format (docs/results.md)."""
+"""results.json: every run of an experiment in one documented, tool-neutral format (docs/results.md).
+
+:func:`save` writes what ``intentdemo run CONFIG --out DIR`` writes; :func:`load_results` reads a
+results.json back as a :class:`Results` whose runs are the same typed :class:`Run` objects
+(``res.runs["active"].x["px"]``), and ``Results.to_dict()`` is the file's content again.
+"""
 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import yaml
 
+from .errors import IntentDemoError
 from .experiment import ExperimentResult
-from .provenance import provenance
-from .simulate import Run
-
-def run_to_dict(run: Run, player_names: list[str], uncertain_names: list[str], slices) -> dict:
-    return {
-        "t": run.t.tolist(),
-        "x": run.x.tolist(),
-        "u": {name: run.u[:, sl].tolist() for name, sl in zip(player_names, slices)},
-        "estimate": {name: {"mean": run.means[:, k, :].tolist(),
-                            "cov": None if run.covs is None else run.covs[:, k].tolist()}
-                     for k, name in enumerate(uncertain_names)},
-        "theta_true": run.theta_true.tolist(),
-        "stage_cost": {name: run.stage_cost[:, i].tolist() for i, name in enumerate(player_names)},
-        "total_cost": {name: float(run.total_cost[i]) for i, name in enumerate(player_names)},
-        "solve_time_s": run.solve_time_s,
-        "action_time_s": run.action_time_s.tolist(),
-    }
+from .provenance import FORMAT_VERSION, provenance
+from .simulate import Labels, Run
 
 
 def to_dict(res: ExperimentResult) -> dict:
@@ -39,7 +32,7 @@ def to_dict(res: ExperimentResult) -> dict:
                      "dt": sc.dt, "horizon": sc.horizon, "parameters": sc.parameters},
         "config": json_safe(res.config.to_dict()),
         "provenance": provenance(res.config.to_dict()),
-        "models": {m: run_to_dict(r, names, uncertain, sc.control_slices()) for m, r in res.runs.items()},
+        "models": {m: r.to_dict() for m, r in res.runs.items()},
         "metrics": res.metrics,
         "solver": {"game": {"status": res.game.result.status, "iterations": res.game.result.iterations,
                             "reason": res.game.result.reason},
@@ -48,6 +41,80 @@ def to_dict(res: ExperimentResult) -> dict:
                     "cost": res.demonstration.cost, "reason": res.demonstration.reason}},
         "timing": res.timing,
     }
+
+
+@dataclass
+class Results:
+    """A results.json as a typed object: ``runs`` (model -> :class:`Run`, named access) and the
+    file's other top-level blocks as written (``scenario``, ``config``, ``metrics``, ``solver``,
+    ``timing``, … in file order, any block a newer writer adds included)."""
+
+    runs: dict[str, Run]
+    blocks: dict                     #: every top-level block; "models" stands for ``runs``
+
+    @property
+    def scenario(self) -> dict:
+        return self.blocks["scenario"]
+
+    @property
+    def config(self) -> dict:
+        return self.blocks["config"]
+
+    @property
+    def metrics(self) -> dict:
+        return self.blocks["metrics"]
+
+    def to_dict(self) -> dict:
+        """The results.json content (equal to the file it was loaded from)."""
+        return {k: ({m: r.to_dict() for m, r in self.runs.items()} if k == "models" else v)
+                for k, v in self.blocks.items()}
+
+
+def load_results(path: str | Path) -> Results:
+    """Read a results.json (or the folder holding one) written by ``intentdemo run`` (any format
+    up to the current one)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "results.json"
+    try:
+        data = json.loads(path.read_text())
+    except OSError as exc:
+        raise IntentDemoError(f"cannot read results file {path}: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise IntentDemoError(f"{path}: not valid JSON: {exc}") from None
+    missing = [k for k in ("scenario", "models") if k not in data]
+    if missing:
+        raise IntentDemoError(f"{path}: not a results.json (no key '{missing[0]}')")
+    # format 1 had a "versions" block where format 2 has "provenance"; the runs are the same
+    version = (data.get("provenance") or data.get("versions") or {}).get("format")
+    if version not in range(1, FORMAT_VERSION + 1):
+        raise IntentDemoError(f"{path}: results format {version}, this intentdemo reads formats "
+                              f"1 to {FORMAT_VERSION}")
+    labels = Labels.from_dict(data["scenario"])
+    runs = {m: Run.from_dict(m, r, labels) for m, r in data["models"].items()}
+    return Results(runs, data)
+
+
+def write_config(cfg, out: Path) -> None:
+    """config.yaml: the resolved config (every default filled in)."""
+    (Path(out) / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+
+
+def save(res: ExperimentResult, out: str | Path, *, animate: bool = False) -> Path:
+    """Write what ``intentdemo run CONFIG --out DIR`` writes into ``out``: config.yaml,
+    results.json, the plots (unless the config says ``plots: false``) and, with ``animate``,
+    animation.gif."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_config(res.config, out)
+    write_json(to_dict(res), out / "results.json")
+    if res.config.plots:
+        from .plots import plot_experiment
+        plot_experiment(res, out)
+    if animate:
+        from .animate import animate as write_animation
+        write_animation(res, out / "animation.gif")
+    return out
 
 
 def json_safe(v):

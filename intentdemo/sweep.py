@@ -41,11 +41,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from .config import ExperimentConfig, SweepConfig, from_dict, noise_sigma, set_dotted, validate
 from .errors import ConfigError, IntentDemoError
-from .results import write_json
+from .results import write_config, write_json
 from .scenario import resolve_parameters, scenario_module
 
 RATIO = "ratio"  # pseudo-key: ρ2 = ratio·ρ1
@@ -296,7 +295,7 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
     out = Path(out)
     folder = out / "points"
     folder.mkdir(parents=True, exist_ok=True)
-    (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    write_config(cfg, out)
     pending = [p for p in points if not (folder / f"{p.id}.json").is_file()]
     for p in pending:
         (folder / f"{p.id}.error.json").unlink(missing_ok=True)

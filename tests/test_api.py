@@ -1,18 +1,27 @@
-"""The public API: one solver convention and one result base for every solver."""
+"""The public API: one solver convention and one result base for every solver; typed runs with
+named access, the results.json round trip and save."""
 
 import dataclasses
 import inspect
+import json
 
 import numpy as np
 import pytest
 
-from intentdemo import SolverError
+from intentdemo import IntentDemoError, SolverError, load_results
+from intentdemo.cli import main
+from intentdemo.config import load_config
+from intentdemo.experiment import run_experiment
 from intentdemo.game import game_problem
+from intentdemo.results import write_json
 from intentdemo.scenario import load_scenario
 from intentdemo.solvers.ilqgames import ILQGamesResult, solve_ilqgames
 from intentdemo.solvers.ilqr import ILQRResult, solve_ilqr
 from intentdemo.solvers.nlp import NLPResult, solve_nlp
 from intentdemo.solvers.result import SolverResult
+from intentdemo.sweep import plan, run_point
+
+from conftest import REPO
 
 SOLVERS = [solve_ilqgames, solve_ilqr, solve_nlp]
 BASE = ["X", "U", "cost", "converged", "status", "reason", "iterations", "time_s", "history"]
@@ -50,3 +59,98 @@ def test_invalid_init_raises_naming_the_problem_and_not_converged_is_a_result():
     assert not res.converged and res.status == "iteration limit" and "iteration limit" in res.reason
     with pytest.raises(SolverError, match="single-player"):
         solve_ilqr(prob, x0)
+
+
+# -- typed runs, results.json round trip, save ------------------------------------------------------
+def _without_times(d):
+    """A results.json without its wall times (every key ending in _s): the deterministic part."""
+    if isinstance(d, dict):
+        return {k: _without_times(v) for k, v in d.items() if not k.endswith("_s")}
+    return d
+
+
+def test_runs_answer_to_the_scenario_names():
+    res = run_experiment(load_config(REPO / "configs" / "h4_furniture_theta_1.1.yaml"))
+    sc, run = res.scenario, res.runs["active"]
+    T = sc.horizon
+    for k, name in enumerate(sc.state_names):
+        assert np.array_equal(run.x[name], run.x[:, k]) and run.x[name].shape == (T + 1,)
+    for name, sl in zip([p.name for p in sc.players], sc.control_slices()):
+        assert np.array_equal(run.u[name], run.u[:, sl]) and run.u[name].shape == (T, sl.stop - sl.start)
+    robot = run.estimate["robot"]
+    assert np.array_equal(robot.mean, run.means[:, 0, :]) and robot.cov.shape == (T + 1, 1, 1)
+    assert np.array_equal(robot.mean[sc.theta_names[0]], run.means[:, 0, 0])
+    assert res.runs["complete"].estimate["robot"].cov is None
+    assert np.array_equal(run.theta_true[:, 0], run.theta_true[sc.theta_names[0]])
+    for i, p in enumerate(sc.players):
+        assert run.total_cost[p.name] == pytest.approx(run.stage_cost[p.name].sum(), rel=1e-14)
+        assert run.total_cost[p.name] == run.total_cost[i]
+    with pytest.raises(KeyError, match="no 'py' here"):
+        run.x["py"]
+    assert type(run.x - run.x) is np.ndarray and type(run.x[:, 0]) is np.ndarray
+
+
+def _shipped_results():
+    """(name, results.json content) of every shipped config: a run, or a sweep's first point."""
+    for path in sorted((REPO / "configs").glob("*.yaml")):
+        cfg = load_config(path)
+        cfg.plots = False
+        if cfg.sweep.active:
+            point = plan(cfg, path.name)[0]
+            out = run_point(point.config, point.where)
+            assert out["ok"], out.get("error")
+            yield path.name, {"sweep": {"index": 0}} | out["result"], None
+        else:
+            res = run_experiment(cfg, path.name)
+            yield path.name, res.to_dict(), res
+
+
+def test_load_results_round_trips_every_shipped_config(tmp_path):
+    names = []
+    for name, data, res in _shipped_results():
+        path = tmp_path / f"{name}.json"
+        write_json(data, path)
+        loaded = load_results(path)
+        assert loaded.to_dict() == json.loads(path.read_text()), name
+        assert set(loaded.runs) == set(data["models"])
+        if res is not None:                           # the same typed runs as in memory
+            for model, run in res.runs.items():
+                again = loaded.runs[model]
+                assert again.to_dict() == json.loads(json.dumps(run.to_dict()))
+                for a in ("t", "x", "u", "means", "theta_true", "stage_cost", "total_cost"):
+                    assert np.array_equal(getattr(again, a), getattr(run, a)), (name, model, a)
+                assert (again.covs is None) == (run.covs is None)
+                assert list(again.x.names) == list(run.x.names)
+        names.append(name)
+    assert len(names) == len(list((REPO / "configs").glob("*.yaml")))
+
+
+def test_load_results_reads_a_file_written_before_the_typed_api():
+    """tests/data/results_prop2_format1.json: written by intentdemo before the named access."""
+    path = REPO / "tests" / "data" / "results_prop2_format1.json"
+    loaded = load_results(path)
+    assert loaded.to_dict() == json.loads(path.read_text())
+    run = loaded.runs["active"]
+    assert run.u["human"].shape == (loaded.scenario["horizon"], 1)
+    assert run.total_cost["human"] == loaded.metrics["active"]["total_cost"]["human"]
+    assert run.estimate["autopilot"].cov is None
+
+
+def test_load_results_names_what_is_wrong(tmp_path):
+    (tmp_path / "x.json").write_text('{"scenario": {}}')
+    with pytest.raises(IntentDemoError, match=r"x.json: not a results.json \(no key 'models'\)"):
+        load_results(tmp_path / "x.json")
+    with pytest.raises(IntentDemoError, match="cannot read results file"):
+        load_results(tmp_path / "missing.json")
+
+
+def test_save_writes_what_the_cli_writes(tmp_path):
+    config = REPO / "configs" / "prop2_lunar_lander.yaml"
+    assert main(["run", str(config), "--out", str(tmp_path / "cli")]) == 0
+    run_experiment(load_config(config), str(config)).save(tmp_path / "api")
+    files = {p.name for p in (tmp_path / "cli").iterdir()}
+    assert files == {p.name for p in (tmp_path / "api").iterdir()} and "results.json" in files
+    assert (tmp_path / "cli" / "config.yaml").read_text() == (tmp_path / "api" / "config.yaml").read_text()
+    cli, api = (_without_times(json.loads((tmp_path / d / "results.json").read_text()))
+                for d in ("cli", "api"))
+    assert cli == api
