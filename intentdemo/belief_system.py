@@ -2,12 +2,14 @@
 
 State z = (x, b², …, bᴺ, θ*): the physical state, every uncertain player's belief vector
 (θ̂ʲ for a point estimate, (μʲ, vec Σʲ) for a Gaussian) and the constant true intent θ*, so the
-teaching law π̄¹_t(x, θ̂; θ*) is a feedback law in θ* too. With the game policies' data p_t
-(see :meth:`AffinePolicy.flat`):
+teaching law π̄¹_t(x, θ̂; θ*) is a feedback law in θ* too. The per-step data p_t are the game
+policy's (see :meth:`AffinePolicy.flat`), followed, when ``family_nodes`` is set, by each
+uncertain player's K-node policy family (:mod:`.family`, ``solver.game.expansion``); without
+it the learners' family is the game policy itself (one node at θ*, the paper's):
 
-    uʲ = πʲ_t(x; mean(bʲ))           uncertain players act on their estimate,
-    uᵏ = πᵏ_t(x; θ*)                  other certain players (if any) on θ*,
-    x⁺ = f(x, u¹, u²…uᴺ),  bʲ⁺ = gʲ(bʲ, x, u¹) with π¹_t(x; ·) as the likelihood model,
+    uʲ = πʲ_t(x; mean(bʲ))           uncertain players act on their estimate (their family),
+    uᵏ = πᵏ_t(x; θ*)                  other certain players (if any) on θ* (the game policy),
+    x⁺ = f(x, u¹, u²…uᴺ),  bʲ⁺ = gʲ(bʲ, x, u¹) with player j's family's π¹_t(x; ·) as likelihood,
     c̄_t = ρ1·c¹(x, u; θ*) + ρ2·Σⱼ ‖mean(bʲ) − θ*‖²,   c̄_T = ρ1·c¹_T(x; θ*) + ρ2·Σⱼ ‖mean(bʲ_T) − θ*‖².
 
 For an LQ game with the gradient-MLE estimator this system is linear and c̄ quadratic, so the
@@ -21,6 +23,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from .family import family_expression, node_width
 from .scenario import Scenario
 from .solvers.compiled import jit_default
 from .solvers.problem import ILQProblem
@@ -29,25 +32,30 @@ from .solvers.problem import ILQProblem
 class BeliefSystem:
     """Builds z, F_t(z, u¹; p_t), c̄_t and the closed-loop maps for one scenario and (ρ1, ρ2)."""
 
-    def __init__(self, scenario: Scenario, rho1: float, rho2: float, jit: bool | None = None):
+    def __init__(self, scenario: Scenario, rho1: float, rho2: float, jit: bool | None = None,
+                 family_nodes: int | None = None):
         self.scenario, self.rho1, self.rho2 = scenario, float(rho1), float(rho2)
         self.jit = jit_default() if jit is None else jit
+        self.family_nodes = family_nodes
         sc = scenario
         n, d, M = sc.n, sc.d, sum(sc.control_sizes)
-        nt = n + d
-        self.n_p = M * nt + M + nt
+        w = node_width(n, d, M)
+        self.uncertain = [i for i, p in enumerate(sc.players) if p.uncertain]
+        K = family_nodes or 1
+        self.n_p = w + (len(self.uncertain) * K * w if family_nodes else 0)
         self.p = ca.SX.sym("p", self.n_p)
-        P = ca.reshape(self.p[:M * nt], M, nt)
-        u_ref, x_ref = self.p[M * nt:M * nt + M], self.p[M * nt + M:]
         slices = sc.control_slices()
 
-        def policy(i, x, theta):
-            return (u_ref - P @ (ca.vertcat(x, theta) - x_ref))[slices[i]]
+        def policy(i, x, theta, learner=None):
+            """Player i's law at θ: the game's, or uncertain player ``learner``'s family's."""
+            if learner is None or family_nodes is None:
+                return family_expression(x, theta, self.p[:w], 1, M)[slices[i]]
+            start = w + self.uncertain.index(learner) * K * w
+            return family_expression(x, theta, self.p[start:start + K * w], K, M)[slices[i]]
 
         self._policy = policy
         self.x = ca.SX.sym("x", n)
         self.theta_star = ca.SX.sym("theta_star", d)
-        self.uncertain = [i for i, p in enumerate(sc.players) if p.uncertain]
         self.beliefs = [ca.SX.sym(f"b_{sc.players[j].name}", sc.players[j].estimator.size(d))
                         for j in self.uncertain]
         self.z = ca.vertcat(self.x, *self.beliefs, self.theta_star)
@@ -56,8 +64,8 @@ class BeliefSystem:
         c, c_T = sc.cost_functions()
 
         means = {j: sc.players[j].estimator.mean(b, d) for j, b in zip(self.uncertain, self.beliefs)}
-        u_all = [self.u1] + [policy(i, self.x, means.get(i, self.theta_star))
-                             for i in range(1, len(sc.players))]
+        u_all = [self.u1] + [policy(i, self.x, means[i], learner=i) if i in means
+                             else policy(i, self.x, self.theta_star) for i in range(1, len(sc.players))]
         u_all = ca.vertcat(*u_all)
         demo = sum((ca.sumsqr(mu - self.theta_star) for mu in means.values()), ca.SX(0))
         self.z_next = self._next(self.x, f(self.x, u_all), self.u1)
@@ -69,13 +77,37 @@ class BeliefSystem:
         """z⁺ given x⁺ and the observed u¹ (beliefs update from the state x before the step)."""
         d = self.scenario.d
         b_next = [self.scenario.players[j].estimator.update(
-            b, u1, lambda th: self._policy(0, x, th), d) for j, b in zip(self.uncertain, self.beliefs)]
+            b, u1, lambda th, j=j: self._policy(0, x, th, learner=j), d)
+            for j, b in zip(self.uncertain, self.beliefs)]
         return ca.vertcat(x_next, *b_next, self.theta_star)
 
-    def policy(self, i: int, x, theta):
-        """πⁱ_t(x; θ) as an expression of x, θ and the policy data p (:attr:`p`): the policy
-        family the uncertain players act with and predict player 1 with."""
-        return self._policy(i, x, theta)
+    def policy(self, i: int, x, theta, learner: int | None = None):
+        """πⁱ_t(x; θ) as an expression of x, θ and the policy data p (:attr:`p`): the game's law,
+        or, with ``learner`` = j, uncertain player j's family (what j acts with, uⁱ for i = j, and
+        predicts player 1 with, i = 0)."""
+        return self._policy(i, x, theta, learner)
+
+    def parameters(self, game_policy, families=None) -> np.ndarray:
+        """p_t for t = 0..T−1, (T, n_p): the game policy's data and, when the system was built
+        with ``family_nodes``, every uncertain player's family (a list in their order)."""
+        if (families is None) != (self.family_nodes is None):
+            raise ValueError(f"{self.scenario.name}: the belief system was built with family_nodes = "
+                             f"{self.family_nodes}; pass {'no families' if self.family_nodes is None else 'the families'}")
+        blocks = [game_policy.flat()]
+        for j, fam in zip(self.uncertain, families or []):
+            if fam.size != self.family_nodes:
+                raise ValueError(f"{self.scenario.name}: player {self.scenario.players[j].name}'s family "
+                                 f"has {fam.size} nodes, the belief system expects {self.family_nodes}")
+            blocks.append(fam.flat())
+        return np.hstack(blocks)
+
+    @cached_property
+    def learner_actions(self) -> ca.Function:
+        """(x, Θ̂ (d × N_u), p) → each uncertain player's control πʲ(x; θ̂ʲ), one output each."""
+        d, Nu = self.scenario.d, len(self.uncertain)
+        theta = ca.SX.sym("theta_hat", d, Nu)
+        u = [self._policy(j, self.x, theta[:, k], learner=j) for k, j in enumerate(self.uncertain)]
+        return ca.Function("learner_actions", [self.x, theta, self.p], u)
 
     # -- sizes and layout ----------------------------------------------------------------------------
     @property

@@ -52,7 +52,7 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
     setup = prepare(cfg, where)
     scenario, schedule, sigma, system, game = (setup.scenario, setup.schedule, setup.sigma,
                                                setup.system, setup.game)
-    problem, params, z0 = system.problem, game.policy.flat(), setup.z0
+    problem, params, z0 = system.problem, setup.params, setup.z0
     ilq = demonstrate(setup, cfg, where)
     kw = system.nlp_constraints()
     t0 = time.perf_counter()
@@ -85,7 +85,8 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
         runs["receding"] = comp.receding
     for name, teaching in runs.items():
         comp.closed_loop[name] = simulate("active", system, game.policy, schedule, teaching=teaching,
-                                          noise_sigma=sigma, rng=np.random.default_rng(cfg.noise.seed))
+                                          noise_sigma=sigma, rng=np.random.default_rng(cfg.noise.seed),
+                                          families=setup.families)
     return comp
 
 

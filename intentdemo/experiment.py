@@ -11,6 +11,7 @@ import numpy as np
 from .belief_system import BeliefSystem
 from .config import ExperimentConfig, noise_sigma, theta_schedule
 from .errors import SolverError
+from .family import PolicyFamily, grid_thetas, learner_families
 from .game import GameSolution, game_problem, solve_game
 from .metrics import run_metrics
 from .scenario import Scenario, load_scenario
@@ -29,6 +30,7 @@ class ExperimentResult:
     runs: dict[str, Run]
     metrics: dict
     timing: dict = field(default_factory=dict)
+    families: list[PolicyFamily] | None = None  # the uncertain players' policy families
 
     def to_dict(self) -> dict:
         """The content of results.json (docs/results.md)."""
@@ -54,32 +56,44 @@ class Setup:
     sigma: np.ndarray          # actuation noise σ per player
     system: BeliefSystem
     game: GameSolution
-    game_time_s: float
+    game_time_s: float         # the game at θ* and the learners' families
+    families: list[PolicyFamily] | None = None  # uncertain players' families (None: the game's)
 
     @property
     def z0(self) -> np.ndarray:
         return self.system.z0(theta_star=self.schedule[0])
 
+    @property
+    def params(self) -> np.ndarray:
+        """p_t of the demonstration problem: the game policy and the learners' families."""
+        return self.system.parameters(self.game.policy, self.families)
+
 
 def prepare(cfg: ExperimentConfig, where: str) -> Setup:
-    """Validate the config against the scenario (no solve before that), then solve the game."""
+    """Validate the config against the scenario (no solve before that), then solve the game at
+    θ* (player 1's laws) and the learners' policy families (``solver.game.expansion``)."""
     scenario = build_scenario(cfg, where)
     schedule = theta_schedule(cfg, scenario, where)
     sigma = noise_sigma(cfg, scenario, where)
     jit = cfg.solver.jit or jit_default()
-    system = BeliefSystem(scenario, cfg.rho1, cfg.rho2, jit=jit)
+    opt = cfg.solver.game
+    if opt.expansion == "grid" and any(p.uncertain for p in scenario.players):
+        grid_thetas(scenario, [j for j, p in enumerate(scenario.players) if p.uncertain], opt)
+    system = BeliefSystem(scenario, cfg.rho1, cfg.rho2, jit=jit, family_nodes={
+        "truth": None, "prior": 1, "grid": opt.grid_nodes}[opt.expansion])
     t0 = time.perf_counter()
-    game = solve_game(scenario, theta=schedule[0], options=cfg.solver.game,
-                      problem=game_problem(scenario, jit=jit))
+    problem = game_problem(scenario, jit=jit)
+    game = solve_game(scenario, theta=schedule[0], options=opt, problem=problem)
     if not game.result.converged:
         raise SolverError(f"{where}: the complete-information game did not converge "
                           f"({game.result.reason})")
-    return Setup(scenario, schedule, sigma, system, game, time.perf_counter() - t0)
+    families = learner_families(scenario, opt, problem, where=f"{where}: key 'solver.game.expansion'")
+    return Setup(scenario, schedule, sigma, system, game, time.perf_counter() - t0, families)
 
 
 def demonstrate(setup: Setup, cfg: ExperimentConfig, where: str) -> ILQRResult:
     """Step 2 by iLQR (the exact LQR for LQ games); raises SolverError unless it converged."""
-    demo = solve_ilqr(setup.system.problem, setup.z0, params=setup.game.policy.flat(),
+    demo = solve_ilqr(setup.system.problem, setup.z0, params=setup.params,
                       options=cfg.solver.demonstration)
     if not demo.converged:
         raise SolverError(f"{where}: player 1's demonstration problem did not converge ({demo.reason})")
@@ -93,7 +107,7 @@ def teaching_law(setup: Setup, cfg: ExperimentConfig, demo: ILQRResult, where: s
     method = cfg.solver.demonstration_method
     if method == "ilqr":
         return demo.policy
-    problem, params = setup.system.problem, setup.game.policy.flat()
+    problem, params = setup.system.problem, setup.params
     nlp = DemonstrationNLP(problem, options=cfg.solver.nlp, **setup.system.nlp_constraints())
     plan = solve_nlp(nlp, setup.z0, params=params,
                      init=nlp.start_from("warm_primal_dual", setup.z0, params, demo))
@@ -117,7 +131,7 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentRe
     runs = {}
     for model in cfg.models:
         runs[model] = simulate(model, setup.system, setup.game.policy, setup.schedule,
-                               teaching=law, noise_sigma=setup.sigma,
+                               teaching=law, noise_sigma=setup.sigma, families=setup.families,
                                rng=np.random.default_rng(cfg.noise.seed),
                                solve_time_s=setup.game_time_s + (t_demo if model == "active" else 0.0))
     names = [p.name for p in setup.scenario.players]
@@ -127,5 +141,10 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentRe
               "game_iterations": setup.game.result.iterations,
               "demonstration_iterations": demo.iterations if demo else 0,
               "demonstration_method": cfg.solver.demonstration_method,
+              "theta_gain": cfg.solver.game.theta_gain, "theta_gain_s": setup.game.gain.time_s,
+              "expansion": cfg.solver.game.expansion,
+              "expansion_nodes": [] if setup.families is None else
+              sorted({float(th) for f in setup.families for th in f.thetas.ravel()}),
               "total_s": time.perf_counter() - t_start}
-    return ExperimentResult(cfg, setup.scenario, setup.game, demo, runs, metrics, timing)
+    return ExperimentResult(cfg, setup.scenario, setup.game, demo, runs, metrics, timing,
+                            setup.families)

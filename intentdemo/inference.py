@@ -402,8 +402,8 @@ class LearnerFit:
         slices = sc.control_slices()
         b_next, res = [], []
         for est, j, b in zip(ests, sys_.uncertain, sys_.beliefs):
-            b_next.append(est.update(b, u1, lambda th: sys_.policy(0, x, th), d))
-            res.append(u[slices[j]] - sys_.policy(j, x, est.mean(b, d)))
+            b_next.append(est.update(b, u1, lambda th, j=j: sys_.policy(0, x, th, learner=j), d))
+            res.append(u[slices[j]] - sys_.policy(j, x, est.mean(b, d), learner=j))
         b_all = ca.vertcat(*sys_.beliefs)
         self.nb = b_all.numel()
         self.step = ca.Function("learner_step", [b_all, x, u, p, raw],
@@ -610,4 +610,4 @@ def fit(config, observations, *, model: str | None = None, where: str | None = N
         obs = observations_from_run(observations, sc, "observations")
     else:
         obs = load_observations(observations, sc, model)
-    return LearnerFit(setup.system, setup.game.policy.flat(), obs, options, where).solve()
+    return LearnerFit(setup.system, setup.params, obs, options, where).solve()

@@ -5,7 +5,9 @@
 * ``complete`` — every player plays πⁱ_t(x; θ*_t) (everybody knows θ*).
 
 In ``active`` and ``passive`` each uncertain player j plays πʲ_t(x; mean(bʲ)) and updates bʲ
-from player 1's *executed* action. θ*_t may follow a piecewise-constant schedule: it enters
+from player 1's *executed* action; in ``complete`` it plays πʲ_t(x; θ*_t). πʲ is player j's
+policy family (``families``, see :mod:`.family`; default the game policy, expanded at θ*), the
+same one the demonstration problem plans against. θ*_t may follow a piecewise-constant schedule: it enters
 player 1's laws (π̄¹ through the θ* slot of z) and every player's evaluated cost, without any
 re-solve. Optional Gaussian actuation noise is added to each player's executed controls.
 
@@ -148,8 +150,9 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
              teaching: AffinePolicy | Callable[[int, np.ndarray], np.ndarray] | None = None,
              noise_sigma: np.ndarray | None = None, rng: np.random.Generator | None = None,
              x0: np.ndarray | None = None, beliefs0: list | None = None,
-             solve_time_s: float = 0.0) -> Run:
-    """Run ``model`` for T steps; ``theta_schedule`` is θ*_t for t = 0..T, shape (T+1, d)."""
+             solve_time_s: float = 0.0, families: list | None = None) -> Run:
+    """Run ``model`` for T steps; ``theta_schedule`` is θ*_t for t = 0..T, shape (T+1, d);
+    ``families``: the uncertain players' policy families (as the belief system was built)."""
     if model not in MODELS:
         raise ValueError(f"unknown interaction model '{model}' (use one of {', '.join(MODELS)})")
     if model == "active" and teaching is None:
@@ -158,7 +161,7 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
     T, n, d, N = sc.horizon, sc.n, sc.d, len(sc.players)
     slices = sc.control_slices()
     laws = [game_policy.rows(sl) for sl in slices]
-    data = game_policy.flat()
+    data = system.parameters(game_policy, families)
     rng = rng or np.random.default_rng(0)
     sigma = np.zeros(N) if noise_sigma is None else np.asarray(noise_sigma, float)
     theta_star_slot = slice(system.nz - d, system.nz)
@@ -176,12 +179,10 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
         start = time.perf_counter()
         u1 = teaching(t, z) if model == "active" else laws[0](t, np.concatenate([x, theta]))
         times[t] = time.perf_counter() - start
-        u = [u1]
-        for i in range(1, N):
-            th = means[:, system.uncertain.index(i)] if (i in system.uncertain and model != "complete") \
-                else theta
-            u.append(laws[i](t, np.concatenate([x, th])))
-        u = np.concatenate(u)
+        estimates = np.tile(theta[:, None], (1, means.shape[1])) if model == "complete" else means
+        learners = dict(zip(system.uncertain, system.learner_actions.call([x, estimates, data[t]])))
+        u = np.concatenate([u1] + [np.asarray(learners[i]).ravel() if i in learners
+                                   else laws[i](t, np.concatenate([x, theta])) for i in range(1, N)])
         for i, sl in enumerate(slices):
             if sigma[i] > 0:
                 u[sl] += sigma[i] * rng.standard_normal(sl.stop - sl.start)
