@@ -1,9 +1,9 @@
 """``intentdemo run … --animate``: a GIF of the physical motion, one panel per interaction model.
 
-Each frame calls the scenario's ``draw(ax, x, theta, estimates, p)`` (x: state components by
-name, theta: θ*_t, estimates: {uncertain player: its estimate mean}, p: the scenario's
-parameters); a scenario without ``draw`` gets a plot of its first two states. The estimate and
-θ* are written in each panel's title.
+Drawn from the run's results alone (:class:`.results.Results`), through the scenario's scene hooks (:mod:`.scene`):
+every frame draws the static scene for θ*_t, each body's path so far (a trail in the model's
+colour) and the bodies at t (``draw``). Each panel's title names the model, t, every component
+of θ*_t with its unit and the uncertain players' estimates; one legend below the panels.
 """
 
 from __future__ import annotations
@@ -11,42 +11,54 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib.pyplot as plt
+import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
 
-from .experiment import ExperimentResult
+from .plots import PlotData, model_style
+from .results import Results
 
 
-def _default_draw(ax, x, theta, estimates, p, trail):
-    names = list(x)
-    ax.plot(trail[:, 0], trail[:, 1], color="0.7")
-    ax.plot([x[names[0]]], [x[names[1]]], "o")
-    ax.set(xlabel=names[0], ylabel=names[1])
+def _estimate_text(run: PlotData, estimates: dict) -> str:
+    units = {q.unit for q in run.intents}
+    unit = f" {units.pop()}" if len(units) == 1 and "" not in units else ""
+    parts = [f"{p} {v[0]:.3g}" if v.size == 1 else f"{p} ({', '.join(f'{c:.3g}' for c in v)})"
+             for p, v in estimates.items()]
+    return f"θ̂: {'; '.join(parts)}{unit}" if parts else ""
 
 
-def animate(res: ExperimentResult, path: Path, fps: int = 10) -> Path:
-    sc = res.scenario
-    models = list(res.runs)
-    uncertain = [p.name for p in sc.players if p.uncertain]
-    fig, axes = plt.subplots(1, len(models), figsize=(4.2 * len(models), 4), squeeze=False)
+def animate(results: Results, path: Path, fps: int = 10) -> Path:
+    """Write the GIF of one run to ``path``."""
+    run = PlotData(results)
+    scene = run.scene()
+    models = list(run.models)
+    paths = {m: {b: (np.broadcast_to(X, run.theta.shape[:1]), np.broadcast_to(Y, run.theta.shape[:1]))
+                 for b, (X, Y) in scene.bodies(run.x(m)).items()} for m in models}
+    fig, axes = plt.subplots(1, len(models), figsize=(5.2 * len(models), 5.6), squeeze=False)
 
     def frame(t):
         for ax, model in zip(axes[0], models):
-            run = res.runs[model]
+            r = run.models[model]
             ax.clear()
-            x = dict(zip(sc.state_names, run.x[t]))
-            est = {name: run.means[t, k] for k, name in enumerate(uncertain)}
-            if sc.draw is not None:
-                sc.draw(ax, x, run.theta_true[t], est, sc.parameters)
-            else:
-                _default_draw(ax, x, run.theta_true[t], est, sc.parameters, run.x[:t + 1])
-            shown = ", ".join(f"{n} θ̂={v[0]:.3g}" if v.size == 1 else f"{n} θ̂={v.round(3)}"
-                              for n, v in est.items())
-            theta = run.theta_true[t]
-            ax.set_title(f"{model}, t = {t * sc.dt:.1f} s\nθ* = "
-                         f"{theta[0]:.3g}{'' if theta.size == 1 else '…'}; {shown}", fontsize=9)
+            theta = run.theta[t]
+            scene.static(ax, theta[None])
+            color, _, label = model_style(model)
+            for X, Y in paths[model].values():
+                ax.plot(X[:t + 1], Y[:t + 1], color=color, lw=2.2, alpha=0.85, label=f"path: {label}")
+            x = {q.name: float(r.x[t, k]) for k, q in enumerate(run.states)}
+            est = {p: np.asarray(e.mean)[t] for p, e in r.estimate.items()}
+            scene.draw(ax, x, theta, est)
+            ax.set_title(f"{label}, t = {t * run.dt:.1f} s\nθ*: {run.theta_text(theta)}\n"
+                         f"{_estimate_text(run, est)}", fontsize=10)
+        if not fig.legends:
+            labelled = {}
+            for ax in axes[0]:
+                labelled.update(zip(*reversed(ax.get_legend_handles_labels())))
+            fig.legend(labelled.values(), labelled.keys(), loc="lower center", fontsize=9,
+                       ncol=min(4, len(labelled)), frameon=False)
+            fig.tight_layout(rect=(0, 0.06 + 0.035 * (len(labelled) // 4), 1, 1))
         return []
 
-    anim = FuncAnimation(fig, frame, frames=sc.horizon + 1, blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=72)
+    anim = FuncAnimation(fig, frame, frames=len(run.theta), blit=False)
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=80)
     plt.close(fig)
     return path

@@ -9,6 +9,10 @@ lists the shipped scenarios.
 sweep of a config with a ``sweep:`` block (docs/sweeps.md); it exits with 1 if any point failed
 (the others still run).
 
+``intentdemo plot DIR [--format png|pdf|svg]`` re-draws the figures of a run folder (its
+results.json), a sweep folder (config.yaml and points/) or a folder of such folders (a reproduce
+report) from the saved JSON alone, solving nothing.
+
 Exit codes: 0 success, 2 invalid config or scenario (nothing solved), 1 a solver failed
 (no results.json is written; the error goes to ``error.txt`` in the output folder).
 """
@@ -106,6 +110,32 @@ def cmd_sweep(args) -> int:
     print(report.summary)
     print(f"wrote {report.table} and {out / 'points'}/ in {report.elapsed_s:.1f} s")
     return 1 if report.failed else 0
+
+
+def plot_folder(folder: Path, fmt: str = "png") -> list[Path]:
+    """Re-draw every figure saved data allows in ``folder``: a run (results.json), a sweep
+    (points/), or, for a folder of those (a reproduce report), each of its sub-folders."""
+    if (folder / "results.json").is_file():
+        from .plots import plot_run
+        from .results import load_results
+        return plot_run(load_results(folder), folder, fmt)
+    if (folder / "points").is_dir() and (folder / "config.yaml").is_file():
+        from .sweep_plots import replot_sweep
+        return replot_sweep(folder, fmt)
+    written = []
+    for sub in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
+        if (sub / "results.json").is_file() or (sub / "points").is_dir():
+            written += plot_folder(sub, fmt)
+    if not written:
+        raise ConfigError(f"{folder}: nothing to plot (no results.json, no sweep points/ with its "
+                          "config.yaml, and no sub-folder with either)")
+    return written
+
+
+def cmd_plot(args) -> int:
+    written = plot_folder(Path(args.folder), args.format)
+    print(f"wrote {len(written)} figures: " + ", ".join(str(p) for p in written))
+    return 0
 
 
 def cmd_scenarios(args) -> int:
@@ -210,6 +240,13 @@ def parser() -> argparse.ArgumentParser:
     sw.add_argument("--scheduler", help="address of a Dask distributed scheduler to run on "
                     "instead (e.g. tcp://127.0.0.1:8786; needs intentdemo[dask])")
     sw.set_defaults(func=cmd_sweep)
+    pl = sub.add_parser("plot", help="re-draw the figures of a run, sweep or reproduce folder "
+                        "from its saved JSON (no solve)")
+    pl.add_argument("folder", help="a run folder (results.json), a sweep folder (points/) or a "
+                    "folder of those")
+    pl.add_argument("--format", choices=("png", "pdf", "svg"), default="png",
+                    help="figure file format (default png)")
+    pl.set_defaults(func=cmd_plot)
     sc = sub.add_parser("scenarios", help="list the shipped scenarios (and any given by path)")
     sc.add_argument("paths", nargs="*", metavar="PATH", help="scenario .py files to describe too")
     sc.set_defaults(func=cmd_scenarios)

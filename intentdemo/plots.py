@@ -1,4 +1,18 @@
-"""PNG plots of an experiment: estimates vs θ*, the physical trajectory, per-player costs."""
+"""The figures of one run, drawn from its results alone (:class:`.results.Results`, as
+:func:`.results.load_results` reads a results.json back; no solve):
+
+* ``scene``      — the x–y scene (:mod:`.scene`) with every model's paths, markers every k steps
+  and at the θ* switches;
+* ``trajectory`` — every state component over time;
+* ``controls``   — every player's controls over time (held over each ΔT);
+* ``estimates``  — each uncertain player's estimate of every θ component against θ*_t, with a
+  ±1σ band (σ = √Σ_aa) for Gaussian beliefs;
+* ``costs``      — stage cost cⁱ_t (terminal cost at T) and cumulative cost per player.
+
+Axes carry the scenario's labels and units (``sc.state("px", unit="m")``), and every model keeps
+one colour and line style in every figure (:func:`model_style`), sweeps and animations included.
+``intentdemo run`` and ``intentdemo plot RUN_DIR`` both call :func:`plot_run`.
+"""
 
 from __future__ import annotations
 
@@ -6,78 +20,240 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
-from .experiment import ExperimentResult
+from .metrics import schedule_segments
+from .results import Results
+from .scenario import Quantity
+from .scene import Scene, scene_of
 
-COLORS = {"active": "#ff910a", "passive": "#828282", "complete": "#1f77b4"}
+MODEL_STYLE = {"active": ("#ff910a", "-", "active (Algorithm 1)"),
+               "passive": ("#828282", "--", "passive"),
+               "complete": ("#1f77b4", ":", "complete information")}
+_OTHER = ("#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+TIME = "time [s]"
 
 
-def plot_estimates(res: ExperimentResult, path: Path) -> Path:
-    """Each uncertain player's estimate mean (± std for Gaussian beliefs) against θ*_t."""
-    sc = res.scenario
-    uncertain = [p.name for p in sc.players if p.uncertain]
-    fig, axes = plt.subplots(len(uncertain), sc.d, figsize=(6 * sc.d, 3 * len(uncertain)),
-                             squeeze=False)
-    for k, name in enumerate(uncertain):
-        for a in range(sc.d):
-            ax = axes[k, a]
-            for model, run in res.runs.items():
+def model_style(model: str) -> tuple[str, str, str]:
+    """(colour, line style, legend label) of an interaction model, the same in every figure."""
+    if model in MODEL_STYLE:
+        return MODEL_STYLE[model]
+    return _OTHER[sum(map(ord, model)) % len(_OTHER)], "-.", model
+
+
+def line_kw(model: str) -> dict:
+    color, ls, label = model_style(model)
+    return {"color": color, "ls": ls, "label": label}
+
+
+class PlotData:
+    """A run's results (:class:`.results.Results`: typed runs and the file's blocks) with the
+    units and labels of its symbols (``scenario.symbols``; the names for files without them)."""
+
+    def __init__(self, results: Results):
+        sc = results.scenario
+        self.results, self.name, self.dt = results, sc["name"], sc["dt"]
+        self.players, self.uncertain = sc["players"], sc["uncertain_players"]
+        sym = sc.get("symbols") or {}
+        self.states = [Quantity.from_dict(q) for q in sym.get("state", [])] or \
+            [Quantity(n) for n in sc["state_names"]]
+        self.intents = [Quantity.from_dict(q) for q in sym.get("intent", [])] or \
+            [Quantity(n) for n in sc["theta_names"]]
+        self.controls = {p: [Quantity.from_dict(q) for q in sym.get("controls", {}).get(p, [])]
+                         or [Quantity(n) for n in sc["controls"][p]] for p in self.players}
+        self.models = results.runs
+
+    def scene(self) -> Scene:
+        sc = self.results.scenario
+        return scene_of(sc["source"] or sc["name"], self.states, sc["parameters"])
+
+    def x(self, model: str) -> dict[str, np.ndarray]:
+        """The model's state paths by name."""
+        X = np.asarray(self.models[model].x)
+        return {q.name: X[:, k] for k, q in enumerate(self.states)}
+
+    @property
+    def t(self) -> np.ndarray:
+        return next(iter(self.models.values())).t
+
+    @property
+    def theta(self) -> np.ndarray:
+        """θ*_t, (T+1, d) (the same in every model)."""
+        return np.asarray(next(iter(self.models.values())).theta_true)
+
+    def theta_text(self, theta: np.ndarray) -> str:
+        """θ* in words with units, every component: 'landing target = 25 m'."""
+        return ", ".join(f"{q.text} = {v:.3g}{' ' + q.unit if q.unit else ''}"
+                         for q, v in zip(self.intents, np.atleast_1d(theta)))
+
+    def schedule_text(self) -> str:
+        """The θ* schedule in words: one value, or each value with the step it starts at."""
+        segs = schedule_segments(self.theta)
+        if len(segs) == 1:
+            return f"θ*: {self.theta_text(self.theta[0])}"
+        return "θ*: " + "; ".join(f"{self.theta_text(self.theta[a])} from t = {a * self.dt:.3g} s"
+                                  for a, _ in segs)
+
+
+def _legend(ax, **kw):
+    handles, labels = ax.get_legend_handles_labels()
+    unique = dict(zip(labels, handles))
+    if unique:
+        ax.legend(unique.values(), unique.keys(), fontsize=8, **kw)
+
+
+def _grid(rows: int, cols: int, w: float, h: float):
+    fig, axes = plt.subplots(rows, cols, figsize=(w * cols, h * rows), squeeze=False)
+    return fig, axes
+
+
+def _hide_unused(axes, used: int) -> None:
+    for ax in list(axes.flat)[used:]:
+        ax.remove()
+
+
+# -- the figures -------------------------------------------------------------------------------
+def figure_scene(run: PlotData, markers: int = 10) -> Figure:
+    """The x–y scene: the static scene, every model's paths of every body, a dot every k steps
+    (k chosen for about ``markers`` dots per path), a star at every θ* switch, a square at t = 0."""
+    scene = run.scene()
+    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    scene.static(ax, np.unique(run.theta, axis=0))
+    T = len(run.theta) - 1
+    k = max(1, T // markers)
+    switches = [a for a, _ in schedule_segments(run.theta)][1:]
+    for model in run.models:
+        color, ls, _ = model_style(model)
+        for body, (X, Y) in scene.bodies(run.x(model)).items():
+            X, Y = np.broadcast_to(X, (T + 1,)), np.broadcast_to(Y, (T + 1,))
+            ax.plot(X, Y, color=color, ls=ls, lw=1.8)
+            ax.plot(X[::k], Y[::k], "o", color=color, ms=3.5)
+            ax.plot(X[:1], Y[:1], "s", color=color, ms=6)
+            for s in switches:
+                ax.plot(X[s], Y[s], "*", color=color, mec="k", ms=14, zorder=5)
+            if body and model == next(iter(run.models)):
+                ax.annotate(body, (X[0], Y[0]), textcoords="offset points", xytext=(6, -12),
+                            fontsize=8)
+    handles = [Line2D([], [], color=model_style(m)[0], ls=model_style(m)[1], lw=1.8,
+                      label=model_style(m)[2]) for m in run.models]
+    handles += [Line2D([], [], ls="", marker="s", color="0.3", label="start (t = 0)"),
+                Line2D([], [], ls="", marker="o", ms=3.5, color="0.3",
+                       label=f"every {k} steps ({k * run.dt:.3g} s)")]
+    handles += [Line2D([], [], ls="", marker="*", ms=12, color="0.5", mec="k",
+                       label="θ* switch at t = " + ", ".join(f"{s * run.dt:.3g} s" for s in switches))
+                ] if switches else []
+    scene_handles, scene_labels = ax.get_legend_handles_labels()
+    ax.legend(handles + scene_handles, [h.get_label() for h in handles] + scene_labels,
+              fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
+    ax.set_title(f"{run.name}: paths in the plane\n{run.schedule_text()}", fontsize=10)
+    return fig
+
+
+def figure_trajectory(run: PlotData) -> Figure:
+    """Every state component over time, one panel each, one line per model."""
+    n = len(run.states)
+    cols = min(4, n)
+    fig, axes = _grid(-(-n // cols), cols, 3.8, 2.8)
+    for k, q in enumerate(run.states):
+        ax = axes.flat[k]
+        for model, r in run.models.items():
+            ax.plot(r.t, np.asarray(r.x)[:, k], **line_kw(model))
+        ax.set(title=q.text, xlabel=TIME, ylabel=q.axis_label)
+    _hide_unused(axes, n)
+    _legend(axes.flat[0])
+    fig.suptitle(f"{run.name}: states over time ({run.schedule_text()})", fontsize=10)
+    return fig
+
+
+def figure_controls(run: PlotData) -> Figure:
+    """Every player's controls over time (a control is held over its ΔT: a step plot)."""
+    cols = max(len(c) for c in run.controls.values())
+    fig, axes = _grid(len(run.players), cols, 4.6, 2.6)
+    for i, player in enumerate(run.players):
+        for k, q in enumerate(run.controls[player]):
+            ax = axes[i, k]
+            for model, r in run.models.items():
+                u = np.asarray(r.u[player])[:, k]
+                ax.step(r.t, np.append(u, u[-1]), where="post", **line_kw(model))
+            ax.set(title=f"{player}: {q.text}", xlabel=TIME, ylabel=q.axis_label)
+        for ax in axes[i, len(run.controls[player]):]:
+            ax.remove()
+    _legend(axes[0, 0])
+    fig.suptitle(f"{run.name}: controls over time", fontsize=10)
+    return fig
+
+
+def figure_estimates(run: PlotData) -> Figure | None:
+    """Each uncertain player's estimate of every θ component (mean ± 1σ for Gaussian beliefs,
+    σ = √Σ_aa) against θ*_t; the complete model's estimate is θ* itself and is not drawn."""
+    if not run.uncertain:
+        return None
+    d = len(run.intents)
+    fig, axes = _grid(len(run.uncertain), d, 6.0, 3.0)
+    for j, player in enumerate(run.uncertain):
+        gaussian = any(r.estimate[player].cov is not None for r in run.models.values())
+        for a, q in enumerate(run.intents):
+            ax = axes[j, a]
+            for model, r in run.models.items():
                 if model == "complete":
                     continue
-                mean = run.means[:, k, a]
-                ax.plot(run.t, mean, color=COLORS[model], label=f"{model}")
-                if run.covs is not None:
-                    std = np.sqrt(np.maximum(run.covs[:, k, a, a], 0))
-                    ax.fill_between(run.t, mean - std, mean + std, color=COLORS[model], alpha=0.25)
-            run = next(iter(res.runs.values()))
-            ax.plot(run.t, run.theta_true[:, a], "k--", label="θ*")
-            ax.set_title(f"{name}: estimate of {sc.theta_names[a]}")
-            ax.set_xlabel("time [s]")
-            ax.legend()
-    return _save(fig, path)
+                est = r.estimate[player]
+                mean = np.asarray(est.mean)[:, a]
+                ax.plot(r.t, mean, **line_kw(model))
+                if est.cov is not None:
+                    std = np.sqrt(np.maximum(est.cov[:, a, a], 0.0))
+                    ax.fill_between(r.t, mean - std, mean + std, color=model_style(model)[0],
+                                    alpha=0.2, lw=0, label=f"{model_style(model)[2]} ±1σ")
+            ax.plot(run.t, run.theta[:, a], color="k", lw=1.2,
+                    label="θ* (true intent)")
+            kind = "belief mean ± 1σ" if gaussian else "point estimate"
+            ax.set(title=f"{player}'s estimate of the {q.text} ({kind})", xlabel=TIME,
+                   ylabel=q.axis_label)
+            _legend(ax)
+    return fig
 
 
-def plot_trajectory(res: ExperimentResult, path: Path) -> Path:
-    """Every physical state component over time, one line per model."""
-    sc = res.scenario
-    cols = min(4, sc.n)
-    rows = int(np.ceil(sc.n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.5 * cols, 2.6 * rows), squeeze=False)
-    for k, name in enumerate(sc.state_names):
-        ax = axes.flat[k]
-        for model, run in res.runs.items():
-            ax.plot(run.t, run.x[:, k], color=COLORS[model], label=model)
-        ax.set_title(name)
-        ax.set_xlabel("time [s]")
-    for ax in list(axes.flat)[sc.n:]:
-        ax.axis("off")
-    axes.flat[0].legend()
-    return _save(fig, path)
+def figure_costs(run: PlotData) -> Figure:
+    """Per player: the stage cost cⁱ(x_t, u_t; θ*_t) over time with the terminal cost at T as a
+    dot, and the cumulative cost Σ_{s≤t} cⁱ_s (its last value is the total)."""
+    fig, axes = _grid(2, len(run.players), 4.8, 2.9)
+    for i, player in enumerate(run.players):
+        for model, r in run.models.items():
+            c, t = np.asarray(r.stage_cost[player]), r.t
+            kw = line_kw(model)
+            axes[0, i].plot(t[:-1], c[:-1], **kw)
+            axes[0, i].plot(t[-1:], c[-1:], "o", color=kw["color"])
+            axes[1, i].plot(t, np.cumsum(c), **(kw | {"label": f"{kw['label']}: total "
+                                                      f"{c.sum():.5g}"}))
+        axes[0, i].set(title=f"{player}: stage cost (dot: terminal cost at T)", xlabel=TIME,
+                       ylabel="stage cost cⁱ_t")
+        axes[1, i].set(title=f"{player}: cumulative cost", xlabel=TIME,
+                       ylabel="cumulative cost Σ cⁱ")
+        _legend(axes[0, i])
+        _legend(axes[1, i])
+    return fig
 
 
-def plot_costs(res: ExperimentResult, path: Path) -> Path:
-    """Stage cost over time (terminal cost at T) for each player and model."""
-    sc = res.scenario
-    fig, axes = plt.subplots(1, len(sc.players), figsize=(5 * len(sc.players), 3), squeeze=False)
-    for i, p in enumerate(sc.players):
-        ax = axes[0, i]
-        for model, run in res.runs.items():
-            ax.plot(run.t[:-1], run.stage_cost[:-1, i], color=COLORS[model],
-                    label=f"{model} (total {run.total_cost[i]:.4g})")
-        ax.set_title(f"{p.name}: stage cost")
-        ax.set_xlabel("time [s]")
-        ax.set_yscale("symlog", linthresh=1e-3)
-        ax.legend(fontsize=8)
-    return _save(fig, path)
+RUN_FIGURES = {"scene": figure_scene, "trajectory": figure_trajectory, "controls": figure_controls,
+               "estimates": figure_estimates, "costs": figure_costs}
 
 
-def plot_experiment(res: ExperimentResult, out: Path) -> list[Path]:
-    return [plot_estimates(res, out / "estimates.png"), plot_trajectory(res, out / "trajectory.png"),
-            plot_costs(res, out / "costs.png")]
+def run_figures(results: Results) -> dict[str, Figure]:
+    """Every figure of one run; a figure with nothing to show is left out."""
+    run = PlotData(results)
+    figures = {name: make(run) for name, make in RUN_FIGURES.items()}
+    return {name: fig for name, fig in figures.items() if fig is not None}
 
 
-def _save(fig, path: Path) -> Path:
+def plot_run(results: Results, out: Path, fmt: str = "png") -> list[Path]:
+    """Write every figure of one run into ``out`` as ``<name>.<fmt>``."""
+    return [save(fig, Path(out) / f"{name}.{fmt}") for name, fig in run_figures(results).items()]
+
+
+def save(fig: Figure, path: Path) -> Path:
+    """Write ``fig`` (format from the suffix) and close it."""
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return path

@@ -29,7 +29,7 @@ def to_dict(res: ExperimentResult) -> dict:
                      "state_names": list(sc.state_names), "theta_names": list(sc.theta_names),
                      "players": names, "uncertain_players": uncertain,
                      "controls": {p.name: list(p.control_names) for p in sc.players},
-                     "dt": sc.dt, "horizon": sc.horizon, "parameters": sc.parameters},
+                     "symbols": sc.symbols(), "dt": sc.dt, "horizon": sc.horizon, "parameters": sc.parameters},
         "config": json_safe(res.config.to_dict()),
         "provenance": provenance(res.config.to_dict()),
         "models": {m: r.to_dict() for m, r in res.runs.items()},
@@ -107,13 +107,15 @@ def save(res: ExperimentResult, out: str | Path, *, animate: bool = False) -> Pa
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_config(res.config, out)
-    write_json(to_dict(res), out / "results.json")
+    data = to_dict(res)
+    write_json(data, out / "results.json")
+    results = Results(res.runs, data)       # what load_results(out) gives: the figures need no more
     if res.config.plots:
-        from .plots import plot_experiment
-        plot_experiment(res, out)
+        from .plots import plot_run
+        plot_run(results, out)
     if animate:
         from .animate import animate as write_animation
-        write_animation(res, out / "animation.gif")
+        write_animation(results, out / "animation.gif")
     return out
 
 

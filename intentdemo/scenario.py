@@ -10,13 +10,14 @@ player evaluates it at its own estimate, a certain player at θ*.
 A scenario file shipped in ``intentdemo.scenarios`` (the repository's ``scenarios/``; selected by
 name) or anywhere (selected by path) defines ``PARAMETERS`` (the
 default numbers, each overridable from a config), ``build(p) -> Scenario`` and optionally
-``draw(ax, x, theta, estimates, p)``, which draws the scene of one animation frame::
+the x–y scene hooks ``scene``, ``bodies`` and ``draw`` (:mod:`intentdemo.scene`). Every symbol
+may carry a unit and a display label, which every figure and results.json use::
 
     sc = ScenarioBuilder("my_game", dt=0.1, horizon=40)
-    px, vx = sc.state("px vx")
-    goal, = sc.intent("goal")
-    a1, = sc.player("leader", "a")
-    a2, = sc.player("follower", "a", estimator=GradientMLE(step=0.1, initial=[0.0]))
+    px, vx = sc.state("px vx", unit=["m", "m/s"], label=["position", "velocity"])
+    goal, = sc.intent("goal", unit="m", label="goal position")
+    a1, = sc.player("leader", "a", unit="m/s²")
+    a2, = sc.player("follower", "a", unit="m/s²", estimator=GradientMLE(step=0.1, initial=[0.0]))
     sc.continuous_dynamics([vx, a1 + a2], method="rk4")
     sc.cost("leader", stage=(px - goal) ** 2 + a1 ** 2)
     ...
@@ -29,7 +30,7 @@ import importlib.util
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import casadi as ca
 import numpy as np
@@ -38,6 +39,32 @@ from .catalog import shipped_scenarios
 from .discretize import discretize
 from .errors import ScenarioError
 from .estimators import Estimator, finite_vector
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """How a declared symbol is shown: its name, its unit ('' when dimensionless or unstated)
+    and its display label (the name when none was given)."""
+
+    name: str
+    unit: str = ""
+    label: str = ""
+
+    @property
+    def text(self) -> str:
+        return self.label or self.name
+
+    @property
+    def axis_label(self) -> str:
+        """'label [unit]', or the label alone without a unit."""
+        return f"{self.text} [{self.unit}]" if self.unit else self.text
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "unit": self.unit, "label": self.text}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Quantity":
+        return cls(d["name"], d.get("unit", ""), d.get("label", ""))
 
 
 @dataclass(frozen=True)
@@ -50,6 +77,11 @@ class Player:
     stage_cost: ca.SX
     terminal_cost: ca.SX
     estimator: Estimator | None = None
+    controls: tuple[Quantity, ...] = ()   # units and labels of the controls (default: names)
+
+    def __post_init__(self):
+        if not self.controls:
+            object.__setattr__(self, "controls", tuple(Quantity(n) for n in self.control_names))
 
     @property
     def uncertain(self) -> bool:
@@ -92,7 +124,12 @@ class Scenario:
     control_bounds: dict[str, Bounds] = field(default_factory=dict)
     path_constraints: list[tuple[str, ca.SX, float, float]] = field(default_factory=list)
     source: str = ""
-    draw: Callable | None = None  # draw(ax, x, theta, estimates, parameters): one animation frame
+    states: tuple[Quantity, ...] = ()     # units and labels of x (default: the names)
+    intents: tuple[Quantity, ...] = ()    # units and labels of θ (default: the names)
+
+    def __post_init__(self):
+        self.states = self.states or tuple(Quantity(n) for n in self.state_names)
+        self.intents = self.intents or tuple(Quantity(n) for n in self.theta_names)
 
     @property
     def n(self) -> int:
@@ -124,6 +161,12 @@ class Scenario:
         raise ScenarioError(f"scenario '{self.name}' has no player '{name}' "
                             f"(players: {', '.join(p.name for p in self.players)})")
 
+    def symbols(self) -> dict:
+        """Units and labels of every symbol, as results.json records them."""
+        return {"state": [q.to_dict() for q in self.states],
+                "intent": [q.to_dict() for q in self.intents],
+                "controls": {p.name: [q.to_dict() for q in p.controls] for p in self.players}}
+
     def dynamics_function(self) -> ca.Function:
         """f(x, u) -> x⁺ as a CasADi Function."""
         return ca.Function("f", [self.x, self.u], [self.x_next], ["x", "u"], ["x_next"])
@@ -143,6 +186,26 @@ def _names(names: str | Sequence[str]) -> list[str]:
     return out
 
 
+def _quantities(names: list[str], unit, label, where: str) -> list[Quantity]:
+    """One Quantity per name: ``unit`` is one string for all names or one per name; ``label``
+    one per name (a string only for a single name)."""
+    def per_name(value, what, shared):
+        if value is None:
+            return [""] * len(names)
+        if isinstance(value, str):
+            if shared or len(names) == 1:
+                return [value] * len(names)
+            raise ScenarioError(f"{where}: one {what} string for {len(names)} names {names}: "
+                                f"give a list of {len(names)}")
+        value = list(value)
+        if len(value) != len(names) or not all(isinstance(v, str) for v in value):
+            raise ScenarioError(f"{where}: {what} must be a string or a list of {len(names)} "
+                                f"strings (one per name {names}), got {value!r}")
+        return value
+    return [Quantity(n, u, lab) for n, u, lab in
+            zip(names, per_name(unit, "unit", True), per_name(label, "label", False))]
+
+
 class ScenarioBuilder:
     """Declare a scenario step by step; ``build`` validates it and returns a Scenario."""
 
@@ -154,40 +217,54 @@ class ScenarioBuilder:
         self.name, self.dt, self.horizon, self.description = name, float(dt), int(horizon), description
         self._x: list[ca.SX] = []
         self._x_names: list[str] = []
+        self._states: list[Quantity] = []
         self._theta: list[ca.SX] = []
         self._theta_names: list[str] = []
+        self._intents: list[Quantity] = []
         self._players: list[dict] = []
         self._x_next: ca.SX | None = None
         self._bounds: dict[str, Bounds] = {}
         self._constraints: list[tuple[str, ca.SX, float, float]] = []
 
     # -- symbols -------------------------------------------------------------------------------
-    def state(self, names: str | Sequence[str]) -> list[ca.SX]:
-        """Declare physical state components; returns one SX symbol per name."""
-        syms = [ca.SX.sym(n) for n in _names(names)]
+    def state(self, names: str | Sequence[str], *, unit: str | Sequence[str] | None = None,
+              label: str | Sequence[str] | None = None) -> list[ca.SX]:
+        """Declare physical state components; returns one SX symbol per name. ``unit``: one
+        unit for all names or one per name; ``label``: a display label per name."""
+        names = _names(names)
+        self._states += _quantities(names, unit, label, f"scenario '{self.name}', state {names}")
+        syms = [ca.SX.sym(n) for n in names]
         self._x += syms
-        self._x_names += _names(names)
+        self._x_names += names
         return syms
 
-    def intent(self, names: str | Sequence[str]) -> list[ca.SX]:
-        """Declare the intent θ (player 1's private cost parameter)."""
-        syms = [ca.SX.sym(n) for n in _names(names)]
+    def intent(self, names: str | Sequence[str], *, unit: str | Sequence[str] | None = None,
+               label: str | Sequence[str] | None = None) -> list[ca.SX]:
+        """Declare the intent θ (player 1's private cost parameter), with units and labels as
+        :meth:`state`."""
+        names = _names(names)
+        self._intents += _quantities(names, unit, label, f"scenario '{self.name}', intent {names}")
+        syms = [ca.SX.sym(n) for n in names]
         self._theta += syms
-        self._theta_names += _names(names)
+        self._theta_names += names
         return syms
 
     def player(self, name: str, controls: str | Sequence[str], *,
-               estimator: Estimator | None = None) -> list[ca.SX]:
-        """Declare a player and its controls. The first player is the certain player 1."""
+               estimator: Estimator | None = None, unit: str | Sequence[str] | None = None,
+               label: str | Sequence[str] | None = None) -> list[ca.SX]:
+        """Declare a player and its controls (units and labels as :meth:`state`). The first
+        player is the certain player 1."""
         if any(p["name"] == name for p in self._players):
             raise ScenarioError(f"scenario '{self.name}': player '{name}' declared twice")
         if not self._players and estimator is not None:
             raise ScenarioError(f"scenario '{self.name}': the first player ('{name}') is the certain "
                                 "player 1 and cannot have an estimator")
         names = _names(controls)
+        quantities = _quantities(names, unit, label, f"scenario '{self.name}', player '{name}'")
         syms = [ca.SX.sym(f"{name}_{c}") for c in names]
         self._players.append(dict(name=name, control_names=tuple(names), u=ca.vertcat(*syms),
-                                  estimator=estimator, stage=None, terminal=None))
+                                  estimator=estimator, stage=None, terminal=None,
+                                  controls=tuple(quantities)))
         return syms
 
     # -- dynamics and costs ----------------------------------------------------------------------
@@ -248,11 +325,12 @@ class ScenarioBuilder:
         x0 = finite_vector(x0, len(self._x), f"{where}: x0")
         theta = finite_vector(theta, len(self._theta), f"{where}: theta")
         players = [Player(p["name"], p["control_names"], p["u"], p["stage"], p["terminal"],
-                          p["estimator"]) for p in self._players]
+                          p["estimator"], p["controls"]) for p in self._players]
         return Scenario(self.name, self.description, ca.vertcat(*self._x), tuple(self._x_names),
                         ca.vertcat(*self._theta), tuple(self._theta_names), players, self._x_next,
                         self.dt, self.horizon, x0, theta, dict(parameters or {}), dict(self._bounds),
-                        list(self._constraints))
+                        list(self._constraints), states=tuple(self._states),
+                        intents=tuple(self._intents))
 
     # -- helpers -----------------------------------------------------------------------------------
     def _u(self) -> ca.SX:
@@ -339,7 +417,6 @@ def load_scenario(name_or_path: str, overrides: dict | None = None, *,
     scenario = module.build(params)
     scenario.parameters = params
     scenario.source = str(name_or_path)
-    scenario.draw = getattr(module, "draw", None)
     if not scenario.description:
         scenario.description = (module.__doc__ or "").strip().split("\n")[0]
     return scenario

@@ -422,11 +422,14 @@ def group_key(sweep: SweepConfig) -> str | None:
 
 
 def _mean_std(values) -> str:
+    """Mean ± std of the defined values; "(k of n)" when only k of the n values are defined."""
+    values = list(values)
     v = np.array([x for x in values if x is not None and not (isinstance(x, float) and math.isnan(x))],
                  float)
+    of = f" ({v.size} of {len(values)})" if v.size < len(values) else ""
     if v.size == 0:
-        return "-"
-    return f"{v.mean():.4g}±{v.std():.2g}" if v.size > 1 else f"{v[0]:.4g}"
+        return "-" + of
+    return (f"{v.mean():.4g}±{v.std():.2g}" if v.size > 1 else f"{v[0]:.4g}") + of
 
 
 def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int) -> str:
@@ -445,7 +448,8 @@ def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int
         table.append([str(g), model, str(len(rs))] + [_mean_std(r.get(c) for r in rs) for c in metric_cols])
     widths = [max(len(row[k]) for row in table) for k in range(len(head))]
     lines = [f"sweep: {n_points} points ({computed} computed now, {n_points - computed} resumed, "
-             f"{len(failed)} failed); mean±std over the points of each group"]
+             f"{len(failed)} failed); mean±std over the n points of each group, "
+             "\"(k of n)\" where only k of them have a value (e.g. θ* never reached)"]
     lines += ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in table]
     for r in failed:
         lines.append(f"point {r['point']} failed: {r['error']}")

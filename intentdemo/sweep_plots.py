@@ -1,24 +1,84 @@
-"""Aggregate plots of a sweep, grouped by the first grid key (mean ± std over the other keys).
+"""Aggregate figures of a sweep, grouped by the first grid key (mean ± std over the other keys).
 
-* ``sweep_estimate_error.png`` — |θ̂_t − θ*_t| against t for every value of the group key,
-  active (solid) and passive (dashed), one panel per uncertain player;
-* ``sweep_metrics.png`` — regret (or total cost, without a complete run) of every player,
-  steps to reach θ* and path deviation from passive, against the group key, per model.
+* ``sweep_estimate_error`` — ‖θ̂_t − θ*_t‖ against t for every value of the group key, one line
+  style per model, one panel per uncertain player;
+* ``sweep_metrics`` — regret (or total cost, without a complete run) of every player, steps to
+  reach θ* and path deviation from passive, against the group key, one colour per model.
+
+Titles and axes are in words with units (from the points' recorded symbols). Where a metric is
+undefined for some points of a group (θ* never reached), the point is annotated "k/n" (k of the
+n points have a value, the mean is over those k), and a group where none has one is drawn as an
+open marker on the x axis labelled "0/n", so a curve never silently ends.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
 from .config import SweepConfig
-from .plots import COLORS
-from .sweep import _cell, columns, group_key
+from .plots import model_style, save
+from .scenario import Quantity
+from .sweep import RATIO, _cell, collect, columns, group_key, plan
 
-STYLE = {"active": "-", "passive": "--", "complete": ":"}
+
+def _symbols(out: Path) -> dict:
+    """The recorded units and labels (scenario.symbols) of the first successful point."""
+    for path in sorted((Path(out) / "points").glob("*.json")):
+        if not path.name.endswith(".error.json"):
+            return json.loads(path.read_text())["scenario"].get("symbols") or {}
+    return {}
+
+
+def _unit(quantities: list[Quantity]) -> str:
+    """The common unit of ``quantities`` ('' when none or mixed)."""
+    units = {q.unit for q in quantities}
+    return units.pop() if len(units) == 1 else ""
+
+
+def key_label(key: str | None, symbols: dict) -> str:
+    """A swept dotted key in words, with its unit where the scenario declares one."""
+    if not key:
+        return ""
+    if key == RATIO:
+        return "weight ratio ρ2/ρ1"
+    if key in ("rho1", "rho2"):
+        return {"rho1": "ρ1 (weight of the task cost)", "rho2": "ρ2 (weight of the teaching term)"}[key]
+    if key == "parameters.theta":
+        intents = [Quantity.from_dict(q) for q in symbols.get("intent", [])]
+        if len(intents) == 1:
+            return f"θ*: {intents[0].axis_label}"
+        return "θ*" + (f" [{_unit(intents)}]" if _unit(intents) else "")
+    if key.startswith("parameters."):
+        return f"scenario parameter '{key.removeprefix('parameters.')}'"
+    if key.startswith("noise.sigma."):
+        return f"actuation noise σ of {key.removeprefix('noise.sigma.')}"
+    return key.replace(".", " ").replace("_", " ")
+
+
+def metric_label(col: str, symbols: dict, path_states: list[str]) -> tuple[str, str]:
+    """(title, y-axis label) of a sweep.csv metric column."""
+    kind, _, rest = col.partition(".")
+    player, _, switch = rest.partition("@t")
+    after = f" after the θ* switch at step {switch}" if switch else ""
+    if kind == "regret":
+        return f"regret of {player} (total cost − complete information)", "regret"
+    if kind == "cost":
+        return f"total cost of {player}", "total cost"
+    if kind == "steps_to_reach":
+        return f"steps until {player}'s estimate reaches θ*{after}", "steps"
+    if col == "path_deviation":
+        states = [Quantity.from_dict(q) for q in symbols.get("state", [])]
+        chosen = [q for q in states if q.name in path_states] or states
+        unit = _unit(chosen)
+        return ("largest distance of the path from passive",
+                "path deviation" + (f" [{unit}]" if unit else ""))
+    return col, col
 
 
 def _group_values(values: list) -> tuple[list, dict, bool]:
@@ -29,36 +89,54 @@ def _group_values(values: list) -> tuple[list, dict, bool]:
     return distinct, {v: (float(v) if numeric else float(k)) for k, v in enumerate(distinct)}, numeric
 
 
-def plot_estimate_error(series, sweep: SweepConfig, path: Path) -> Path | None:
+def figure_estimate_error(series, sweep: SweepConfig, symbols: dict):
     key = group_key(sweep)
     players = list(dict.fromkeys(s[2] for s in series))
     if not players:
         return None
     groups = list(dict.fromkeys(_cell(s[0].get(key)) if key else "" for s in series))
     cmap = plt.get_cmap("viridis", max(2, len(groups)))
-    fig, axes = plt.subplots(1, len(players), figsize=(6 * len(players), 3.6), squeeze=False)
+    intents = [Quantity.from_dict(q) for q in symbols.get("intent", [])]
+    unit = _unit(intents)
+    fig, axes = plt.subplots(1, len(players), figsize=(6.5 * len(players), 4.0), squeeze=False)
     for a, player in enumerate(players):
         ax = axes[0, a]
+        models = list(dict.fromkeys(s[1] for s in series))
+        counts = set()
         for g_idx, g in enumerate(groups):
-            for model in ("active", "passive"):
+            for model in models:
                 errs = [s[4] for s in series if s[1] == model and s[2] == player
                         and (_cell(s[0].get(key)) if key else "") == g]
                 if not errs:
                     continue
+                counts.add(len(errs))
                 t = next(s[3] for s in series if s[1] == model and s[2] == player)
                 E = np.vstack(errs)
                 mean, std = E.mean(axis=0), E.std(axis=0)
-                label = f"{model}" + (f", {key}={g}" if key else "")
-                ax.plot(t, mean, STYLE[model], color=cmap(g_idx), label=label)
+                ax.plot(t, mean, ls=model_style(model)[1], color=cmap(g_idx))
                 if len(errs) > 1:
-                    ax.fill_between(t, mean - std, mean + std, color=cmap(g_idx), alpha=0.15)
-        ax.set_title(f"{player}: estimate error |θ̂ − θ*| (mean ± std)")
-        ax.set_xlabel("time [s]")
-        ax.legend(fontsize=7, ncol=2)
-    return _save(fig, path)
+                    ax.fill_between(t, mean - std, mean + std, color=cmap(g_idx), alpha=0.12, lw=0)
+        handles = [Line2D([], [], color="0.3", ls=model_style(m)[1], label=model_style(m)[2])
+                   for m in models]
+        if key:
+            handles += [Line2D([], [], color=cmap(k), lw=3, label=f"{key_label(key, symbols)} = {g}")
+                        for k, g in enumerate(groups)]
+        ax.legend(handles=handles, fontsize=7, ncol=2)
+        n = "/".join(str(c) for c in sorted(counts))
+        ax.set(title=f"{player}'s estimate error (mean ± std over {n} points per line)",
+               xlabel="time [s]", ylabel="‖θ̂ − θ*‖" + (f" [{unit}]" if unit else ""))
+    return fig
 
 
-def plot_metrics(rows: list[dict], sweep: SweepConfig, path: Path) -> Path | None:
+def _mark_none(ax, x, text: str, color) -> None:
+    """An open marker at the top of the panel: no point of the group has the metric."""
+    ax.plot([x], [0.97], marker="o", mfc="none", mec=color, mew=1.5, ms=10, ls="",
+            transform=ax.get_xaxis_transform(), clip_on=False)
+    ax.annotate(text, (x, 0.97), xycoords=ax.get_xaxis_transform(), xytext=(0, -16),
+                textcoords="offset points", ha="center", fontsize=8, color=color, weight="bold")
+
+
+def figure_metrics(rows: list[dict], sweep: SweepConfig, symbols: dict):
     key = group_key(sweep)
     ok = [r for r in rows if r["status"] == "ok"]
     if not ok:
@@ -70,27 +148,38 @@ def plot_metrics(rows: list[dict], sweep: SweepConfig, path: Path) -> Path | Non
         (["path_deviation"] if "path_deviation" in cols else [])
     distinct, xpos, numeric = _group_values([r.get(key, "") if key else "" for r in ok])
     log = numeric and len(distinct) > 2 and min(distinct) > 0 and max(distinct) / min(distinct) > 10
-    ncols = min(4, len(panels))
+    ncols = min(3, len(panels))
     nrows = -(-len(panels) // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.4 * nrows), squeeze=False)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(5.0 * ncols, 3.8 * nrows), squeeze=False)
     for ax in axes.flat[len(panels):]:
-        ax.axis("off")
+        ax.remove()
+    incomplete = False
     for ax, col in zip(axes.flat, panels):
+        reach = col.startswith("steps_to_reach.")
         for model in dict.fromkeys(r["model"] for r in ok):
+            color, ls, label = model_style(model)
             xs, means, stds = [], [], []
             for g in distinct:
-                v = np.array([r[col] for r in ok if r["model"] == model and (r.get(key, "") if key else "") == g
-                              and r.get(col) is not None], float)
+                group = [r for r in ok if r["model"] == model and (r.get(key, "") if key else "") == g]
+                v = np.array([r[col] for r in group if r.get(col) is not None], float)
+                if v.size < len(group):
+                    incomplete = True
+                    text = f"{v.size}/{len(group)}" + (" reached" if reach else "")
+                    if v.size:
+                        ax.annotate(text, (xpos[g], v.mean()), xytext=(5, 5), weight="bold",
+                                    textcoords="offset points", fontsize=8, color=color)
+                    else:
+                        _mark_none(ax, xpos[g], text, color)
                 if v.size:
                     xs.append(xpos[g]), means.append(v.mean()), stds.append(v.std())
             if not xs:
                 continue
             xs, means, stds = map(np.asarray, (xs, means, stds))
-            ax.errorbar(xs, means, yerr=stds, fmt="o" + STYLE.get(model, "-"), capsize=3,
-                        color=COLORS.get(model), label=model)
-            ax.fill_between(xs, means - stds, means + stds, color=COLORS.get(model), alpha=0.2)
-        ax.set_title(col, fontsize=9)
-        ax.set_xlabel(key or "")
+            ax.errorbar(xs, means, yerr=stds, fmt="o", ls=ls, capsize=3, color=color, label=label)
+            ax.fill_between(xs, means - stds, means + stds, color=color, alpha=0.15, lw=0)
+        title, ylabel = metric_label(col, symbols, sweep.path_states)
+        ax.set_title(title, fontsize=9)
+        ax.set(xlabel=key_label(key, symbols), ylabel=ylabel)
         if log:
             ax.set_xscale("log")
             ax.xaxis.set_minor_formatter(NullFormatter())
@@ -98,17 +187,30 @@ def plot_metrics(rows: list[dict], sweep: SweepConfig, path: Path) -> Path | Non
             ax.set_xticks([xpos[g] for g in distinct], [str(g) for g in distinct],
                           rotation=0 if numeric else 30)
         ax.legend(fontsize=7)
-    return _save(fig, path)
+    n = {len([r for r in ok if r["model"] == m and (r.get(key, "") if key else "") == g])
+         for m in dict.fromkeys(r["model"] for r in ok) for g in distinct}
+    fig.suptitle("mean ± std over " + "/".join(map(str, sorted(n))) + " points per group"
+                 + ("; k/n reached: only k of the n points reached θ*, the mean is over those k; "
+                    "open circle at the top: none reached" if incomplete else ""), fontsize=9)
+    return fig
 
 
-def plot_sweep(rows: list[dict], series, sweep: SweepConfig, out: Path) -> list[Path]:
-    paths = [plot_estimate_error(series, sweep, out / "sweep_estimate_error.png"),
-             plot_metrics(rows, sweep, out / "sweep_metrics.png")]
-    return [p for p in paths if p is not None]
+def sweep_figures(rows: list[dict], series, sweep: SweepConfig, symbols: dict) -> dict:
+    figures = {"sweep_estimate_error": figure_estimate_error(series, sweep, symbols),
+               "sweep_metrics": figure_metrics(rows, sweep, symbols)}
+    return {name: fig for name, fig in figures.items() if fig is not None}
 
 
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+def plot_sweep(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str = "png") -> list[Path]:
+    """Write the sweep's figures into ``out`` as ``<name>.<fmt>``."""
+    figures = sweep_figures(rows, series, sweep, _symbols(out))
+    return [save(fig, Path(out) / f"{name}.{fmt}") for name, fig in figures.items()]
+
+
+def replot_sweep(out: Path, fmt: str = "png") -> list[Path]:
+    """Re-draw a sweep's figures from its folder (config.yaml and points/), solving nothing."""
+    from .config import load_config
+    out = Path(out)
+    cfg = load_config(out / "config.yaml")
+    rows, series = collect(plan(cfg, str(out / "config.yaml")), out / "points", cfg.sweep.path_states)
+    return plot_sweep(rows, series, cfg.sweep, out, fmt)

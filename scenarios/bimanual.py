@@ -38,6 +38,7 @@ condition at every t (the paper's α is 2α here, see intentdemo.estimators).
 """
 
 import matplotlib.patches
+import numpy as np
 
 from intentdemo import GradientMLE, ScenarioBuilder
 
@@ -58,10 +59,12 @@ PARAMETERS = {
 
 def build(p):
     sc = ScenarioBuilder("bimanual", dt=p["dt"], horizon=p["horizon"])
-    x1, y1, x2, y2 = sc.state("p1x p1y p2x p2y")
-    theta, = sc.intent("y_goal")
-    vx1, vy1 = sc.player("left", "vx vy")
-    vx2, vy2 = sc.player("right", "vx vy",
+    x1, y1, x2, y2 = sc.state("p1x p1y p2x p2y", unit="m",
+                              label=["left arm x", "left arm y", "right arm x", "right arm y"])
+    theta, = sc.intent("y_goal", unit="m", label="left arm's handle y")
+    velocity = dict(unit="m/s", label=["x velocity", "y velocity"])
+    vx1, vy1 = sc.player("left", "vx vy", **velocity)
+    vx2, vy2 = sc.player("right", "vx vy", **velocity,
                          estimator=GradientMLE(step=p["mle_step"], initial=p["theta_hat0"]))
     sc.continuous_dynamics([vx1, vy1, vx2, vy2], method="euler")
     hx = p["handle_x"]
@@ -75,14 +78,22 @@ def build(p):
     return sc.build(x0=p["x0"], theta=p["theta"])
 
 
-def draw(ax, x, theta, estimates, p):
-    """Top view: the pot, its handles, both end-effectors, and the right arm's guess of its handle."""
+def scene(ax, theta, p):
+    """Top view: the pot, its handles and the left arm's goal handle (x_h, θ*)."""
     h, hx = abs(p["theta"][0]), p["handle_x"]
-    ax.add_patch(matplotlib.patches.Circle((hx, 0), 0.9 * h, color="0.85"))
+    ax.add_patch(matplotlib.patches.Circle((hx, 0), 0.9 * h, color="0.88", label="pot"))
     ax.plot([hx, hx], [-h, h], "ks", ms=6, label="handles")
+    ax.plot(np.full(len(theta), hx), theta[:, 0], "k*", ms=13, mfc="none",
+            label="left arm's goal handle θ*")
+    ax.set(xlim=(-0.5, 0.5), ylim=(-0.35, 0.35), aspect="equal", xlabel="x [m]", ylabel="y [m]")
+
+
+def bodies(x, p):
+    return {"left arm": (x["p1x"], x["p1y"]), "right arm": (x["p2x"], x["p2y"])}
+
+
+def draw(ax, x, theta, estimates, p):
+    """Both end-effectors and the right arm's guess −θ̂ of its own handle."""
     ax.plot([x["p1x"]], [x["p1y"]], "o", color="#1f77b4", ms=9, label="left arm (certain)")
     ax.plot([x["p2x"]], [x["p2y"]], "o", color="#d62728", ms=9, label="right arm")
-    ax.axhline(-estimates["right"][0], color="#d62728", ls=":", label="right arm's target −θ̂")
-    ax.axhline(theta[0], color="#1f77b4", ls="--", lw=0.8, label="left arm's goal θ*")
-    ax.set(xlim=(-0.5, 0.5), ylim=(-0.35, 0.35), aspect="equal", xlabel="x [m]", ylabel="y [m]")
-    ax.legend(loc="upper center", fontsize=6, ncol=2)
+    ax.axhline(-estimates["right"][0], color="#9467bd", ls=":", label="right arm's target −θ̂")

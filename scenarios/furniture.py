@@ -49,10 +49,12 @@ PARAMETERS = {
 
 def build(p):
     sc = ScenarioBuilder("furniture", dt=p["dt"], horizon=p["horizon"])
-    prx, pry, psi = sc.state("pR_x pR_y psi")
-    angle, = sc.intent("angle")
-    uhx, uhy = sc.player("human", "vx vy")
-    urx, ury = sc.player("robot", "vx vy",
+    prx, pry, psi = sc.state("pR_x pR_y psi", unit=["m", "m", "rad"],
+                             label=["robot handle x", "robot handle y", "table angle ψ"])
+    angle, = sc.intent("angle", unit="rad", label="desired table angle")
+    velocity = dict(unit="m/s", label=["handle x velocity", "handle y velocity"])
+    uhx, uhy = sc.player("human", "vx vy", **velocity)
+    urx, ury = sc.player("robot", "vx vy", **velocity,
                          estimator=GaussianBelief(p["prior_mean"], p["prior_variance"]))
     cos_sign = -1.0 if p["authors_angle_sign"] else 1.0
     psi_rate = (cos_sign * (uhy - ury) * ca.cos(psi) + (urx - uhx) * ca.sin(psi)) / p["rod_length"]
@@ -66,18 +68,30 @@ def build(p):
     return sc.build(x0=p["x0"], theta=p["theta"])
 
 
+def scene(ax, theta, p):
+    """The robot's destination (the origin) and a frame holding the start and the destination."""
+    ax.plot([0], [0], "k+", ms=14, mew=2, label="robot's destination")
+    x0, L = p["x0"], p["rod_length"]
+    ax.set(xlim=(min(x0[0], 0) - 0.5, max(x0[0], 0) + L + 0.5),
+           ylim=(min(x0[1], 0) - 0.5, max(x0[1], 0) + L + 0.5),
+           aspect="equal", xlabel="x [m]", ylabel="y [m]")
+
+
+def bodies(x, p):
+    """The robot's handle (a state) and the human's, a rod length L away at the angle ψ."""
+    L, rx, ry, psi = p["rod_length"], x["pR_x"], x["pR_y"], x["psi"]
+    return {"robot handle": (rx, ry), "human handle": (rx + L * np.cos(psi), ry + L * np.sin(psi))}
+
+
 def draw(ax, x, theta, estimates, p):
     """The table as a rod from the robot's handle to the human's, with θ* and the robot's belief
     mean drawn as directions from the robot's handle."""
     L, (rx, ry, psi) = p["rod_length"], (x["pR_x"], x["pR_y"], x["psi"])
     ax.plot([rx, rx + L * np.cos(psi)], [ry, ry + L * np.sin(psi)], color="#8c564b", lw=6,
             solid_capstyle="round", label="table")
-    for angle, style, label in ((theta[0], "k--", "θ* (human)"), (estimates["robot"][0], ":", "μ (robot)")):
-        ax.plot([rx, rx + L * np.cos(angle)], [ry, ry + L * np.sin(angle)], style, label=label)
+    for angle, style, color, label in ((theta[0], "--", "k", "θ* (human)"),
+                                       (estimates["robot"][0], ":", "#9467bd", "μ (robot)")):
+        ax.plot([rx, rx + L * np.cos(angle)], [ry, ry + L * np.sin(angle)], ls=style, color=color,
+                label=label)
     ax.plot([rx], [ry], "o", color="#d62728", label="robot")
     ax.plot([rx + L * np.cos(psi)], [ry + L * np.sin(psi)], "o", color="#1f77b4", label="human")
-    ax.plot([0], [0], "k+", ms=12)
-    x0 = p["x0"]
-    ax.set(xlim=(min(x0[0], 0) - 0.5, max(x0[0], 0) + 1.5), ylim=(min(x0[1], 0) - 0.5, max(x0[1], 0) + 1.5),
-           aspect="equal", xlabel="x [m]", ylabel="y [m]")
-    ax.legend(loc="upper left", fontsize=6)

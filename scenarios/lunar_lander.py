@@ -46,10 +46,13 @@ PARAMETERS = {
 
 def build(p):
     sc = ScenarioBuilder("lunar_lander", dt=p["dt"], horizon=p["horizon"])
-    px, py, vx, vy = sc.state("px py vx vy")
-    goal, = sc.intent("x_goal")
-    a_h, = sc.player("human", "ax")
-    a_x, a_y = sc.player("autopilot", "ax ay",
+    px, py, vx, vy = sc.state("px py vx vy", unit=["m", "m", "m/s", "m/s"],
+                              label=["horizontal position", "altitude", "horizontal velocity",
+                                     "vertical velocity"])
+    goal, = sc.intent("x_goal", unit="m", label="landing target")
+    a_h, = sc.player("human", "ax", unit="m/s²", label="horizontal thrust")
+    a_x, a_y = sc.player("autopilot", "ax ay", unit="m/s²",
+                         label=["horizontal thrust", "vertical thrust"],
                          estimator=GradientMLE(step=p["mle_step"], initial=p["theta_hat0"]))
     sc.continuous_dynamics([vx, vy, a_h + a_x, a_y - p["gravity"]], method="rk4")
     sc.cost("human",
@@ -62,14 +65,25 @@ def build(p):
     return sc.build(x0=p["x0"], theta=p["theta"])
 
 
+def scene(ax, theta, p):
+    """The ground and a landing pad at each of the human's targets θ*."""
+    ax.axhline(0, color="0.4", lw=1)
+    for k, target in enumerate(theta[:, 0]):
+        ax.plot([target - 2, target + 2], [0, 0], color="k", lw=4, solid_capstyle="butt",
+                label="landing pad at θ*" if k == 0 else None)
+    lo, hi = min(0.0, p["x0"][0], theta.min()), max(p["x0"][0], theta.max())
+    ax.set(xlim=(lo - 10, hi + 15), ylim=(-3, p["x0"][1] + 5),
+           xlabel="horizontal position px [m]", ylabel="altitude py [m]")
+
+
+def bodies(x, p):
+    return {"lander": (x["px"], x["py"])}
+
+
 def draw(ax, x, theta, estimates, p):
-    """The lander (a box with legs), the human's target and the autopilot's estimate on the ground."""
+    """The lander (a box with legs) and the autopilot's estimate θ̂ of the target on the ground."""
     px, py = x["px"], x["py"]
-    ax.axhline(0, color="0.4")
-    ax.plot([theta[0]], [0], "k^", ms=10, label="θ* (human's target)")
-    ax.plot([estimates["autopilot"][0]], [0], "v", color="#ff910a", ms=10, label="θ̂ (autopilot)")
-    ax.add_patch(matplotlib.patches.Rectangle((px - 1.5, py), 3, 2, color="0.3"))
+    ax.plot([estimates["autopilot"][0]], [0], "v", color="#9467bd", ms=10, label="θ̂ (autopilot)")
+    ax.add_patch(matplotlib.patches.Rectangle((px - 1.5, py), 3, 2, color="0.3", label="lander"))
     ax.plot([px - 1.5, px - 2.5], [py, py - 1.2], color="0.3")
     ax.plot([px + 1.5, px + 2.5], [py, py - 1.2], color="0.3")
-    ax.set(xlim=(-10, 65), ylim=(-3, p["x0"][1] + 5), xlabel="px [m]", ylabel="py [m]")
-    ax.legend(loc="upper right", fontsize=7)

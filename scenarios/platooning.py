@@ -77,11 +77,15 @@ def build(p):
         raise ScenarioError("scenario 'platooning': parameter 'collision_radius' must be > 0")
     x0, mu0 = random_start(p)
     sc = ScenarioBuilder("platooning", dt=p["dt"], horizon=p["horizon"])
-    cars = [sc.state(f"px{i} py{i} psi{i} v{i}") for i in (1, 2, 3)]
-    lane, = sc.intent("lane")
-    controls = [sc.player("human", "omega a")]
+    cars = [sc.state(f"px{i} py{i} psi{i} v{i}", unit=["m", "m", "rad", "m/s"],
+                     label=[f"{car} lateral px", f"{car} along-road py", f"{car} heading ψ",
+                            f"{car} speed v"])
+            for i, car in zip((1, 2, 3), CARS)]
+    lane, = sc.intent("lane", unit="m", label="target lane (lateral position)")
+    unicycle = dict(unit=["rad/s", "m/s²"], label=["turn rate ω", "acceleration a"])
+    controls = [sc.player("human", "omega a", **unicycle)]
     for j, name in ((0, "av2"), (1, "av3")):
-        controls.append(sc.player(name, "omega a",
+        controls.append(sc.player(name, "omega a", **unicycle,
                                   estimator=GaussianBelief(mu0[j], p["prior_variance"])))
     rate = []
     for (px, py, psi, v), (omega, a) in zip(cars, controls):
@@ -107,17 +111,29 @@ def build(p):
     return sc.build(x0=x0, theta=p["theta"])
 
 
+COLORS = {"human": "#1f77b4", "av2": "#d62728", "av3": "#2ca02c"}
+
+
+def scene(ax, theta, p):
+    """The target lane θ* (the road runs along +y; the along-road range follows the paths)."""
+    for k, lane in enumerate(theta[:, 0]):
+        ax.axvline(lane, color="k", ls="--", lw=1, label="target lane θ*" if k == 0 else None)
+    ax.set(xlim=(-0.6, 1.6), xlabel="lateral position px [m]", ylabel="along-road position py [m]")
+
+
+def bodies(x, p):
+    return {car: (x[f"px{i}"], x[f"py{i}"]) for i, car in enumerate(CARS, start=1)}
+
+
 def draw(ax, x, theta, estimates, p):
-    """The three cars (heading arrows), the target lane θ* and each AV's belief mean of it."""
-    colors = {"human": "#1f77b4", "av2": "#d62728", "av3": "#2ca02c"}
-    ax.axvline(theta[0], color="k", ls="--", label="target lane θ*")
-    for i, name in enumerate(("human", "av2", "av3"), start=1):
+    """The three cars (heading arrows) and each AV's belief mean of the target lane."""
+    for i, name in enumerate(CARS, start=1):
         px, py, psi = x[f"px{i}"], x[f"py{i}"], x[f"psi{i}"]
-        ax.arrow(px, py, 0.25 * np.cos(psi), 0.25 * np.sin(psi), width=0.04, color=colors[name],
+        ax.arrow(px, py, 0.25 * np.cos(psi), 0.25 * np.sin(psi), width=0.04, color=COLORS[name],
                  length_includes_head=True)
-        ax.plot([px], [py], "o", color=colors[name], label=name)
+        ax.plot([px], [py], "o", color=COLORS[name], label=name)
         if name in estimates:
-            ax.axvline(estimates[name][0], color=colors[name], ls=":", lw=1)
+            ax.axvline(estimates[name][0], color=COLORS[name], ls=":", lw=1,
+                       label=f"{name}'s belief mean μ")
     ys = [x[f"py{i}"] for i in (1, 2, 3)]
-    ax.set(xlim=(-0.6, 1.6), ylim=(min(ys) - 1, max(ys) + 1), xlabel="lateral px [m]", ylabel="py [m]")
-    ax.legend(loc="lower right", fontsize=6)
+    ax.set_ylim(min(ys) - 1, max(ys) + 1)

@@ -85,13 +85,27 @@ def _costs(p, x, u, goal1):
 
 def build(p):
     sc = ScenarioBuilder("unicycle_benchmark", dt=p["dt"], horizon=p["horizon"])
-    x = ca.vertcat(*sc.state([f"{c}{i}" for i in (1, 2, 3) for c in ("px", "py", "theta", "v")]))
-    goal1 = ca.vertcat(*sc.intent("gx1 gy1"))
-    u = ca.vertcat(*(ca.vertcat(*sc.player(f"P{i}", "omega a")) for i in (1, 2, 3)))
+    x = ca.vertcat(*sc.state([f"{c}{i}" for i in (1, 2, 3) for c in ("px", "py", "theta", "v")],
+                             unit=["m", "m", "rad", "m/s"] * 3))
+    goal1 = ca.vertcat(*sc.intent("gx1 gy1", unit="m", label=["P1 goal x", "P1 goal y"]))
+    u = ca.vertcat(*(ca.vertcat(*sc.player(f"P{i}", "omega a", unit=["rad/s", "m/s²"],
+                                           label=["turn rate ω", "acceleration a"]))
+                     for i in (1, 2, 3)))
     sc.continuous_dynamics(rate(x, u), method="rk4", substeps=p["substeps"])
     for i, (stage, terminal) in enumerate(zip(*_costs(p, x, u, goal1))):
         sc.cost(f"P{i + 1}", stage=stage, terminal=terminal)
     return sc.build(x0=p["x0"], theta=p["goals"][0])
+
+
+def scene(ax, theta, p):
+    """Every player's goal (player 1's is the intent θ*)."""
+    goals = np.vstack([theta, p["goals"][1:]])
+    ax.plot(goals[:, 0], goals[:, 1], "k*", ms=12, mfc="none", label="goals")
+    ax.set(aspect="equal", xlabel="x [m]", ylabel="y [m]")
+
+
+def bodies(x, p):
+    return {f"P{i}": (x[f"px{i}"], x[f"py{i}"]) for i in (1, 2, 3)}
 
 
 def benchmark_problem(scenario, *, euler: bool = False) -> ILQProblem:

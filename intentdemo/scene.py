@@ -1,0 +1,71 @@
+"""The x–y scene of a scenario, drawn through three optional hooks of its scenario file:
+
+* ``scene(ax, theta, p)`` — the static scene (lanes, table, pot, landing pad, …) for the θ*
+  values in the rows of ``theta`` (shape (k, d)); it sets the axis limits and labels (with units);
+* ``bodies(x, p) -> {body: (X, Y)}`` — where the moving bodies are in the plane; ``x`` maps state
+  names to values (numbers for one instant, arrays over time for a path);
+* ``draw(ax, x, theta, estimates, p)`` — the bodies at one instant (``x``: state values by name,
+  ``theta``: θ*_t, ``estimates``: {uncertain player: its estimate mean}).
+
+The per-run scene figure draws ``scene`` once and every model's ``bodies`` paths; the animation
+draws ``scene``, the paths so far (trails) and ``draw`` in every frame. Without hooks the first
+two states are one body, drawn as a point in their plane.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .errors import ScenarioError
+from .scenario import Quantity, scenario_module
+
+
+@dataclass
+class Scene:
+    """A scenario's scene hooks bound to its state quantities and parameters ``p``."""
+
+    states: list[Quantity]
+    parameters: dict
+    scene_hook: Callable | None = None
+    bodies_hook: Callable | None = None
+    draw_hook: Callable | None = None
+
+    def static(self, ax, theta) -> None:
+        """The static scene for the θ* values in the rows of ``theta``."""
+        theta = np.atleast_2d(np.asarray(theta, float))
+        if self.scene_hook is not None:
+            self.scene_hook(ax, theta, self.parameters)
+        else:
+            a, b = self.states[:2]
+            ax.set(xlabel=a.axis_label, ylabel=b.axis_label)
+
+    def bodies(self, x: dict) -> dict[str, tuple]:
+        """{body: (X, Y)} for state values ``x`` by name (one instant or whole paths)."""
+        if self.bodies_hook is not None:
+            return self.bodies_hook(x, self.parameters)
+        a, b = self.states[:2]
+        return {"": (x[a.name], x[b.name])}
+
+    def draw(self, ax, x: dict, theta, estimates: dict) -> None:
+        """The bodies at one instant."""
+        if self.draw_hook is not None:
+            self.draw_hook(ax, x, np.asarray(theta, float), estimates, self.parameters)
+            return
+        for name, (X, Y) in self.bodies(x).items():
+            ax.plot([X], [Y], "o", color="0.2", label=name or None)
+
+
+def scene_of(source: str, states: list[Quantity], parameters: dict) -> Scene:
+    """The Scene of scenario ``source`` (a name or a path, as results.json records it); the
+    scenario file is imported for its hooks only (nothing is built or solved). A file that
+    cannot be found gives the hook-less scene, with a warning."""
+    try:
+        module = scenario_module(source)
+    except ScenarioError as exc:
+        warnings.warn(f"drawing the scene without the scenario's hooks: {exc}", stacklevel=2)
+        module = None
+    return Scene(states, parameters, *(getattr(module, h, None) for h in ("scene", "bodies", "draw")))

@@ -1,0 +1,218 @@
+"""Figures: units and labels declared once on the scenario's symbols, recorded in results.json and
+used by every figure of every shipped config; `intentdemo plot` re-draws from the JSON alone;
+sweep figures say how many points reached θ*. Checked on matplotlib's objects, not pixels."""
+
+import json
+import shutil
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from intentdemo import ScenarioBuilder, ScenarioError
+from intentdemo.cli import main
+from intentdemo.config import SweepConfig, load_config
+from intentdemo.experiment import run_experiment
+from intentdemo.plots import PlotData, model_style, run_figures
+from intentdemo.results import Results, load_results
+from intentdemo.sweep import _mean_std, run_sweep
+from intentdemo.sweep_plots import figure_metrics, sweep_figures
+
+from conftest import REPO
+
+CONFIGS = sorted(REPO.glob("configs/*.yaml"))
+RUN_CONFIGS = [p for p in CONFIGS if not load_config(p).sweep.active]
+SWEEP_CONFIGS = [p for p in CONFIGS if load_config(p).sweep.active]
+SMALL_GRID = {"ratio": [1, 4], "noise.seed": [0, 1], "parameters.theta": [0.1, 0.81],
+              "parameters.start_seed": [0, 1]}
+
+
+def saved(cfg_path, folder) -> Results:
+    """A config's run, written to ``folder`` and read back from its results.json."""
+    cfg = load_config(cfg_path)
+    cfg.plots = False
+    run_experiment(cfg, str(cfg_path)).save(folder)
+    return load_results(folder)
+
+
+def legend_texts(fig) -> set[str]:
+    out = set()
+    for legend in [ax.get_legend() for ax in fig.axes] + list(fig.legends):
+        if legend is not None:
+            out |= {t.get_text() for t in legend.get_texts()}
+    return out
+
+
+def labelled(ax) -> bool:
+    return bool(ax.get_xlabel()) and bool(ax.get_ylabel()) and bool(ax.get_title())
+
+
+# -- declaring units and labels -------------------------------------------------------------------
+def test_units_and_labels_are_declared_once_and_recorded():
+    sc = ScenarioBuilder("u", dt=0.1, horizon=3)
+    px, vx = sc.state("px vx", unit=["m", "m/s"], label=["position", "velocity"])
+    g, = sc.intent("goal", unit="m", label="goal position")
+    a, = sc.player("a", "acc", unit="m/s²")
+    b, = sc.player("b", "acc")
+    sc.discrete_dynamics([px + 0.1 * vx, vx + 0.1 * (a + b)])
+    sc.cost("a", stage=(px - g) ** 2 + a ** 2)
+    sc.cost("b", stage=b ** 2)
+    s = sc.build(x0=[0, 0], theta=[1])
+    assert [q.axis_label for q in s.states] == ["position [m]", "velocity [m/s]"]
+    assert s.intents[0].axis_label == "goal position [m]"
+    assert s.players[0].controls[0].axis_label == "acc [m/s²]"
+    assert s.players[1].controls[0].axis_label == "acc"            # no unit: the label alone
+    sym = s.symbols()
+    assert sym["state"][1] == {"name": "vx", "unit": "m/s", "label": "velocity"}
+    assert sym["controls"]["a"] == [{"name": "acc", "unit": "m/s²", "label": "acc"}]
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(unit=["m"]), "unit must be a string or a list of 2"),
+    (dict(label="both"), "one label string for 2 names"),
+    (dict(unit=["m", 3]), "unit must be a string or a list of 2"),
+])
+def test_bad_units_and_labels_are_named(kwargs, message):
+    with pytest.raises(ScenarioError, match=message):
+        ScenarioBuilder("bad", dt=0.1, horizon=3).state("px py", **kwargs)
+
+
+# -- every figure of every shipped config ----------------------------------------------------------
+@pytest.mark.parametrize("cfg_path", RUN_CONFIGS, ids=lambda p: p.stem)
+def test_every_run_figure_has_units_legends_and_its_panels(cfg_path, tmp_path):
+    data = saved(cfg_path, tmp_path)
+    run = PlotData(data)
+    quantities = run.states + run.intents + [q for c in run.controls.values() for q in c]
+    assert all(q.unit for q in quantities), "every shipped scenario declares every unit"
+    models = list(run.models)
+    figures = run_figures(data)
+    try:
+        assert list(figures) == ["scene", "trajectory", "controls", "estimates", "costs"]
+        panels = {name: fig.axes for name, fig in figures.items()}
+        assert len(panels["scene"]) == 1
+        assert len(panels["trajectory"]) == len(run.states)
+        assert len(panels["controls"]) == sum(len(c) for c in run.controls.values())
+        assert len(panels["estimates"]) == len(run.uncertain) * len(run.intents)
+        assert len(panels["costs"]) == 2 * len(run.players)
+        for name, fig in figures.items():
+            assert all(labelled(ax) for ax in fig.axes), name
+            shown = [model_style(m)[2] for m in models if not (name == "estimates" and m == "complete")]
+            assert set(shown) <= legend_texts(fig), (name, legend_texts(fig))
+        scene = panels["scene"][0]
+        assert "[m]" in scene.get_xlabel() and "[m]" in scene.get_ylabel()
+        assert [ax.get_ylabel() for ax in panels["trajectory"]] == [q.axis_label for q in run.states]
+        assert [ax.get_ylabel() for ax in panels["controls"]] == \
+            [q.axis_label for p in run.players for q in run.controls[p]]
+        assert {ax.get_ylabel() for ax in panels["estimates"]} == {q.axis_label for q in run.intents}
+        assert all(ax.get_xlabel() == "time [s]" for n in ("trajectory", "controls", "estimates", "costs")
+                   for ax in panels[n])
+    finally:
+        plt.close("all")
+
+
+def test_estimate_band_is_one_standard_deviation_not_the_variance(tmp_path):
+    data = saved(REPO / "configs" / "h4_furniture_theta_0.3.yaml", tmp_path)
+    fig = run_figures(data)["estimates"]
+    ax = fig.axes[0]
+    band = next(c for c in ax.collections if "active" in c.get_label())
+    estimate = json.loads((tmp_path / "results.json").read_text())["models"]["active"]["estimate"]
+    mean = np.asarray(estimate["robot"]["mean"])[:, 0]
+    cov = np.asarray(estimate["robot"]["cov"])[:, 0, 0]
+    top = band.get_paths()[0].vertices[:, 1].max()
+    i = int(np.argmax(mean + np.sqrt(cov)))
+    assert top == pytest.approx(mean[i] + np.sqrt(cov[i]))
+    assert cov[0] != pytest.approx(np.sqrt(cov[0]))       # Σ₀ = 0.4: σ and Σ differ
+    plt.close("all")
+
+
+@pytest.mark.parametrize("cfg_path", SWEEP_CONFIGS, ids=lambda p: p.stem)
+def test_every_sweep_figure_is_labelled_in_words(cfg_path, tmp_path):
+    cfg = load_config(cfg_path)
+    cfg.sweep.grid = {k: SMALL_GRID[k] for k in cfg.sweep.grid}
+    cfg.plots = False
+    run_sweep(cfg, tmp_path, where=cfg_path.name, workers=1, progress_stream=open("/dev/null", "w"))
+    from intentdemo.sweep import collect, plan
+    from intentdemo.sweep_plots import _symbols
+    rows, series = collect(plan(cfg, "t"), tmp_path / "points", cfg.sweep.path_states)
+    figures = sweep_figures(rows, series, cfg.sweep, _symbols(tmp_path))
+    try:
+        assert set(figures) == {"sweep_estimate_error", "sweep_metrics"}
+        for name, fig in figures.items():
+            for ax in fig.axes:
+                assert labelled(ax) and "." not in ax.get_title() and "." not in ax.get_xlabel()
+            assert {model_style(m)[2] for m in cfg.models if m != "complete"} <= legend_texts(fig)
+        metrics = figures["sweep_metrics"]
+        assert any("[m]" in ax.get_ylabel() for ax in metrics.axes)        # path deviation
+        if "parameters.theta" in cfg.sweep.grid:
+            assert metrics.axes[0].get_xlabel() == "θ*: target lane (lateral position) [m]"
+    finally:
+        plt.close("all")
+
+
+# -- points that never reached θ* ------------------------------------------------------------------
+def test_summary_and_sweep_plot_say_how_many_points_reached():
+    assert _mean_std([1.0, None, 3.0]) == "2±1 (2 of 3)"
+    assert _mean_std([None, None]) == "- (0 of 2)"
+    assert _mean_std([1.0, 3.0]) == "2±1"
+    rows = [{"point": k, "status": "ok", "model": "active", "ratio": r,
+             "steps_to_reach.b": steps, "regret.a": 1.0}
+            for k, (r, steps) in enumerate([(1, 4), (1, None), (2, None), (2, None)])]
+    fig = figure_metrics(rows, SweepConfig(grid={"ratio": [1, 2]}), {})
+    steps = next(ax for ax in fig.axes if "steps until b's estimate" in ax.get_title())
+    notes = {t.get_text() for t in steps.texts}
+    assert notes == {"1/2 reached", "0/2 reached"}
+    assert "k/n reached" in fig._suptitle.get_text()
+    plt.close(fig)
+
+
+# -- re-plotting without re-solving ----------------------------------------------------------------
+def test_plot_redraws_a_run_from_results_json_alone(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    assert main(["run", str(REPO / "configs" / "h4_furniture_theta_1.1.yaml"), "--out", str(out)]) == 0
+    first = {p.name for p in out.glob("*.png")}
+    assert first == {"scene.png", "trajectory.png", "controls.png", "estimates.png", "costs.png"}
+    moved = tmp_path / "elsewhere"
+    moved.mkdir()
+    shutil.copy(out / "results.json", moved)                     # results.json alone
+    import intentdemo.experiment
+    monkeypatch.setattr(intentdemo.experiment, "run_experiment",
+                        lambda *a, **k: pytest.fail("plot must not solve"))
+    assert main(["plot", str(moved), "--format", "pdf"]) == 0
+    assert {p.name for p in moved.glob("*.pdf")} == {n.replace(".png", ".pdf") for n in first}
+    titles = {n: [ax.get_title() for ax in f.axes] for n, f in run_figures(load_results(moved)).items()}
+    assert titles["trajectory"] == ["robot handle x", "robot handle y", "table angle ψ"]
+    plt.close("all")
+
+
+def test_plot_redraws_a_sweep_and_a_folder_of_folders(tmp_path):
+    cfg = load_config(REPO / "configs" / "h1_bimanual_ratio_sweep.yaml")
+    cfg.sweep.grid = {"ratio": [1, 4]}
+    run_sweep(cfg, tmp_path / "report" / "h1", workers=1, progress_stream=open("/dev/null", "w"))
+    for png in (tmp_path / "report" / "h1").glob("*.png"):
+        png.unlink()
+    assert main(["plot", str(tmp_path / "report"), "--format", "svg"]) == 0
+    assert {p.name for p in (tmp_path / "report" / "h1").glob("*.svg")} == \
+        {"sweep_estimate_error.svg", "sweep_metrics.svg"}
+
+
+def test_plot_of_a_folder_without_results_is_a_clear_error(tmp_path, capsys):
+    assert main(["plot", str(tmp_path)]) == 2
+    assert "nothing to plot" in capsys.readouterr().err
+    (tmp_path / "results.json").write_text("{}")
+    assert main(["plot", str(tmp_path)]) != 0
+    assert "not a results.json" in capsys.readouterr().err
+
+
+def test_older_results_without_symbols_still_plot_with_the_names(tmp_path):
+    data = saved(REPO / "configs" / "prop1_lunar_lander.yaml", tmp_path)
+    del data.scenario["symbols"]
+    fig = run_figures(data)["trajectory"]
+    assert [ax.get_ylabel() for ax in fig.axes[:4]] == ["px", "py", "vx", "vy"]
+    plt.close("all")
+
+
+def test_animation_title_shows_every_theta_component(tmp_path):
+    run = PlotData(saved(REPO / "configs" / "h2_lunar_lander.yaml", tmp_path))
+    assert run.theta_text(np.array([25.0])) == "landing target = 25 m"
+    run.intents = run.intents + [type(run.intents[0])("y_goal", "m", "landing height")]
+    assert run.theta_text(np.array([25.0, 2.5])) == "landing target = 25 m, landing height = 2.5 m"
