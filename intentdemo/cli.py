@@ -191,10 +191,11 @@ def cmd_init(args) -> int:
 def cmd_compare(args) -> int:
     """iLQR vs the exact NLP: comparison.json (+ comparison.png) in the output folder."""
     from .compare import comparison_dict, plot_comparison, run_comparison, summary
-    from .results import write_json
+    from .results import write_config, write_json
 
     cfg = _load(args)
     out = _output_folder(args, "comparison.json")
+    write_config(cfg, out)
     comp = _solve(out, run_comparison, cfg, where=str(args.config))
     data = comparison_dict(comp)
     write_json(data, out / "comparison.json")

@@ -7,6 +7,7 @@ import re
 import casadi as ca
 import numpy as np
 import pytest
+import yaml
 from scipy.optimize import lsq_linear
 
 from intentdemo import GradientMLE, ScenarioBuilder, SolverError
@@ -16,6 +17,7 @@ from intentdemo.compare import comparison_dict, run_comparison
 from intentdemo.config import ConfigError, load_config
 from intentdemo.experiment import run_experiment
 from intentdemo.game import solve_game
+from intentdemo.provenance import config_sha256
 from intentdemo.scenario import load_scenario
 from intentdemo.simulate import simulate
 from intentdemo.solvers.ilqr import solve_ilqr
@@ -330,6 +332,8 @@ def test_cli_compare_writes_json_and_plot(tmp_path, capsys):
         assert set(r) >= {"objective", "iterations", "time_s", "status", "max_constraint_violation"}
     assert abs(d["relative_gap"]) < 1e-8 and d["max_trajectory_difference"] < 1e-6
     assert (tmp_path / "out" / "comparison.png").stat().st_size > 10_000
+    written = yaml.safe_load((tmp_path / "out" / "config.yaml").read_text())   # the resolved config
+    assert d["provenance"]["config_sha256"] == config_sha256(written)
     out = capsys.readouterr().out
     assert "NLP warm_primal_dual" in out and "relative gap" in out
     bad = tmp_path / "bad.yaml"
