@@ -1,11 +1,14 @@
 """``intentdemo reproduce``: every claim of the paper checked from the shipped configs
 (``intentdemo.configs``, the repository's configs/).
 
-Each check runs its experiments, draws one figure in the spirit of the paper's, and returns a
-:class:`Claim` whose verdict ``holds`` is computed from the numbers it reports. The report is
+Each check runs its experiments, draws one figure in the spirit of the paper's, and returns
+:class:`Claim` s whose verdict ``holds`` is computed from the numbers they report. A claim carries
+the paper's own words (``paper_statement``, quoted with its section) and says whether its verdict
+follows from the method's construction (``by_construction`` with the reason), in which case a
+non-trivial companion check is run where one exists (``companion``: its id). The report is
 ``report.md`` (and ``report.html``) with the figures and the claims table, plus ``claims.json``
-(``{"claims": [{"id", "claim", "metric", "values", "holds"}], "provenance"}``, with the
-sha256 of every shipped config). ``--quick`` runs fewer sweep points.
+(``{"claims": [one object per claim with the fields of :class:`Claim`], "provenance"}``,
+with the sha256 of every shipped config). ``--quick`` runs fewer sweep points and noise seeds.
 """
 
 from __future__ import annotations
@@ -20,12 +23,20 @@ from typing import Callable
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .belief_system import BeliefSystem
 from .catalog import config_folder, shipped_configs
 from .config import load_config
 from .errors import SolverError
 from .experiment import ExperimentResult, run_experiment
 from .plots import COLORS
 from .provenance import config_sha256, provenance
+from .results import json_safe
+
+# Actuation noise σ of the companion checks (per control component and step, every player),
+# chosen once as about 10 % of the scenario's RMS passive control (platooning 0.03–0.6,
+# furniture 0.05–0.6 m/s, lunar lander 0.7–4.8 m/s²); never tuned to a verdict.
+NOISE_SIGMA = {"platooning": 0.05, "furniture": 0.05, "lunar_lander": 0.5}
+ACTION_TIME_LIMIT_S = 0.1     # the paper's "each action within 0.1 seconds" (H1)
 
 
 @dataclass
@@ -37,6 +48,10 @@ class Claim:
     holds: bool
     figure: str | None = None
     notes: list[str] = field(default_factory=list)
+    paper_statement: str = ""        # the paper's words, quoted, with the section
+    by_construction: bool = False    # the verdict follows from how the method is built
+    by_construction_reason: str = ""
+    companion: str | None = None     # id of the non-trivial check beside a by-construction claim
 
 
 def _config(name: str):
@@ -44,10 +59,16 @@ def _config(name: str):
     return load_config(config_folder() / name)
 
 
-def _run(name: str, parameters: dict | None = None) -> ExperimentResult:
-    """Run config ``name``, with extra scenario ``parameters`` merged over the config's."""
+def _run(name: str, parameters: dict | None = None, noise: dict | None = None,
+         seed: int | None = None) -> ExperimentResult:
+    """Run config ``name`` with extra scenario ``parameters`` merged over the config's and, if
+    given, actuation noise σ per player and its seed."""
     cfg = _config(name)
     cfg.parameters = {**cfg.parameters, **(parameters or {})}
+    if noise is not None:
+        cfg.noise.sigma = dict(noise)
+    if seed is not None:
+        cfg.noise.seed = seed
     return run_experiment(cfg, where=name)
 
 
@@ -55,24 +76,25 @@ def _steps(res: ExperimentResult, model: str, player: str) -> list:
     return res.metrics[model]["estimates"][player]["steps_to_reach"]
 
 
-def _sweep(name: str, out: Path, grid: dict | None = None) -> tuple[list[dict], Path]:
-    """Run the sweep of config ``name`` (optionally on a smaller grid) with the sweep machinery;
-    returns its table rows (numbers parsed) and its folder (aggregate plots inside)."""
+def _number(v):
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return None if v == "" else v
+
+
+def _sweep(name: str, out: Path, grid: dict | None = None, folder: str | None = None) -> tuple[list[dict], Path]:
+    """Run the sweep of config ``name`` (its grid updated by ``grid``) with the sweep machinery
+    into ``out/folder``; returns its table rows (numbers parsed, empty cells None) and the folder."""
     from .sweep import read_table, run_sweep
     cfg = _config(name)
     if grid:
         cfg.sweep.grid.update(grid)
-    folder = out / Path(name).stem
-    report = run_sweep(cfg, folder, where=name)
+    path = out / (folder or Path(name).stem)
+    report = run_sweep(cfg, path, where=name)
     if report.failed:
         raise SolverError(f"{name}: sweep points failed: {report.failed}")
-
-    def number(v):
-        try:
-            return float(v)
-        except (TypeError, ValueError):
-            return v
-    return [{k: number(v) for k, v in r.items()} for r in read_table(report.table)], folder
+    return [{k: _number(v) for k, v in r.items()} for r in read_table(report.table)], path
 
 
 def _by(rows: list[dict], key: str, model: str) -> dict:
@@ -84,8 +106,54 @@ def _by(rows: list[dict], key: str, model: str) -> dict:
     return dict(sorted(groups.items()))
 
 
-# -- H1: bi-manual manipulation, ratio sweep -------------------------------------------------------
-def check_h1(out: Path, quick: bool) -> Claim:
+def _mean_std(rows: list[dict], key: str, col: str, model: str) -> dict:
+    """{"x": values of key, "mean": […], "std": […], "n": rows per value} of column ``col``."""
+    by = _by(rows, key, model)
+    vals = [np.array([r[col] for r in rs], float) for rs in by.values()]
+    return {"x": list(by), "mean": [float(v.mean()) for v in vals], "std": [float(v.std()) for v in vals],
+            "n": len(next(iter(by.values())))}
+
+
+def _noise(scenario: str, players) -> dict:
+    return {p: NOISE_SIGMA[scenario] for p in players}
+
+
+def _band(ax, x, mean, std, color, label, ls="-"):
+    """mean ± σ as a line and a shaded band."""
+    x, mean, std = (np.asarray(a, float) for a in (x, mean, std))
+    ax.plot(x, mean, ls, color=color, label=label, marker="o", ms=3)
+    ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.2)
+
+
+def demonstration_cost_of(res: ExperimentResult, model: str) -> float:
+    """Player 1's demonstration objective J_demo evaluated at ``model``'s executed controls u¹
+    (open loop from z₀): with ρ2 = 0 and the passive run it equals the passive task cost, so
+    the passive controls are a feasible point of the demonstration problem."""
+    cfg, sc = res.config, res.scenario
+    system = BeliefSystem(sc, cfg.rho1, cfg.rho2)
+    prob, params = system.problem, res.game.policy.flat()
+    T = prob.horizon
+    U = res.runs[model].u[:, sc.control_slices()[0]]
+    X, U = prob.rollout(system.z0(theta_star=res.runs[model].theta_true[0]), U, np.zeros((T + 1, prob.n)),
+                        np.zeros((T, prob.m, prob.n)), np.zeros((T, prob.m)), params)
+    return float(prob.costs(X, U, params)[0])
+
+
+BY_CONSTRUCTION_RHO2_0 = (
+    "ρ2 = 0: the passive run's controls u¹ = π¹(x; θ*) are a feasible point of player 1's "
+    "demonstration problem at exactly the passive task cost (measured: J_demo(U_passive) in the "
+    "values), so 'active ≤ passive' only tests that the demonstration solver descends below that "
+    "point (exactly so for an LQ game, whose solve is the global optimum)")
+
+
+# -- H1: bi-manual manipulation ------------------------------------------------------------------
+H1_STATEMENT = ("Sec. VI-A, H1: “Uncertain agents coordinating under Algorithm 1 reduce uncertainty "
+                "faster than passive game-theoretic models that do not account for agent learning.” "
+                "Results: “As the weight increases, the certain agent deliberately exaggerates its "
+                "motion to make its goal more obvious”")
+
+
+def check_h1(out: Path, quick: bool) -> list[Claim]:
     rows, folder = _sweep("h1_bimanual_ratio_sweep.yaml", out,
                           {"ratio": [0.5, 2.0, 8.0]} if quick else None)
     col = "steps_to_reach.right"
@@ -97,16 +165,98 @@ def check_h1(out: Path, quick: bool) -> Claim:
     faster = all(a < p for a, p in zip(steps_a, steps_p))
     monotone = all(b <= a for a, b in zip(steps_a, steps_a[1:]))
     exaggerates = all(b > a for a, b in zip(deviation, deviation[1:]))
-    return Claim("H1", "Under Algorithm 1 the uncertain arm's estimate converges faster than under "
-                 "passive for every ratio ρ2/ρ1 > 0, no slower as the ratio grows, while the certain "
-                 "arm exaggerates its motion more (larger deviation from its passive path).",
-                 "steps until |θ̂ − θ*| ≤ 10 % of its initial value, per ratio ρ2/ρ1; max distance of the "
-                 "left arm's path from passive",
-                 {"ratio": ratios, "active": steps_a, "passive": steps_p, "path_deviation_m": deviation,
-                  "complete": [com[r][0][col] for r in ratios]},
-                 faster and monotone and exaggerates, str((folder / "sweep_estimate_error.png").relative_to(out)),
-                 notes=[f"faster than passive at every ratio: {faster}; step count non-increasing in the "
-                        f"ratio: {monotone}; deviation increasing in the ratio: {exaggerates}"])
+    claims = [Claim(
+        "H1", "Under Algorithm 1 the uncertain arm's estimate converges faster than under "
+        "passive for every ratio ρ2/ρ1 > 0, no slower as the ratio grows, while the certain "
+        "arm exaggerates its motion more (larger deviation from its passive path).",
+        "steps until |θ̂ − θ*| ≤ 10 % of its initial value, per ratio ρ2/ρ1; max distance of the "
+        "left arm's path from passive",
+        {"ratio": ratios, "active": steps_a, "passive": steps_p, "path_deviation_m": deviation,
+         "complete": [com[r][0][col] for r in ratios]},
+        faster and monotone and exaggerates, str((folder / "sweep_estimate_error.png").relative_to(out)),
+        notes=[f"faster than passive at every ratio: {faster}; step count non-increasing in the "
+               f"ratio: {monotone}; deviation increasing in the ratio: {exaggerates}"],
+        paper_statement=H1_STATEMENT)]
+    return claims + [check_h1_noise(out, quick), check_h1_action_time(out, quick)]
+
+
+def check_h1_noise(out: Path, quick: bool) -> Claim:
+    grid = {"ratio": [0.5, 2.0, 8.0], "noise.seed": list(range(5))} if quick else None
+    rows, folder = _sweep("h1_bimanual_noise.yaml", out, grid)
+    cfg = _config("h1_bimanual_noise.yaml")
+    col, horizon = "steps_to_reach.right", None
+    never = sum(r[col] is None for r in rows if r["model"] != "complete")
+    for r in rows:                      # an estimate that never reached 10 % counts as T + 1 steps
+        if r[col] is None:
+            horizon = horizon or _horizon(cfg.scenario)
+            r[col] = horizon + 1
+    stats = {m: _mean_std(rows, "ratio", col, m) for m in ("active", "passive")}
+    ratios = stats["active"]["x"]
+    holds = all(a < p for a, p in zip(stats["active"]["mean"], stats["passive"]["mean"]))
+    paired = _by(rows, "ratio", "active"), _by(rows, "ratio", "passive")
+    wins = [float(np.mean([a[col] < p[col] for a, p in zip(paired[0][r], paired[1][r])])) for r in ratios]
+    fig, ax = plt.subplots(figsize=(5.5, 3.4))
+    for m in ("active", "passive"):
+        _band(ax, ratios, stats[m]["mean"], stats[m]["std"], COLORS[m], m)
+    ax.set(xscale="log", xlabel="ratio ρ2/ρ1", ylabel="steps to 10 % of |θ̂₀ − θ*|",
+           title=f"H1 under actuation noise σ = {cfg.noise.sigma} (mean ± σ, {stats['active']['n']} seeds)")
+    ax.legend(fontsize=8)
+    return Claim(
+        "H1-noise", "Under actuation noise on both arms the uncertain arm's estimate still converges "
+        "faster under Algorithm 1 than under passive, on average over the noise seeds, at every ratio.",
+        f"steps until |θ̂ − θ*| ≤ 10 % (mean ± std over {stats['active']['n']} noise seeds; an "
+        "estimate that never gets there counts as T + 1)",
+        {"ratio": ratios, "active_mean": stats["active"]["mean"], "active_std": stats["active"]["std"],
+         "passive_mean": stats["passive"]["mean"], "passive_std": stats["passive"]["std"],
+         "fraction_of_seeds_active_faster": wins, "never_reached": never},
+        holds, _save(fig, out / "h1_noise.png").name,
+        notes=[f"noise: σ = {cfg.noise.sigma} m/s per velocity component and step (configs/"
+               f"h1_bimanual_noise.yaml); sweep tables in {folder.name}/"],
+        paper_statement="Sec. VI-A, H1 results: “a certain agent can robustly guide the learning of an "
+        "uncertain agent, even under actuation noise, where the dynamics are less predictable.”")
+
+
+def _horizon(scenario: str) -> int:
+    from .scenario import load_scenario
+    return load_scenario(scenario).horizon
+
+
+def check_h1_action_time(out: Path, quick: bool) -> Claim:
+    """The executed feedback law's per-action time and, separately, a full re-plan's time (the
+    game and the demonstration problem re-solved from a state reached along the run)."""
+    from .game import game_problem, solve_game
+    from .solvers.ilqr import solve_ilqr
+    cfg = _config("h1_bimanual_ratio_sweep.yaml")
+    cfg.rho2 = cfg.rho1 * 1.0
+    res = run_experiment(cfg, where="h1_bimanual_ratio_sweep.yaml (ratio 1)")
+    run, sc = res.runs["active"], res.scenario
+    problem, gp = BeliefSystem(sc, cfg.rho1, cfg.rho2).problem, game_problem(sc)
+    replans = []
+    for t in (0, sc.horizon // 3, 2 * sc.horizon // 3) * (1 if quick else 3):
+        z = np.concatenate([run.x[t], run.means[t].ravel(), run.theta_true[t]])
+        t0 = time.perf_counter()
+        game = solve_game(sc, theta=run.theta_true[t], x0=run.x[t], options=cfg.solver.game, problem=gp)
+        solve_ilqr(problem, z, params=game.policy.flat(), options=cfg.solver.demonstration)
+        replans.append(time.perf_counter() - t0)
+    act = run.action_time_s
+    values = {"action_time_median_s": float(np.median(act)), "action_time_max_s": float(np.max(act)),
+              "replan_time_median_s": float(np.median(replans)), "replan_time_max_s": float(np.max(replans)),
+              "limit_s": ACTION_TIME_LIMIT_S}
+    holds = values["action_time_max_s"] < ACTION_TIME_LIMIT_S
+    replan_ok = values["replan_time_max_s"] < ACTION_TIME_LIMIT_S
+    return Claim(
+        "H1-time", "Each action of the certain arm is produced within 0.1 s.",
+        "wall time per action of the executed feedback law π̄¹ (median, max over the run); separately "
+        "the time of a full re-plan (game + demonstration solve from a state reached along the run, "
+        "Functions already built)", values, holds,
+        notes=[f"the paper computes π̄¹ once and executes it as a feedback law: one action is an "
+               f"affine map (max {values['action_time_max_s'] * 1e6:.0f} µs here)",
+               f"a full re-plan takes {values['replan_time_median_s'] * 1e3:.1f} ms (median, max "
+               f"{values['replan_time_max_s'] * 1e3:.1f} ms): "
+               + ("also within" if replan_ok else "NOT within") + " 0.1 s on this machine, for this "
+               "LQ scenario (T = 30); measured on a shared machine, so the times are upper bounds"],
+        paper_statement="Sec. VI-A, H1 results: “Algorithm 1 computes these feedback intent-demonstration "
+        "actions in real time, generating each action within 0.1 seconds.”")
 
 
 # -- H2: lunar lander, θ* switch ------------------------------------------------------------------
@@ -131,83 +281,251 @@ def check_h2(out: Path, quick: bool) -> Claim:
                  "than the passive game, without recomputing π̄¹.",
                  f"steps until |θ̂ − θ*| ≤ {frac:g}·(jump), after t = 0 and after the switch at t = 20",
                  {**steps, "complete": _steps(res, "complete", "autopilot")},
-                 holds, fig_path.name)
+                 holds, fig_path.name,
+                 paper_statement="Sec. VI-A, H2: “The pre-computed intent demonstration feedback policy "
+                 "π̄¹_t can efficiently convey the certain player's unforeseen changes in its intent "
+                 "without the need of recomputing π̄¹_t.” Results: “the autopilot's belief rapidly "
+                 "converges toward the initial target θ* = 25 during the interval t ∈ [0, 20], and then "
+                 "adjusts efficiently to the updated human-preferred destination θ* = 50 when t ≥ 20.”")
 
 
-# -- H3: platooning, regret sweep ----------------------------------------------------------------
-def check_h3(out: Path, quick: bool) -> Claim:
-    grid = {"parameters.theta": [0.1, 0.5, 0.9], "parameters.start_seed": [0, 1]} if quick else None
-    rows, folder = _sweep("h3_platooning_regret.yaml", out, grid)
-    key = "parameters.theta"
-    stats = {}
-    for model in ("active", "passive", "complete"):
-        by = _by(rows, key, model)
-        stats[model] = {th: float(np.mean([r["regret.human"] for r in rs])) for th, rs in by.items()}
-    thetas = list(stats["active"])
-    holds = all(stats["active"][th] < stats["passive"][th] for th in thetas)
-    n = len(_by(rows, key, "active")[thetas[0]])
-    return Claim("H3", "The certain player lowers its task regret by teaching the uncertain AVs: "
-                 "player 1's mean regret under active is below passive at every θ*.",
-                 f"player 1's regret against the complete-information run, mean over {n} randomised "
-                 "starts per θ*",
-                 {"theta": thetas, **{m: [stats[m][th] for th in thetas] for m in stats}},
-                 holds, str((folder / "sweep_metrics.png").relative_to(out)))
+# -- H3: regret in both environments ----------------------------------------------------------------
+H3_STATEMENT = ("Sec. VI-A, H3 results: “Figure 6 shows each player's regret (y-axis) across all "
+                "possible true intents of the certain player θ* (x-axis) in both environments. In both "
+                "cases, Algorithm 1 yields lower regret for the certain player (Player 1) compared to "
+                "the passive game baseline.” (setup: ρ1 = 1, ρ2 = 0)")
+H3_ENVIRONMENTS = {   # environment -> (config, player 1, all players)
+    "platooning": ("h3_platooning_regret.yaml", "human", ("human", "av2", "av3")),
+    "lunar_lander": ("h3_lunar_lander_regret.yaml", "human", ("human", "autopilot")),
+}
+
+
+def _h3_grid(env: str, quick: bool, noise: bool) -> dict | None:
+    grid = {}
+    if env == "platooning":
+        if quick:
+            grid = {"parameters.theta": [0.1, 0.5, 0.9],
+                    "parameters.start_seed": [0, 1] if not noise else [-1]}
+        elif noise:
+            grid = {"parameters.start_seed": [-1]}
+    elif quick:
+        grid = {"parameters.theta": [5.0, 20.0, 35.0, 50.0]}
+    if noise:
+        players = H3_ENVIRONMENTS[env][2]
+        grid.update({f"noise.sigma.{p}": [NOISE_SIGMA[env]] for p in players})
+        grid["noise.seed"] = list(range(3 if quick else 10))
+    return grid or None
+
+
+def _regret_sweeps(out: Path, quick: bool, noise: bool) -> dict:
+    """{environment: (rows, folder)} of the H3 regret sweeps (with actuation noise: the nominal
+    start and noise seeds instead of randomised starts)."""
+    found = {}
+    for env, (name, _, _) in H3_ENVIRONMENTS.items():
+        folder = Path(name).stem + ("_noise" if noise else "")
+        found[env] = _sweep(name, out, _h3_grid(env, quick, noise), folder)
+    return found
+
+
+def _regret_claim(out: Path, sweeps: dict, noise: bool) -> tuple[dict, bool, str]:
+    values, holds = {}, True
+    fig, axes = plt.subplots(1, len(sweeps), figsize=(5.2 * len(sweeps), 3.4))
+    for ax, (env, (rows, _)) in zip(axes, sweeps.items()):
+        _, p1, players = H3_ENVIRONMENTS[env]
+        stats = {m: _mean_std(rows, "parameters.theta", f"regret.{p1}", m) for m in ("active", "passive")}
+        ok = all(a < p for a, p in zip(stats["active"]["mean"], stats["passive"]["mean"]))
+        holds = holds and ok
+        values[env] = {"theta": stats["active"]["x"], "samples_per_theta": stats["active"]["n"],
+                       **{f"{m}_{k}": stats[m][k] for m in stats for k in ("mean", "std")},
+                       "player1_lower_at_every_theta": ok}
+        for k, player in enumerate(players):
+            for m, ls in (("active", "-"), ("passive", "--")):
+                st = _mean_std(rows, "parameters.theta", f"regret.{player}", m)
+                color = COLORS[m] if k == 0 else f"C{k + 1}"
+                _band(ax, st["x"], st["mean"], st["std"], color, f"{player} ({m})", ls)
+        ax.axhline(0, color="0.5", lw=0.8)
+        ax.set(xlabel="θ*", ylabel="regret", title=f"{env}: regret, mean ± σ over {stats['active']['n']} "
+               + ("noise seeds" if noise else "runs") + " per θ*")
+        ax.legend(fontsize=7)
+    name = "h3_regret_noise.png" if noise else "h3_regret.png"
+    return values, holds, _save(fig, out / name).name
+
+
+def check_h3(out: Path, quick: bool) -> list[Claim]:
+    sweeps = _regret_sweeps(out, quick, noise=False)
+    values, holds, fig = _regret_claim(out, sweeps, noise=False)
+    feasible = {}
+    for env, (name, p1, _) in H3_ENVIRONMENTS.items():
+        res = _run(name)
+        feasible[env] = {"J_demo(U_passive)": demonstration_cost_of(res, "passive"),
+                         "J_passive": res.metrics["passive"]["total_cost"][p1]}
+        values[env]["feasible_point"] = feasible[env]
+    main = Claim(
+        "H3", "In both environments (platooning, lunar lander) player 1's mean regret under active "
+        "is below passive at every θ* (ρ1 = 1, ρ2 = 0).",
+        "player 1's regret against the complete-information run, mean ± std over the runs per θ* "
+        "(platooning: randomised starts; lunar lander: one deterministic run)",
+        values, holds, fig, paper_statement=H3_STATEMENT, by_construction=True,
+        by_construction_reason=BY_CONSTRUCTION_RHO2_0, companion="H3-noise",
+        notes=[f"{env}: J_demo(U_passive) = {f['J_demo(U_passive)']:.6g}, passive task cost "
+               f"{f['J_passive']:.6g} (base config)" for env, f in feasible.items()])
+    noisy = _regret_sweeps(out, quick, noise=True)
+    nvalues, nholds, nfig = _regret_claim(out, noisy, noise=True)
+    companion = Claim(
+        "H3-noise", "Companion of H3: with actuation noise on every player (the same noise sequence "
+        "for the three models), player 1's mean regret under active is still below passive at "
+        "every θ*, in both environments.",
+        f"player 1's regret, mean ± std over noise seeds per θ*; σ per control component: "
+        f"{ {env: NOISE_SIGMA[env] for env in H3_ENVIRONMENTS} }",
+        nvalues, nholds, nfig, paper_statement=H3_STATEMENT,
+        notes=["not by construction: the noisy passive controls are not a feasible point of the "
+               "noise-free demonstration problem the teaching law was computed for, and the "
+               "feedback laws (not only the plans) decide the costs"])
+    return [main, companion]
 
 
 # -- H4: furniture moving, ρ2 = 0 -----------------------------------------------------------------
+H4_STATEMENT = ("Sec. VI-A, H4 results: “Even without explicit intent-demonstration terms in the cost, "
+                "Algorithm 1 enables the certain agent to influence the uncertain agent's belief and "
+                "achieve lower task cost than passive game (Figure 7 (a),(b)).”")
+H4_THETAS = ("0.3", "1.1")
+
+
+def _belief_error(res: ExperimentResult) -> dict:
+    return {m: res.metrics[m]["estimates"]["robot"]["cumulative_squared_error"] for m in ("active", "passive")}
+
+
 def check_h4(out: Path, quick: bool) -> list[Claim]:
-    results = {th: _run(f"h4_furniture_theta_{th}.yaml") for th in ("0.3", "1.1")}
+    results = {th: _run(f"h4_furniture_theta_{th}.yaml") for th in H4_THETAS}
     fig, axes = plt.subplots(3, 2, figsize=(10, 7), sharex=True)
-    cost, angle, belief = {}, {}, {}
+    cost, angle, belief, feasible = {}, {}, {}, {}
     for col, (th, res) in enumerate(results.items()):
         target = float(th)
         cost[th] = {m: float(r.total_cost[0]) for m, r in res.runs.items()}
         angle[th] = {m: float(np.sum((r.x[:, 2] - target) ** 2)) for m, r in res.runs.items()}
-        belief[th] = {m: res.metrics[m]["estimates"]["robot"]["cumulative_squared_error"]
-                      for m in ("active", "passive")}
+        belief[th] = _belief_error(res)
+        feasible[th] = demonstration_cost_of(res, "passive")
         for model, run in res.runs.items():
             c = COLORS[model]
             if model != "complete":
-                mu, var = run.means[:, 0, 0], run.covs[:, 0, 0, 0]
+                mu, sd = run.means[:, 0, 0], np.sqrt(run.covs[:, 0, 0, 0])
                 axes[0, col].plot(run.t, mu, color=c, label=model)
-                axes[0, col].fill_between(run.t, mu - var, mu + var, color=c, alpha=0.2)
+                axes[0, col].fill_between(run.t, mu - sd, mu + sd, color=c, alpha=0.2)
             axes[1, col].plot(run.t[:-1], run.stage_cost[:-1, 0], color=c, label=model)
             axes[2, col].plot(run.t, run.x[:, 2], color=c, label=model)
         for row in (0, 2):
             axes[row, col].axhline(target, ls="--", color="k")
-        axes[0, col].set_title(f"θ* = {th}: robot's belief μ ± Σ")
+        axes[0, col].set_title(f"θ* = {th}: robot's belief μ ± σ")
         axes[1, col].set_title("human's stage cost")
         axes[2, col].set_title("table angle ψ")
         axes[2, col].set_xlabel("time [s]")
     axes[2, 0].legend(fontsize=8)
     fig_path = _save(fig, out / "h4_furniture.png").name
-    task = all(cost[th]["active"] < cost[th]["passive"] for th in results) and \
-        all(angle[th]["active"] < angle[th]["passive"] for th in results)
+    x0 = results["0.3"].scenario.parameters["x0"]
+    task = all(cost[th]["active"] < cost[th]["passive"] for th in results)
+    closer = all(angle[th]["active"] < angle[th]["passive"] for th in results)
     slower_03 = belief["0.3"]["active"] > belief["0.3"]["passive"]
     faster_11 = belief["1.1"]["active"] < belief["1.1"]["passive"]
-    authors = {}                        # the same with the authors' flipped cos-sign of ψ̇
-    for th in results:
-        res = _run(f"h4_furniture_theta_{th}.yaml", {"authors_angle_sign": True})
-        authors[th] = {m: round(res.metrics[m]["estimates"]["robot"]["cumulative_squared_error"], 4)
-                       for m in ("active", "passive")}
-    return [
-        Claim("H4", "With ρ2 = 0, Algorithm 1 still lowers the certain player's task cost below "
-              "passive, and the table angle approaches θ* faster, for θ* = 0.3 and 1.1.",
-              "human's total task cost; Σ_t (ψ_t − θ*)²",
-              {f"cost θ*={th}": cost[th] for th in results} | {f"angle θ*={th}": angle[th] for th in results},
-              task, fig_path),
+    geometry = _h4_geometry(out, quick, x0)
+    claims = [
+        Claim("H4", "With ρ2 = 0, Algorithm 1 lowers the certain player's task cost below passive, for "
+              "θ* = 0.3 and 1.1.", "human's total task cost",
+              {f"θ*={th}": cost[th] for th in results}
+              | {f"J_demo(U_passive) θ*={th}": feasible[th] for th in results},
+              task, fig_path, paper_statement=H4_STATEMENT, by_construction=True,
+              by_construction_reason=BY_CONSTRUCTION_RHO2_0, companion="H4-noise"),
+        Claim("H4-angle", "With ρ2 = 0 the table angle approaches θ* faster under Algorithm 1 than "
+              "passive, for θ* = 0.3 and 1.1.", "Σ_t (ψ_t − θ*)²",
+              {f"θ*={th}": angle[th] for th in results}, closer, fig_path,
+              paper_statement="Sec. VI-A, H4 results: “the real furniture angle always converges faster "
+              "to θ* under Algorithm 1 (plot (c))”"),
         Claim("H4-belief", "The paper's observation: under active the robot's belief converges more "
               "slowly than passive at θ* = 0.3 (close to ψ₀ = 0.6) and faster at θ* = 1.1.",
-              "Σ_t (μ_t − θ*)², active vs passive",
-              {f"θ*={th}": belief[th] for th in results}, slower_03 and faster_11, fig_path,
-              notes=[f"slower at 0.3: {slower_03}; faster at 1.1: {faster_11} (rigid-rod angle rate, "
-                     "the default)",
-                     f"with the authors' flipped cos-sign of the angle rate (parameter "
-                     f"authors_angle_sign): Σ_t (μ_t − θ*)² = {authors}; the observation "
-                     + ("appears" if authors["0.3"]["active"] > authors["0.3"]["passive"]
-                        and authors["1.1"]["active"] < authors["1.1"]["passive"] else "does not appear")
-                     + " there"]),
+              "Σ_t (μ_t − θ*)², active vs passive", {f"θ*={th}": belief[th] for th in results}
+              | {"robot start p^R_0": x0[:2], "sensitivity": geometry["values"]},
+              slower_03 and faster_11, geometry["figure"],
+              notes=[f"slower at 0.3: {slower_03}; faster at 1.1: {faster_11}, in the authors' "
+                     f"geometry (rigid rod, p^R_0 = ({x0[0]:g}, {x0[1]:g}))", *geometry["notes"]],
+              paper_statement="Sec. VI-A, H4 results: “we observe that when θ* = 0.3, the uncertain "
+              "agent's belief converges more slowly than in the baseline (top plot (a)). This stems "
+              "from the initial condition: since the initial angle θ_0 = 0.6 is already close to "
+              "θ* = 0.3, the certain agent conserves effort by prioritizing task completion over "
+              "correcting the uncertain agent's belief. When the initial and desired angles differ "
+              "greatly, however, it becomes worthwhile for the certain agent to guide belief alignment”"),
     ]
+    return claims + [check_h4_noise(out, quick)]
+
+
+def _h4_geometry(out: Path, quick: bool, x0: list) -> dict:
+    """The authors' angle sign is the rigid rod mirrored (y → −y): their run from (x, −y) is the
+    rigid rod's from (x, y). Measured here, and both H4 belief verdicts over p^R_y0 ∈ [−2, 2]."""
+    mirror = {"x0": [x0[0], -x0[1], x0[2]], "authors_angle_sign": True}
+    worst = 0.0
+    for th in H4_THETAS:
+        a, b = _run(f"h4_furniture_theta_{th}.yaml", mirror), _run(f"h4_furniture_theta_{th}.yaml")
+        for m in a.runs:
+            ra, rb = a.runs[m], b.runs[m]
+            diffs = [ra.x - rb.x * [1, -1, 1], ra.u - rb.u * [1, -1, 1, -1], ra.means - rb.means,
+                     ra.stage_cost - rb.stage_cost] + ([] if ra.covs is None else [ra.covs - rb.covs])
+            worst = max(worst, max(float(np.max(np.abs(d))) for d in diffs))
+    ys = np.linspace(-2, 2, 5 if quick else 9)
+    ratio = {th: [] for th in H4_THETAS}
+    for y in ys:
+        for th in H4_THETAS:
+            e = _belief_error(_run(f"h4_furniture_theta_{th}.yaml", {"x0": [x0[0], float(y), x0[2]]}))
+            ratio[th].append(e["active"] / e["passive"])
+    slower = [r > 1 for r in ratio["0.3"]]
+    faster = [r < 1 for r in ratio["1.1"]]
+    fig, ax = plt.subplots(figsize=(5.5, 3.4))
+    for th, color in zip(H4_THETAS, ("#1f77b4", "#d62728")):
+        ax.plot(ys, ratio[th], "o-", color=color, label=f"θ* = {th}")
+    ax.axhline(1, color="k", lw=0.8)
+    ax.axvline(x0[1], color="0.5", ls=":", label="the H4 configs' start")
+    ax.set(yscale="log", xlabel="robot start p^R_y0 (p^R_x0 = 2)",
+           ylabel="Σ(μ − θ*)²: active / passive",
+           title="H4 belief: above 1 = active slower")
+    ax.legend(fontsize=8)
+    holds_where = [f"{y:g}" for y, s, f in zip(ys, slower, faster) if s and f]
+    return {"figure": _save(fig, out / "h4_geometry.png").name,
+            "values": {"p^R_y0": ys.tolist(), "active/passive θ*=0.3": ratio["0.3"],
+                       "active/passive θ*=1.1": ratio["1.1"], "slower at 0.3": slower,
+                       "faster at 1.1": faster, "mirror_max_difference": worst},
+            "notes": [f"the authors' angle rate (cos term of ψ̇ with the opposite sign) is the same "
+                      f"rigid rod with ψ measured clockwise, i.e. the mirror image y → −y; costs and "
+                      f"the Kalman update (likelihood covariance I) are invariant under it, so their "
+                      f"run from ({x0[0]:g}, {-x0[1]:g}) is the rigid rod's from ({x0[0]:g}, "
+                      f"{x0[1]:g}): largest difference over states, controls (y mirrored), μ, Σ and "
+                      f"costs in all three models, both θ*: {worst:.1e}. The sign is a labelling "
+                      "inconsistency, not different physics",
+                      "what decides the observation is the side the robot approaches from (the paper "
+                      "never gives p^R_0): both verdicts hold for p^R_y0 ∈ {"
+                      + ", ".join(holds_where) + "}; 'faster at θ* = 1.1' holds for "
+                      + ("every" if all(faster) else "some") + " p^R_y0 scanned"]}
+
+
+def check_h4_noise(out: Path, quick: bool) -> Claim:
+    seeds = range(5 if quick else 20)
+    sigma = _noise("furniture", ("human", "robot"))
+    values, holds = {}, True
+    for th in H4_THETAS:
+        costs = {"active": [], "passive": []}
+        for seed in seeds:
+            res = _run(f"h4_furniture_theta_{th}.yaml", noise=sigma, seed=seed)
+            for m in costs:
+                costs[m].append(float(res.runs[m].total_cost[0]))
+        a, p = np.array(costs["active"]), np.array(costs["passive"])
+        values[f"θ*={th}"] = {"active_mean": float(a.mean()), "active_std": float(a.std()),
+                              "passive_mean": float(p.mean()), "passive_std": float(p.std()),
+                              "fraction_of_seeds_active_lower": float(np.mean(a < p))}
+        holds = holds and a.mean() < p.mean()
+    return Claim(
+        "H4-noise", "Companion of H4: with actuation noise on both players (the same sequence for "
+        "every model) the human's mean task cost under active is still below passive, for θ* = 0.3 "
+        "and 1.1.", f"human's total task cost, mean ± std over {len(seeds)} noise seeds, σ = "
+        f"{NOISE_SIGMA['furniture']} m/s per velocity component and step", values, holds,
+        paper_statement=H4_STATEMENT,
+        notes=["not by construction: the teaching law was computed for the noise-free problem; the "
+               "noisy passive controls are not a feasible point of it"])
 
 
 # -- Propositions 1 and 2 -------------------------------------------------------------------------
@@ -236,7 +554,16 @@ def check_prop1(out: Path, quick: bool) -> Claim:
                  "c; max measured per-step ratio; Σ_t ‖θ̂_t − θ*‖² (active = optimum, passive = proof policy)",
                  {"c": float(bound.max()), "max_ratio_minus_bound": float(np.max(ratio - bound[ok])),
                   "active": cum["active"], "passive": cum["passive"]},
-                 holds, _save(fig, out / "prop1.png").name)
+                 holds, _save(fig, out / "prop1.png").name,
+                 paper_statement="Sec. V-A, Proposition 1: “Pick a step size α ∈ (0, 1) such that the "
+                 "largest singular value of (I − αK_θᵀK_θ) is less than 1, ∀t ≤ T. Then, there exists "
+                 "a linear intent demonstration policy u¹_t = π̄¹_t(x_t, θ̂_t; θ*) such that "
+                 "‖θ̂ʲ_{t+1} − θ*‖ < c‖θ̂ʲ_t − θ*‖”",
+                 by_construction=True, by_construction_reason=(
+                     "a theorem: with u¹ = π¹(x; θ*) the error map is e⁺ = (I − 2αK_θᵀK_θ)e for any "
+                     "linear π¹, and the ρ1 = 0 optimum is no worse than that feasible policy; the "
+                     "check verifies the implementation, which tests/test_lunar_lander.py compares "
+                     "with an independent numpy equilibrium and dense-QP optimum"))
 
 
 def check_prop2(out: Path, quick: bool) -> Claim:
@@ -248,7 +575,16 @@ def check_prop2(out: Path, quick: bool) -> Claim:
     ax.set(title="Prop. 2: player 1's task cost (θ̂₀ = θ*, ρ2 = 0)")
     return Claim("P2", "With ρ1 = 1, ρ2 = 0 and θ̂₀ = θ*, player 1's optimal active cost is strictly "
                  "below its complete-information cost.", "player 1's total task cost", J, holds,
-                 _save(fig, out / "prop2.png").name)
+                 _save(fig, out / "prop2.png").name,
+                 paper_statement="Sec. V-A, Proposition 2: “Let ρ1 = 1 and ρ2 = 0. [...] suppose that "
+                 "there exists a stage t < T such that the Jacobian of the cost-to-go function c̃¹_{t:T} "
+                 "[...] with respect to the control ũ¹_{t:T} is nonzero, then, the optimal cost of player "
+                 "1 in (1) is strictly lower than its optimal cost in the complete information game.”",
+                 by_construction=True, by_construction_reason=(
+                     "a theorem: with θ̂₀ = θ* the complete-information controls are feasible in the "
+                     "demonstration problem at the complete-information cost (≤ by construction); "
+                     "strictness follows from the Jacobian condition, which "
+                     "tests/test_lunar_lander.py checks against an independent dense QP"))
 
 
 CHECKS: list[Callable[[Path, bool], Claim | list[Claim]]] = [
@@ -275,38 +611,53 @@ def _fmt(values) -> str:
     return "; ".join(f"{k}: {one(v)}" for k, v in values.items())
 
 
+def _construction(c: Claim) -> str:
+    if not c.by_construction:
+        return "no"
+    return "**yes**" + (f" (companion: {c.companion})" if c.companion else "")
+
+
 def write_report(claims: list[Claim], out: Path, elapsed_s: float, quick: bool) -> Path:
-    rows = ["| id | claim | metric | measured | holds |", "|---|---|---|---|---|"]
+    rows = ["| id | claim | holds | by construction | measured |", "|---|---|---|---|---|"]
     cell = lambda text: text.replace("|", "\\|")  # noqa: E731
-    rows += [f"| {c.id} | {cell(c.claim)} | {cell(c.metric)} | {cell(_fmt(c.values))} | "
-             f"{'yes' if c.holds else '**no**'} |" for c in claims]
+    rows += [f"| {c.id} | {cell(c.claim)} | {'yes' if c.holds else '**no**'} | {_construction(c)} | "
+             f"{cell(_fmt(c.values))} |" for c in claims]
+    n_bc = sum(c.by_construction for c in claims)
     body = [f"# Paper claims, checked{' (quick run)' if quick else ''}", "",
             f"{sum(c.holds for c in claims)} of {len(claims)} claims hold; run time {elapsed_s:.1f} s. "
-            "Each verdict is computed from the numbers in its row.", "", *rows, ""]
+            "Each verdict is computed from the numbers in its row. "
+            f"{n_bc} verdicts follow from the method's construction (flagged, with the reason); "
+            "their non-trivial companion checks are separate rows.", "", *rows, ""]
     for c in claims:
-        body += [f"## {c.id}", "", c.claim, "", f"*Metric:* {c.metric}. *Measured:* {_fmt(c.values)}. "
+        body += [f"## {c.id}", "", f"> {c.paper_statement}", "", f"*Checked:* {c.claim}", "",
+                 f"*Metric:* {c.metric}. *Measured:* {_fmt(c.values)}. "
                  f"*Holds:* {'yes' if c.holds else 'no'}.", ""]
+        if c.by_construction:
+            body += [f"*By construction:* {c.by_construction_reason}"
+                     + (f" Companion check: {c.companion}." if c.companion else ""), ""]
         body += [f"- {n}" for n in c.notes] + ([""] if c.notes else [])
         if c.figure:
             body += [f"![{c.id}]({c.figure})", ""]
     md = out / "report.md"
     md.write_text("\n".join(body))
-    table = "".join(f"<tr><td>{c.id}</td><td>{html.escape(c.claim)}</td><td>{html.escape(c.metric)}</td>"
-                    f"<td>{html.escape(_fmt(c.values))}</td><td>{'yes' if c.holds else '<b>no</b>'}</td></tr>"
-                    for c in claims)
-    figs = "".join(f"<h2>{c.id}</h2><p>{html.escape(c.claim)}</p><img src='{c.figure}'>"
-                   for c in claims if c.figure)
+    table = "".join(f"<tr><td>{c.id}</td><td>{html.escape(c.claim)}</td><td>{'yes' if c.holds else '<b>no</b>'}"
+                    f"</td><td>{'<b>yes</b>' if c.by_construction else 'no'}</td>"
+                    f"<td>{html.escape(_fmt(c.values))}</td></tr>" for c in claims)
+    sections = "".join(
+        f"<h2>{c.id}</h2><blockquote>{html.escape(c.paper_statement)}</blockquote><p>{html.escape(c.claim)}</p>"
+        + (f"<p><i>By construction:</i> {html.escape(c.by_construction_reason)}</p>" if c.by_construction else "")
+        + "".join(f"<p>{html.escape(n)}</p>" for n in c.notes)
+        + (f"<img src='{c.figure}'>" if c.figure else "") for c in claims)
     (out / "report.html").write_text(
         "<!doctype html><meta charset='utf-8'><title>intentdemo claims</title>"
         "<style>td,th{border:1px solid #999;padding:4px}table{border-collapse:collapse}</style>"
-        f"<h1>Paper claims</h1><table><tr><th>id</th><th>claim</th><th>metric</th><th>measured</th>"
-        f"<th>holds</th></tr>{table}</table>{figs}")
+        f"<h1>Paper claims</h1><table><tr><th>id</th><th>claim</th><th>holds</th><th>by construction</th>"
+        f"<th>measured</th></tr>{table}</table>{sections}")
     configs = {name: config_sha256(load_config(path).to_dict())
                for name, path in shipped_configs().items()}
-    (out / "claims.json").write_text(json.dumps({
-        "claims": [{k: v for k, v in asdict(c).items() if k in ("id", "claim", "metric", "values", "holds")}
-                   for c in claims],
-        "provenance": provenance(None) | {"config_sha256": configs}}, indent=1))
+    (out / "claims.json").write_text(json.dumps(json_safe({
+        "claims": [asdict(c) for c in claims],
+        "provenance": provenance(None) | {"config_sha256": configs}}), indent=1, ensure_ascii=False))
     return md
 
 

@@ -23,8 +23,12 @@ not a state — in their code it only relaxes towards the rod end and feeds back
 dynamics of (p^R, ψ) nor any cost, so dropping it changes no solution; players are numbered as
 in the paper (human = player 1); the prior variance is 0.4 for both θ* (their θ* = 0.3 script
 used 0.3); the belief update is the discrete Kalman step, not an RK4-integrated rate.
-Paper values: θ* ∈ {0.3, 1.1}, ψ₀ = 0.6, μ₀ = 0.1, Σ₀ = 0.4, ρ1 = 1, ρ2 = 0, ΔT = 0.1, T = 20;
-the authors' robot start p^R₀ = (2, −2).
+Paper values: θ* ∈ {0.3, 1.1}, ψ₀ = 0.6, μ₀ = 0.1, Σ₀ = 0.4, ρ1 = 1, ρ2 = 0, ΔT = 0.1, T = 20.
+The robot start: the authors' code starts at p^R₀ = (2, −2) with their angle sign, which is this
+rigid rod with ψ measured clockwise (the mirror image y → −y, under which costs and the Kalman
+update are invariant): their experiment is p^R₀ = (2, +2) here, the start of the H4 configs. The
+default x0 keeps (2, −2), the other side (a different experiment, see the reproduce report's
+sensitivity panel).
 """
 
 import casadi as ca

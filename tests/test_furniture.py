@@ -48,6 +48,29 @@ def test_angle_rate_is_the_rigid_rod(authors):
             assert angle_rate(sc, x, u) == pytest.approx(rigid, rel=1e-5, abs=1e-5)
 
 
+def test_authors_sign_is_the_mirrored_rigid_rod():
+    """The authors' angle rate is the rigid rod with ψ measured clockwise (y → −y): their run from
+    (2, −2) equals the rigid rod's from (2, +2), y-components mirrored, in every model and for
+    both θ* — states, controls, belief μ and Σ, costs (the H4 configs use the latter)."""
+    for theta in ("0.3", "1.1"):
+        cfg = load_config(REPO / "configs" / f"h4_furniture_theta_{theta}.yaml")
+        assert cfg.parameters["x0"] == [2.0, 2.0, 0.6]
+        authors = run_experiment(dataclasses.replace(
+            cfg, plots=False, parameters={**cfg.parameters, "x0": [2.0, -2.0, 0.6], "authors_angle_sign": True}))
+        rigid = result(theta)
+        for model, a in authors.runs.items():
+            b = rigid.runs[model]
+            assert np.max(np.abs(a.x - b.x * [1, -1, 1])) < 1e-12
+            assert np.max(np.abs(a.u - b.u * [1, -1, 1, -1])) < 1e-12     # (u^H, u^R), y mirrored
+            assert np.max(np.abs(a.means - b.means)) < 1e-12
+            assert (a.covs is None and b.covs is None) or np.max(np.abs(a.covs - b.covs)) < 1e-12
+            assert np.max(np.abs(a.stage_cost - b.stage_cost)) < 1e-12
+        # and it is not a coincidence of the test: the rigid rod from (2, −2) is another run
+        other = run_experiment(dataclasses.replace(
+            cfg, plots=False, parameters={**cfg.parameters, "x0": [2.0, -2.0, 0.6]}))
+        assert np.max(np.abs(other.runs["active"].means - rigid.runs["active"].means)) > 1e-3
+
+
 def test_paper_numbers():
     sc = load_scenario("furniture")
     assert sc.n == 3 and sc.horizon == 20 and sc.dt == 0.1 and sc.x0[2] == 0.6

@@ -1,10 +1,14 @@
 """`intentdemo reproduce --quick` writes the report, every figure and a claims table whose
-verdicts follow from the numbers next to them."""
+verdicts follow from the numbers next to them, with the paper's words and the by-construction
+flags."""
 
 import json
 import re
 
 from intentdemo.cli import main
+
+FIELDS = {"id", "claim", "metric", "values", "holds", "figure", "notes", "paper_statement",
+          "by_construction", "by_construction_reason", "companion"}
 
 
 def test_reproduce_quick_writes_report_with_computed_verdicts(tmp_path):
@@ -14,24 +18,44 @@ def test_reproduce_quick_writes_report_with_computed_verdicts(tmp_path):
     assert report["provenance"]["config_sha256"].keys() >= {"h2_lunar_lander", "h3_platooning"}
     claims = report["claims"]
     ids = [c["id"] for c in claims]
-    assert {"H1", "H2", "H3", "H4", "P1", "P2"} <= set(ids)
+    assert {"H1", "H1-noise", "H1-time", "H2", "H3", "H3-noise", "H4", "H4-angle", "H4-belief",
+            "H4-noise", "P1", "P2"} <= set(ids)
     for c in claims:
-        assert set(c) == {"id", "claim", "metric", "values", "holds"} and isinstance(c["holds"], bool)
+        assert set(c) == FIELDS and isinstance(c["holds"], bool) and isinstance(c["by_construction"], bool)
+        assert c["paper_statement"].startswith("Sec. ") and "“" in c["paper_statement"], c["id"]
+        assert bool(c["by_construction_reason"]) == c["by_construction"], c["id"]
+        assert c["companion"] is None or c["companion"] in ids
     by = {c["id"]: c["values"] for c in claims}
     verdict = {c["id"]: c["holds"] for c in claims}
+    flagged = {c["id"] for c in claims if c["by_construction"]}
+    assert {"H3", "H4", "P1", "P2"} <= flagged and not flagged & {"H1", "H2", "H3-noise", "H4-noise", "H4-belief"}
     # each verdict re-derived from its own numbers
     assert verdict["H2"] == all(a < p for a, p in zip(by["H2"]["active"], by["H2"]["passive"]))
     assert verdict["P2"] == (by["P2"]["active"] < by["P2"]["complete"])
-    assert verdict["H3"] == all(a < p for a, p in zip(by["H3"]["active"], by["H3"]["passive"]))
+    for h3 in ("H3", "H3-noise"):
+        assert set(by[h3]) == {"platooning", "lunar_lander"}           # both environments
+        assert verdict[h3] == all(a < p for env in by[h3].values()
+                                  for a, p in zip(env["active_mean"], env["passive_mean"]))
+    for env in by["H3"].values():   # the reason it holds by construction, measured
+        f = env["feasible_point"]
+        assert abs(f["J_demo(U_passive)"] - f["J_passive"]) <= 1e-9 * abs(f["J_passive"])
     h1 = by["H1"]
     assert verdict["H1"] == (all(a < p for a, p in zip(h1["active"], h1["passive"]))
                              and all(b <= a for a, b in zip(h1["active"], h1["active"][1:]))
                              and all(b > a for a, b in zip(h1["path_deviation_m"], h1["path_deviation_m"][1:])))
+    t = by["H1-time"]
+    assert verdict["H1-time"] == (t["action_time_max_s"] < t["limit_s"]) and t["replan_time_median_s"] > 0
+    belief = by["H4-belief"]
+    assert verdict["H4-belief"] == (belief["θ*=0.3"]["active"] > belief["θ*=0.3"]["passive"]
+                                    and belief["θ*=1.1"]["active"] < belief["θ*=1.1"]["passive"])
+    s = belief["sensitivity"]
+    assert s["p^R_y0"][0] == -2 and s["p^R_y0"][-1] == 2 and s["mirror_max_difference"] <= 1e-12
+    assert s["slower at 0.3"] == [r > 1 for r in s["active/passive θ*=0.3"]]
     report = (out / "report.md").read_text()
     figures = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
-    assert len(figures) >= 6
+    assert len(figures) >= 9
     for fig in figures:
         assert (out / fig).stat().st_size > 5000, fig
     assert (out / "report.html").is_file()
     for c in claims:
-        assert f"| {c['id']} |" in report
+        assert f"| {c['id']} |" in report and c["paper_statement"] in report
