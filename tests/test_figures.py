@@ -144,7 +144,9 @@ def test_every_sweep_figure_is_labelled_in_words(cfg_path, tmp_path):
         metrics = figures["sweep_metrics"]
         assert any("[m]" in ax.get_ylabel() for ax in metrics.axes)        # path deviation
         if "parameters.theta" in cfg.sweep.grid:
-            assert metrics.axes[0].get_xlabel() == "θ*: target lane (lateral position) [m]"
+            label = {"platooning": "θ*: target lane (lateral position) [m]",
+                     "lunar_lander": "θ*: landing target [m]"}[cfg.scenario]
+            assert metrics.axes[0].get_xlabel() == label
     finally:
         plt.close("all")
 
