@@ -2,8 +2,15 @@
 
 Data flow: scenario → game solve (FNE policies over (x, θ)) → belief system
 z = (x, θ̂, θ*) → demonstration solve (LQR / iLQR / NLP) → closed-loop simulation → metrics → plots.
+
+One call: ``intentdemo.run(config, **overrides)`` (and ``compare``, ``sweep``; see :mod:`.api`).
 """
 
+# the functions run/compare/sweep are bound after their modules are loaded (by .api), so
+# intentdemo.compare and intentdemo.sweep are the functions; import the modules' contents with
+# ``from intentdemo.sweep import …``
+from .api import compare, run, sweep
+from .config import ExperimentConfig
 from .errors import ConfigError, IntentDemoError, ScenarioError, SolverError
 from .estimators import GaussianBelief, GradientMLE
 from .results import Results, load_results
@@ -11,6 +18,6 @@ from .scenario import Quantity, Scenario, ScenarioBuilder, load_scenario
 
 __version__ = "0.2.0"
 
-__all__ = ["ConfigError", "GaussianBelief", "GradientMLE", "IntentDemoError", "Quantity", "Results",
-           "Scenario", "ScenarioBuilder", "ScenarioError", "SolverError", "load_results",
-           "load_scenario", "__version__"]
+__all__ = ["ConfigError", "ExperimentConfig", "GaussianBelief", "GradientMLE", "IntentDemoError",
+           "Quantity", "Results", "Scenario", "ScenarioBuilder", "ScenarioError", "SolverError",
+           "compare", "load_results", "load_scenario", "run", "sweep", "__version__"]

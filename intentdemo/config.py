@@ -7,9 +7,11 @@ naming the file and the dotted key.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import typing
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -105,8 +107,22 @@ class ExperimentConfig:
     compare: CompareConfig = field(default_factory=CompareConfig)  #: iLQR vs NLP comparison (run with ``intentdemo compare``)
     fit: FitOptions = field(default_factory=FitOptions)  #: learner inference from observed play (``intentdemo fit``, docs/inference.md)
 
+    def __post_init__(self):
+        """Check the settings exactly as a YAML file's (types, then values), naming the key:
+        ``ExperimentConfig(rho2=-1)`` raises like ``rho2: -1`` in a file does."""
+        where = _SOURCE.get()
+        hints = typing.get_type_hints(type(self))
+        for f in dataclasses.fields(self):
+            setattr(self, f.name, _convert(getattr(self, f.name), hints[f.name], where, f.name))
+        validate(self, where)
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+#: what a config being built is named in errors: the file (and override) while
+#: :func:`from_dict` builds it, else the class (a config constructed in Python)
+_SOURCE: ContextVar[str] = ContextVar("config_source", default="ExperimentConfig")
 
 
 def _type_name(tp) -> str:
@@ -119,6 +135,8 @@ def _convert(value, tp, file: str, key: str):
     where = f"{file}: key '{key}'"
     origin, args = typing.get_origin(tp), typing.get_args(tp)
     if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):            # a block given as an object in Python: checked too
+            value = dataclasses.asdict(value)
         if not isinstance(value, dict):
             raise ConfigError(f"{where}: expected a mapping, got {value!r}")
         return from_dict(tp, value, file, key + ".")
@@ -164,7 +182,12 @@ def from_dict(cls, data: dict, file: str, prefix: str = ""):
     if unknown:
         raise ConfigError(f"{file}: unknown key '{prefix}{unknown[0]}' "
                           f"(known keys{' of ' + prefix[:-1] if prefix else ''}: {', '.join(names)})")
-    return cls(**{k: _convert(v, hints[k], file, prefix + str(k)) for k, v in data.items()})
+    values = {k: _convert(v, hints[k], file, prefix + str(k)) for k, v in data.items()}
+    token = _SOURCE.set(file)
+    try:
+        return cls(**values)
+    finally:
+        _SOURCE.reset(token)
 
 
 def load_config(source: str | Path, overrides: dict[str, Any] | None = None, *,
@@ -185,7 +208,29 @@ def load_config(source: str | Path, overrides: dict[str, Any] | None = None, *,
         raise ConfigError(f"{path}: not valid YAML: {exc}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping of keys")
-    cfg = _config(data, path, str(path))
+    return _with_overrides(data, path, str(path), overrides, origin)
+
+
+def make_config(config, overrides: dict[str, Any] | None = None, *,
+                origin: str = "override") -> ExperimentConfig:
+    """An :class:`ExperimentConfig` from a shipped config name or a path (:func:`load_config`),
+    a mapping with the YAML's keys, or an ExperimentConfig (copied), with the dotted
+    ``overrides`` applied and checked exactly like keys in a file."""
+    if isinstance(config, (str, Path)):
+        return load_config(config, overrides, origin=origin)
+    if isinstance(config, ExperimentConfig):
+        return _with_overrides(config.to_dict(), Path.cwd() / "config", "ExperimentConfig",
+                               overrides, origin)
+    if isinstance(config, dict):
+        return _with_overrides(copy.deepcopy(config), Path.cwd() / "config", "config mapping",
+                               overrides, origin)
+    raise ConfigError(f"expected a config name, a path, a mapping or an ExperimentConfig, got "
+                      f"{type(config).__name__}")
+
+
+def _with_overrides(data: dict, path: Path, where: str, overrides, origin: str) -> ExperimentConfig:
+    """The config of ``data`` (read from ``path``), then with each override set and checked."""
+    cfg = _config(data, path, where)
     for key, value in (overrides or {}).items():
         where = f"{origin} {key}={value if isinstance(value, str) else json.dumps(value, default=str)}"
         set_dotted(data, key, value, where)

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .belief_system import BeliefSystem
-from .config import ExperimentConfig, noise_sigma, theta_schedule
+from .config import ExperimentConfig, noise_sigma, theta_schedule, validate
 from .errors import SolverError
 from .family import PolicyFamily, grid_thetas, learner_families
 from .game import GameSolution, game_problem, solve_game
@@ -70,8 +70,10 @@ class Setup:
 
 
 def prepare(cfg: ExperimentConfig, where: str) -> Setup:
-    """Validate the config against the scenario (no solve before that), then solve the game at
-    θ* (player 1's laws) and the learners' policy families (``solver.game.expansion``)."""
+    """Validate the config (again: it may have changed since it was built) and against the
+    scenario (no solve before that), then solve the game at θ* (player 1's laws) and the
+    learners' policy families (``solver.game.expansion``)."""
+    validate(cfg, where)
     scenario = build_scenario(cfg, where)
     schedule = theta_schedule(cfg, scenario, where)
     sigma = noise_sigma(cfg, scenario, where)

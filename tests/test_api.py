@@ -1,5 +1,6 @@
 """The public API: one solver convention and one result base for every solver; typed runs with
-named access, the results.json round trip and save."""
+named access, the results.json round trip and save; intentdemo.run/compare/sweep and settings
+checked in Python exactly as in YAML."""
 
 import dataclasses
 import inspect
@@ -8,15 +9,16 @@ import json
 import numpy as np
 import pytest
 
-from intentdemo import IntentDemoError, SolverError, load_results
+import intentdemo
+from intentdemo import ConfigError, ExperimentConfig, IntentDemoError, SolverError, load_results
 from intentdemo.cli import main
-from intentdemo.config import load_config
+from intentdemo.config import SolverConfig, load_config
 from intentdemo.experiment import run_experiment
 from intentdemo.game import game_problem
 from intentdemo.results import write_json
 from intentdemo.scenario import load_scenario
 from intentdemo.solvers.ilqgames import ILQGamesResult, solve_ilqgames
-from intentdemo.solvers.ilqr import ILQRResult, solve_ilqr
+from intentdemo.solvers.ilqr import ILQROptions, ILQRResult, solve_ilqr
 from intentdemo.solvers.nlp import NLPResult, solve_nlp
 from intentdemo.solvers.result import SolverResult
 from intentdemo.sweep import plan, run_point
@@ -154,3 +156,61 @@ def test_save_writes_what_the_cli_writes(tmp_path):
     cli, api = (_without_times(json.loads((tmp_path / d / "results.json").read_text()))
                 for d in ("cli", "api"))
     assert cli == api
+
+
+# -- one call, settings validated in Python ---------------------------------------------------------
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(rho2=-1), r"ExperimentConfig: keys 'rho1'/'rho2' must be ≥ 0 \(got 1.0, -1.0\)"),
+    (dict(rho2="fast"), r"ExperimentConfig: key 'rho2': expected a number, got 'fast'"),
+    (dict(models=["active", "clever"]), r"ExperimentConfig: key 'models': unknown model 'clever'"),
+    (dict(solver={"game": {"max_iterations": 2.5}}),
+     r"ExperimentConfig: key 'solver.game.max_iterations': expected an integer, got 2.5"),
+    (dict(solver=SolverConfig(demonstration=ILQROptions(max_iterations="many"))),
+     r"key 'solver.demonstration.max_iterations': expected an integer, got 'many'"),
+    (dict(metrics={"convergence_fraction": 2}), r"key 'metrics.convergence_fraction' must be in"),
+])
+def test_settings_built_in_python_are_checked_like_yaml(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        ExperimentConfig(**kwargs)
+
+
+def test_the_same_message_from_python_yaml_and_overrides(tmp_path):
+    (tmp_path / "c.yaml").write_text("scenario: lunar_lander\nrho2: -1\n")
+    messages = []
+    for make in (lambda: ExperimentConfig(scenario="lunar_lander", rho2=-1),
+                 lambda: load_config(tmp_path / "c.yaml"),
+                 lambda: intentdemo.run("h2_lunar_lander", rho2=-1),
+                 lambda: intentdemo.run({"scenario": "lunar_lander", "rho2": -1}),
+                 lambda: intentdemo.run(ExperimentConfig(scenario="lunar_lander"), rho2=-1)):
+        with pytest.raises(ConfigError) as info:
+            make()
+        messages.append(str(info.value).split(": ", 1)[1])
+    assert len(set(messages)) == 1, messages
+    cfg = ExperimentConfig(scenario="lunar_lander")
+    cfg.rho2 = -1.0                        # changed after construction: checked before solving
+    with pytest.raises(ConfigError, match="rho2"):
+        intentdemo.run(cfg)
+
+
+def test_one_call_run_equals_the_config_file_run():
+    res = intentdemo.run("h2_lunar_lander", rho2=8, **{"noise.seed": 3})
+    cfg = load_config(REPO / "configs" / "h2_lunar_lander.yaml")
+    cfg.rho2, cfg.noise.seed = 8.0, 3
+    ref = run_experiment(cfg)
+    assert _without_times(res.to_dict()) | {"provenance": None} == \
+        _without_times(ref.to_dict()) | {"provenance": None}
+    again = intentdemo.run(res.config)          # an ExperimentConfig, and a mapping
+    assert _without_times(again.to_dict()["models"]) == _without_times(res.to_dict()["models"])
+    with pytest.raises(ConfigError, match="override solver.game.max_iter=3: unknown key"):
+        intentdemo.run("h2_lunar_lander", **{"solver.game.max_iter": 3})
+    with pytest.raises(ConfigError, match="sweep' block"):
+        intentdemo.run("h3_platooning_regret")
+
+
+def test_one_call_compare_and_sweep(tmp_path):
+    comp = intentdemo.compare("h2_lunar_lander", **{"compare.closed_loop": [],
+                                                    "compare.starts": ["warm_primal_dual"]})
+    assert comp.nlp["warm_primal_dual"].converged
+    report = intentdemo.sweep("h1_bimanual_ratio_sweep", tmp_path / "sw", workers=1, plots=False,
+                              **{"sweep.grid": {"ratio": [1.0]}})
+    assert report.points == 1 and not report.failed and report.table.is_file()

@@ -7,10 +7,16 @@ from conftest import REPO
 README = (REPO / "README.md").read_text()
 
 
-def test_readme_python_example_runs():
-    block = re.search(r"## Python API\n\n```python\n(.*?)```", README, re.S).group(1)
+def test_readme_python_examples_run(tmp_path, monkeypatch):
+    section = re.search(r"## Python API\n(.*?)\n## ", README, re.S).group(1)
+    one_call, steps = re.findall(r"```python\n(.*?)```", section, re.S)[:2]
+    monkeypatch.chdir(tmp_path)
     namespace: dict = {}
-    exec(compile(block, "README.md", "exec"), namespace)
+    exec(compile(one_call, "README.md", "exec"), namespace)
+    res = namespace["res"]
+    assert res.config.rho2 == 8 and res.config.noise.seed == 3
+    assert (tmp_path / "runs" / "h2_rho8" / "results.json").is_file()
+    exec(compile(steps, "README.md", "exec"), namespace)
     active, passive = namespace["active"], namespace["passive"]
     assert active.means.shape == passive.means.shape == (61, 1, 1)
 
