@@ -55,7 +55,9 @@ def animate(results: Results, path: Path, fps: int = 10) -> Path:
                 labelled.update(zip(*reversed(ax.get_legend_handles_labels())))
             fig.legend(labelled.values(), labelled.keys(), loc="lower center", fontsize=9,
                        ncol=min(4, len(labelled)), frameon=False)
-            fig.tight_layout(rect=(0, 0.06 + 0.035 * (len(labelled) // 4), 1, 1))
+            rows = -(-len(labelled) // 4)
+            fig.subplots_adjust(left=0.06, right=0.98, top=0.83, bottom=0.12 + 0.04 * rows,
+                                wspace=0.25)
         return []
 
     anim = FuncAnimation(fig, frame, frames=len(run.theta), blit=False)
