@@ -218,3 +218,18 @@ def test_animation_title_shows_every_theta_component(tmp_path):
     assert run.theta_text(np.array([25.0])) == "landing target = 25 m"
     run.intents = run.intents + [type(run.intents[0])("y_goal", "m", "landing height")]
     assert run.theta_text(np.array([25.0, 2.5])) == "landing target = 25 m, landing height = 2.5 m"
+
+
+def test_comparison_figure_labels_every_panel_with_its_unit(tmp_path, monkeypatch):
+    from intentdemo.compare import plot_comparison, run_comparison
+    cfg = load_config(REPO / "configs" / "h4_furniture_theta_1.1.yaml")
+    comp = run_comparison(cfg)
+    close = plt.close
+    monkeypatch.setattr(plt, "close", lambda fig: None)          # keep the figure to inspect it
+    plot_comparison(comp, tmp_path / "comparison.png")
+    axes = plt.gcf().axes
+    assert [ax.get_ylabel() for ax in axes] == ["robot handle x [m]", "robot handle y [m]",
+                                                "table angle ψ [rad]", "desired table angle [rad]",
+                                                "handle x velocity [m/s]", "handle y velocity [m/s]"]
+    assert all(ax.get_xlabel() == "time [s]" for ax in axes)
+    close("all")
