@@ -9,7 +9,7 @@
 
 The per-run scene figure draws ``scene`` once and every model's ``bodies`` paths; the animation
 draws ``scene``, the paths so far (trails) and ``draw`` in every frame. Without hooks the first
-two states are one body, drawn as a point in their plane.
+two states are one body, drawn as a point in their plane (a single state: on a line).
 """
 
 from __future__ import annotations
@@ -40,15 +40,16 @@ class Scene:
         if self.scene_hook is not None:
             self.scene_hook(ax, theta, self.parameters)
         else:
-            a, b = self.states[:2]
-            ax.set(xlabel=a.axis_label, ylabel=b.axis_label)
+            a = self.states[0]
+            ax.set(xlabel=a.axis_label,
+                   ylabel=self.states[1].axis_label if len(self.states) > 1 else "(one state only)")
 
     def bodies(self, x: dict) -> dict[str, tuple]:
         """{body: (X, Y)} for state values ``x`` by name (one instant or whole paths)."""
         if self.bodies_hook is not None:
             return self.bodies_hook(x, self.parameters)
-        a, b = self.states[:2]
-        return {"": (x[a.name], x[b.name])}
+        X = x[self.states[0].name]
+        return {"": (X, x[self.states[1].name] if len(self.states) > 1 else 0 * X)}
 
     def draw(self, ax, x: dict, theta, estimates: dict) -> None:
         """The bodies at one instant."""

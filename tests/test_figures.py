@@ -233,3 +233,30 @@ def test_comparison_figure_labels_every_panel_with_its_unit(tmp_path, monkeypatc
                                                 "handle x velocity [m/s]", "handle y velocity [m/s]"]
     assert all(ax.get_xlabel() == "time [s]" for ax in axes)
     close("all")
+
+
+HOOKLESS = '''
+from intentdemo import GradientMLE, ScenarioBuilder
+PARAMETERS = {"goal": [1.0]}
+def build(p):
+    sc = ScenarioBuilder("line", dt=0.1, horizon=5)
+    x, = sc.state("x", unit="m")
+    th, = sc.intent("goal", unit="m")
+    a, = sc.player("a", "u", unit="m/s")
+    b, = sc.player("b", "u", unit="m/s", estimator=GradientMLE(0.1, [0.0]))
+    sc.continuous_dynamics([a + b], method="euler")
+    sc.cost("a", stage=(x - th) ** 2 + a ** 2, terminal=(x - th) ** 2)
+    sc.cost("b", stage=(x - th) ** 2 + b ** 2)
+    return sc.build(x0=[0.0], theta=p["goal"])
+'''
+
+
+def test_a_scenario_without_scene_hooks_gets_a_default_scene_and_animation(tmp_path):
+    from PIL import Image
+    (tmp_path / "line.py").write_text(HOOKLESS)
+    (tmp_path / "line.yaml").write_text("scenario: line.py\nrho1: 1.0\nrho2: 1.0\n")
+    assert main(["run", str(tmp_path / "line.yaml"), "--out", str(tmp_path / "out"), "--animate"]) == 0
+    assert Image.open(tmp_path / "out" / "animation.gif").n_frames == 6
+    scene = run_figures(load_results(tmp_path / "out"))["scene"].axes[0]
+    assert scene.get_xlabel() == "x [m]" and len(scene.lines) > 0
+    plt.close("all")
