@@ -5,16 +5,19 @@ CONFIG is a path or the name of a shipped config (``intentdemo configs`` lists t
 checked like a key in the file (``--set rho2=8 --set noise.seed=3``). ``intentdemo scenarios``
 lists the shipped scenarios.
 
-``intentdemo sweep CONFIG [--out DIR] [--workers N] [--scheduler ADDRESS]`` runs (or resumes) the
-sweep of a config with a ``sweep:`` block (docs/sweeps.md); it exits with 1 if any point failed
-(the others still run).
+``intentdemo sweep CONFIG [--out DIR] [--workers N] [--scheduler ADDRESS] [--strict]`` runs (or
+resumes) the sweep of a config with a ``sweep:`` block (docs/sweeps.md); it exits with 1 if any
+point failed or is invalid (the others still run), with 3 under ``--strict`` if any has warnings.
 
 ``intentdemo plot DIR [--format png|pdf|svg]`` re-draws the figures of a run folder (its
 results.json), a sweep folder (config.yaml and points/) or a folder of such folders (a reproduce
 report) from the saved JSON alone, solving nothing.
 
 Exit codes: 0 success, 2 invalid config or scenario (nothing solved), 1 a solver failed
-(no results.json is written; the error goes to ``error.txt`` in the output folder).
+(no results.json is written; the error goes to ``error.txt`` in the output folder) or the result
+failed its own verification (results.json is written with ``"valid": false``; the errors are
+printed before the summary), 3 with ``--strict`` when the verification gave warnings (printed
+after the summary). See :mod:`intentdemo.verify`.
 """
 
 from __future__ import annotations
@@ -43,6 +46,27 @@ def _summary(res) -> str:
         timing = f"{m['action_time_median_s'] * 1e3:.4f}/{m['action_time_p99_s'] * 1e3:.4f}"
         lines.append(row + f"{timing:>24}")
     return "\n".join(lines)
+
+
+def _verdict(diagnostics, strict: bool) -> tuple[int, str, str]:
+    """(exit code, text before the summary, text after it) of a result's diagnostics."""
+    from .verify import report_lines, valid
+    errors, warnings = report_lines(diagnostics, "error"), report_lines(diagnostics, "warning")
+    before = "\n".join(["INVALID RESULT (valid: false):"] + errors) if errors else ""
+    after = "\n".join(warnings) if warnings else \
+        ("verification: valid, no warnings" if not errors else "")
+    code = 1 if not valid(diagnostics) else 3 if strict and warnings else 0
+    return code, before, after
+
+
+def _print_verdict(diagnostics, strict: bool, summary: str) -> int:
+    code, before, after = _verdict(diagnostics, strict)
+    if before:
+        print(before)
+    print(summary)
+    if after:
+        print(after)
+    return code
 
 
 def _output_folder(args, result: str) -> Path:
@@ -82,9 +106,9 @@ def cmd_run(args) -> int:
     write_config(cfg, out)
     res = _solve(out, run_experiment, cfg, where=str(args.config))
     res.save(out, animate=args.animate)
-    print(_summary(res))
+    code = _print_verdict(res.diagnostics, args.strict, _summary(res))
     print(f"wrote {out / 'results.json'}" + (" and plots" if cfg.plots else ""))
-    return 0
+    return code
 
 
 def cmd_reproduce(args) -> int:
@@ -109,7 +133,7 @@ def cmd_sweep(args) -> int:
         return 130
     print(report.summary)
     print(f"wrote {report.table} and {out / 'points'}/ in {report.elapsed_s:.1f} s")
-    return 1 if report.failed else 0
+    return 1 if report.failed or report.invalid else 3 if args.strict and report.warned else 0
 
 
 def plot_folder(folder: Path, fmt: str = "png") -> list[Path]:
@@ -201,9 +225,9 @@ def cmd_compare(args) -> int:
     write_json(data, out / "comparison.json")
     if cfg.plots:
         plot_comparison(comp, out / "comparison.png")
-    print(summary(comp, data))
+    code = _print_verdict(comp.diagnostics, args.strict, summary(comp, data))
     print(f"wrote {out / 'comparison.json'}" + (" and comparison.png" if cfg.plots else ""))
-    return 0
+    return code
 
 
 def cmd_bench(args) -> int:
@@ -228,6 +252,8 @@ def parser() -> argparse.ArgumentParser:
     _config_arguments(run, "the experiment")
     run.add_argument("--out", help="output folder (default runs/<config name>)")
     run.add_argument("--animate", action="store_true", help="also write animation.gif")
+    run.add_argument("--strict", action="store_true", help="exit with 3 if the verification "
+                     "gave any warning")
     run.set_defaults(func=cmd_run)
     rep = sub.add_parser("reproduce", help="check every claim of the paper; write a report")
     rep.add_argument("--out", default="runs/reproduce", help="report folder (default runs/reproduce)")
@@ -238,6 +264,8 @@ def parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", help="output folder (default runs/<config name>); re-running into "
                     "it computes only the points without a result")
     sw.add_argument("--workers", type=int, help="local worker processes (default: the cores)")
+    sw.add_argument("--strict", action="store_true", help="exit with 3 if any point's "
+                    "verification gave a warning")
     sw.add_argument("--scheduler", help="address of a Dask distributed scheduler to run on "
                     "instead (e.g. tcp://127.0.0.1:8786; needs intentdemo[dask])")
     sw.set_defaults(func=cmd_sweep)
@@ -263,6 +291,8 @@ def parser() -> argparse.ArgumentParser:
     cmp = sub.add_parser("compare", help="iLQR vs the exact NLP on a config's demonstration problem")
     _config_arguments(cmp, "the config (its 'compare' block selects starts and options)")
     cmp.add_argument("--out", help="output folder (default runs/<config name>)")
+    cmp.add_argument("--strict", action="store_true", help="exit with 3 if the verification "
+                     "gave any warning")
     cmp.set_defaults(func=cmd_compare)
     bench = sub.add_parser("bench", help="run the benchmark suite (same as python -m intentdemo.benchmarks)")
     from .benchmarks import suite

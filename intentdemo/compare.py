@@ -16,13 +16,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 
 from .belief_system import BeliefSystem
 from .config import ExperimentConfig
 from .errors import SolverError
-from .experiment import demonstrate, prepare
+from .experiment import demonstrate, ilqr_law, prepare
 from .provenance import provenance
 from .results import json_safe
 from .game import GameSolution
@@ -30,6 +29,7 @@ from .scenario import Scenario
 from .simulate import Run, simulate
 from .solvers.ilqr import ILQRResult
 from .solvers.nlp import DemonstrationNLP, NLPResult, RecedingHorizon, feedback_policy, solve_nlp
+from .verify import Diagnostic, bound_violations, constraint_violations, divergence, valid
 
 
 @dataclass
@@ -45,6 +45,7 @@ class Comparison:
     closed_loop: dict[str, Run] = field(default_factory=dict)
     receding: RecedingHorizon | None = None
     build_time_s: float = 0.0
+    diagnostics: list[Diagnostic] = field(default_factory=list)  # :mod:`.verify`
 
 
 def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
@@ -71,13 +72,14 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
     constraints = {
         "control_bounds": kw["control_bounds"] is not None,
         "path_constraints": [c.name for c in kw["path_constraints"]],
-        "enforced_by": "NLP only (iLQR solves the unconstrained problem)",
+        "enforced_by": "control bounds: iLQR (box-constrained) and the NLP; path constraints: "
+                       "the NLP only",
         "ilq_max_violation": ilq_violation, "ilq_violation_in": ilq_where,
         "not_enforced": [f"control bounds of '{p}' (its controls are the game policy, not a decision "
                          "of player 1)" for p in other_bounds],
     }
     comp = Comparison(cfg, scenario, system, game, ilq, results, best, constraints, build_time_s=build)
-    runs = {"ilq": ilq.policy}
+    runs = {"ilq": ilqr_law(setup, ilq)}
     if "tvlqr" in cfg.compare.closed_loop:
         runs["tvlqr"] = feedback_policy(problem, good[best].X, good[best].U, params)
     if "receding" in cfg.compare.closed_loop:
@@ -87,31 +89,19 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
         comp.closed_loop[name] = simulate("active", system, game.policy, schedule, teaching=teaching,
                                           noise_sigma=sigma, rng=np.random.default_rng(cfg.noise.seed),
                                           families=setup.families)
+    comp.diagnostics = setup.diagnostics + [
+        Diagnostic("warning", "not_converged", r.reason, model=f"nlp {s}", value=r.iterations)
+        for s, r in results.items() if not r.converged]
+    comp.diagnostics += divergence(scenario, game, comp.closed_loop) + bound_violations(
+        scenario, comp.closed_loop, {"ilq": "ilqr", "tvlqr": "nlp", "receding": "nlp_receding"})
     return comp
 
 
 def run_violation(scenario: Scenario, run: Run) -> tuple[float, str]:
-    """Largest violation of player 1's control bounds and the scenario's path constraints
-    h(x, u; θ*) along an executed run (evaluated on (x, u, θ*_t) directly, not in z-space)."""
-    worst, where = 0.0, "none"
-    p1 = scenario.players[0]
-    bounds = scenario.control_bounds.get(p1.name)
-    if bounds is not None:
-        u1 = run.u[:, scenario.control_slices()[0]]
-        v = np.maximum(bounds.lower - u1, u1 - bounds.upper)
-        t, k = np.unravel_index(int(np.argmax(v)), v.shape)
-        if v[t, k] > worst:
-            worst = float(v[t, k])
-            where = f"the bound on control '{p1.name}_{p1.control_names[k]}' at t = {t}"
-    T = scenario.horizon
-    for name, expr, lo, hi in scenario.path_constraints:
-        h = ca.Function(name, [scenario.x, scenario.u, scenario.theta], [expr]).map(T)
-        vals = np.asarray(h(run.x[:T].T, run.u.T, run.theta_true[:T].T)).ravel()
-        v = np.maximum(lo - vals, vals - hi)
-        t = int(np.argmax(v))
-        if v[t] > worst:
-            worst, where = float(v[t]), f"path constraint '{name}' at t = {t}"
-    return worst, where
+    """Largest violation of any declared control bound or path constraint along an executed run
+    (:func:`.verify.constraint_violations`), and which one."""
+    worst = max(constraint_violations(scenario, run), key=lambda v: v[2], default=None)
+    return (0.0, "none") if worst is None else (worst[2], f"{worst[0]} (first at t = {worst[3]})")
 
 
 def _gap(J_ilq: float, J_nlp: float) -> float:
@@ -158,6 +148,7 @@ def comparison_dict(c: Comparison) -> dict:
         "max_control_difference": float(np.max(np.abs(best.U - c.ilq.U))),
         "constraints": c.constraints, "closed_loop": closed,
         "provenance": provenance(c.config.to_dict()),
+        "valid": valid(c.diagnostics), "diagnostics": [d.to_dict() for d in c.diagnostics],
     })
 
 
@@ -175,7 +166,7 @@ def summary(c: Comparison, d: dict) -> str:
                  f"{c.best}); max trajectory difference {d['max_trajectory_difference']:.3e}")
     tol = c.config.solver.nlp.constraint_tolerance
     if c.constraints["ilq_max_violation"] > tol:
-        lines.append(f"iLQR cannot enforce the bounds/path constraints: it violates them by "
+        lines.append(f"iLQR cannot enforce path constraints: it violates them by "
                      f"{c.constraints['ilq_max_violation']:.3g} ({c.constraints['ilq_violation_in']}),"
                      " so its objective is not comparable")
     if c.closed_loop:

@@ -16,9 +16,12 @@ from .game import GameSolution, game_problem, solve_game
 from .metrics import run_metrics
 from .scenario import Scenario, load_scenario
 from .simulate import Run, simulate
+from . import verify
+from .solvers.box_ilqr import ClippedPolicy, solve_box_ilqr
 from .solvers.compiled import jit_default
 from .solvers.ilqr import ILQRResult, solve_ilqr
 from .solvers.nlp import DemonstrationNLP, RecedingHorizon, feedback_policy, solve_nlp
+from .verify import Diagnostic
 
 
 @dataclass
@@ -31,6 +34,11 @@ class ExperimentResult:
     metrics: dict
     timing: dict = field(default_factory=dict)
     families: list[PolicyFamily] | None = None  # the uncertain players' policy families
+    diagnostics: list[Diagnostic] = field(default_factory=list)  # :mod:`.verify`
+
+    @property
+    def valid(self) -> bool:
+        return verify.valid(self.diagnostics)
 
     def to_dict(self) -> dict:
         """The content of results.json (docs/results.md)."""
@@ -58,6 +66,8 @@ class Setup:
     game: GameSolution
     game_time_s: float         # the game at θ* and the learners' families
     families: list[PolicyFamily] | None = None  # uncertain players' families (None: the game's)
+    diagnostics: list[Diagnostic] = field(default_factory=list)  # cost convexity, Nash test
+    verify_time_s: float = 0.0
 
     @property
     def z0(self) -> np.ndarray:
@@ -83,20 +93,30 @@ def prepare(cfg: ExperimentConfig, where: str) -> Setup:
         grid_thetas(scenario, [j for j, p in enumerate(scenario.players) if p.uncertain], opt)
     system = BeliefSystem(scenario, cfg.rho1, cfg.rho2, jit=jit, family_nodes={
         "truth": None, "prior": 1, "grid": opt.grid_nodes}[opt.expansion])
-    t0 = time.perf_counter()
     problem = game_problem(scenario, jit=jit)
+    t0 = time.perf_counter()
+    diagnostics = verify.cost_convexity(scenario, problem, schedule[0])
+    t_verify = time.perf_counter() - t0
+    t0 = time.perf_counter()
     game = solve_game(scenario, theta=schedule[0], options=opt, problem=problem)
     if not game.result.converged:
         raise SolverError(f"{where}: the complete-information game did not converge "
                           f"({game.result.reason})")
     families = learner_families(scenario, opt, problem, where=f"{where}: key 'solver.game.expansion'")
-    return Setup(scenario, schedule, sigma, system, game, time.perf_counter() - t0, families)
+    t_game = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    diagnostics += verify.nash(scenario, problem, game)
+    return Setup(scenario, schedule, sigma, system, game, t_game, families, diagnostics=diagnostics,
+                 verify_time_s=t_verify + time.perf_counter() - t0)
 
 
 def demonstrate(setup: Setup, cfg: ExperimentConfig, where: str) -> ILQRResult:
-    """Step 2 by iLQR (the exact LQR for LQ games); raises SolverError unless it converged."""
-    demo = solve_ilqr(setup.system.problem, setup.z0, params=setup.params,
-                      options=cfg.solver.demonstration)
+    """Step 2 by iLQR (the exact LQR for LQ games), control-limited (box-DDP) when player 1 has
+    declared control bounds; raises SolverError unless it converged."""
+    bounds = player1_bounds(setup.scenario)
+    kw = dict(params=setup.params, options=cfg.solver.demonstration)
+    demo = solve_ilqr(setup.system.problem, setup.z0, **kw) if bounds is None else \
+        solve_box_ilqr(setup.system.problem, setup.z0, **kw, lower=bounds.lower, upper=bounds.upper)
     if not demo.converged:
         raise SolverError(f"{where}: player 1's demonstration problem did not converge ({demo.reason})")
     return demo
@@ -108,7 +128,7 @@ def teaching_law(setup: Setup, cfg: ExperimentConfig, demo: ILQRResult, where: s
     (``nlp``) or re-solved at every step (``nlp_receding``)."""
     method = cfg.solver.demonstration_method
     if method == "ilqr":
-        return demo.policy
+        return ilqr_law(setup, demo)
     problem, params = setup.system.problem, setup.params
     nlp = DemonstrationNLP(problem, options=cfg.solver.nlp, **setup.system.nlp_constraints())
     plan = solve_nlp(nlp, setup.z0, params=params,
@@ -118,6 +138,17 @@ def teaching_law(setup: Setup, cfg: ExperimentConfig, demo: ILQRResult, where: s
     if method == "nlp":
         return feedback_policy(problem, plan.X, plan.U, params)
     return RecedingHorizon(nlp, params, plan)
+
+
+def ilqr_law(setup: Setup, demo: ILQRResult):
+    """iLQR's feedback law u¹ = ū − K(z − z̄), clipped to player 1's control bounds if declared."""
+    bounds = player1_bounds(setup.scenario)
+    return demo.policy if bounds is None else ClippedPolicy(demo.policy, bounds.lower, bounds.upper)
+
+
+def player1_bounds(scenario: Scenario):
+    """Player 1's declared control bounds (or None)."""
+    return scenario.control_bounds.get(scenario.players[0].name)
 
 
 def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentResult:
@@ -136,6 +167,10 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentRe
                                teaching=law, noise_sigma=setup.sigma, families=setup.families,
                                rng=np.random.default_rng(cfg.noise.seed),
                                solve_time_s=setup.game_time_s + (t_demo if model == "active" else 0.0))
+    t0 = time.perf_counter()
+    diagnostics = setup.diagnostics + verify.closed_loops(
+        setup.scenario, setup.system, setup.game, setup.params, runs, cfg.solver.demonstration_method)
+    t_verify = setup.verify_time_s + time.perf_counter() - t0
     names = [p.name for p in setup.scenario.players]
     metrics = run_metrics(runs, names, [names[j] for j in setup.system.uncertain],
                           cfg.metrics.convergence_fraction)
@@ -147,6 +182,6 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentRe
               "expansion": cfg.solver.game.expansion,
               "expansion_nodes": [] if setup.families is None else
               sorted({float(th) for f in setup.families for th in f.thetas.ravel()}),
-              "total_s": time.perf_counter() - t_start}
+              "verification_s": t_verify, "total_s": time.perf_counter() - t_start}
     return ExperimentResult(cfg, setup.scenario, setup.game, demo, runs, metrics, timing,
-                            setup.families)
+                            setup.families, diagnostics)

@@ -40,6 +40,8 @@ def to_dict(res: ExperimentResult) -> dict:
                    {"status": res.demonstration.status, "iterations": res.demonstration.iterations,
                     "cost": res.demonstration.cost, "reason": res.demonstration.reason}},
         "timing": res.timing,
+        "valid": res.valid,
+        "diagnostics": [d.to_dict() for d in res.diagnostics],
     }
 
 
@@ -63,6 +65,15 @@ class Results:
     @property
     def metrics(self) -> dict:
         return self.blocks["metrics"]
+
+    @property
+    def valid(self) -> bool | None:
+        """The run's own verdict (None in files written before verification existed)."""
+        return self.blocks.get("valid")
+
+    @property
+    def diagnostics(self) -> list[dict]:
+        return self.blocks.get("diagnostics", [])
 
     def to_dict(self) -> dict:
         """The results.json content (equal to the file it was loaded from)."""

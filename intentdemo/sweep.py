@@ -13,7 +13,10 @@ and run by :func:`intentdemo.experiment.run_experiment`. The output folder holds
   points go on, and a failed point is retried by the next run;
 * ``sweep.csv`` — one row per point and interaction model: the swept values and the metrics
   (costs, regret, steps to reach θ*, estimate errors, path deviation from passive, per-action
-  time median and p99), and ``summary.txt`` (mean ± std grouped by the first grid key);
+  time median and p99), the point's ``valid`` flag and the codes of the warnings and errors of
+  its verification that concern the row's model (``diagnostics``, ';'-separated, see
+  :mod:`intentdemo.verify`), and ``summary.txt`` (mean ± std grouped by the first grid key, and
+  how many points are invalid or have each diagnostic code);
 * ``sweep_estimate_error.png``, ``sweep_metrics.png`` (see :mod:`intentdemo.sweep_plots`).
 
 Re-running the same sweep into the same folder computes only the points without a result file.
@@ -282,6 +285,8 @@ class SweepReport:
     table: Path
     summary: str
     elapsed_s: float
+    invalid: list[int] = dataclasses.field(default_factory=list)  # points with valid: false
+    warned: list[int] = dataclasses.field(default_factory=list)   # valid points with warnings
 
 
 def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", workers: int | None = None,
@@ -321,8 +326,11 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
         from .sweep_plots import plot_sweep
         plot_sweep(rows, series, cfg.sweep, out)
     failed = [(r["point"], r["error"]) for r in rows if r["status"] == "failed"]
+    ok = [r for r in rows if r["status"] == "ok"]
+    invalid = sorted({r["point"] for r in ok if r.get("valid") is False})
+    warned = sorted({r["point"] for r in ok if r.get("diagnostics")} - set(invalid))
     return SweepReport(len(points), len(pending), len(points) - len(pending), failed, table,
-                       summary, time.perf_counter() - t0)
+                       summary, time.perf_counter() - t0, invalid, warned)
 
 
 # -- table -----------------------------------------------------------------------------------------
@@ -360,8 +368,17 @@ def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
         row["action_time_p99_ms"] = 1e3 * m["action_time_p99_s"]
         row["solve_time_s"] = m["solve_time_s"]
         row["point_time_s"] = data["timing"]["total_s"]
+        row["valid"] = data.get("valid")
+        row["diagnostics"] = diagnostic_codes(data.get("diagnostics", []), model)
         rows.append(row)
     return rows
+
+
+def diagnostic_codes(diagnostics: list[dict], model: str) -> str:
+    """The codes of a point's warnings and errors that concern ``model`` (or no model: the game),
+    each once, ';'-separated (the sweep.csv column ``diagnostics``)."""
+    codes = [d["code"] for d in diagnostics if d["level"] != "info" and d["model"] in (None, model)]
+    return ";".join(dict.fromkeys(codes))
 
 
 def collect(points: list[Point], folder: Path, path_states: list[str]):
@@ -453,4 +470,11 @@ def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int
     lines += ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in table]
     for r in failed:
         lines.append(f"point {r['point']} failed: {r['error']}")
+    counts: dict[str, set] = {}
+    for r in ok:
+        for code in filter(None, (r.get("diagnostics") or "").split(";")):
+            counts.setdefault(code, set()).add(r["point"])
+    invalid = {r["point"] for r in ok if r.get("valid") is False}
+    lines.append(f"verification: {len(invalid)} invalid points"
+                 + "".join(f"; {code}: {len(pts)} points" for code, pts in sorted(counts.items())))
     return "\n".join(lines)

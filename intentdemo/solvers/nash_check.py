@@ -1,21 +1,34 @@
 """Feedback-Nash check: can any player lower its own cost by re-optimising alone?
 
 For player i, the others are frozen at their feedback laws uʲ_t = ūʲ_t − Pʲ_t(x − x̄_t); what is
-left is a one-player problem in uⁱ, solved by iLQR (exactly, by LQR, for an LQ game) from the
-equilibrium controls. At a (local) feedback Nash equilibrium no player gains: the relative gain
+left is a one-player problem in uⁱ, solved from the equilibrium controls by iLQR with a
+positive-definiteness check (:func:`.box_ilqr.solve_box_ilqr`: where the control Hessian is not positive
+definite it regularises until the step is a descent direction, so a saddle point is left, not
+returned). At a (local) feedback Nash equilibrium no player gains: the relative gain
 (Jⁱ_eq − Jⁱ_best)/max(1, |Jⁱ_eq|) is zero up to solver tolerance.
+
+:func:`verify_equilibrium` adds the first- and second-order conditions of the LQ game about the
+equilibrium nominal (:func:`policy_evaluation`): for every player i and step t the gradient of its
+cost-to-go in its own control (zero at a stationary point) and the smallest eigenvalue of its
+own-control Hessian Rᵢᵢ + BᵢᵀZᵢ_{t+1}Bᵢ (Zᵢ its value Hessian under the joint law), which must be
+positive.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
 
 from ..policy import AffinePolicy
-from .ilqr import ILQROptions, solve_ilqr
+from .box_ilqr import solve_box_ilqr
+from .ilqr import ILQROptions
 from .problem import ILQProblem
+
+#: iterations of the best response started off a saddle: enough to show the gain (the player's
+#: LQ subproblem is then unbounded below), not to follow it to −∞
+OFF_SADDLE_ITERATIONS = 30
 
 
 @dataclass
@@ -25,6 +38,7 @@ class UnilateralGain:
     best_response_cost: float
     relative_gain: float
     converged: bool
+    reason: str = ""
 
 
 def unilateral_problem(game: ILQProblem, player: int) -> ILQProblem:
@@ -46,19 +60,95 @@ def unilateral_problem(game: ILQProblem, player: int) -> ILQProblem:
 
 
 def unilateral_gains(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray,
-                     options: ILQROptions | None = None) -> list[UnilateralGain]:
-    """Each player's best-response gain against the others' fixed laws in ``policy``."""
+                     options: ILQROptions | None = None, *,
+                     directions: dict | None = None) -> list[UnilateralGain]:
+    """Each player's best-response gain against the others' fixed laws in ``policy``.
+
+    The best response starts at the equilibrium controls; ``directions`` = {player: (t, v)} adds a
+    second start with that player's control at step t moved along v (a direction of negative
+    curvature, from which a descent method leaves a saddle), and the lower cost counts."""
     X, U = game.rollout(x0, policy.u_ref, policy.x_ref, policy.P, np.zeros_like(policy.u_ref),
                         game.zero_parameters())
     J_eq = game.costs(X, U, game.zero_parameters())
     data = policy.flat()
     starts, out = np.cumsum([0] + list(game.control_sizes)), []
     for i in range(len(game.control_sizes)):
-        br = solve_ilqr(unilateral_problem(game, i), x0, params=data,
-                        init=U[:, starts[i]:starts[i + 1]],
-                        options=options or ILQROptions(tolerance=1e-14))
+        problem, own = unilateral_problem(game, i), U[:, starts[i]:starts[i + 1]]
+        inits = [own]
+        if directions and i in directions:
+            t, v = directions[i]
+            moved = own.copy()
+            moved[t] += max(1.0, np.max(np.abs(own))) * np.asarray(v)
+            inits.append(moved)
+        opt = options or ILQROptions(tolerance=1e-14)
+        off_saddle = replace(opt, max_iterations=min(opt.max_iterations, OFF_SADDLE_ITERATIONS))
+        br = min((solve_box_ilqr(problem, x0, params=data, init=u,
+                                 options=opt if k == 0 else off_saddle)
+                  for k, u in enumerate(inits)), key=lambda r: r.cost)
         out.append(UnilateralGain(i, float(J_eq[i]), br.cost,
                                   (float(J_eq[i]) - br.cost) / max(1.0, abs(float(J_eq[i]))),
-                                  br.converged))
+                                  br.converged, br.reason))
     return out
 
+
+@dataclass
+class EquilibriumCheck:
+    """First- and second-order feedback-Nash conditions and the unilateral gains of a solution."""
+
+    first_order_residual: float     # max over players and t of |∂Qᵢ_t/∂uⁱ| (zero at a stationary point)
+    curvature: np.ndarray           # (N, T): λ_min(Rᵢᵢ + BᵢᵀZᵢ_{t+1}Bᵢ)
+    positive_definite: list[bool]   # per player: λ_min > tolerance × max(1, max|H|) at every t
+    gains: list[UnilateralGain]
+
+    @property
+    def min_curvature(self) -> np.ndarray:
+        return self.curvature.min(axis=1)
+
+    @property
+    def curvature_step(self) -> np.ndarray:
+        return self.curvature.argmin(axis=1)
+
+
+def policy_evaluation(lq: dict, P: np.ndarray, sizes) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Every player's own-control gradient and Hessian of its cost-to-go under the joint law
+    δu = −P δx about the nominal: with each player's value Vᵢ_{t+1} = ½δxᵀZᵢδx + ζᵢᵀδx under that
+    law (Zᵢ ← Qᵢ + PᵀRᵢP − SᵢᵀP − PᵀSᵢ + FᵀZᵢF, ζᵢ ← lᵢ − Pᵀrᵢ + Fᵀζᵢ, F = A − BP), player i's
+    step-t gradient rᵢ,own + Bᵢᵀζᵢ_{t+1} and Hessian Rᵢ,own + BᵢᵀZᵢ_{t+1}Bᵢ; shapes (T, mᵢ) and
+    (T, mᵢ, mᵢ) per player."""
+    A, B, Q, l, R, r, S = (lq[k] for k in ("A", "B", "Q", "l", "R", "r", "S"))
+    T, N = B.shape[0], len(sizes)
+    owns = [slice(a, a + mi) for a, mi in zip(np.cumsum([0] + list(sizes)), sizes)]
+    grads = [np.empty((T, mi)) for mi in sizes]
+    hessians = [np.empty((T, mi, mi)) for mi in sizes]
+    Z, zeta = [Q[T, i].copy() for i in range(N)], [l[T, i].copy() for i in range(N)]
+    for t in range(T - 1, -1, -1):
+        Pt = P[t]
+        F = A[t] - B[t] @ Pt
+        for i, own in enumerate(owns):
+            Bi = B[t][:, own]
+            grads[i][t] = r[t, i][own] + Bi.T @ zeta[i]
+            hessians[i][t] = R[t, i][own, own] + Bi.T @ Z[i] @ Bi
+            PS = Pt.T @ S[t, i]
+            Z[i] = Q[t, i] + Pt.T @ R[t, i] @ Pt - PS - PS.T + F.T @ Z[i] @ F
+            Z[i] = 0.5 * (Z[i] + Z[i].T)
+            zeta[i] = l[t, i] - Pt.T @ r[t, i] + F.T @ zeta[i]
+    return grads, hessians
+
+
+def verify_equilibrium(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray, X: np.ndarray,
+                       U: np.ndarray, *, tolerance: float = 1e-9,
+                       options: ILQROptions | None = None) -> EquilibriumCheck:
+    """The conditions of the module docstring at the equilibrium nominal (X, U) with ``policy``
+    (a policy evaluation of its gains, independent of the solver's Riccati recursion)."""
+    lq = game.lq_approximation(X, U, game.zero_parameters())
+    grads, H = policy_evaluation(lq, policy.P, game.control_sizes)
+    curvature = np.array([np.linalg.eigvalsh(h).min(axis=1) for h in H])
+    pd = [bool(np.all(c > tolerance * max(1.0, np.max(np.abs(h))))) for c, h in zip(curvature, H)]
+    directions = {}
+    for i, (c, h) in enumerate(zip(curvature, H)):
+        if not pd[i]:                      # start the deviation test off the saddle too
+            t = int(np.argmin(c))
+            directions[i] = (t, np.linalg.eigh(h[t])[1][:, 0])
+    residual = max(float(np.max(np.abs(g))) for g in grads)
+    return EquilibriumCheck(residual, curvature, pd,
+                            unilateral_gains(game, policy, x0, options, directions=directions))

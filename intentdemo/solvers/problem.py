@@ -155,18 +155,33 @@ class ILQProblem:
     @cached_property
     def _rollout_eval(self) -> Evaluator:
         """mapaccum over T of: u = u_ref − P (x − x_ref) − ε α;  x⁺ = f(x, u, p)."""
+        return self._rollout_function(clamped=False)
+
+    @cached_property
+    def _clamped_rollout_eval(self) -> Evaluator:
+        """The same with u clipped to [lower, upper] (two more inputs, m numbers each)."""
+        return self._rollout_function(clamped=True)
+
+    def _rollout_function(self, clamped: bool) -> Evaluator:
         T, n, m = self.horizon, self.n, self.m
         x, u_ref, x_ref = ca.SX.sym("x", n), ca.SX.sym("u_ref", m), ca.SX.sym("x_ref", n)
         Pt, alpha, p = ca.SX.sym("P", n, m), ca.SX.sym("alpha", m), ca.SX.sym("p", self.n_p)
-        eps = ca.SX.sym("step")
+        eps, lo, hi = ca.SX.sym("step"), ca.SX.sym("lower", m), ca.SX.sym("upper", m)
         u = u_ref - Pt.T @ (x - x_ref) - eps * alpha
-        step = ca.Function("rollout_step", [x, u_ref, x_ref, Pt, alpha, p, eps],
+        if clamped:
+            u = ca.fmin(ca.fmax(u, lo), hi)
+        bounds = [lo, hi] if clamped else []
+        step = ca.Function("rollout_step", [x, u_ref, x_ref, Pt, alpha, p, eps] + bounds,
                            [ca.densify(self.dynamics(x, u, p)), u])
         x0, X_ref = ca.MX.sym("x0", n), ca.MX.sym("X_ref", n, T)
         _, U, Pm = self._symbols()
         P, A, e = ca.MX.sym("P", n, T * m), ca.MX.sym("alpha", m, T), ca.MX.sym("step")
-        f = ca.Function(f"{self.name}_rollout", [x0, U, X_ref, P, A, Pm, e],
-                        step.mapaccum("rollout", T)(x0, U, X_ref, P, A, Pm, ca.repmat(e, 1, T)))
+        L, H = ca.MX.sym("lower", m), ca.MX.sym("upper", m)
+        args = [x0, U, X_ref, P, A, Pm, e] + ([L, H] if clamped else [])
+        mapped = [ca.repmat(b, 1, T) for b in (L, H)] if clamped else []
+        f = ca.Function(f"{self.name}_{'clamped_' if clamped else ''}rollout", args,
+                        step.mapaccum("rollout", T)(x0, U, X_ref, P, A, Pm, ca.repmat(e, 1, T),
+                                                    *mapped))
         return finalize(f, self.jit)
 
     @cached_property
@@ -223,13 +238,20 @@ class ILQProblem:
         check_gains(P, alpha, f"{self.name}: ")
         return Gains(P, alpha)
 
-    def rollout(self, x0, U_ref, X_ref, P, alpha, Pm):
-        """States (T+1, n) and controls (T, m) under u_t = u_ref_t − P_t (x_t − x_ref_t) − α_t."""
+    def rollout(self, x0, U_ref, X_ref, P, alpha, Pm, *, lower=None, upper=None):
+        """States (T+1, n) and controls (T, m) under u_t = u_ref_t − P_t (x_t − x_ref_t) − α_t
+        (clipped to [lower, upper] when bounds are given)."""
         T, n, m = self.horizon, self.n, self.m
         X, U = np.empty((T + 1, n)), np.empty((T, m))
         X[0] = x0
-        self._rollout_eval([X[0], contiguous(U_ref), contiguous(X_ref[:T]), contiguous(P),
-                            contiguous(alpha), contiguous(Pm), np.ones(1)], [X[1:], U])
+        args = [X[0], contiguous(U_ref), contiguous(X_ref[:T]), contiguous(P), contiguous(alpha),
+                contiguous(Pm), np.ones(1)]
+        if lower is None and upper is None:
+            self._rollout_eval(args, [X[1:], U])
+        else:
+            bounds = [contiguous(np.broadcast_to(np.full(m, -np.inf) if b is None else b, (m,)))
+                      for b in (lower, upper)]
+            self._clamped_rollout_eval(args + bounds, [X[1:], U])
         return X, U
 
     def workspace(self, x0, Pm, state_regularization: float = 0.0,

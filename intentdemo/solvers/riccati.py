@@ -134,8 +134,8 @@ def check_gains(P: np.ndarray, alpha: np.ndarray, where: str = "") -> None:
     if not (np.all(np.isfinite(P)) and np.all(np.isfinite(alpha))):
         bad = int(np.argmax(~np.isfinite(P).all(axis=(1, 2)) | ~np.isfinite(alpha).all(axis=1)))
         raise SolverError(f"{where}the feedback-Nash Riccati recursion produced non-finite gains at "
-                          f"step t = {bad} (singular coupled matrix: a player's control Hessian "
-                          "R + BᵀZB is not positive definite there)")
+                          f"step t = {bad}: the coupled matrix of the players' first-order conditions "
+                          "(rows of Rᵢ + BᵀZᵢB) is singular or too ill-conditioned to solve there")
 
 
 def lq_feedback_nash(lq: dict, sizes: list[int], *, jit: bool | None = None) -> LQSolution:

@@ -1,0 +1,236 @@
+"""Control-limited iLQR (box-DDP; Tassa, Mansard & Todorov, ICRA 2014) for one player.
+
+Minimises Σ_t c(x_t, u_t, p_t) + φ(x_T) subject to x⁺ = f(x, u, p) and u_lo ≤ u_t ≤ u_hi. Each
+iteration takes the LQ approximation along the nominal (x̄, ū) (:meth:`ILQProblem.lq_approximation`)
+and runs the backward pass in numpy, one step at a time:
+
+    Qx = l + AᵀVx,  Qu = r + BᵀVx,  Qxx = Q + AᵀVxxA,  Quu = R + BᵀVxxB + μI,  Qux = S + BᵀVxxA,
+
+    k = argmin_{u_lo − ū ≤ δu ≤ u_hi − ū} ½ δuᵀQuu δu + Quᵀδu     (a small box QP, :func:`box_qp`),
+
+and with the free set f of that QP (the rows not held at a bound), the free-subspace gains
+K_f = −Quu_ff⁻¹ Qux_f, K_c = 0 on the clamped rows; then
+
+    Vx = Qx + KᵀQuu k + KᵀQu + Quxᵀk,   Vxx = Qxx + KᵀQuu K + KᵀQux + QuxᵀK.
+
+The backward pass requires Quu_ff to be positive definite (a Cholesky factorisation): where it
+is not, μ grows and the pass restarts, so every accepted direction is a descent direction even
+on a problem that is not convex in u. The forward pass clamps u_t = clip(ū_t + εk_t + K_t(x_t − x̄_t))
+and the first ε of 1, ½, ¼, … whose cost is lower is accepted (μ then shrinks). Stopping
+criteria and the result are those of :func:`.ilqr.solve_ilqr`: converged when the relative cost
+decrease is below ``tolerance`` or max|k| below ``step_tolerance``.
+
+Without bounds this is plain iLQR with a positive-definiteness check; for an LQ problem with
+bounds it converges to the bounded QP's solution. The returned law is u = clip(ū − P(x − x̄))
+(:class:`ClippedPolicy`) with P = −K of the last backward pass; ``costates`` are ∇V_t = Vx_t.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SolverError
+from ..policy import AffinePolicy
+from .ilqr import ILQROptions, ILQRResult
+from .problem import ILQProblem
+from .result import initial_controls
+
+
+@dataclass
+class ClippedPolicy:
+    """u_t(x) = clip(ū_t − P_t (x − x̄_t), lower, upper): an affine law held inside the box."""
+
+    policy: AffinePolicy
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __call__(self, t: int, x: np.ndarray) -> np.ndarray:
+        return np.clip(self.policy(t, x), self.lower, self.upper)
+
+
+def box_qp(H: np.ndarray, g: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+           x0: np.ndarray | None = None, max_iterations: int = 100, tolerance: float = 1e-13):
+    """min ½xᵀHx + gᵀx s.t. lower ≤ x ≤ upper by projected Newton (Tassa et al. 2014, Alg. 3).
+
+    Returns (x, free, L): the minimiser, the boolean free set (rows not held at an active bound)
+    and the Cholesky factor of H on the free set; ``None`` when H is not positive definite on a
+    free set the iteration visits."""
+    try:                                   # the unconstrained minimiser, if inside the box
+        L = np.linalg.cholesky(H)
+    except np.linalg.LinAlgError:
+        L = None
+    if L is not None:
+        x = -np.linalg.solve(L.T, np.linalg.solve(L, g))
+        if np.all((x > lower) & (x < upper)):
+            return x, np.ones(g.size, bool), L
+        if g.size == 1:                    # one control: the clipped minimiser is the solution
+            x = np.clip(x, lower, upper)
+            return x, np.zeros(1, bool), np.zeros((0, 0))
+    x = np.clip(np.zeros_like(g) if x0 is None else x0, lower, upper)
+    L = None
+    value = 0.5 * x @ H @ x + g @ x
+    free, L, old = np.ones(g.size, bool), None, None
+    for _ in range(max_iterations):
+        grad = g + H @ x
+        clamped = ((x <= lower) & (grad > 0)) | ((x >= upper) & (grad < 0))
+        free = ~clamped
+        if not free.any():
+            return x, free, np.zeros((0, 0))
+        if L is None or not np.array_equal(free, old):
+            try:
+                L = np.linalg.cholesky(H[np.ix_(free, free)])
+            except np.linalg.LinAlgError:
+                return None
+            old = free
+        if np.linalg.norm(grad[free]) <= tolerance * max(1.0, np.linalg.norm(g)):
+            break
+        # Newton step on the free rows with the clamped ones held: x_f → −H_ff⁻¹(g_f + H_fc x_c)
+        rhs = g[free] + H[np.ix_(free, clamped)] @ x[clamped]
+        step = np.zeros_like(x)
+        step[free] = -np.linalg.solve(L.T, np.linalg.solve(L, rhs)) - x[free]
+        a, improved = 1.0, False
+        for _ in range(30):                       # projected Armijo line search
+            cand = np.clip(x + a * step, lower, upper)
+            v = 0.5 * cand @ H @ cand + g @ cand
+            if v - value <= 0.1 * (grad @ (cand - x)):
+                improved = True
+                break
+            a *= 0.5
+        if not improved:
+            break
+        done = value - v <= tolerance * max(1.0, abs(value))
+        x, value = cand, v
+        if done:
+            break
+    grad = g + H @ x
+    free = ~(((x <= lower) & (grad > 0)) | ((x >= upper) & (grad < 0)))
+    if not np.array_equal(free, old):
+        try:
+            L = np.linalg.cholesky(H[np.ix_(free, free)]) if free.any() else np.zeros((0, 0))
+        except np.linalg.LinAlgError:
+            return None
+    return x, free, L
+
+
+def backward_pass(lq: dict, U: np.ndarray, lower: np.ndarray, upper: np.ndarray, mu: float,
+                  k_prev: np.ndarray | None):
+    """(K, k, Vx) of one control-limited backward pass, or None if some Quu_ff is not positive
+    definite (see the module docstring)."""
+    A, B, Q, l, R, r, S = (lq[key] for key in ("A", "B", "Q", "l", "R", "r", "S"))
+    T, n, m = B.shape
+    K, k, Vx_all = np.zeros((T, m, n)), np.zeros((T, m)), np.zeros((T + 1, n))
+    Vx, Vxx = l[T, 0].copy(), Q[T, 0].copy()
+    Vx_all[T] = Vx
+    eye = mu * np.eye(m)             # μ enters the QP and the gains, not the value update
+    for t in range(T - 1, -1, -1):
+        At, Bt = A[t], B[t]
+        VB = Vxx @ Bt
+        Qx, Qu = l[t, 0] + At.T @ Vx, r[t, 0] + Bt.T @ Vx
+        Qxx = Q[t, 0] + At.T @ Vxx @ At
+        Quu = R[t, 0] + Bt.T @ VB
+        Qux = S[t, 0] + VB.T @ At
+        sol = box_qp(Quu + eye, Qu, lower - U[t], upper - U[t], None if k_prev is None else k_prev[t])
+        if sol is None:
+            return None
+        k[t], free, L = sol
+        if free.any():
+            K[t][free] = -np.linalg.solve(L.T, np.linalg.solve(L, Qux[free]))
+        Kt, kt = K[t], k[t]
+        Vx = Qx + Kt.T @ (Quu @ kt) + Kt.T @ Qu + Qux.T @ kt
+        Vxx = Qxx + Kt.T @ Quu @ Kt + Kt.T @ Qux + Qux.T @ Kt
+        Vxx = 0.5 * (Vxx + Vxx.T)
+        Vx_all[t] = Vx
+    return K, k, Vx_all
+
+
+def rollout(problem: ILQProblem, x0, X, U, K, k, step, lower, upper, params):
+    """Forward pass u_t = clip(ū_t + ε k_t + K_t (x_t − x̄_t)), x⁺ = f(x, u, p) (without finite
+    bounds: the problem's compiled rollout of the same law)."""
+    if not (np.isfinite(lower).any() or np.isfinite(upper).any()):
+        return problem.rollout(x0, U, X, -K, -step * k, params)
+    return problem.rollout(x0, U, X, -K, -step * k, params, lower=lower, upper=upper)
+
+
+def solve_box_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None = None,
+                   init=None, options: ILQROptions | None = None, lower=None,
+                   upper=None) -> ILQRResult:
+    """Minimise the problem's single cost from x₀ with u_lo ≤ u_t ≤ u_hi (default unbounded), in
+    the convention of :mod:`.result`; the result's ``policy`` is the unclipped affine law (wrap it
+    in :class:`ClippedPolicy` to execute it) and its ``costates`` are ∇V_t at the nominal."""
+    if problem.n_costs != 1 or len(problem.control_sizes) != 1:
+        raise SolverError(f"{problem.name}: solve_box_ilqr solves single-player problems; use "
+                          "solve_ilqgames for games")
+    opt = options or ILQROptions()
+    T, n, m = problem.horizon, problem.n, problem.m
+    lo = np.full(m, -np.inf) if lower is None else np.broadcast_to(np.asarray(lower, float), (m,))
+    hi = np.full(m, np.inf) if upper is None else np.broadcast_to(np.asarray(upper, float), (m,))
+    if np.any(lo > hi):
+        raise SolverError(f"{problem.name}: control bounds have lower > upper ({lo} > {hi})")
+    params = problem.zero_parameters() if params is None else \
+        np.asarray(params, float).reshape(T, problem.n_p)
+    t0 = time.perf_counter()
+    U = initial_controls(init, T, m, problem.name)
+    X, U = rollout(problem, x0, np.zeros((T + 1, n)), U, np.zeros((T, m, n)), np.zeros((T, m)),
+                   0.0, lo, hi, params)
+    J = float(problem.costs(X, U, params)[0])
+    if not (np.isfinite(J) and np.all(np.isfinite(X))):
+        raise SolverError(f"{problem.name}: the cost of the initial rollout is not finite")
+    mu, history, status, converged = opt.regularization, [], "iteration limit", False
+    reason = f"iteration limit {opt.max_iterations} reached"
+    gains, it = None, 0
+    for it in range(1, opt.max_iterations + 1):
+        lq = problem.lq_approximation(X, U, params)
+        accepted = False
+        while not accepted:
+            gains = backward_pass(lq, U, lo, hi, mu, None if gains is None else gains[1])
+            if gains is not None:
+                K, k, _ = gains
+                if np.max(np.abs(k)) < opt.step_tolerance:
+                    status, converged = "converged", True
+                    reason = (f"converged at iteration {it}: feed-forward max|k| = "
+                              f"{np.max(np.abs(k)):.2e} < step_tolerance {opt.step_tolerance:g}")
+                    break
+                step = 1.0
+                for _ in range(opt.max_backtracking + 1):
+                    Xn, Un = rollout(problem, x0, X, U, K, k, step, lo, hi, params)
+                    Jn = float(problem.costs(Xn, Un, params)[0]) if np.all(np.isfinite(Xn)) \
+                        else np.inf
+                    if np.isfinite(Jn) and Jn < J:
+                        accepted = True
+                        break
+                    step *= 0.5
+            if not accepted:
+                mu = max(10 * mu, 1e-6)
+                if mu > opt.regularization_max:
+                    status = "line search failed"
+                    reason = (f"line search failed at iteration {it}: no step lowered the cost "
+                              f"{J:.9e}, even with regularisation μ up to {opt.regularization_max:g}")
+                    break
+        if converged or not accepted:
+            break
+        decrease = (J - Jn) / max(1.0, abs(J))
+        X, U, J = Xn, Un, Jn
+        mu = mu / 10 if mu > 1e-6 else 0.0
+        history.append(dict(iteration=it, cost=J, step=step, regularization=mu))
+        if opt.verbose:
+            print(f"  box-iLQR {it:3d}  cost {J:16.9e}  step {step:7.4f}  mu {mu:8.1e}")
+        if decrease < opt.tolerance:
+            status, converged = "converged", True
+            reason = (f"converged at iteration {it}: relative cost decrease {decrease:.2e} < "
+                      f"tolerance {opt.tolerance:g}")
+            lq, k_prev = problem.lq_approximation(X, U, params), gains[1]
+            gains = None
+            while gains is None and mu <= opt.regularization_max:
+                gains = backward_pass(lq, U, lo, hi, mu, k_prev)
+                mu = max(10 * mu, 1e-6) if gains is None else mu
+            break
+    if gains is None:
+        raise SolverError(f"{problem.name}: box-constrained iLQR could not compute a feedback law "
+                          f"({reason}): the control Hessian is not positive definite")
+    K, _, Vx = gains
+    return ILQRResult(X=X, U=U, cost=J, converged=converged, status=status, reason=reason,
+                      iterations=it, time_s=time.perf_counter() - t0, history=history,
+                      policy=AffinePolicy(X[:T].copy(), U.copy(), -K), costates=Vx)

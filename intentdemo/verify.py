@@ -1,0 +1,368 @@
+"""Self-verification of a run: every claim of a result checked and reported as diagnostics.
+
+Each check returns :class:`Diagnostic` entries (``level`` info | warning | error, a ``code``, a
+message naming the model, player and step t where it applies, and the number it is about):
+
+============================  =======  ==========================================================
+code                          level    check
+============================  =======  ==========================================================
+``nonconvex_cost``            error    a player's stage cost has a negative eigenvalue of its Hessian
+                                       in the player's own controls on the nominal (the zero-control
+                                       rollout from x₀ at θ̄), checked before the game solve; the
+                                       message names the scenario parameters it depends on
+``not_local_nash``            error    the game solution fails the second-order feedback-Nash test:
+                                       a player's own-control Hessian Rᵢᵢ + BᵢᵀZᵢBᵢ of its LQ
+                                       subproblem is not positive definite at some step, or the
+                                       player lowers its cost by more than ``NASH_TOLERANCE``
+                                       (relative) by re-optimising alone (:mod:`.solvers.nash_check`)
+``local_nash``                info     the same numbers when the test passes
+``not_converged``             warning  a solver inside a check (a best response) did not converge
+``bound_violation``           warning  an executed closed loop leaves a declared control bound or
+                                       path constraint by more than ``BOUND_TOLERANCE``
+``estimator_unstable``        warning  an estimator's per-step contraction factor of the estimate
+                                       error exceeds 1 at some steps
+``estimator_contraction``     info     the largest factor when it does not
+``diverging``                 error    an estimate error or state exceeds ``DIVERGENCE_FACTOR`` ×
+                                       its reference scale (a cost: the factor squared)
+``non_finite``                error    a stage cost is not finite (model and step named)
+``no_uncertain_player``       info     no player is uncertain: the three models coincide
+============================  =======  ==========================================================
+
+The contraction factor of uncertain player j at step t is that of the estimate-error map
+θ̂⁺ − θ* = J_t (θ̂ − θ*) with J_t = ∂mean(b⁺)/∂mean(b) at the executed (x_t, u¹_t): for the gradient
+MLE J_t = I − 2αK_tᵀK_t with K_t = ∂π¹_t/∂θ (Proposition 1's quantity) and the factor is
+σ_max(J_t); for the Gaussian belief J_t = Σ⁺Σ⁻¹, whose factor is its spectral radius (it
+contracts in the Σ⁻¹-norm). A factor of exactly 1 (an unobservable direction, K_t = 0) is
+counted but is no warning. Any error makes a result invalid: ``valid`` is false in results.json
+and the CLI exits with 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import casadi as ca
+import numpy as np
+
+from .scenario import Scenario
+
+LEVELS = ("info", "warning", "error")
+NASH_TOLERANCE = 1e-6        #: largest relative unilateral gain (Jⁱ_eq − Jⁱ_br)/max(1, |Jⁱ_eq|)
+CURVATURE_TOLERANCE = 1e-9   #: positive definite: λ_min > this × max(1, max|H|)
+CONVEXITY_TOLERANCE = 1e-9   #: convex: λ_min ≥ −this × max(1, max|H|)
+BOUND_TOLERANCE = 1e-6       #: absolute tolerance of control bounds and path constraints
+CONTRACTION_TOLERANCE = 1e-9  #: a factor above 1 + this is expanding
+DIVERGENCE_FACTOR = 1e3      #: multiple of the reference scale beyond which a run diverges
+
+
+@dataclass
+class Diagnostic:
+    level: str                 #: info | warning | error
+    code: str
+    message: str
+    model: str | None = None
+    player: str | None = None
+    t: int | None = None
+    value: float | None = None
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        if d["value"] is not None:
+            d["value"] = float(d["value"])
+        return d
+
+
+def valid(diagnostics: list[Diagnostic]) -> bool:
+    """No error among the diagnostics."""
+    return not any(d.level == "error" for d in diagnostics)
+
+
+def by_level(diagnostics: list[Diagnostic], level: str) -> list[Diagnostic]:
+    return [d for d in diagnostics if d.level == level]
+
+
+def report_lines(diagnostics: list[Diagnostic], level: str) -> list[str]:
+    """One printable line per diagnostic of ``level``."""
+    return [f"{level}: [{d.code}] {d.message}" for d in by_level(diagnostics, level)]
+
+
+# -- cost convexity (before the game solve) --------------------------------------------------------
+def cost_convexity(scenario: Scenario, game_problem, theta: np.ndarray) -> list[Diagnostic]:
+    """Each player's stage-cost Hessian in its own controls along the zero-control rollout of the
+    game problem from (x₀, θ̄): a negative eigenvalue is ``nonconvex_cost`` (an error)."""
+    T, m = game_problem.horizon, game_problem.m
+    x0 = np.concatenate([scenario.x0, theta])
+    zero = game_problem.zero_parameters()
+    X, U = game_problem.rollout(x0, np.zeros((T, m)), np.zeros((T + 1, game_problem.n)),
+                                np.zeros((T, m, game_problem.n)), np.zeros((T, m)), zero)
+    if not np.all(np.isfinite(X)):
+        return []          # the game solve reports a non-finite rollout itself
+    R = game_problem.lq_approximation(X, U, zero)["R"]
+    out = []
+    for i, (p, sl) in enumerate(zip(scenario.players, scenario.control_slices())):
+        H = R[:, i, sl, sl]
+        lam = np.linalg.eigvalsh(H).min(axis=1)
+        t = int(np.argmin(lam))
+        if lam[t] < -CONVEXITY_TOLERANCE * max(1.0, np.max(np.abs(H))):
+            names = _parameters_of(scenario, i, X[t, :scenario.n], U[t], theta, H[t])
+            out.append(Diagnostic(
+                "error", "nonconvex_cost",
+                f"player '{p.name}''s stage cost is not convex in its own controls "
+                f"({', '.join(p.control_names)}): the smallest eigenvalue of its Hessian is "
+                f"{lam[t]:.4g} at t = {t} of the zero-control rollout"
+                + (f"; it depends on the scenario parameters {names}" if names else ""),
+                player=p.name, t=t, value=float(lam[t])))
+    return out
+
+
+def _parameters_of(scenario: Scenario, i: int, x, u, theta, H) -> str:
+    """The scalar scenario parameters that player i's own-control Hessian depends on (each
+    perturbed in turn; the scenario is rebuilt, so this runs only when the check fails), the
+    negative ones first and marked."""
+    from .scenario import load_scenario
+    if not scenario.source:
+        return ""
+    found = []
+    for key, value in scenario.parameters.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or key in ("horizon",):
+            continue
+        try:
+            other = load_scenario(scenario.source, dict(scenario.parameters, **{key: value + 1.0}))
+        except Exception:  # noqa: BLE001 — a parameter that cannot be perturbed is skipped
+            continue
+        sl = other.control_slices()[i]
+        hess = ca.Function("h", [other.x, other.u, other.theta],
+                           [ca.hessian(other.players[i].stage_cost, other.players[i].u)[0]])
+        if other.players[i].u.numel() == sl.stop - sl.start and \
+                not np.allclose(np.asarray(hess(x, u, theta)), H):
+            found.append((value >= 0, f"'{key}' = {value:g}" + (" (negative)" if value < 0 else "")))
+    return ", ".join(name for _, name in sorted(found, key=lambda f: f[0]))
+
+
+# -- the feedback-Nash equilibrium -----------------------------------------------------------------
+def nash(scenario: Scenario, game_problem, game) -> list[Diagnostic]:
+    """The second-order local feedback-Nash test of the game solution (one solve serves the
+    passive and complete models, which play its policies): ``not_local_nash`` or ``local_nash``."""
+    from .solvers.nash_check import verify_equilibrium
+    res = game.result
+    v = verify_equilibrium(game_problem, game.policy, res.X[0], res.X, res.U)
+    names = [p.name for p in scenario.players]
+    out = []
+    for i, name in enumerate(names):
+        lam, t = v.min_curvature[i], int(v.curvature_step[i])
+        g = v.gains[i]
+        if not v.positive_definite[i]:
+            out.append(Diagnostic(
+                "error", "not_local_nash",
+                f"not a local feedback Nash equilibrium: player '{name}''s own-control Hessian "
+                f"Rᵢᵢ + BᵢᵀZᵢBᵢ of its LQ subproblem is not positive definite at t = {t} (smallest "
+                f"eigenvalue {lam:.4g}); the equilibrium conditions hold there at a saddle, not a "
+                "minimum", player=name, t=t, value=lam))
+        if g.relative_gain > NASH_TOLERANCE:
+            out.append(Diagnostic(
+                "error", "not_local_nash",
+                f"not a local feedback Nash equilibrium: player '{name}' lowers its cost from "
+                f"{g.equilibrium_cost:.6g} to {g.best_response_cost:.6g} (relative gain "
+                f"{g.relative_gain:.3g} > {NASH_TOLERANCE:g}) by re-optimising alone against the "
+                "others' feedback laws", player=name, value=g.relative_gain))
+        if not g.converged:
+            out.append(Diagnostic(
+                "warning", "not_converged",
+                f"player '{name}''s best response (iLQR against the others' feedback laws) did not "
+                f"converge ({g.reason}); its gain {g.relative_gain:.3g} is a lower bound",
+                player=name, value=g.relative_gain))
+    if not any(d.code == "not_local_nash" for d in out):
+        i = int(np.argmin(v.min_curvature))
+        out.append(Diagnostic(
+            "info", "local_nash",
+            f"local feedback Nash equilibrium: first-order residual max|∂Qᵢ/∂uⁱ| = "
+            f"{v.first_order_residual:.2e}; smallest own-control Hessian eigenvalue "
+            f"{v.min_curvature[i]:.4g} (player '{names[i]}', t = {int(v.curvature_step[i])}); "
+            f"largest unilateral gain {max(g.relative_gain for g in v.gains):.2e} (relative)",
+            player=names[i], t=int(v.curvature_step[i]), value=float(v.min_curvature[i])))
+    return out
+
+
+# -- closed loops ----------------------------------------------------------------------------------
+def constraint_violations(scenario: Scenario, run) -> list[tuple[str, str, float, int]]:
+    """(what, player, largest violation, first step beyond ``BOUND_TOLERANCE``) of every declared
+    control bound (any player) and path constraint h(x, u; θ*_t) (player 1's, the constraint of
+    its demonstration problem) along an executed run that violates it."""
+    out = []
+    for p, sl in zip(scenario.players, scenario.control_slices()):
+        bounds = scenario.control_bounds.get(p.name)
+        if bounds is None:
+            continue
+        u = run.u[:, sl]
+        v = np.maximum(bounds.lower - u, u - bounds.upper)
+        for k, name in enumerate(p.control_names):
+            if v[:, k].max() > BOUND_TOLERANCE:
+                out.append((f"the bound [{bounds.lower[k]:g}, {bounds.upper[k]:g}] on control "
+                            f"'{p.name}_{name}'", p.name, float(v[:, k].max()),
+                            int(np.argmax(v[:, k] > BOUND_TOLERANCE))))
+    T = scenario.horizon
+    for name, expr, lo, hi in scenario.path_constraints:
+        h = ca.Function(name, [scenario.x, scenario.u, scenario.theta], [expr]).map(T)
+        vals = np.asarray(h(run.x[:T].T, run.u.T, run.theta_true[:T].T)).ravel()
+        v = np.maximum(lo - vals, vals - hi)
+        if v.max() > BOUND_TOLERANCE:
+            out.append((f"path constraint '{name}' ({lo:g} ≤ h ≤ {hi:g})", scenario.players[0].name,
+                        float(v.max()), int(np.argmax(v > BOUND_TOLERANCE))))
+    return out
+
+
+def bound_violations(scenario: Scenario, runs: dict, methods: dict) -> list[Diagnostic]:
+    """``bound_violation`` warnings for every run and violated bound or path constraint, with
+    what would enforce it; ``methods[model]`` is player 1's teaching law in that run (a
+    ``solver.demonstration_method``) or None where player 1 plays its game policy."""
+    out = []
+    p1 = scenario.players[0].name
+    for model, run in runs.items():
+        method = methods.get(model)
+        for what, player, worst, t in constraint_violations(scenario, run):
+            if method is not None and player == p1 and method != "nlp_receding":
+                advice = ("the iLQR teaching law keeps control bounds, not path constraints: use "
+                          "solver.demonstration_method: nlp_receding (or nlp)" if method == "ilqr"
+                          else "the TV-LQR about the NLP plan does not keep them off the plan: use "
+                          "solver.demonstration_method: nlp_receding")
+            elif method is not None and player == p1:
+                advice = "the receding-horizon NLP holds them only to its constraint tolerance"
+            else:
+                advice = ("the game policies (iLQGames) enforce no bounds or path constraints; only "
+                          "player 1's demonstration can (solver.demonstration_method: nlp_receding)")
+            out.append(Diagnostic("warning", "bound_violation",
+                                  f"{model}: {what} is violated by up to {worst:.4g}, first at "
+                                  f"t = {t} (player '{player}'): {advice}",
+                                  model=model, player=player, t=t, value=worst))
+    return out
+
+
+def _replay_jacobians(system):
+    """(z, u, p) → (z⁺, J) with J the stacked d × d Jacobians ∂mean(bʲ⁺)/∂mean(bʲ) of every
+    uncertain player, mapped over the horizon (the beliefs are replayed from the executed u)."""
+    z, p = system.z, system.p
+    u = ca.SX.sym("u", sum(system.scenario.control_sizes))
+    zn = system.observe(z, u, p)
+    means, means_next = system.estimates(z)[0], system.estimates(zn)[0]
+    J = [ca.mtimes(ca.jacobian(means_next[:, k], z), ca.jacobian(means[:, k], z).T)
+         for k in range(len(system.uncertain))]
+    step = ca.Function("belief_jacobians", [z, u, p], [zn, ca.vec(ca.horzcat(*J))])
+    return step.mapaccum("replay", system.scenario.horizon)
+
+
+def contraction_factors(system, params: np.ndarray, run) -> np.ndarray:
+    """Per step and uncertain player, the contraction factor of the estimate error (module doc),
+    along the run's executed controls; shape (T, N_uncertain)."""
+    sc, d, Nu = system.scenario, system.scenario.d, len(system.uncertain)
+    z0 = system.z0(run.x[0], run.theta_true[0])
+    _, J = _replay_jacobians(system)(z0, run.u.T, np.asarray(params).T)
+    J = np.asarray(J).T.reshape(sc.horizon, Nu, d, d).transpose(0, 1, 3, 2)
+    out = np.empty((sc.horizon, Nu))
+    for t in range(sc.horizon):
+        for k in range(Nu):
+            M = J[t, k]
+            symmetric = np.allclose(M, M.T, rtol=1e-12, atol=1e-14)
+            out[t, k] = np.linalg.norm(M, 2) if symmetric else np.max(np.abs(np.linalg.eigvals(M)))
+    return out
+
+
+def learners(system, params: np.ndarray, runs: dict) -> list[Diagnostic]:
+    """``estimator_unstable`` (some factor > 1) or ``estimator_contraction`` per uncertain player
+    and learning model (active, passive)."""
+    sc, out = system.scenario, []
+    for model, run in runs.items():
+        if model == "complete":
+            continue
+        factors = contraction_factors(system, params, run)
+        for k, j in enumerate(system.uncertain):
+            name, f = sc.players[j].name, factors[:, k]
+            expanding = f > 1 + CONTRACTION_TOLERANCE
+            at_least_one = int(np.sum(f >= 1 - CONTRACTION_TOLERANCE))
+            t = int(np.argmax(f))
+            if expanding.any():
+                out.append(Diagnostic(
+                    "warning", "estimator_unstable",
+                    f"{model}: player '{name}''s estimator expands the estimate error at "
+                    f"{int(expanding.sum())} of {sc.horizon} steps (first t = "
+                    f"{int(np.argmax(expanding))}; largest per-step factor {f[t]:.4g} at t = {t}; "
+                    f"{at_least_one} steps with factor ≥ 1): the step violates Proposition 1's "
+                    "condition there", model=model, player=name, t=int(np.argmax(expanding)),
+                    value=float(f[t])))
+            else:
+                out.append(Diagnostic(
+                    "info", "estimator_contraction",
+                    f"{model}: player '{name}''s estimator contracts the estimate error at every "
+                    f"step: largest per-step factor {f[t]:.4g} (t = {t}), {at_least_one} steps with "
+                    "factor ≥ 1", model=model, player=name, t=t, value=float(f[t])))
+    return out
+
+
+def divergence(scenario: Scenario, game, runs: dict) -> list[Diagnostic]:
+    """``non_finite`` stage costs and ``diverging`` estimates, states or costs: beyond
+    DIVERGENCE_FACTOR × max(1, ‖θ*‖, initial estimate error) for estimates, × max(1, max|x̄|) of
+    the equilibrium nominal for states, and DIVERGENCE_FACTOR² × max(1, |Jⁱ_eq|) for costs."""
+    out = []
+    names = [p.name for p in scenario.players]
+    uncertain = [p.name for p in scenario.players if p.uncertain]
+    x_scale = max(1.0, float(np.max(np.abs(game.result.X[:, :scenario.n]))))
+    J_eq = np.abs(np.asarray(game.result.costs, float))
+    for model, run in runs.items():
+        bad = ~np.isfinite(run.stage_cost)
+        if bad.any():
+            t, i = (int(a) for a in np.argwhere(bad)[0])
+            out.append(Diagnostic("error", "non_finite",
+                                  f"{model}: player '{names[i]}''s stage cost is not finite at t = {t}",
+                                  model=model, player=names[i], t=t))
+            continue
+        err = np.linalg.norm(run.means - run.theta_true[:, None, :], axis=2)      # (T+1, Nu)
+        theta_scale = max(1.0, float(np.max(np.linalg.norm(run.theta_true, axis=1))))
+        for k, name in enumerate(uncertain):
+            scale = max(theta_scale, float(err[0, k]))
+            over = err[:, k] > DIVERGENCE_FACTOR * scale
+            if over.any():
+                t = int(np.argmax(over))
+                out.append(Diagnostic(
+                    "error", "diverging",
+                    f"{model}: player '{name}''s estimate diverges: its error ‖θ̂ − θ*‖ reaches "
+                    f"{err[:, k].max():.3g} (> {DIVERGENCE_FACTOR:g} × {scale:.3g}, first at t = {t})",
+                    model=model, player=name, t=t, value=float(err[:, k].max())))
+        over = np.max(np.abs(run.x), axis=1) > DIVERGENCE_FACTOR * x_scale
+        if over.any():
+            t = int(np.argmax(over))
+            out.append(Diagnostic(
+                "error", "diverging",
+                f"{model}: the state diverges: max|x| reaches {np.max(np.abs(run.x)):.3g} (> "
+                f"{DIVERGENCE_FACTOR:g} × {x_scale:.3g}, the equilibrium nominal's scale; first at "
+                f"t = {t})", model=model, t=t, value=float(np.max(np.abs(run.x)))))
+        for i, name in enumerate(names):
+            limit = DIVERGENCE_FACTOR ** 2 * max(1.0, J_eq[i])
+            if abs(run.total_cost[i]) > limit:
+                out.append(Diagnostic(
+                    "error", "diverging",
+                    f"{model}: player '{name}''s cost {run.total_cost[i]:.3g} exceeds "
+                    f"{DIVERGENCE_FACTOR:g}² × max(1, |Jⁱ_eq|) = {limit:.3g}", model=model,
+                    player=name, value=float(run.total_cost[i])))
+    return out
+
+
+def no_uncertain_player(scenario: Scenario, runs: dict) -> list[Diagnostic]:
+    """With no uncertain player nobody learns: the models coincide (player 1's best response to
+    the others' equilibrium laws is its own law); the info says by how much they differ."""
+    if any(p.uncertain for p in scenario.players):
+        return []
+    xs = [r.x for r in runs.values()]
+    diff = max((float(np.max(np.abs(a - xs[0]))) for a in xs[1:]), default=0.0)
+    return [Diagnostic("info", "no_uncertain_player",
+                       "no player is uncertain: nobody learns, so the active, passive and complete "
+                       f"models coincide (largest state difference between them {diff:.2e}) and "
+                       "there are no estimates to plot", value=diff)]
+
+
+def closed_loops(scenario: Scenario, system, game, params: np.ndarray, runs: dict,
+                 method: str) -> list[Diagnostic]:
+    """Every check of the executed runs (``params``: the belief system's p_t, game policy and
+    learners' families; ``method``: the active model's teaching law)."""
+    out = divergence(scenario, game, runs) + bound_violations(scenario, runs, {"active": method})
+    if system.uncertain:
+        out += learners(system, params, runs)
+    return out + no_uncertain_player(scenario, runs)
