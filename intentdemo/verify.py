@@ -250,30 +250,28 @@ def _replay_jacobians(system):
     return step.mapaccum("replay", system.scenario.horizon)
 
 
-def contraction_factors(system, params: np.ndarray, run) -> np.ndarray:
+def contraction_factors(system, params: np.ndarray, run, replay=None) -> np.ndarray:
     """Per step and uncertain player, the contraction factor of the estimate error (module doc),
-    along the run's executed controls; shape (T, N_uncertain)."""
+    along the run's executed controls; shape (T, N_uncertain). ``replay``: the Function of
+    :func:`_replay_jacobians` (built here if not given)."""
     sc, d, Nu = system.scenario, system.scenario.d, len(system.uncertain)
     z0 = system.z0(run.x[0], run.theta_true[0])
-    _, J = _replay_jacobians(system)(z0, run.u.T, np.asarray(params).T)
+    _, J = (replay or _replay_jacobians(system))(z0, run.u.T, np.asarray(params).T)
     J = np.asarray(J).T.reshape(sc.horizon, Nu, d, d).transpose(0, 1, 3, 2)
-    out = np.empty((sc.horizon, Nu))
-    for t in range(sc.horizon):
-        for k in range(Nu):
-            M = J[t, k]
-            symmetric = np.allclose(M, M.T, rtol=1e-12, atol=1e-14)
-            out[t, k] = np.linalg.norm(M, 2) if symmetric else np.max(np.abs(np.linalg.eigvals(M)))
-    return out
+    symmetric = np.all(np.isclose(J, J.transpose(0, 1, 3, 2), rtol=1e-12, atol=1e-14), axis=(2, 3))
+    sigma = np.linalg.norm(J, ord=2, axis=(2, 3))
+    rho = np.max(np.abs(np.linalg.eigvals(J)), axis=2)
+    return np.where(symmetric, sigma, rho)
 
 
 def learners(system, params: np.ndarray, runs: dict) -> list[Diagnostic]:
     """``estimator_unstable`` (some factor > 1) or ``estimator_contraction`` per uncertain player
     and learning model (active, passive)."""
-    sc, out = system.scenario, []
+    sc, out, replay = system.scenario, [], _replay_jacobians(system)
     for model, run in runs.items():
         if model == "complete":
             continue
-        factors = contraction_factors(system, params, run)
+        factors = contraction_factors(system, params, run, replay)
         for k, j in enumerate(system.uncertain):
             name, f = sc.players[j].name, factors[:, k]
             expanding = f > 1 + CONTRACTION_TOLERANCE
@@ -305,7 +303,7 @@ def divergence(scenario: Scenario, game, runs: dict) -> list[Diagnostic]:
     names = [p.name for p in scenario.players]
     uncertain = [p.name for p in scenario.players if p.uncertain]
     x_scale = max(1.0, float(np.max(np.abs(game.result.X[:, :scenario.n]))))
-    J_eq = np.abs(np.asarray(game.result.costs, float))
+    J_eq = np.abs(np.asarray(game.result.cost, float))
     for model, run in runs.items():
         bad = ~np.isfinite(run.stage_cost)
         if bad.any():
