@@ -24,7 +24,7 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
-from typing import Callable
+from typing import Callable, NamedTuple, Sequence
 
 import casadi as ca
 import numpy as np
@@ -34,9 +34,13 @@ from ..errors import SolverError
 #: -O2 with the host's vector units: 1.2× faster than -O1 on the unicycle backward pass and as
 #: fast as -O3, which compiles slower. No fused multiply-adds (-ffp-contract=off) and no
 #: -ffast-math: the compiled code then rounds exactly like CasADi's virtual machine, so the fast
-#: path reproduces the default bit for bit even on path-sensitive solves (FMA would be 1.2× faster
-#: but its rounding differences grow to 1e-3 in the benchmark's loosely converged solve).
-FLAGS = ("-O2", "-march=native", "-ffp-contract=off", "-fPIC", "-shared")
+#: path reproduces the default bit for bit even on path-sensitive solves.
+FLAGS = ("-O2", "-march=native", "-ffp-contract=off", "-fPIC")
+#: ``fast_math=True`` (opt-in): fused multiply-adds and no errno from the math functions. Faster
+#: (1.2× on the backward pass) but the last digits differ from the default's, and on a loosely
+#: converged, path-sensitive solve those differences grow (1e-3 in the unicycle benchmark's costs
+#: at tolerance 0.1; tight fixed points agree to solver tolerance).
+FAST_FLAGS = ("-O2", "-march=native", "-ffp-contract=fast", "-fno-math-errno", "-fPIC")
 
 
 def jit_default() -> bool:
@@ -48,32 +52,97 @@ def cache_dir() -> Path:
     return Path(os.environ.get("INTENTDEMO_CACHE", Path.home() / ".cache" / "intentdemo"))
 
 
-def compile_function(f: ca.Function) -> ca.Function:
-    """``f`` as compiled C code (a CasADi external), built once and cached on disk."""
+class Part(NamedTuple):
+    """A Function compiled on its own (:func:`compile_parts`): the loaded external, to call
+    from the Function being built, and its object file, linked into that Function's library."""
+
+    function: ca.Function
+    obj: Path
+
+
+def compile_function(f: ca.Function, fast_math: bool = False, parts: Sequence[Part] = ()
+                     ) -> ca.Function:
+    """``f`` as compiled C code (a CasADi external), built once and cached on disk; the object
+    files of the ``parts`` it calls are linked into its library."""
+    f, source = _source(f)
+    flags = _flags(fast_math)
+    key = _key(source, flags, *(p.obj.name for p in parts))
+    so = cache_dir() / f"{f.name()}_{key}.so"
+    if not so.is_file():
+        _run_compiler([(f.name(), source, so, [*flags, "-shared", "-Wl,-Bsymbolic"],
+                        [str(p.obj) for p in parts])])
+    return ca.external(f.name(), str(so))
+
+
+def compile_parts(functions: Sequence[ca.Function], fast_math: bool = False) -> list[Part]:
+    """Each Function compiled into its own object file, all at once (one compiler process each:
+    the C compiler's time grows faster than linearly with a function's size, so pieces compile
+    faster than the whole, and in parallel), cached on disk, and loaded as externals."""
+    flags = _flags(fast_math)
+    jobs, parts = [], []
+    for f in functions:
+        f, source = _source(f)
+        stem = cache_dir() / f"{f.name()}_{_key(source, flags)}"
+        obj, so = stem.with_suffix(".o"), stem.with_suffix(".so")
+        if not (obj.is_file() and so.is_file()):
+            jobs.append((f.name(), source, obj, [*flags, "-c"], []))
+        parts.append((f.name(), obj, so))
+    _run_compiler(jobs)
+    _run_compiler([(name, None, so, [*flags, "-shared"], [str(obj)])
+                   for name, obj, so in parts if not so.is_file()])
+    return [Part(ca.external(name, str(so)), obj) for name, obj, so in parts]
+
+
+def _source(f: ca.Function) -> tuple[ca.Function, str]:
+    """f under a C identifier, and its generated C source."""
     name = re.sub(r"\W", "_", f.name())
     if name != f.name():
         f = ca.Function(name, f.mx_in(), f.call(f.mx_in()), f.name_in(), f.name_out())
-    cc = os.environ.get("CC", "gcc")
     cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     cg.add(f)
-    source = cg.dump()
-    key = hashlib.sha256("\0".join([source, cc, *FLAGS, ca.__version__, _host()]).encode())
-    key = key.hexdigest()[:20]
-    so = cache_dir() / f"{name}_{key}.so"
-    if not so.is_file():
-        if shutil.which(cc) is None:
-            raise SolverError(f"jit=True needs a C compiler: '{cc}' is not on PATH (set $CC, or "
-                              "use the default jit=False, which needs none)")
-        so.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=so.parent) as tmp:
-            c_file, tmp_so = Path(tmp) / f"{name}.c", Path(tmp) / so.name
-            c_file.write_text(source)
-            run = subprocess.run([cc, *FLAGS, str(c_file), "-o", str(tmp_so), "-lm"],
-                                 capture_output=True, text=True)
-            if run.returncode != 0:
-                raise SolverError(f"compiling {name} with {cc} failed:\n{run.stderr[-2000:]}")
-            os.replace(tmp_so, so)  # atomic: a concurrent run sees the old file or the new one
-    return ca.external(name, str(so))
+    return f, cg.dump()
+
+
+def _flags(fast_math: bool) -> tuple[str, ...]:
+    return FAST_FLAGS if fast_math else FLAGS
+
+
+def _key(source: str, flags, *extra: str) -> str:
+    """A hash of everything the compiled file depends on."""
+    text = "\0".join([source, _compiler(), *flags, *extra, ca.__version__, _host()])
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def _compiler() -> str:
+    return os.environ.get("CC", "gcc")
+
+
+def _run_compiler(jobs) -> None:
+    """Run the jobs (name, C source or None, target, flags, extra inputs) in parallel; each
+    target appears atomically (a concurrent run sees the old file or the new one)."""
+    if not jobs:
+        return
+    cc = _compiler()
+    if shutil.which(cc) is None:
+        raise SolverError(f"jit=True needs a C compiler: '{cc}' is not on PATH (set $CC, or "
+                          "use the default jit=False, which needs none)")
+    cache_dir().mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
+        running = []
+        for name, source, target, flags, extra in jobs:
+            inputs = list(extra)
+            if source is not None:
+                inputs.insert(0, str(Path(tmp) / f"{name}.c"))
+                Path(inputs[0]).write_text(source)
+            out = Path(tmp) / target.name
+            running.append((name, target, out, subprocess.Popen(
+                [cc, *flags, *inputs, "-o", str(out), "-lm"], stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE, text=True)))
+        for name, target, out, proc in running:
+            _, err = proc.communicate()
+            if proc.returncode != 0:
+                raise SolverError(f"compiling {name} with {cc} failed:\n{err[-2000:]}")
+            os.replace(out, target)
 
 
 def _host() -> str:

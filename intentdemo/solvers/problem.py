@@ -24,8 +24,9 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from .compiled import Evaluator, contiguous, jit_default
-from .riccati import check_gains, finalize, reverse_columns, riccati_step, value_symbols
+from .compiled import Evaluator, compile_parts, contiguous, jit_default
+from .riccati import (check_gains, closed_loop, coupled_gains, finalize, propagate, reverse_columns,
+                      riccati_step, stage_terms, value_symbols)
 
 
 class Gains(NamedTuple):
@@ -42,7 +43,9 @@ class ILQProblem:
     ``control_sizes`` partitions u into the players' controls (one entry for a single-player
     problem). ``horizon`` is T: controls u_0..u_{T−1}, states x_0..x_T. ``jit`` evaluates the
     maps as compiled C code (a C compiler is needed once; results equal the default's; default:
-    ``$INTENTDEMO_JIT``). Set it at construction (``dataclasses.replace(problem, jit=True)``).
+    ``$INTENTDEMO_JIT``). ``fast_math`` (with ``jit``) compiles with fused multiply-adds:
+    faster, but the last digits differ from the default's (see :mod:`.compiled`). Set both at
+    construction (``dataclasses.replace(problem, jit=True)``).
     """
 
     x: ca.SX
@@ -55,6 +58,7 @@ class ILQProblem:
     horizon: int
     name: str = "problem"
     jit: bool = field(default_factory=jit_default)
+    fast_math: bool = False
 
     @property
     def n(self) -> int:
@@ -122,22 +126,69 @@ class ILQProblem:
         QT_, lT_ = term(X[:, T])
         f = ca.Function(f"{self.name}_lq", [X, U, Pm],
                         [A_, B_, ca.horzcat(Q_, QT_), ca.horzcat(l_, lT_), R_, r_, S_])
-        return finalize(f, self.jit)
+        return finalize(f, self.jit, self.fast_math)
 
-    @cached_property
-    def _backward_eval(self) -> Evaluator:
-        """(X, U, Pm, ε) → (P, α): LQ approximation (+ε₀I on every Q, +ε₁I on each player's own
-        R block) and the Riccati step fused per t, mapped backwards from the terminal value."""
-        T, n, m, N = self.horizon, self.n, self.m, self.n_costs
+    def _backward_step(self) -> tuple[ca.Function, tuple]:
+        """One backward step (Z, ζ, x, u, p, ε) → (Z⁻, ζ⁻, Pᵀ, α) and the compiled
+        :class:`~.compiled.Part` s it calls: the LQ approximation
+        (+ε₀I on every Q, +ε₁I on each player's own R block) and the Riccati step at one knot.
+
+        Interpreted, it is one SX Function (fewest virtual-machine nodes). Compiled, it is an MX
+        Function of three SX Functions with the same arithmetic: ``lq_step`` (the LQ data's
+        non-constant entries: constant ones, such as A's unit diagonal, stay constants in the
+        pieces that use them), ``gains_step`` (coupled gains, closed loop, every player's stage
+        terms) and ``propagate`` (one player's value through the closed loop, called for each
+        player), because the C compiler's register
+        allocation grows faster than linearly with a function's size: the pieces compile several
+        times faster than the one fused function (each its own object file, in parallel) and run
+        faster too.
+        """
+        n, N, m = self.n, self.n_costs, self.m
         sizes = tuple(self.control_sizes)
         Z, zeta, Zl, zl = value_symbols(n, N)
         eps = ca.SX.sym("eps", 2)
         A, B, Q, l, R, r, S = self._lq_expressions()
         Q = [q + eps[0] * ca.SX.eye(n) for q in Q]
         R = [Ri + eps[1] * own_block(sizes, i) for i, Ri in enumerate(R)]
-        Zn, zn, P, alpha = riccati_step(Zl, zl, A, B, Q, l, R, r, S, sizes)
-        step = ca.Function("backward_step", [Z, zeta, self.x, self.u, self.p, eps],
-                           [ca.horzcat(*Zn), ca.horzcat(*zn), ca.densify(P.T), ca.densify(alpha)])
+        inputs = [Z, zeta, self.x, self.u, self.p, eps]
+        if not self.jit:
+            Zn, zn, P, alpha = riccati_step(Zl, zl, A, B, Q, l, R, r, S, sizes)
+            return ca.Function("backward_step", inputs, [ca.horzcat(*Zn), ca.horzcat(*zn),
+                                                         ca.densify(P.T), ca.densify(alpha)]), ()
+        data = [structured_symbol(f"d{k}", M) for k, M in enumerate([A, B, *Q, *l, *R, *r, *S])]
+        lq = ca.Function(f"{self.name}_lq_step", inputs[2:], [values for _, _, values in data])
+        A, B, Q, l, R, r, S = _split([M for M, _, _ in data], N)
+        ZB = [z @ B for z in Zl]
+        P, alpha = coupled_gains(ZB, zl, A, B, R, r, S, sizes)
+        F, beta = closed_loop(A, B, P, alpha)
+        terms = [stage_terms(P, alpha, Q[i], l[i], R[i], r[i], S[i]) for i in range(N)]
+        gains = ca.Function(f"{self.name}_gains_step", [Z, zeta, *(free for _, free, _ in data)],
+                            [ca.densify(v) for v in (P, alpha, F, beta, *ZB, *(C for C, _ in terms),
+                                                     *(c for _, c in terms))])
+        Zi, ZBi, zi = ca.SX.sym("Z", n, n), ca.SX.sym("ZB", n, m), ca.SX.sym("zeta", n)
+        Fs, bs, Ps = ca.SX.sym("F", n, n), ca.SX.sym("beta", n), ca.SX.sym("P", m, n)
+        Cs, cs = ca.SX.sym("C", n, n), ca.SX.sym("c", n)
+        prop = ca.Function(f"{self.name}_propagate", [Zi, ZBi, zi, data[0][1], Fs, bs, Ps, Cs, cs],
+                           [ca.densify(v) for v in propagate(Zi, ZBi, zi, A, Fs, bs, Ps, Cs, cs)])
+        parts = compile_parts([lq, gains, prop], self.fast_math)
+        lq, gains, prop = (part.function for part in parts)
+        mx = [ca.MX.sym(k, v.sparsity()) for k, v in zip(("x", "u", "p", "eps"), inputs[2:])]
+        Zm, zm = ca.MX.sym("Z", n, N * n), ca.MX.sym("zeta", n, N)
+        values = lq(*mx)
+        Pm, am, Fm, bm, *rest = gains(Zm, zm, *values)
+        ZBm, Cm, cm = rest[:N], rest[N:2 * N], rest[2 * N:]
+        out = [prop(Zm[:, i * n:(i + 1) * n], ZBm[i], zm[:, i], values[0], Fm, bm, Pm, Cm[i],
+                    cm[i]) for i in range(N)]
+        return ca.Function("backward_step", [Zm, zm, *mx], [
+            ca.horzcat(*(o[0] for o in out)), ca.horzcat(*(o[1] for o in out)), Pm.T, am]), parts
+
+    @cached_property
+    def _backward_eval(self) -> Evaluator:
+        """(X, U, Pm, ε) → (P, α): :meth:`_backward_step` mapped backwards over the horizon from
+        the terminal value."""
+        T, n, m = self.horizon, self.n, self.m
+        step, parts = self._backward_step()
+        eps = ca.SX.sym("eps", 2)
         QT, lT = self._terminal_expressions()
         term = ca.Function("value_terminal", [self.x, eps],
                            [ca.horzcat(*[ca.densify(q + eps[0] * ca.SX.eye(n)) for q in QT]),
@@ -150,7 +201,7 @@ class ILQProblem:
             ca.repmat(e, 1, T))
         f = ca.Function(f"{self.name}_backward", [X, U, Pm, e],
                         [reverse_columns(Ps, m), reverse_columns(alphas, 1)])
-        return finalize(f, self.jit)
+        return finalize(f, self.jit, self.fast_math, parts)
 
     @cached_property
     def _rollout_eval(self) -> Evaluator:
@@ -182,13 +233,14 @@ class ILQProblem:
         f = ca.Function(f"{self.name}_{'clamped_' if clamped else ''}rollout", args,
                         step.mapaccum("rollout", T)(x0, U, X_ref, P, A, Pm, ca.repmat(e, 1, T),
                                                     *mapped))
-        return finalize(f, self.jit)
+        return finalize(f, self.jit, self.fast_math)
 
     @cached_property
     def _costs_eval(self) -> Evaluator:
         X, U, Pm = self._symbols()
         c = ca.sum2(self.stage.map(self.horizon)(X[:, :-1], U, Pm)) + self.terminal(X[:, -1])
-        return finalize(ca.Function(f"{self.name}_costs", [X, U, Pm], [ca.densify(c)]), self.jit)
+        f = ca.Function(f"{self.name}_costs", [X, U, Pm], [ca.densify(c)])
+        return finalize(f, self.jit, self.fast_math)
 
     @cached_property
     def feedforward(self) -> ca.Function:
@@ -315,6 +367,26 @@ def _flat(Ms) -> ca.SX:
 def _cols(vs) -> ca.SX:
     """Vectors vᵢ → columns: the numpy layout of a stack (N, len(v))."""
     return ca.densify(ca.horzcat(*vs)) if vs else ca.SX(0, 0)
+
+
+def _split(data: list, N: int):
+    """[A, B, Q₁..Q_N, l₁.., R₁.., r₁.., S₁..] → A, B, [Q], [l], [R], [r], [S]."""
+    return data[0], data[1], *(data[2 + k * N:2 + (k + 1) * N] for k in range(5))
+
+
+def structured_symbol(name: str, M: ca.SX):
+    """A symbol with M's sparsity whose constant entries stay constants (so SX still skips
+    multiplications by them): (the matrix, the vector of its free symbols, their values in M)."""
+    out, free, values = ca.SX(M.sparsity()), [], []
+    for k in range(M.nnz()):
+        e = M.nz[k]
+        if e.is_constant():
+            out.nz[k] = e
+        else:
+            free.append(ca.SX.sym(f"{name}_{k}"))
+            values.append(e)
+            out.nz[k] = free[-1]
+    return out, ca.vertcat(ca.SX(0, 1), *free), ca.vertcat(ca.SX(0, 1), *values)
 
 
 def own_block(sizes, i: int) -> ca.DM:

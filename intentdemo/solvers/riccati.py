@@ -43,11 +43,25 @@ class LQSolution:
 def riccati_step(Z, zeta, A, B, Q, l, R, r, S, sizes):
     """One backward step (SX): lists over players of Zᵢ, ζᵢ, Qᵢ, lᵢ, Rᵢ, rᵢ, Sᵢ → (Z⁻, ζ⁻, P, α).
 
-    Zᵢ and Rᵢ are symmetric. Products are ordered so that SX skips the structural zeros of A and
-    B: ZᵢF = ZᵢA − (ZᵢB)P, and FᵀZᵢF is formed from its upper triangle (:func:`gram`).
+    Zᵢ and Rᵢ are symmetric. The step is three pieces (the compiled backward pass evaluates them
+    as separate functions): :func:`coupled_gains`, each player's stage terms
+    (:func:`stage_terms`) and the propagation of its value through the closed loop
+    (:func:`propagate`).
     """
+    ZB = [z @ B for z in Z]
+    P, alpha = coupled_gains(ZB, zeta, A, B, R, r, S, sizes)
+    F, beta = closed_loop(A, B, P, alpha)
+    Z_new, zeta_new = [], []
+    for i in range(len(sizes)):
+        C, c = stage_terms(P, alpha, Q[i], l[i], R[i], r[i], S[i])
+        Zi, zi = propagate(Z[i], ZB[i], zeta[i], A, F, beta, P, C, c)
+        Z_new.append(Zi), zeta_new.append(zi)
+    return Z_new, zeta_new, P, alpha
+
+
+def coupled_gains(ZB, zeta, A, B, R, r, S, sizes):
+    """(P, α) from every player's first-order condition on its own rows of u (ZBᵢ = ZᵢB)."""
     n = A.shape[0]
-    ZA, ZB = [z @ A for z in Z], [z @ B for z in Z]
     rows_S, rows_Y, start = [], [], 0
     for i, mi in enumerate(sizes):
         rows = slice(start, start + mi)
@@ -56,15 +70,25 @@ def riccati_step(Z, zeta, A, B, Q, l, R, r, S, sizes):
         rows_Y.append(ca.horzcat(S[i][rows, :] + BZ @ A, r[i][rows] + B[:, rows].T @ zeta[i]))
         start += mi
     sol = ca.solve(ca.vertcat(*rows_S), ca.vertcat(*rows_Y))
-    P, alpha = sol[:, :n], sol[:, n]
-    F, beta = A - B @ P, -B @ alpha
-    Z_new, zeta_new = [], []
-    for i in range(len(sizes)):
-        PS = P.T @ S[i]
-        Z_new.append(Q[i] + gram(P, R[i] @ P) - (PS + PS.T) + gram(F, ZA[i] - ZB[i] @ P))
-        zeta_new.append(l[i] + P.T @ (R[i] @ alpha - r[i]) - S[i].T @ alpha
-                        + F.T @ (zeta[i] + Z[i] @ beta))
-    return Z_new, zeta_new, P, alpha
+    return sol[:, :n], sol[:, n]
+
+
+def closed_loop(A, B, P, alpha):
+    """F = A − BP and β = −Bα: δx⁺ = F δx + β under δu = −P δx − α."""
+    return A - B @ P, -B @ alpha
+
+
+def stage_terms(P, alpha, Q, l, R, r, S):
+    """Player i's stage cost under the gains: Qᵢ + PᵀRᵢP − SᵢᵀP − PᵀSᵢ and lᵢ + PᵀRᵢα − Pᵀrᵢ − Sᵢᵀα."""
+    PS = P.T @ S
+    return Q + gram(P, R @ P) - (PS + PS.T), l + P.T @ (R @ alpha - r) - S.T @ alpha
+
+
+def propagate(Z, ZB, zeta, A, F, beta, P, C, c):
+    """Z⁻ = C + FᵀZF and ζ⁻ = c + Fᵀ(ζ + Zβ) (ZB = Z·B). Products are ordered so that SX skips
+    the structural zeros of A and B: ZF = ZA − (ZB)P, and FᵀZF is formed from its upper
+    triangle (:func:`gram`)."""
+    return C + gram(F, Z @ A - ZB @ P), c + F.T @ (zeta + Z @ beta)
 
 
 def gram(X, Y):
@@ -96,9 +120,10 @@ def reverse_columns(M: ca.MX, width: int) -> ca.MX:
     return M[:, idx]
 
 
-def finalize(f: ca.Function, jit: bool) -> Evaluator:
-    """The in-place evaluator of ``f`` (compiled to C first when ``jit``)."""
-    return Evaluator(compile_function(f) if jit else f)
+def finalize(f: ca.Function, jit: bool, fast_math: bool = False, parts=()) -> Evaluator:
+    """The in-place evaluator of ``f`` (compiled to C first when ``jit``, with the
+    :class:`~.compiled.Part` s it calls linked in)."""
+    return Evaluator(compile_function(f, fast_math, parts) if jit else f)
 
 
 @lru_cache(maxsize=64)
