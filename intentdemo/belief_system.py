@@ -33,9 +33,10 @@ class BeliefSystem:
     """Builds z, F_t(z, u¹; p_t), c̄_t and the closed-loop maps for one scenario and (ρ1, ρ2)."""
 
     def __init__(self, scenario: Scenario, rho1: float, rho2: float, jit: bool | None = None,
-                 family_nodes: int | None = None):
+                 family_nodes: int | None = None, fast_math: bool = False):
         self.scenario, self.rho1, self.rho2 = scenario, float(rho1), float(rho2)
         self.jit = jit_default() if jit is None else jit
+        self.fast_math = fast_math
         self.family_nodes = family_nodes
         sc = scenario
         n, d, M = sc.n, sc.d, sum(sc.control_sizes)
@@ -163,7 +164,8 @@ class BeliefSystem:
         """Player 1's demonstration problem: z⁺ = F_t(z, u¹; p_t), cost Σ c̄_t + c̄_T."""
         return ILQProblem(self.z, self.u1, self.p, self.z_next, [self.stage_cost],
                           [self.terminal_cost], [self.u1.numel()], self.scenario.horizon,
-                          name=f"{self.scenario.name}_demo", jit=self.jit)
+                          name=f"{self.scenario.name}_demo", jit=self.jit,
+                          fast_math=self.fast_math)
 
     @cached_property
     def observe(self) -> ca.Function:

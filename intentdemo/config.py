@@ -52,6 +52,7 @@ class SolverConfig:
     demonstration_method: str = "ilqr"  #: teaching law of the active model: ilqr (iLQR's law), nlp (Ipopt warm-started from iLQR, TV-LQR about its plan) or nlp_receding (NLP re-solved at every step)
     nlp: NLPOptions = field(default_factory=NLPOptions)  #: Ipopt settings (demonstration_method nlp*, and intentdemo compare)
     jit: bool = False                #: compile the solvers' CasADi Functions to C (gcc, cached on disk; same results); INTENTDEMO_JIT=1 switches it on for every run
+    fast_math: bool = False          #: with jit: compile with fused multiply-adds (faster; the last digits differ from the default's, loosely converged solves by more)
 
 
 @dataclass
@@ -295,6 +296,10 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
     if not cfg.compare.starts:
         raise ConfigError(f"{where}: key 'compare.starts' is empty (use {', '.join(STARTS)})")
     cfg.solver.game.validate(where)
+    from .solvers.compiled import jit_default
+    if cfg.solver.fast_math and not (cfg.solver.jit or jit_default()):
+        raise ConfigError(f"{where}: key 'solver.fast_math' needs compiled Functions "
+                          "('solver.jit: true' or INTENTDEMO_JIT=1)")
     if cfg.solver.demonstration_method not in DEMONSTRATION_METHODS:
         raise ConfigError(f"{where}: key 'solver.demonstration_method': unknown method "
                           f"'{cfg.solver.demonstration_method}' (use {', '.join(DEMONSTRATION_METHODS)})")

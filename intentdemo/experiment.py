@@ -92,8 +92,9 @@ def prepare(cfg: ExperimentConfig, where: str) -> Setup:
     if opt.expansion == "grid" and any(p.uncertain for p in scenario.players):
         grid_thetas(scenario, [j for j, p in enumerate(scenario.players) if p.uncertain], opt)
     system = BeliefSystem(scenario, cfg.rho1, cfg.rho2, jit=jit, family_nodes={
-        "truth": None, "prior": 1, "grid": opt.grid_nodes}[opt.expansion])
-    problem = game_problem(scenario, jit=jit)
+        "truth": None, "prior": 1, "grid": opt.grid_nodes}[opt.expansion],
+        fast_math=cfg.solver.fast_math)
+    problem = game_problem(scenario, jit=jit, fast_math=cfg.solver.fast_math)
     t0 = time.perf_counter()
     diagnostics = verify.cost_convexity(scenario, problem, schedule[0])
     t_verify = time.perf_counter() - t0

@@ -73,16 +73,18 @@ class GameOptions(ILQGamesOptions):
                               f"got {self.grid_range}")
 
 
-def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | None = None) -> ILQProblem:
+def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | None = None,
+                 fast_math: bool = False) -> ILQProblem:
     """The N-player problem over x̃ = (x, θ) with θ⁺ = θ and the players' declared costs
-    (``jit``: compiled Functions; default ``$INTENTDEMO_JIT``)."""
+    (``jit``: compiled Functions, default ``$INTENTDEMO_JIT``; ``fast_math``: with FMA)."""
     xt = ca.vertcat(scenario.x, scenario.theta)
     return ILQProblem(
         x=xt, u=scenario.u, p=ca.SX(0, 1), x_next=ca.vertcat(scenario.x_next, scenario.theta),
         stage_costs=[p.stage_cost for p in scenario.players],
         terminal_costs=[p.terminal_cost for p in scenario.players],
         control_sizes=scenario.control_sizes, horizon=horizon or scenario.horizon,
-        name=f"{scenario.name}_game", jit=jit_default() if jit is None else jit)
+        name=f"{scenario.name}_game", jit=jit_default() if jit is None else jit,
+        fast_math=fast_math)
 
 
 @dataclass

@@ -106,6 +106,33 @@ def test_compiled_path_reproduces_default_exactly():
     for k, v in pr.lq_approximation(X, U, Pm).items():
         assert np.allclose(v, pj.lq_approximation(X, U, Pm)[k], atol=1e-10, rtol=0)
     assert np.allclose(pr.costs(X, U, Pm), pj.costs(X, U, Pm), atol=1e-10, rtol=0)
+    # the compiled backward pass (three pieces, cross terms S and parameters p) = the fused one
+    for eps in ((0.0, 0.0), (3.0, 2.0)):
+        for a, b in zip(pr.feedback_nash(X, U, Pm, *eps), pj.feedback_nash(X, U, Pm, *eps)):
+            assert np.allclose(a, b, atol=1e-10, rtol=0)
+
+
+@needs_cc
+def test_fast_math_fixed_point_agrees_with_the_default():
+    """``fast_math`` (fused multiply-adds) changes the last digits, which the loose benchmark
+    solve amplifies (so the flags are in effect), but not the tight fixed point."""
+    mod, sc = scenario_module("unicycle_benchmark"), load_scenario("unicycle_benchmark")
+    pr = mod.benchmark_problem(sc)
+    fast = dataclasses.replace(pr, jit=True, fast_math=True)
+    loose = [solve_ilqgames(p, sc.x0, options=mod.benchmark_options()) for p in (pr, fast)]
+    assert np.max(np.abs(loose[0].X - loose[1].X)) > 0
+    tight = mod.benchmark_options(tolerance=1e-8, max_iterations=300)
+    a, b = (solve_ilqgames(p, sc.x0, options=tight) for p in (pr, fast))
+    assert a.converged and b.converged
+    assert np.max(np.abs(a.X - b.X)) < 1e-9 and np.max(np.abs(a.cost - b.cost)) < 1e-8
+
+
+def test_fast_math_needs_compiled_functions(monkeypatch):
+    from intentdemo import ConfigError
+    from intentdemo.config import load_config
+    monkeypatch.delenv("INTENTDEMO_JIT", raising=False)
+    with pytest.raises(ConfigError, match="'solver.fast_math' needs compiled Functions"):
+        load_config("h4_furniture_theta_1.1", overrides={"solver.fast_math": True})
 
 
 @needs_cc

@@ -77,7 +77,7 @@ def solve_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None
         while not accepted:
             try:
                 lq_mu = dict(lq, R=lq["R"] + mu * np.eye(m)) if mu > 0 else lq
-                sol = lq_feedback_nash(lq_mu, [m], jit=problem.jit)
+                sol = lq_feedback_nash(lq_mu, [m], jit=problem.jit, fast_math=problem.fast_math)
             except SolverError:
                 sol = None
             if sol is not None:
@@ -113,7 +113,7 @@ def solve_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None
             status, converged = "converged", True
             reason = (f"converged at iteration {it}: relative cost decrease {decrease:.2e} < "
                       f"tolerance {opt.tolerance:g}")
-            sol = lq_feedback_nash(problem.lq_approximation(X, U, params), [m], jit=problem.jit)
+            sol = lq_feedback_nash(problem.lq_approximation(X, U, params), [m], jit=problem.jit, fast_math=problem.fast_math)
             break
     if sol is None:
         raise SolverError(f"{problem.name}: iLQR could not compute a feedback law ({status})")

@@ -452,7 +452,7 @@ def feedback_policy(problem: ILQProblem, Z: np.ndarray, U: np.ndarray,
     """Time-varying LQR about a plan: u¹_t = ū_t − K_t (z − z̄_t), K_t from the LQ approximation
     of the problem along (Z, U) (the gains iLQR would use there). Ignores bounds and path
     constraints."""
-    sol = lq_feedback_nash(problem.lq_approximation(Z, U, params), [problem.m], jit=problem.jit)
+    sol = lq_feedback_nash(problem.lq_approximation(Z, U, params), [problem.m], jit=problem.jit, fast_math=problem.fast_math)
     return AffinePolicy(Z[:problem.horizon].copy(), U.copy(), sol.P.copy())
 
 

@@ -127,7 +127,8 @@ def finalize(f: ca.Function, jit: bool, fast_math: bool = False, parts=()) -> Ev
 
 
 @lru_cache(maxsize=64)
-def riccati_recursion(n: int, sizes: tuple[int, ...], horizon: int, jit: bool = False) -> Evaluator:
+def riccati_recursion(n: int, sizes: tuple[int, ...], horizon: int, jit: bool = False,
+                      fast_math: bool = False) -> Evaluator:
     """The recursion as one Function on the numpy layout of ``lq_approximation``'s arrays:
     (A, B, Q, l, R, r, S) → (P, α, Z_{0..T−1}, ζ_{0..T−1})."""
     N, m, T = len(sizes), sum(sizes), horizon
@@ -151,7 +152,7 @@ def riccati_recursion(n: int, sizes: tuple[int, ...], horizon: int, jit: bool = 
     f = ca.Function(f"riccati_{n}_{'_'.join(map(str, sizes))}_{T}", [A, B, Q, lq, R, rq, S],
                     [reverse_columns(Ps, m), reverse_columns(alphas, 1), reverse_columns(Zs, N * n),
                      reverse_columns(zs, N)])
-    return finalize(f, jit)
+    return finalize(f, jit, fast_math)
 
 
 def check_gains(P: np.ndarray, alpha: np.ndarray, where: str = "") -> None:
@@ -163,16 +164,19 @@ def check_gains(P: np.ndarray, alpha: np.ndarray, where: str = "") -> None:
                           "(rows of Rᵢ + BᵀZᵢB) is singular or too ill-conditioned to solve there")
 
 
-def lq_feedback_nash(lq: dict, sizes: list[int], *, jit: bool | None = None) -> LQSolution:
+def lq_feedback_nash(lq: dict, sizes: list[int], *, jit: bool | None = None,
+                     fast_math: bool = False) -> LQSolution:
     """Solve the LQ game (or LQR when len(sizes) == 1) given the arrays of ``lq_approximation``
-    (Rᵢ symmetric); ``jit`` compiles the recursion (default ``$INTENTDEMO_JIT``)."""
+    (Rᵢ symmetric); ``jit`` compiles the recursion (default ``$INTENTDEMO_JIT``), ``fast_math``
+    with fused multiply-adds."""
     A, B, Q, l, R, r, S = (contiguous(lq[k]) for k in ("A", "B", "Q", "l", "R", "r", "S"))
     T, n, m = B.shape
     N = len(sizes)
     P, alpha = np.empty((T, m, n)), np.empty((T, m))
     Z, zeta = np.empty((T + 1, N, n, n)), np.empty((T + 1, N, n))
     jit = jit_default() if jit is None else jit
-    riccati_recursion(n, tuple(sizes), T, jit)([A, B, Q, l, R, r, S], [P, alpha, Z[:T], zeta[:T]])
+    riccati_recursion(n, tuple(sizes), T, jit, fast_math)([A, B, Q, l, R, r, S],
+                                                          [P, alpha, Z[:T], zeta[:T]])
     check_gains(P, alpha)
     Z[T], zeta[T] = Q[T], l[T]
     return LQSolution(P, alpha, Z, zeta)
