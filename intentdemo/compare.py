@@ -60,8 +60,8 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
     nlp = DemonstrationNLP(problem, options=cfg.solver.nlp, **kw)
     nlp.solver(False), nlp.solver(True)
     build = time.perf_counter() - t0
-    results = {s: solve_nlp(nlp, z0, params=params, init=nlp.start_from(s, z0, params, ilq))
-               for s in cfg.compare.starts}
+    results = {s: solve_nlp(nlp, z0, params=params, init=guess)
+               for s, guess in initial_guesses(nlp, setup, cfg, ilq).items()}
     good = {s: r for s, r in results.items() if r.converged}
     if not good:
         raise SolverError(f"{where}: the NLP converged from no start: "
@@ -95,6 +95,44 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
     comp.diagnostics += divergence(scenario, game, comp.closed_loop) + bound_violations(
         scenario, comp.closed_loop, {"ilq": "ilqr", "tvlqr": "nlp", "receding": "nlp_receding"})
     return comp
+
+
+def initial_guesses(nlp: DemonstrationNLP, setup, cfg: ExperimentConfig, ilq: ILQRResult) -> dict:
+    """The NLP starts of ``compare.starts`` by name: cold and warm (:meth:`DemonstrationNLP.start_from`),
+    ``passive`` (the passive model's controls u¹ = π¹(x; θ*) rolled out) and ``perturbed_k``
+    (iLQR's controls plus N(0, (s·RMS of each component)²) with s = ``perturbation_scale``, seeded
+    by ``compare.seed``), k = 0 … ``perturbations`` − 1."""
+    z0, params, system = setup.z0, setup.params, setup.system
+    guesses = {}
+    for start in cfg.compare.starts:
+        if start == "passive":
+            run = simulate("passive", system, setup.game.policy, setup.schedule, families=setup.families)
+            U = run.u[:, setup.scenario.control_slices()[0]]
+            guesses[start] = nlp.rollout_start(z0, params, U, start)
+        elif start == "perturbed":
+            rng = np.random.default_rng(cfg.compare.seed)
+            scale = cfg.compare.perturbation_scale * np.sqrt(np.mean(ilq.U ** 2, axis=0))
+            for k in range(cfg.compare.perturbations):
+                U = ilq.U + scale * rng.standard_normal(ilq.U.shape)
+                guesses[f"perturbed_{k}"] = nlp.rollout_start(z0, params, U, f"perturbed_{k}")
+        else:
+            guesses[start] = nlp.start_from(start, z0, params, ilq)
+    return guesses
+
+
+def best_found(c: "Comparison") -> dict:
+    """The best objective over every converged start, and whether iLQR's optimum is it: iLQR's
+    cost is within the NLP's tolerance of the best (relative 1e-8, at least 1e-8 absolute),
+    or None when iLQR violates the NLP's constraints (its objective is then not comparable)."""
+    best = c.nlp[c.best]
+    tol = 1e-8 * max(1.0, abs(best.cost))
+    comparable = c.constraints["ilq_max_violation"] <= c.config.solver.nlp.constraint_tolerance
+    objectives = sorted(r.cost for r in c.nlp.values() if r.converged)
+    distinct = [J for k, J in enumerate(objectives) if k == 0 or J - objectives[k - 1] > 1e-6 * max(1.0, abs(J))]
+    return {"best_objective": best.cost, "best_start": c.best,
+            "ilq_is_best": bool(c.ilq.cost <= best.cost + tol) if comparable else None,
+            "starts_converged": sum(r.converged for r in c.nlp.values()), "starts": len(c.nlp),
+            "distinct_objectives": distinct}
 
 
 def run_violation(scenario: Scenario, run: Run) -> tuple[float, str]:
@@ -141,7 +179,7 @@ def comparison_dict(c: Comparison) -> dict:
         "rho1": c.config.rho1, "rho2": c.config.rho2, "nz": c.system.nz,
         "ilq": {"objective": c.ilq.cost, "iterations": c.ilq.iterations, "time_s": c.ilq.time_s,
                 "status": c.ilq.status},
-        "nlp": nlp, "nlp_build_time_s": c.build_time_s, "best_start": c.best,
+        "nlp": nlp, "nlp_build_time_s": c.build_time_s, **best_found(c),
         "relative_gap": _gap(c.ilq.cost, best.cost),
         "max_trajectory_difference": _max_difference(best, c.ilq),
         "max_state_difference": float(np.max(np.abs(best.X - c.ilq.X))),
@@ -164,6 +202,10 @@ def summary(c: Comparison, d: dict) -> str:
                      f"{r.max_constraint_violation:>11.1e}  {r.status}")
     lines.append(f"relative gap (J_iLQ − J_NLP)/|J_NLP| = {d['relative_gap']:.3e} (best start "
                  f"{c.best}); max trajectory difference {d['max_trajectory_difference']:.3e}")
+    verdict = {True: "yes", False: "NO", None: "not comparable (iLQR violates the constraints)"}
+    lines.append(f"best objective over {d['starts_converged']} of {d['starts']} converged starts: "
+                 f"{d['best_objective']:.12g} ({c.best}), {len(d['distinct_objectives'])} distinct; "
+                 f"iLQR's optimum is the best: {verdict[d['ilq_is_best']]}")
     tol = c.config.solver.nlp.constraint_tolerance
     if c.constraints["ilq_max_violation"] > tol:
         lines.append(f"iLQR cannot enforce path constraints: it violates them by "
@@ -196,12 +238,12 @@ def plot_comparison(c: Comparison, path: Path) -> Path:
     rows = int(np.ceil(len(panels) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 2.6 * rows), squeeze=False)
     styles = {"cold": ("#1f77b4", "--"), "warm_primal": ("#2ca02c", ":"),
-              "warm_primal_dual": ("#ff910a", "-.")}
+              "warm_primal_dual": ("#ff910a", "-."), "passive": ("#7f7f7f", "--")}
     for ax, (title, ylabel, get, tt) in zip(axes.flat, panels):
         ax.plot(tt, get(c.ilq), color="k", lw=2.2, alpha=0.6, label=f"iLQR ({c.ilq.cost:.6g})")
         for s, r in c.nlp.items():
             if r.converged:
-                color, ls = styles[s]
+                color, ls = styles.get(s, ("#9467bd", ":"))
                 ax.plot(tt, get(r), color=color, ls=ls, label=f"NLP {s} ({r.cost:.6g})")
         ax.set_title(title, fontsize=9)
         ax.set(xlabel="time [s]", ylabel=ylabel)

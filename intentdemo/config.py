@@ -86,7 +86,10 @@ class SweepConfig:
 class CompareConfig:
     """``intentdemo compare``: iLQR against the exact multiple-shooting NLP of the same problem."""
 
-    starts: list[str] = field(default_factory=lambda: ["cold", "warm_primal", "warm_primal_dual"])  #: NLP starts: cold (zero controls), warm_primal (iLQR trajectory), warm_primal_dual (+ duals from iLQR's costates)
+    starts: list[str] = field(default_factory=lambda: ["cold", "warm_primal", "warm_primal_dual", "passive", "perturbed"])  #: NLP starts: cold (zero controls), warm_primal (iLQR trajectory), warm_primal_dual (+ duals from iLQR's costates), passive (the passive model's u¹ = π¹(x; θ*) rolled out), perturbed (``perturbations`` seeded random perturbations of iLQR's controls)
+    perturbations: int = 3           #: number of ``perturbed`` starts
+    perturbation_scale: float = 1.0  #: σ of each perturbation, relative to the RMS of iLQR's u¹ per control component
+    seed: int = 0                    #: seed of the perturbations
     closed_loop: list[str] = field(default_factory=lambda: ["tvlqr", "receding"])  #: closed-loop uses of the NLP plan: tvlqr (plan + LQR feedback), receding (shrinking-horizon re-solves)
 
 
@@ -295,6 +298,10 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
                 raise ConfigError(f"{where}: key 'compare.{key}': unknown entry '{v}' (use {', '.join(known)})")
     if not cfg.compare.starts:
         raise ConfigError(f"{where}: key 'compare.starts' is empty (use {', '.join(STARTS)})")
+    if "perturbed" in cfg.compare.starts and (cfg.compare.perturbations < 1 or not cfg.compare.perturbation_scale > 0):
+        raise ConfigError(f"{where}: keys 'compare.perturbations' (≥ 1) and 'compare.perturbation_scale' "
+                          f"(> 0) for the perturbed starts, got {cfg.compare.perturbations} and "
+                          f"{cfg.compare.perturbation_scale}")
     cfg.solver.game.validate(where)
     from .solvers.compiled import jit_default
     if cfg.solver.fast_math and not (cfg.solver.jit or jit_default()):

@@ -211,7 +211,8 @@ def test_nonlinear_nlp_no_worse_than_ilqr_and_warm_start_helps(config):
     comp = run_comparison(cfg)
     d = comparison_dict(comp)
     J_ilq = d["ilq"]["objective"]
-    for s, r in d["nlp"].items():
+    for s in ("cold", "warm_primal", "warm_primal_dual"):
+        r = d["nlp"][s]
         assert r["success"], r["message"]
         assert r["objective"] <= J_ilq + 1e-8 * abs(J_ilq), s       # an optimum, not a worse point
         assert r["max_constraint_violation"] < 1e-8
@@ -245,6 +246,38 @@ def test_nonlinear_nlp_no_worse_than_ilqr_and_warm_start_helps(config):
     run = comp.closed_loop["tvlqr"]
     best = comp.nlp[comp.best]
     assert np.max(np.abs(run.x - best.X[:, :comp.scenario.n])) < 1e-8
+
+
+def test_multi_start_reports_the_best_objective_and_whether_ilqr_found_it():
+    """compare.starts: the passive start is the rollout of the passive controls, the perturbed
+    ones are seeded; comparison.json names the best objective over every converged start and
+    says whether iLQR's optimum is it (a verdict that can be false)."""
+    import dataclasses
+
+    from intentdemo.compare import best_found, initial_guesses
+    from intentdemo.experiment import demonstrate, prepare
+    cfg = load_config(REPO / "configs" / "h4_furniture_theta_1.1.yaml")
+    cfg.compare.closed_loop = []
+    setup = prepare(cfg, "test")
+    ilq = demonstrate(setup, cfg, "test")
+    nlp = DemonstrationNLP(setup.system.problem, **setup.system.nlp_constraints())
+    guesses = initial_guesses(nlp, setup, cfg, ilq)
+    assert list(guesses) == ["cold", "warm_primal", "warm_primal_dual", "passive",
+                             "perturbed_0", "perturbed_1", "perturbed_2"]
+    passive = simulate("passive", setup.system, setup.game.policy, setup.schedule)
+    assert np.allclose(guesses["passive"].U, passive.u[:, :2], atol=1e-12)
+    assert np.allclose(guesses["passive"].Z[:, :3], passive.x, atol=1e-10)   # the same trajectory
+    again = initial_guesses(nlp, setup, cfg, ilq)
+    assert np.array_equal(again["perturbed_1"].U, guesses["perturbed_1"].U)            # seeded
+    assert np.max(np.abs(guesses["perturbed_1"].U - guesses["perturbed_0"].U)) > 0.1
+    comp = run_comparison(cfg)
+    d = comparison_dict(comp)
+    converged = {s: r["objective"] for s, r in d["nlp"].items() if r["success"]}
+    assert len(converged) == d["starts_converged"] and d["starts"] == 7
+    assert d["best_objective"] == min(converged.values()) == converged[d["best_start"]]
+    assert d["ilq_is_best"] == (d["ilq"]["objective"] <= d["best_objective"] * (1 + 1e-8))
+    worse = dataclasses.replace(comp, ilq=dataclasses.replace(comp.ilq, cost=comp.ilq.cost * 1.001))
+    assert best_found(worse)["ilq_is_best"] is False
 
 
 def test_receding_horizon_reproduces_the_plan_with_cheap_warm_resolves():

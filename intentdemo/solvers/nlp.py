@@ -43,7 +43,7 @@ from .problem import ILQProblem
 from .result import SolverResult
 from .riccati import lq_feedback_nash
 
-STARTS = ("cold", "warm_primal", "warm_primal_dual")
+STARTS = ("cold", "warm_primal", "warm_primal_dual", "passive", "perturbed")
 CLOSED_LOOP = ("tvlqr", "receding")
 
 _STATUS_HINTS = {
@@ -249,10 +249,14 @@ class DemonstrationNLP:
 
     def cold_start(self, z0, params) -> InitialGuess:
         """Rollout of u¹_t = 0 (clipped to the control bounds)."""
-        U = np.tile(np.clip(0.0, self.u_lower, self.u_upper), (self.H, 1))
+        return self.rollout_start(z0, params, np.zeros((self.H, self.m)), "cold")
+
+    def rollout_start(self, z0, params, U, start: str) -> InitialGuess:
+        """The primal start (Z, U) of the controls ``U`` (clipped to the bounds) rolled out from z₀."""
+        U = np.clip(np.asarray(U, float).reshape(self.H, self.m), self.u_lower, self.u_upper)
         P = np.asarray(params, float).reshape(self.H, -1)
         Zs = np.asarray(self._rollout(np.asarray(z0, float), U.T, P.T)).T
-        return InitialGuess("cold", np.vstack([np.asarray(z0, float).ravel(), Zs]), U)
+        return InitialGuess(start, np.vstack([np.asarray(z0, float).ravel(), Zs]), U)
 
     def warm_start(self, Z, U, costates=None, start: str | None = None) -> InitialGuess:
         """Primal (Z, U) and, if ``costates`` ζ_t are given, duals from them (see module doc)."""
@@ -262,11 +266,13 @@ class DemonstrationNLP:
                             None if costates is None else np.zeros(self.n_w))
 
     def start_from(self, start: str, z0, params, ilqr_result=None) -> InitialGuess:
-        """The named start of :data:`STARTS`; the warm ones need an :class:`ILQRResult`."""
+        """The cold or a warm start (the warm ones need an :class:`ILQRResult`); the ``passive``
+        and ``perturbed`` starts are :meth:`rollout_start` s of controls the caller provides."""
         if start == "cold":
             return self.cold_start(z0, params)
-        if start not in STARTS:
-            raise SolverError(f"unknown NLP start '{start}' (use one of {', '.join(STARTS)})")
+        if start not in STARTS[:3]:
+            raise SolverError(f"unknown NLP start '{start}' (use one of {', '.join(STARTS[:3])}; "
+                              "passive/perturbed starts are rollout_start's)")
         if ilqr_result is None:
             raise SolverError(f"the '{start}' start needs an iLQR solution")
         return self.warm_start(ilqr_result.X, ilqr_result.U,
