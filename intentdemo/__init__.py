@@ -13,6 +13,7 @@ from .api import compare, run, sweep
 from .config import ExperimentConfig
 from .errors import ConfigError, IntentDemoError, ScenarioError, SolverError
 from .estimators import GaussianBelief, GradientMLE
+from .inference import fit
 from .results import Results, load_results
 from .scenario import Quantity, Scenario, ScenarioBuilder, load_scenario
 
@@ -20,4 +21,4 @@ __version__ = "0.2.0"
 
 __all__ = ["ConfigError", "ExperimentConfig", "GaussianBelief", "GradientMLE", "IntentDemoError",
            "Quantity", "Results", "Scenario", "ScenarioBuilder", "ScenarioError", "SolverError",
-           "compare", "load_results", "load_scenario", "run", "sweep", "__version__"]
+           "compare", "fit", "load_results", "load_scenario", "run", "sweep", "__version__"]

@@ -13,6 +13,10 @@ point failed or is invalid (the others still run), with 3 under ``--strict`` if 
 results.json), a sweep folder (config.yaml and points/) or a folder of such folders (a reproduce
 report) from the saved JSON alone, solving nothing.
 
+``intentdemo fit CONFIG --observations RUN.json|RUN.csv [--model NAME] [--out DIR]`` infers the
+uncertain players' estimator parameters from an observed interaction (docs/inference.md) and
+writes fit.json and fit.png.
+
 Exit codes: 0 success, 2 invalid config or scenario (nothing solved), 1 a solver failed
 (no results.json is written; the error goes to ``error.txt`` in the output folder) or the result
 failed its own verification (results.json is written with ``"valid": false``; the errors are
@@ -230,6 +234,55 @@ def cmd_compare(args) -> int:
     return code
 
 
+def fit_summary(fit) -> str:
+    """The fitted parameters, σ and what the diagnostics flag, as printed by ``intentdemo fit``."""
+    d = fit.diagnostics
+    lines = [f"learner fit of {d['steps']} steps: {'converged' if fit.converged else 'NOT converged'} "
+             f"({d['status']}, {fit.iterations} Ipopt iterations, {fit.time_s:.2f} s), "
+             f"log-likelihood {fit.log_likelihood:.6g}", f"{'parameter':<28}{'value':>14}{'std':>12}"]
+    for name, v in fit.parameters.items():
+        std = "not determined" if v["std"] is None else f"{v['std']:.3g}"
+        lines.append(f"{name:<28}{v['value']:>14.6g}{std:>12}")
+    lines.append("action-noise σ: " + ", ".join(
+        f"{k} {v:.4g} ({'estimated' if d['sigma_estimated'][k] else 'given'})" for k, v in fit.sigma.items()))
+    for key, what in (("unidentifiable", "not determined by the data (Hessian rank "
+                       f"{d['hessian_rank']} of {d['raw_parameters']})"),
+                      ("std_exceeds_value", "std larger than the value"),
+                      ("degenerate", "α ≤ 0 or a singular covariance")):
+        if d[key]:
+            lines.append(f"warning: {', '.join(d[key])}: {what}")
+    return "\n".join(lines)
+
+
+def cmd_fit(args) -> int:
+    """Learner inference: fit.json (+ fit.png) in the output folder."""
+    from .experiment import prepare
+    from .inference import LearnerFit, load_observations
+    from .provenance import provenance
+    from .results import json_safe, write_json
+
+    cfg = _load(args)
+    out = _output_folder(args, "fit.json")
+    where = str(args.config)
+    setup = prepare(cfg, where)
+    obs = load_observations(args.observations, setup.scenario, args.model)
+    fit = _solve(out, lambda: LearnerFit(setup.system, setup.game.policy.flat(), obs, cfg.fit,
+                                         where).solve())
+    print(fit_summary(fit))
+    if not fit.converged:
+        (out / "error.txt").write_text(f"the learner fit did not converge ({fit.diagnostics['status']})\n"
+                                       + fit_summary(fit) + "\n")
+        raise SolverError(f"{where}: the learner fit did not converge ({fit.diagnostics['status']}); "
+                          f"see {out / 'error.txt'}")
+    (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    write_json(json_safe(fit.to_dict() | {"provenance": provenance(cfg.to_dict())}), out / "fit.json")
+    if cfg.plots:
+        from .inference_plots import plot_fit
+        plot_fit(fit, setup.scenario, out / "fit.png")
+    print(f"wrote {out / 'fit.json'}" + (" and fit.png" if cfg.plots else ""))
+    return 0
+
+
 def cmd_bench(args) -> int:
     from .benchmarks import suite
     return suite.run(args)
@@ -294,6 +347,15 @@ def parser() -> argparse.ArgumentParser:
     cmp.add_argument("--strict", action="store_true", help="exit with 3 if the verification "
                      "gave any warning")
     cmp.set_defaults(func=cmd_compare)
+    ft = sub.add_parser("fit", help="infer the learners' estimator parameters from observed play")
+    _config_arguments(ft, "the config whose learner model is fitted (its 'fit' block: free "
+                      "parameters, σ, steps)")
+    ft.add_argument("--observations", required=True, metavar="FILE",
+                    help="results.json (a run of it: --model), a RUN block .json, or a .csv with "
+                    "columns named by the states and player.control")
+    ft.add_argument("--model", help="which run of a results.json to fit (default: active)")
+    ft.add_argument("--out", help="output folder (default runs/<config name>)")
+    ft.set_defaults(func=cmd_fit)
     bench = sub.add_parser("bench", help="run the benchmark suite (same as python -m intentdemo.benchmarks)")
     from .benchmarks import suite
     suite.add_arguments(bench)

@@ -329,6 +329,8 @@ class FitResult:
     diagnostics: dict
     estimators: dict[str, object]    # uncertain player -> its estimator with the fitted values
     beliefs: np.ndarray              # (K+1, nb) fitted belief trajectory b̂_0..b̂_K (all players)
+    means: np.ndarray                # (K+1, N_uncertain, d) fitted belief means
+    covs: np.ndarray | None          # (K+1, N_uncertain, d, d) for Gaussian beliefs
     predicted: np.ndarray            # (K, Σ mⱼ) πʲ_t(x_t; mean(b̂ʲ_t))
     observed: np.ndarray             # (K, Σ mⱼ) the uncertain players' observed controls
     observations: Observations
@@ -346,6 +348,7 @@ class LearnerFit:
 
     def __init__(self, system: BeliefSystem, policy_data: np.ndarray, obs: Observations,
                  options: FitOptions | None = None, where: str = "fit"):
+        t0 = time.perf_counter()
         self.system, self.options, self.obs, self.where = system, options or FitOptions(), obs, where
         sc = system.scenario
         o = self.options
@@ -379,6 +382,7 @@ class LearnerFit:
         self.n_res = start
         self.observed = np.hstack([obs.u[:self.K, slices[j]] for j in system.uncertain])
         self._build()
+        self.build_time_s = time.perf_counter() - t0
 
     # -- symbolic model --------------------------------------------------------------------------
     def _estimators(self, raw):
@@ -483,8 +487,10 @@ class LearnerFit:
                            - RSS[n] / (2 * sigma[n] ** 2) for n in names))
         b0 = np.asarray(self.init(raw)).ravel()
         beliefs = np.vstack([b0, Bs.T])
+        means, covs = self._moments(beliefs)
         est_fitted = self._numeric_estimators(raw)
         diag.update({"status": status, "steps": K, "sigma_rounds": rounds,
+                     "build_time_s": self.build_time_s,
                      "sigma_estimated": {n: n not in given for n in names},
                      "residual_rms": {n: float(np.sqrt(RSS[n] / counts[n])) for n in names},
                      "max_shooting_gap": float(np.max(np.abs(self._gaps(w0)))) if self.n_g else 0.0})
@@ -492,8 +498,15 @@ class LearnerFit:
             parameters={k: {"value": values[k], "std": stds[k]} for k in values},
             sigma={n: float(sigma[n]) for n in names}, log_likelihood=loglik,
             converged=bool(converged), iterations=iterations, time_s=time.perf_counter() - t0,
-            diagnostics=diag, estimators=est_fitted, beliefs=beliefs,
+            diagnostics=diag, estimators=est_fitted, beliefs=beliefs, means=means, covs=covs,
             predicted=(self.observed.T - Rs).T, observed=self.observed, observations=self.obs)
+
+    def _moments(self, beliefs: np.ndarray):
+        """Belief means (K+1, N_u, d) and covariances (or None) through the system's estimates map."""
+        from .simulate import _estimates
+        n, d = self.system.scenario.n, self.system.scenario.d
+        Z = np.hstack([np.zeros((len(beliefs), n)), beliefs, np.zeros((len(beliefs), d))])
+        return _estimates(self.system, Z, "fit", None)
 
     def _gaps(self, w):
         r, B = w[:self.n_raw], w[self.n_raw:].reshape(self.K, self.nb).T

@@ -197,3 +197,18 @@ def test_bad_files_and_settings(results_json, tmp_path):
     setup = prepare(MODEL, "test")
     with pytest.raises(ConfigError, match="do not fit the scenario"):
         LearnerFit(setup.system, setup.game.policy.flat(), obs)
+
+
+def test_cli_fit_writes_fit_json_and_figure(results_json, tmp_path):
+    from intentdemo.cli import main
+    out = tmp_path / "fit"
+    assert main(["fit", "h2_lunar_lander", "--observations", str(results_json), "--model", "passive",
+                 "--out", str(out)]) == 0
+    data = json.loads((out / "fit.json").read_text())
+    assert set(data) == {"parameters", "sigma", "log_likelihood", "converged", "iterations", "time_s",
+                         "diagnostics", "provenance"}
+    assert set(data["parameters"]["autopilot.step"]) == {"value", "std"}
+    assert abs(data["parameters"]["autopilot.step"]["value"] - 0.45) < 1e-6 and data["converged"]
+    assert (out / "fit.png").stat().st_size > 10_000
+    assert main(["fit", "h2_lunar_lander", "--observations", str(tmp_path / "missing.json"),
+                 "--out", str(out)]) == 2
