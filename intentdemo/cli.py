@@ -36,14 +36,14 @@ from .errors import ConfigError, IntentDemoError, ScenarioError, SolverError
 def _summary(res) -> str:
     names = [p.name for p in res.scenario.players]
     uncertain = [p.name for p in res.scenario.players if p.uncertain]
-    head = f"{'model':<10}" + "".join(f"{'cost ' + n:>18}" for n in names) \
+    head = f"{'model':<16}" + "".join(f"{'cost ' + n:>18}" for n in names) \
         + "".join(f"{'steps→θ* ' + n:>22}" for n in uncertain) + f"{'action median/p99 [ms]':>24}"
     lines = [f"scenario {res.scenario.name}: T = {res.scenario.horizon}, ρ1 = {res.config.rho1}, "
              f"ρ2 = {res.config.rho2}; game {res.timing['game_solve_s'] * 1e3:.1f} ms, "
              f"demonstration {res.timing['demonstration_solve_s'] * 1e3:.1f} ms, "
              f"total {res.timing['total_s']:.2f} s", head]
     for model, m in res.metrics.items():
-        row = f"{model:<10}" + "".join(f"{m['total_cost'][n]:>18.6g}" for n in names)
+        row = f"{model:<16}" + "".join(f"{m['total_cost'][n]:>18.6g}" for n in names)
         for n in uncertain:
             steps = ",".join("-" if s is None else str(s) for s in m["estimates"][n]["steps_to_reach"])
             row += f"{steps:>22}"
@@ -256,29 +256,25 @@ def fit_summary(fit) -> str:
 
 def cmd_fit(args) -> int:
     """Learner inference: fit.json (+ fit.png) in the output folder."""
-    from .experiment import prepare
-    from .inference import LearnerFit, load_observations
+    from .inference import fit as fit_learners
     from .provenance import provenance
-    from .results import json_safe, write_json
+    from .results import json_safe, write_config, write_json
 
     cfg = _load(args)
     out = _output_folder(args, "fit.json")
     where = str(args.config)
-    setup = prepare(cfg, where)
-    obs = load_observations(args.observations, setup.scenario, args.model)
-    fit = _solve(out, lambda: LearnerFit(setup.system, setup.game.policy.flat(), obs, cfg.fit,
-                                         where).solve())
+    fit = _solve(out, fit_learners, cfg, args.observations, model=args.model, where=where)
     print(fit_summary(fit))
     if not fit.converged:
         (out / "error.txt").write_text(f"the learner fit did not converge ({fit.diagnostics['status']})\n"
                                        + fit_summary(fit) + "\n")
         raise SolverError(f"{where}: the learner fit did not converge ({fit.diagnostics['status']}); "
                           f"see {out / 'error.txt'}")
-    (out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    write_config(cfg, out)
     write_json(json_safe(fit.to_dict() | {"provenance": provenance(cfg.to_dict())}), out / "fit.json")
     if cfg.plots:
         from .inference_plots import plot_fit
-        plot_fit(fit, setup.scenario, out / "fit.png")
+        plot_fit(fit, fit.scenario, out / "fit.png")
     print(f"wrote {out / 'fit.json'}" + (" and fit.png" if cfg.plots else ""))
     return 0
 

@@ -101,7 +101,8 @@ class ExperimentConfig:
     parameters: dict[str, Any] = field(default_factory=dict)  #: overrides of the scenario's PARAMETERS
     rho1: float = 1.0                #: ρ1, weight of player 1's task cost
     rho2: float = 0.0                #: ρ2, weight of the demonstration cost Σⱼ‖θ̂ʲ − θ*‖²
-    models: list[str] = field(default_factory=lambda: ["active", "passive", "complete"])  #: interaction models
+    models: list[str] = field(default_factory=lambda: ["active", "passive", "complete"])  #: interaction models: active, passive, complete; with a learner model to compare also active_oracle (the demonstrator knows the learners' true model) and active_inferred (fits it after fit.replan_at steps, then re-plans); docs/inference.md
+    learners: dict[str, dict[str, Any]] = field(default_factory=dict)  #: the simulated learners' true estimator parameters where they differ from the demonstrator's model: player -> {step, initial} (gradient MLE) or {prior_mean, prior_cov, noise_cov} (Gaussian)
     theta_schedule: list[ScheduleEntry] = field(default_factory=list)  #: θ* over time (default: constant scenario θ*)
     noise: NoiseConfig = field(default_factory=NoiseConfig)  #: actuation noise
     solver: SolverConfig = field(default_factory=SolverConfig)  #: solver options
@@ -277,10 +278,12 @@ def parse_assignment(text: str, where: str = "--set") -> tuple[str, Any]:
 
 def validate(cfg: ExperimentConfig, where: str) -> None:
     """Checks that need no scenario (those that do are in :func:`theta_schedule`)."""
+    from .learners import LEARNER_MODELS
     from .simulate import MODELS
     for m in cfg.models:
-        if m not in MODELS:
-            raise ConfigError(f"{where}: key 'models': unknown model '{m}' (use {', '.join(MODELS)})")
+        if m not in MODELS + LEARNER_MODELS:
+            raise ConfigError(f"{where}: key 'models': unknown model '{m}' "
+                              f"(use {', '.join(MODELS + LEARNER_MODELS)})")
     if not cfg.models:
         raise ConfigError(f"{where}: key 'models' is empty")
     if cfg.rho1 < 0 or cfg.rho2 < 0:

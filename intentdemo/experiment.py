@@ -13,6 +13,7 @@ from .config import ExperimentConfig, noise_sigma, theta_schedule, validate
 from .errors import SolverError
 from .family import PolicyFamily, grid_thetas, learner_families
 from .game import GameSolution, game_problem, solve_game
+from .learners import InferThenDemonstrate, check_learner_models, learner_fits, learner_setup
 from .metrics import run_metrics
 from .scenario import Scenario, load_scenario
 from .simulate import Run, simulate
@@ -35,6 +36,7 @@ class ExperimentResult:
     timing: dict = field(default_factory=dict)
     families: list[PolicyFamily] | None = None  # the uncertain players' policy families
     diagnostics: list[Diagnostic] = field(default_factory=list)  # :mod:`.verify`
+    fits: dict = field(default_factory=dict)  # learner fits (fit.models, active_inferred's re-plan)
 
     @property
     def valid(self) -> bool:
@@ -87,6 +89,7 @@ def prepare(cfg: ExperimentConfig, where: str) -> Setup:
     scenario = build_scenario(cfg, where)
     schedule = theta_schedule(cfg, scenario, where)
     sigma = noise_sigma(cfg, scenario, where)
+    check_learner_models(cfg, scenario, where)
     jit = cfg.solver.jit or jit_default()
     opt = cfg.solver.game
     if opt.expansion == "grid" and any(p.uncertain for p in scenario.players):
@@ -152,25 +155,46 @@ def player1_bounds(scenario: Scenario):
     return scenario.control_bounds.get(scenario.players[0].name)
 
 
+def simulate_model(model: str, setup: Setup, truth: Setup | None, law, t_demo: float,
+                   cfg: ExperimentConfig, where: str):
+    """One interaction model's closed-loop run (and its teaching law). ``truth``: the learners'
+    true model (the ``learners:`` key), None when it is the demonstrator's."""
+    learners = None if truth is None else (truth.system, truth.families)
+    kind, system, families, teaching, t_solve = model, setup.system, setup.families, law, t_demo
+    if model == "active_oracle":
+        t0, known = time.perf_counter(), truth or setup
+        teaching = teaching_law(known, cfg, demonstrate(known, cfg, where), where)
+        kind, system, families, learners = "active", known.system, known.families, None
+        t_solve = time.perf_counter() - t0
+    elif model == "active_inferred":
+        teaching, kind = InferThenDemonstrate(setup, law, cfg, where), "active"
+    run = simulate(kind, system, setup.game.policy, setup.schedule, teaching=teaching,
+                   noise_sigma=setup.sigma, families=families, learners=learners,
+                   rng=np.random.default_rng(cfg.noise.seed),
+                   solve_time_s=setup.game_time_s + (t_solve if kind == "active" else 0.0))
+    run.model = model
+    return run, teaching
+
+
 def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentResult:
     """Run every model of ``cfg``. Raises ConfigError before any solve, SolverError on failure."""
     t_start = time.perf_counter()
     setup = prepare(cfg, where)
+    truth = learner_setup(setup, cfg, where)
     demo, law, t_demo = None, None, 0.0
-    if "active" in cfg.models:
+    if {"active", "active_inferred"} & set(cfg.models):
         t0 = time.perf_counter()
         demo = demonstrate(setup, cfg, where)
         law = teaching_law(setup, cfg, demo, where)
         t_demo = time.perf_counter() - t0
-    runs = {}
+    runs, laws = {}, {}
     for model in cfg.models:
-        runs[model] = simulate(model, setup.system, setup.game.policy, setup.schedule,
-                               teaching=law, noise_sigma=setup.sigma, families=setup.families,
-                               rng=np.random.default_rng(cfg.noise.seed),
-                               solve_time_s=setup.game_time_s + (t_demo if model == "active" else 0.0))
+        runs[model], laws[model] = simulate_model(model, setup, truth, law, t_demo, cfg, where)
+    fits = learner_fits(cfg, setup, truth, runs, laws, where)
     t0 = time.perf_counter()
+    checked = truth or setup          # the learners' true belief dynamics
     diagnostics = setup.diagnostics + verify.closed_loops(
-        setup.scenario, setup.system, setup.game, setup.params, runs, cfg.solver.demonstration_method)
+        setup.scenario, checked.system, setup.game, checked.params, runs, cfg.solver.demonstration_method)
     t_verify = setup.verify_time_s + time.perf_counter() - t0
     names = [p.name for p in setup.scenario.players]
     metrics = run_metrics(runs, names, [names[j] for j in setup.system.uncertain],
@@ -185,4 +209,4 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentRe
               sorted({float(th) for f in setup.families for th in f.thetas.ravel()}),
               "verification_s": t_verify, "total_s": time.perf_counter() - t_start}
     return ExperimentResult(cfg, setup.scenario, setup.game, demo, runs, metrics, timing,
-                            setup.families, diagnostics)
+                            setup.families, diagnostics, fits)

@@ -1,8 +1,9 @@
 """Inferring the learners' estimate dynamics from observed play (the paper's stated open problem).
 
 Given an observed interaction — the states x_t and every player's executed controls u_t,
-t = 0..K−1 — and the game's policy family πⁱ_t(x; θ) (the FNE policies of the config, the same
-:meth:`BeliefSystem.policy` the demonstrator plans with), uncertain player j's controls are
+t = 0..K−1 — and each learner's policy family πⁱ_t(x; θ) (from the config's game solve and
+``solver.game.expansion``: the same :meth:`BeliefSystem.policy` the demonstrator plans with),
+uncertain player j's controls are
 
     uʲ_t = πʲ_t(x_t; mean(bʲ_t)) + εʲ_t,   εʲ_t ~ N(0, σⱼ² I),
     bʲ_{t+1} = gʲ(bʲ_t, x_t, u¹_t; q),      bʲ_0 = b₀(q),
@@ -55,6 +56,7 @@ DEFAULT_FREE = {"gradient_mle": ("step", "initial"), "gaussian": ("prior_mean", 
 COVARIANCES = ("prior_cov", "noise_cov")
 POSITIVE = ("step",)
 INFORMATION_FLOOR = 1e-8   # nats: a scaled Hessian eigenvalue below this is "no information"
+FAMILY_ROUNDS = 10         # at most this many fit / policy-family alternations (expansion prior|grid)
 
 
 @dataclass
@@ -67,6 +69,8 @@ class FitOptions:
     tolerance: float = 1e-10         #: Ipopt ``tol`` of the fit
     max_iterations: int = 500        #: Ipopt ``max_iter`` of the fit
     rank_tolerance: float = 1e-9     #: scaled-Hessian eigenvalue / largest below which a direction counts as not determined by the data
+    models: list[str] = field(default_factory=list)  #: interaction models whose simulated runs are fitted after the experiment, each against the learners' known true parameters (results.json 'fits'; sweep columns fit.<parameter>.*): validation sweeps
+    replan_at: int = 0               #: model active_inferred: fit the learner model to the first K steps of its play, then re-plan (0: that model is not run)
 
 
 # -- observations --------------------------------------------------------------------------------
@@ -334,6 +338,23 @@ class FitResult:
     predicted: np.ndarray            # (K, Σ mⱼ) πʲ_t(x_t; mean(b̂ʲ_t))
     observed: np.ndarray             # (K, Σ mⱼ) the uncertain players' observed controls
     observations: Observations
+    scenario: object = None          # the scenario fitted (set by :func:`fit`)
+    fields: list = field(default_factory=list)  # the free FreeFields, in order
+
+    def against(self, truth_scenario) -> dict:
+        """fit.json's content plus, per parameter, the true value in ``truth_scenario``'s
+        estimators, the error and whether the truth is inside value ± 2 std."""
+        m1 = truth_scenario.control_sizes[0]
+        truth = {}
+        for f in self.fields:
+            value = truth_scenario.players[f.player].estimator.parameter_values(m1)[f.field]
+            for name, idx in f.entries():
+                true = float(value[idx]) if idx else float(value)
+                est = self.parameters[name]
+                err = est["value"] - true
+                truth[name] = {"value": true, "error": err, "within_2std":
+                               None if est["std"] is None else bool(abs(err) <= 2 * est["std"])}
+        return self.to_dict() | {"truth": truth}
 
     def to_dict(self) -> dict:
         """The content of fit.json."""
@@ -499,7 +520,8 @@ class LearnerFit:
             sigma={n: float(sigma[n]) for n in names}, log_likelihood=loglik,
             converged=bool(converged), iterations=iterations, time_s=time.perf_counter() - t0,
             diagnostics=diag, estimators=est_fitted, beliefs=beliefs, means=means, covs=covs,
-            predicted=(self.observed.T - Rs).T, observed=self.observed, observations=self.obs)
+            predicted=(self.observed.T - Rs).T, observed=self.observed, observations=self.obs,
+            scenario=sc, fields=list(self.fields))
 
     def _moments(self, beliefs: np.ndarray):
         """Belief means (K+1, N_u, d) and covariances (or None) through the system's estimates map."""
@@ -593,15 +615,21 @@ class LearnerFit:
 
 # -- the whole fit from a config -------------------------------------------------------------------
 def fit(config, observations, *, model: str | None = None, where: str | None = None,
-        **fit_settings) -> FitResult:
-    """Fit the uncertain players' estimator parameters of ``config`` (a path or an
-    ExperimentConfig) to ``observations`` (a path to RUN.json / results.json / CSV, a RUN block
-    dict, a :class:`~intentdemo.simulate.Run` or :class:`Observations`). ``fit_settings``
-    override fields of the config's ``fit`` block (parameters, sigma, steps, …)."""
+        setup=None, **fit_settings) -> FitResult:
+    """Fit the uncertain players' estimator parameters of ``config`` (a path, a shipped config's
+    name or an ExperimentConfig) to ``observations`` (a path to RUN.json / results.json / CSV, a
+    RUN block dict, a :class:`~intentdemo.simulate.Run` or :class:`Observations`).
+    ``fit_settings`` override fields of the config's ``fit`` block (parameters, sigma, steps, …);
+    ``setup`` reuses an experiment's prepared game solve.
+
+    With ``solver.game.expansion: prior | grid`` the learners' policy family is built around their
+    prior, so it depends on the fitted μ₀ (Σ₀): the fit and the family are then alternated until
+    the family no longer changes (``diagnostics.family_rounds``)."""
     import dataclasses
 
     from .config import ExperimentConfig, load_config
     from .experiment import prepare
+    from .learners import model_setup
     from .simulate import Run
 
     if not isinstance(config, ExperimentConfig):
@@ -613,14 +641,24 @@ def fit(config, observations, *, model: str | None = None, where: str | None = N
         raise ConfigError(f"fit(): unknown setting '{sorted(unknown)[0]}' "
                           f"(settings: {', '.join(f.name for f in dataclasses.fields(FitOptions))})")
     options = dataclasses.replace(config.fit, **fit_settings)
-    setup = prepare(config, where)
+    setup = setup or prepare(config, where)
     sc = setup.scenario
     if isinstance(observations, Observations):
         obs = observations
     elif isinstance(observations, Run):
-        obs = Observations(observations.x[:-1], observations.u, observations.means, "run")
+        obs = Observations(np.asarray(observations.x)[:-1], np.asarray(observations.u),
+                           observations.means, "run")
     elif isinstance(observations, dict):
         obs = observations_from_run(observations, sc, "observations")
     else:
         obs = load_observations(observations, sc, model)
-    return LearnerFit(setup.system, setup.params, obs, options, where).solve()
+    result = LearnerFit(setup.system, setup.params, obs, options, where).solve()
+    rounds = 1
+    while setup.families is not None and rounds < FAMILY_ROUNDS:
+        refreshed = model_setup(setup, result.estimators, config, where)
+        if np.allclose(refreshed.params, setup.params, rtol=1e-9, atol=1e-12):
+            break
+        setup, rounds = refreshed, rounds + 1
+        result = LearnerFit(setup.system, setup.params, obs, options, where).solve()
+    result.diagnostics["family_rounds"] = rounds
+    return result

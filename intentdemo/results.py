@@ -42,6 +42,7 @@ def to_dict(res: ExperimentResult) -> dict:
         "timing": res.timing,
         "valid": res.valid,
         "diagnostics": [d.to_dict() for d in res.diagnostics],
+        **({"fits": json_safe(res.fits)} if res.fits else {}),
     }
 
 

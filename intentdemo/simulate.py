@@ -150,9 +150,16 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
              teaching: AffinePolicy | Callable[[int, np.ndarray], np.ndarray] | None = None,
              noise_sigma: np.ndarray | None = None, rng: np.random.Generator | None = None,
              x0: np.ndarray | None = None, beliefs0: list | None = None,
-             solve_time_s: float = 0.0, families: list | None = None) -> Run:
+             solve_time_s: float = 0.0, families: list | None = None,
+             learners: tuple[BeliefSystem, list | None] | None = None) -> Run:
     """Run ``model`` for T steps; ``theta_schedule`` is θ*_t for t = 0..T, shape (T+1, d);
-    ``families``: the uncertain players' policy families (as the belief system was built)."""
+    ``families``: the uncertain players' policy families (as the belief system was built).
+
+    ``learners`` = (belief system, families) of the simulated learners when their true estimate
+    dynamics differ from the demonstrator's model ``system`` (the ``learners:`` key): the learners
+    act and update with theirs, and player 1's teaching law sees the beliefs the demonstrator
+    tracks with its model from the same executed play. A teaching law with an ``observe(t, x, u)``
+    method is told every executed step (a demonstrator that learns from the play)."""
     if model not in MODELS:
         raise ValueError(f"unknown interaction model '{model}' (use one of {', '.join(MODELS)})")
     if model == "active" and teaching is None:
@@ -162,10 +169,15 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
     slices = sc.control_slices()
     laws = [game_policy.rows(sl) for sl in slices]
     data = system.parameters(game_policy, families)
+    truth, truth_data = system, data
+    if learners is not None:
+        truth = learners[0]
+        truth_data = truth.parameters(game_policy, learners[1])
     rng = rng or np.random.default_rng(0)
     sigma = np.zeros(N) if noise_sigma is None else np.asarray(noise_sigma, float)
     theta_star_slot = slice(system.nz - d, system.nz)
-    z = system.z0(x0, theta_schedule[0], beliefs0)
+    z = truth.z0(x0, theta_schedule[0], beliefs0)
+    z_model = system.z0(x0, theta_schedule[0]) if learners is not None else None
     Z = np.zeros((T + 1, system.nz))
     U = np.zeros((T, sum(sc.control_sizes)))
     times = np.zeros(T)
@@ -174,14 +186,17 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
         Z[t] = z
         if t == T:
             break
+        if z_model is not None:
+            z_model[theta_star_slot] = theta_schedule[t]
         x, theta = z[:n], theta_schedule[t]
-        means = np.asarray(system.estimates(z)[0]).reshape(d, -1)
+        means = np.asarray(truth.estimates(z)[0]).reshape(d, -1)
         start = time.perf_counter()
-        u1 = teaching(t, z) if model == "active" else laws[0](t, np.concatenate([x, theta]))
+        u1 = teaching(t, z if z_model is None else z_model) if model == "active" else \
+            laws[0](t, np.concatenate([x, theta]))
         times[t] = time.perf_counter() - start
         estimates = np.tile(theta[:, None], (1, means.shape[1])) if model == "complete" else means
-        learners = dict(zip(system.uncertain, system.learner_actions.call([x, estimates, data[t]])))
-        u = np.concatenate([u1] + [np.asarray(learners[i]).ravel() if i in learners
+        acts = dict(zip(truth.uncertain, truth.learner_actions.call([x, estimates, truth_data[t]])))
+        u = np.concatenate([u1] + [np.asarray(acts[i]).ravel() if i in acts
                                    else laws[i](t, np.concatenate([x, theta])) for i in range(1, N)])
         for i, sl in enumerate(slices):
             if sigma[i] > 0:
@@ -189,10 +204,14 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
         if not np.all(np.isfinite(u)):
             raise SolverError(f"{model}: non-finite control at step t = {t}")
         U[t] = u
-        z = np.asarray(system.observe(z, u, data[t])).ravel()
+        if hasattr(teaching, "observe") and model == "active":
+            teaching.observe(t, x, u)
+        z = np.asarray(truth.observe(z, u, truth_data[t])).ravel()
+        if z_model is not None:
+            z_model = np.asarray(system.observe(z_model, u, data[t])).ravel()
         if not np.all(np.isfinite(z)):
             raise SolverError(f"{model}: non-finite state or belief at step t = {t + 1}")
-    means, covs = _estimates(system, Z, model, theta_schedule)
+    means, covs = _estimates(truth, Z, model, theta_schedule)
     c, c_T = sc.cost_functions()
     stage = np.asarray(c.map(T)(Z[:T, :n].T, U.T, theta_schedule[:T].T)).T
     term = np.asarray(c_T(Z[T, :n], theta_schedule[T])).T

@@ -90,11 +90,13 @@ def _check_key(key: str, where: str) -> None:
                 raise ConfigError(f"{where}: '{key}' is a block; sweep one of its keys "
                                   f"({', '.join(f.name for f in dataclasses.fields(tp))})")
             continue
-        if typing.get_origin(tp) is dict and len(rest) == 1:
+        if typing.get_origin(tp) is dict and (len(rest) == 1 or len(rest) == 2 and typing.get_origin(
+                typing.get_args(tp)[1]) is dict):    # noise.sigma.<player>, learners.<player>.<key>
             return
         if typing.get_origin(tp) in (dict, list) or rest:
             raise ConfigError(f"{where}: '{key}' cannot be swept (sweep a scalar key, "
-                              "'parameters.<name>' or 'noise.sigma.<player>')")
+                              "'parameters.<name>', 'noise.sigma.<player>' or "
+                              "'learners.<player>.<parameter>')")
         return
 
 
@@ -370,7 +372,7 @@ def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
         row["point_time_s"] = data["timing"]["total_s"]
         row["valid"] = data.get("valid")
         row["diagnostics"] = diagnostic_codes(data.get("diagnostics", []), model)
-        rows.append(row)
+        rows.append(row | fit_columns(data.get("fits", {}), model))
     return rows
 
 
@@ -379,6 +381,20 @@ def diagnostic_codes(diagnostics: list[dict], model: str) -> str:
     each once, ';'-separated (the sweep.csv column ``diagnostics``)."""
     codes = [d["code"] for d in diagnostics if d["level"] != "info" and d["model"] in (None, model)]
     return ";".join(dict.fromkeys(codes))
+
+
+def fit_columns(fits: dict, model: str) -> dict:
+    """The learner fit of this model's run (``fit.models``, or active_inferred's re-plan fit):
+    fit.converged and, per parameter, fit.<name>.value/std/error/within_2std (docs/inference.md)."""
+    fit = fits.get(model) or fits.get(f"{model}.replan")
+    if fit is None:
+        return {}
+    row = {"fit.converged": fit["converged"], "fit.sigma": json.dumps(fit["sigma"])}
+    for name, est in fit["parameters"].items():
+        truth = fit["truth"][name]
+        row |= {f"fit.{name}.value": est["value"], f"fit.{name}.std": est["std"],
+                f"fit.{name}.error": truth["error"], f"fit.{name}.within_2std": truth["within_2std"]}
+    return row
 
 
 def collect(points: list[Point], folder: Path, path_states: list[str]):
@@ -455,7 +471,8 @@ def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] == "failed"]
     metric_cols = [c for c in columns(ok) if c.split(".")[0] in
-                   ("steps_to_reach", "regret", "path_deviation") or c in TIMING_COLUMNS[:2]]
+                   ("steps_to_reach", "regret", "path_deviation") or c in TIMING_COLUMNS[:2]
+                   or c.startswith("fit.") and c.endswith((".error", ".within_2std"))]
     groups: dict[tuple, list[dict]] = {}
     for r in ok:
         groups.setdefault((r.get(key, "") if key else "", r["model"]), []).append(r)

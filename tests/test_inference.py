@@ -196,7 +196,7 @@ def test_bad_files_and_settings(results_json, tmp_path):
     obs = Observations(np.zeros((5, 3)), np.zeros((5, 3)))
     setup = prepare(MODEL, "test")
     with pytest.raises(ConfigError, match="do not fit the scenario"):
-        LearnerFit(setup.system, setup.game.policy.flat(), obs)
+        LearnerFit(setup.system, setup.params, obs)
 
 
 def test_cli_fit_writes_fit_json_and_figure(results_json, tmp_path):
