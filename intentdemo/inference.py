@@ -616,8 +616,8 @@ class LearnerFit:
 # -- the whole fit from a config -------------------------------------------------------------------
 def fit(config, observations, *, model: str | None = None, where: str | None = None,
         setup=None, **fit_settings) -> FitResult:
-    """Fit the uncertain players' estimator parameters of ``config`` (a path, a shipped config's
-    name or an ExperimentConfig) to ``observations`` (a path to RUN.json / results.json / CSV, a
+    """Fit the uncertain players' estimator parameters of ``config`` (a shipped config's name, a
+    path, a mapping of YAML keys or an ExperimentConfig) to ``observations`` (a path to RUN.json / results.json / CSV, a
     RUN block dict, a :class:`~intentdemo.simulate.Run` or :class:`Observations`).
     ``fit_settings`` override fields of the config's ``fit`` block (parameters, sigma, steps, …);
     ``setup`` reuses an experiment's prepared game solve.
@@ -627,14 +627,14 @@ def fit(config, observations, *, model: str | None = None, where: str | None = N
     the family no longer changes (``diagnostics.family_rounds``)."""
     import dataclasses
 
-    from .config import ExperimentConfig, load_config
+    from .config import ExperimentConfig, make_config
     from .experiment import prepare
     from .learners import model_setup
     from .simulate import Run
 
     if not isinstance(config, ExperimentConfig):
-        where = where or str(config)
-        config = load_config(config)
+        where = where or (str(config) if isinstance(config, (str, Path)) else "config")
+        config = make_config(config, {})
     where = where or "config"
     unknown = set(fit_settings) - {f.name for f in dataclasses.fields(FitOptions)}
     if unknown:
