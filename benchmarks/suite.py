@@ -328,6 +328,39 @@ def demonstration_rows(runs: int) -> list[Row]:
     return rows
 
 
+#: the paper scenarios' configs (H1 at ρ2/ρ1 = 1, the middle of its sweep)
+VERIFIED_CONFIGS = (("H1 bimanual", "h1_bimanual_ratio_sweep.yaml", {"rho2": 1.0}),
+                    ("H2 lunar lander", "h2_lunar_lander.yaml", {}),
+                    ("H3 platooning", "h3_platooning.yaml", {}),
+                    ("H4 furniture θ*=0.3", "h4_furniture_theta_0.3.yaml", {}),
+                    ("H4 furniture θ*=1.1", "h4_furniture_theta_1.1.yaml", {}))
+
+
+def verification_rows(runs: int) -> list[Row]:
+    """What the self-verification (intentdemo.verify: convexity, the second-order Nash test, the
+    closed-loop checks) costs in a run of each paper scenario: the row is the checks' time, the
+    baseline the rest of the same runs (``timing.total_s − timing.verification_s``), so the ratio
+    is the fraction the checks add to a run (target ≤ 0.2)."""
+    import dataclasses as dc
+
+    from intentdemo.config import load_config
+    from intentdemo.experiment import run_experiment
+    rows = []
+    for label, config, changes in VERIFIED_CONFIGS:
+        cfg = dc.replace(load_config(config_folder() / config), **changes)
+        cfg.sweep = type(cfg.sweep)()
+        run_experiment(cfg, config)                    # first run: builds and caches
+        checks, rest = [], []
+        for _ in range(runs):
+            timing = run_experiment(cfg, config).timing
+            checks.append(timing["verification_s"])
+            rest.append(timing["total_s"] - timing["verification_s"])
+        rows.append(Row(f"verification {label}", statistics.median(checks),
+                        statistics.median(rest), runs,
+                        info="baseline: the rest of the run (run_experiment without the checks)"))
+    return rows
+
+
 def print_table(rows: list[Row]) -> None:
     if not rows:
         print("no benchmark selected")
@@ -344,14 +377,15 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--json", help="also write the rows as JSON to this file")
     ap.add_argument("--quick", action="store_true", help="fewer runs (rough numbers)")
     ap.add_argument("--only", help="run only the groups whose name contains this "
-                                   "(lq, unicycle, build, demonstration)")
+                                   "(lq, unicycle, build, demonstration, verification)")
 
 
 def run(args: argparse.Namespace) -> int:
     runs = 5 if args.quick else 15
     uni = Unicycle()
     groups = {"lq": lambda: lq_rows(runs, uni), "unicycle": lambda: unicycle_rows(runs, uni),
-              "build": lambda: build_rows(uni), "demonstration": lambda: demonstration_rows(runs)}
+              "build": lambda: build_rows(uni), "demonstration": lambda: demonstration_rows(runs),
+              "verification": lambda: verification_rows(runs)}
     rows, load = [], os.getloadavg()
     for name, group in groups.items():
         if args.only and args.only not in name:

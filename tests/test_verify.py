@@ -252,3 +252,24 @@ def test_sweep_table_and_summary_carry_the_diagnostics(tmp_path):
     assert rows[(1, "passive")]["valid"] == "False" and report.invalid == [1]
     assert "verification: 1 invalid points" in report.summary and "diverging: 1 points" in report.summary
     assert main(["sweep", str(cfg), "--out", str(tmp_path / "out")]) == 1   # resumed: same verdict
+
+
+def test_the_best_response_view_is_the_built_unilateral_problem():
+    """UnilateralView (the game's maps composed with the others' laws by the chain rule) equals
+    the separately built unilateral_problem on platooning: rollouts, costs, LQ approximation."""
+    from intentdemo.experiment import prepare
+    from intentdemo.solvers.nash_check import UnilateralView, unilateral_problem
+    setup = prepare(load_config(REPO / "configs" / "h3_platooning.yaml"), "h3")
+    problem, policy, eq = game_problem(setup.scenario), setup.game.policy, setup.game.result
+    rng = np.random.default_rng(0)
+    for i in range(len(problem.control_sizes)):
+        view, built = UnilateralView(problem, policy, i), unilateral_problem(problem, i)
+        Ui = eq.U[:, view.own] + 0.1 * rng.standard_normal((problem.horizon, view.m))
+        zeros = np.zeros_like(eq.X), np.zeros((problem.horizon, view.m, problem.n)), 0 * Ui
+        X1, U1 = view.rollout(eq.X[0], Ui, *zeros, None)
+        X2, U2 = built.rollout(eq.X[0], Ui, *zeros, policy.flat())
+        assert np.max(np.abs(X1 - X2)) < 1e-12
+        assert abs(view.costs(X1, U1, None)[0] - built.costs(X2, U2, policy.flat())[0]) < 1e-9
+        a, b = view.lq_approximation(X1, U1, None), built.lq_approximation(X2, U2, policy.flat())
+        for key in b:
+            assert np.max(np.abs(a[key] - b[key])) <= 1e-12 * max(1.0, np.max(np.abs(b[key]))), key

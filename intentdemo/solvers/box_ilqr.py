@@ -31,6 +31,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
 
 from ..errors import SolverError
 from ..policy import AffinePolicy
@@ -125,6 +126,7 @@ def backward_pass(lq: dict, U: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     Vx, Vxx = l[T, 0].copy(), Q[T, 0].copy()
     Vx_all[T] = Vx
     eye = mu * np.eye(m)             # μ enters the QP and the gains, not the value update
+    bounded = bool(np.isfinite(lower).any() or np.isfinite(upper).any())
     for t in range(T - 1, -1, -1):
         At, Bt = A[t], B[t]
         VB = Vxx @ Bt
@@ -132,12 +134,23 @@ def backward_pass(lq: dict, U: np.ndarray, lower: np.ndarray, upper: np.ndarray,
         Qxx = Q[t, 0] + At.T @ Vxx @ At
         Quu = R[t, 0] + Bt.T @ VB
         Qux = S[t, 0] + VB.T @ At
-        sol = box_qp(Quu + eye, Qu, lower - U[t], upper - U[t], None if k_prev is None else k_prev[t])
-        if sol is None:
-            return None
-        k[t], free, L = sol
-        if free.any():
-            K[t][free] = -np.linalg.solve(L.T, np.linalg.solve(L, Qux[free]))
+        H = Quu + eye
+        c, info = lapack.dpotrf(H, lower=1)   # Cholesky: info > 0 unless positive definite
+        inside = info == 0
+        if inside:                   # the unconstrained step and gains, if it lies in the box
+            sol = lapack.dpotrs(c, np.column_stack([Qu, Qux]), lower=1)[0]
+            inside = not bounded or bool(np.all((U[t] - sol[:, 0] > lower)
+                                                & (U[t] - sol[:, 0] < upper)))
+        if inside:
+            k[t], K[t] = -sol[:, 0], -sol[:, 1:]
+        else:
+            qp = box_qp(H, Qu, lower - U[t], upper - U[t], None if k_prev is None else k_prev[t])
+            if qp is None:
+                return None
+            k[t], free, L = qp
+            K[t] = 0.0
+            if free.any():
+                K[t][free] = -np.linalg.solve(L.T, np.linalg.solve(L, Qux[free]))
         Kt, kt = K[t], k[t]
         Vx = Qx + Kt.T @ (Quu @ kt) + Kt.T @ Qu + Qux.T @ kt
         Vxx = Qxx + Kt.T @ Quu @ Kt + Kt.T @ Qux + Qux.T @ Kt

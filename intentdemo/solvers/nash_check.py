@@ -59,6 +59,74 @@ def unilateral_problem(game: ILQProblem, player: int) -> ILQProblem:
                       name=f"{game.name}_best_response_{player + 1}", jit=game.jit)
 
 
+class UnilateralView:
+    """Player i's best-response problem against the others' fixed laws uʲ = ūʲ − Pʲ(x − x̄), as
+    the one-player problem interface :func:`.box_ilqr.solve_box_ilqr` uses (``lq_approximation``,
+    ``rollout``, ``costs``), evaluated through the game's own compiled maps: no new Functions.
+
+    With δu₋ᵢ = −P₋ᵢδx the LQ approximation is the game's composed by the chain rule (the others'
+    laws are affine): A' = A − B₋ᵢP₋ᵢ, B' = Bᵢ, Q' = Q + P₋ᵢᵀR₋ᵢ₋ᵢP₋ᵢ − S₋ᵢᵀP₋ᵢ − P₋ᵢᵀS₋ᵢ,
+    l' = l − P₋ᵢᵀr₋ᵢ, R' = Rᵢᵢ, r' = rᵢ, S' = Sᵢ − Rᵢ₋ᵢP₋ᵢ (player i's cost blocks); the same
+    problem as :func:`unilateral_problem`, without building it."""
+
+    def __init__(self, game: ILQProblem, policy: AffinePolicy, player: int):
+        self.game, self.policy, self.player = game, policy, player
+        start = sum(game.control_sizes[:player])
+        self.own = np.zeros(game.m, bool)
+        self.own[start:start + game.control_sizes[player]] = True
+        self.horizon, self.n, self.m = game.horizon, game.n, int(self.own.sum())
+        self.n_p, self.n_costs, self.control_sizes = 0, 1, [self.m]
+        self.name = f"{game.name}_best_response_{player + 1}"
+        self._zero = game.zero_parameters()
+
+    def zero_parameters(self) -> np.ndarray:
+        return np.zeros((self.horizon, 0))
+
+    def joint(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """The joint controls along X: player i's U, the others' laws."""
+        pol, T = self.policy, self.horizon
+        Uj = pol.u_ref - np.einsum("tmn,tn->tm", pol.P, X[:T] - pol.x_ref)
+        Uj[:, self.own] = U
+        return Uj
+
+    def costs(self, X, U, Pm) -> np.ndarray:
+        return self.game.costs(X, self.joint(X, U), self._zero)[[self.player]]
+
+    def rollout(self, x0, U_ref, X_ref, P, alpha, Pm, *, lower=None, upper=None):
+        """The game's rollout of player i's law u = U_ref − P(x − X_ref) − α with the others'
+        laws re-centred on X_ref (ū − P(x − x̄) = [ū − P(X_ref − x̄)] − P(x − X_ref))."""
+        pol, T = self.policy, self.horizon
+        Xr = np.asarray(X_ref, float)[:T]
+        u_ref = pol.u_ref - np.einsum("tmn,tn->tm", pol.P, Xr - pol.x_ref)
+        u_ref[:, self.own] = U_ref
+        gains = pol.P.copy()
+        gains[:, self.own] = P
+        a = np.zeros((T, self.game.m))
+        a[:, self.own] = alpha
+        bounds = {}
+        if lower is not None or upper is not None:
+            bounds = {key: np.where(self.own, 0.0, sign * np.inf) for key, sign in
+                      (("lower", -1), ("upper", 1))}
+            bounds["lower"][self.own], bounds["upper"][self.own] = lower, upper
+        X, Uj = self.game.rollout(x0, u_ref, Xr, gains, a, self._zero, **bounds)
+        return X, Uj[:, self.own]
+
+    def lq_approximation(self, X, U, Pm) -> dict:
+        lq = self.game.lq_approximation(X, self.joint(X, U), self._zero)
+        i, o, q = self.player, self.own, ~self.own
+        Po = self.policy.P[:, q]                                        # (T, m₋ᵢ, n)
+        A, B, R, r, S = lq["A"], lq["B"], lq["R"][:, i], lq["r"][:, i], lq["S"][:, i]
+        Q, l = lq["Q"][:, i].copy(), lq["l"][:, i].copy()
+        T = self.horizon
+        Roo, Rio, So = R[:, q][:, :, q], R[:, o][:, :, q], S[:, q]
+        PS = np.einsum("tkn,tkj->tnj", Po, So)
+        Q[:T] += np.einsum("tkn,tkl,tlj->tnj", Po, Roo, Po) - PS - PS.transpose(0, 2, 1)
+        l[:T] -= np.einsum("tkn,tk->tn", Po, r[:, q])
+        return {"A": A - np.einsum("tnk,tkj->tnj", B[:, :, q], Po), "B": B[:, :, o].copy(),
+                "Q": Q[:, None], "l": l[:, None], "R": R[:, o][:, :, o][:, None],
+                "r": r[:, o][:, None], "S": (S[:, o] - np.einsum("tik,tkn->tin", Rio, Po))[:, None]}
+
+
 def unilateral_gains(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray,
                      options: ILQROptions | None = None, *,
                      directions: dict | None = None) -> list[UnilateralGain]:
@@ -70,19 +138,18 @@ def unilateral_gains(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray,
     X, U = game.rollout(x0, policy.u_ref, policy.x_ref, policy.P, np.zeros_like(policy.u_ref),
                         game.zero_parameters())
     J_eq = game.costs(X, U, game.zero_parameters())
-    data = policy.flat()
     starts, out = np.cumsum([0] + list(game.control_sizes)), []
     for i in range(len(game.control_sizes)):
-        problem, own = unilateral_problem(game, i), U[:, starts[i]:starts[i + 1]]
+        problem, own = UnilateralView(game, policy, i), U[:, starts[i]:starts[i + 1]]
         inits = [own]
         if directions and i in directions:
             t, v = directions[i]
             moved = own.copy()
             moved[t] += max(1.0, np.max(np.abs(own))) * np.asarray(v)
             inits.append(moved)
-        opt = options or ILQROptions(tolerance=1e-14)
+        opt = options or ILQROptions()
         off_saddle = replace(opt, max_iterations=min(opt.max_iterations, OFF_SADDLE_ITERATIONS))
-        br = min((solve_box_ilqr(problem, x0, params=data, init=u,
+        br = min((solve_box_ilqr(problem, x0, init=u,
                                  options=opt if k == 0 else off_saddle)
                   for k, u in enumerate(inits)), key=lambda r: r.cost)
         out.append(UnilateralGain(i, float(J_eq[i]), br.cost,
@@ -120,18 +187,18 @@ def policy_evaluation(lq: dict, P: np.ndarray, sizes) -> tuple[list[np.ndarray],
     owns = [slice(a, a + mi) for a, mi in zip(np.cumsum([0] + list(sizes)), sizes)]
     grads = [np.empty((T, mi)) for mi in sizes]
     hessians = [np.empty((T, mi, mi)) for mi in sizes]
-    Z, zeta = [Q[T, i].copy() for i in range(N)], [l[T, i].copy() for i in range(N)]
+    Z, zeta = Q[T].copy(), l[T].copy()                     # every player at once: (N, n, n), (N, n)
     for t in range(T - 1, -1, -1):
-        Pt = P[t]
-        F = A[t] - B[t] @ Pt
+        Pt, Bt = P[t], B[t]
+        F = A[t] - Bt @ Pt
+        BZ = Bt.T @ Z                                      # (N, m, n)
+        g, H = r[t] + np.einsum("nm,in->im", Bt, zeta), R[t] + BZ @ Bt
         for i, own in enumerate(owns):
-            Bi = B[t][:, own]
-            grads[i][t] = r[t, i][own] + Bi.T @ zeta[i]
-            hessians[i][t] = R[t, i][own, own] + Bi.T @ Z[i] @ Bi
-            PS = Pt.T @ S[t, i]
-            Z[i] = Q[t, i] + Pt.T @ R[t, i] @ Pt - PS - PS.T + F.T @ Z[i] @ F
-            Z[i] = 0.5 * (Z[i] + Z[i].T)
-            zeta[i] = l[t, i] - Pt.T @ r[t, i] + F.T @ zeta[i]
+            grads[i][t], hessians[i][t] = g[i, own], H[i, own, own]
+        PS = Pt.T @ S[t]
+        Z = Q[t] + Pt.T @ R[t] @ Pt - PS - PS.transpose(0, 2, 1) + F.T @ Z @ F
+        Z = 0.5 * (Z + Z.transpose(0, 2, 1))
+        zeta = l[t] - np.einsum("mn,im->in", Pt, r[t]) + np.einsum("kn,ik->in", F, zeta)
     return grads, hessians
 
 
