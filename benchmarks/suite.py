@@ -336,28 +336,40 @@ VERIFIED_CONFIGS = (("H1 bimanual", "h1_bimanual_ratio_sweep.yaml", {"rho2": 1.0
                     ("H4 furniture θ*=1.1", "h4_furniture_theta_1.1.yaml", {}))
 
 
-def verification_rows(runs: int) -> list[Row]:
-    """What the self-verification (intentdemo.verify: convexity, the second-order Nash test, the
-    closed-loop checks) costs in a run of each paper scenario: the row is the checks' time, the
-    baseline the rest of the same runs (``timing.total_s − timing.verification_s``), so the ratio
-    is the fraction the checks add to a run (target ≤ 0.2)."""
+def _verified_run(config: str, changes: dict) -> dict:
+    """The timing block of one run of a paper config (without its sweep block)."""
     import dataclasses as dc
 
     from intentdemo.config import load_config
     from intentdemo.experiment import run_experiment
+    cfg = dc.replace(load_config(config_folder() / config), **changes)
+    cfg.sweep = type(cfg.sweep)()
+    return run_experiment(cfg, config).timing
+
+
+def verification_rows(runs: int) -> list[Row]:
+    """What the self-verification (intentdemo.verify: convexity, the second-order Nash test, the
+    closed-loop checks) costs in a run of each paper scenario: the row is the checks' time, the
+    baseline the rest of the same runs (``timing.total_s − timing.verification_s``), so the ratio
+    is the fraction the checks add to a run (target ≤ 0.2). ``[warm]``: repeated runs in this
+    process (the Functions CasADi caches per process are built); ``[fresh process]``: a new
+    Python process per run, as ``intentdemo run`` does (every Function built in the run)."""
+    import subprocess
     rows = []
     for label, config, changes in VERIFIED_CONFIGS:
-        cfg = dc.replace(load_config(config_folder() / config), **changes)
-        cfg.sweep = type(cfg.sweep)()
-        run_experiment(cfg, config)                    # first run: builds and caches
-        checks, rest = [], []
-        for _ in range(runs):
-            timing = run_experiment(cfg, config).timing
-            checks.append(timing["verification_s"])
-            rest.append(timing["total_s"] - timing["verification_s"])
-        rows.append(Row(f"verification {label}", statistics.median(checks),
-                        statistics.median(rest), runs,
-                        info="baseline: the rest of the run (run_experiment without the checks)"))
+        _verified_run(config, changes)                 # first run: builds and caches
+        warm = [_verified_run(config, changes) for _ in range(runs)]
+        code = ("import json, sys; from benchmarks.suite import _verified_run; "
+                f"print(json.dumps(_verified_run({config!r}, {changes!r})))")
+        root = str(Path(__file__).resolve().parent.parent)
+        fresh = [json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True,
+                                           text=True, check=True, cwd=root).stdout)
+                 for _ in range(max(1, runs // 5))]
+        for tag, timings in (("warm", warm), ("fresh process", fresh)):
+            rows.append(Row(f"verification {label} [{tag}]",
+                            statistics.median(t["verification_s"] for t in timings),
+                            statistics.median(t["total_s"] - t["verification_s"] for t in timings),
+                            len(timings), info="baseline: the rest of the run"))
     return rows
 
 

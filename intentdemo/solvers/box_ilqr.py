@@ -17,8 +17,10 @@ The backward pass requires Quu_ff to be positive definite (a Cholesky factorisat
 is not, μ grows and the pass restarts, so every accepted direction is a descent direction even
 on a problem that is not convex in u. The forward pass clamps u_t = clip(ū_t + εk_t + K_t(x_t − x̄_t))
 and the first ε of 1, ½, ¼, … whose cost is lower is accepted (μ then shrinks). Stopping
-criteria and the result are those of :func:`.ilqr.solve_ilqr`: converged when the relative cost
-decrease is below ``tolerance`` or max|k| below ``step_tolerance``.
+criteria are those of :func:`.ilqr.solve_ilqr` (converged when the relative cost decrease is
+below ``tolerance`` or max|k| below ``step_tolerance``) and one more: converged when the LQ
+model's predicted relative decrease of the full step, −ΔV/max(1, |J|) with
+ΔV = Σ_t kᵀQu + ½kᵀQuu k (at μ = 0), is below ``tolerance``: the step would not count either.
 
 Without bounds this is plain iLQR with a positive-definiteness check; for an LQ problem with
 bounds it converges to the bounded QP's solution. The returned law is u = clip(ū − P(x − x̄))
@@ -118,27 +120,31 @@ def box_qp(H: np.ndarray, g: np.ndarray, lower: np.ndarray, upper: np.ndarray,
 
 def backward_pass(lq: dict, U: np.ndarray, lower: np.ndarray, upper: np.ndarray, mu: float,
                   k_prev: np.ndarray | None):
-    """(K, k, Vx) of one control-limited backward pass, or None if some Quu_ff is not positive
-    definite (see the module docstring)."""
+    """(K, k, Vx, ΔV) of one control-limited backward pass, or None if some Quu_ff is not positive
+    definite (see the module docstring); ΔV = Σ_t kᵀQu + ½kᵀQuu k is the LQ model's cost change of
+    the full step (≤ 0)."""
     A, B, Q, l, R, r, S = (lq[key] for key in ("A", "B", "Q", "l", "R", "r", "S"))
     T, n, m = B.shape
     K, k, Vx_all = np.zeros((T, m, n)), np.zeros((T, m)), np.zeros((T + 1, n))
+    AB = np.concatenate([A, B], axis=2)               # [A B] and the stage blocks in (x, u):
+    C = np.empty((T, n + m, n + m))                   # one product per step gives Qxx, Qux, Quu
+    C[:, :n, :n], C[:, n:, n:], C[:, n:, :n] = Q[:T, 0], R[:, 0], S[:, 0]
+    C[:, :n, n:] = S[:, 0].transpose(0, 2, 1)
+    c = np.concatenate([l[:T, 0], r[:, 0]], axis=1)
     Vx, Vxx = l[T, 0].copy(), Q[T, 0].copy()
     Vx_all[T] = Vx
     eye = mu * np.eye(m)             # μ enters the QP and the gains, not the value update
     bounded = bool(np.isfinite(lower).any() or np.isfinite(upper).any())
+    dV = 0.0
     for t in range(T - 1, -1, -1):
-        At, Bt = A[t], B[t]
-        VB = Vxx @ Bt
-        Qx, Qu = l[t, 0] + At.T @ Vx, r[t, 0] + Bt.T @ Vx
-        Qxx = Q[t, 0] + At.T @ Vxx @ At
-        Quu = R[t, 0] + Bt.T @ VB
-        Qux = S[t, 0] + VB.T @ At
-        H = Quu + eye
-        c, info = lapack.dpotrf(H, lower=1)   # Cholesky: info > 0 unless positive definite
+        M = AB[t]
+        Hq, g = C[t] + M.T @ (Vxx @ M), c[t] + M.T @ Vx
+        Qxx, Qux, Quu, Qx, Qu = Hq[:n, :n], Hq[n:, :n], Hq[n:, n:], g[:n], g[n:]
+        H = Quu + eye if mu else Quu
+        chol, info = lapack.dpotrf(H, lower=1)   # Cholesky: info > 0 unless positive definite
         inside = info == 0
         if inside:                   # the unconstrained step and gains, if it lies in the box
-            sol = lapack.dpotrs(c, np.column_stack([Qu, Qux]), lower=1)[0]
+            sol = lapack.dpotrs(chol, np.hstack([Qu[:, None], Qux]), lower=1)[0]
             inside = not bounded or bool(np.all((U[t] - sol[:, 0] > lower)
                                                 & (U[t] - sol[:, 0] < upper)))
         if inside:
@@ -152,11 +158,13 @@ def backward_pass(lq: dict, U: np.ndarray, lower: np.ndarray, upper: np.ndarray,
             if free.any():
                 K[t][free] = -np.linalg.solve(L.T, np.linalg.solve(L, Qux[free]))
         Kt, kt = K[t], k[t]
-        Vx = Qx + Kt.T @ (Quu @ kt) + Kt.T @ Qu + Qux.T @ kt
-        Vxx = Qxx + Kt.T @ Quu @ Kt + Kt.T @ Qux + Qux.T @ Kt
+        Quu_k = Quu @ kt
+        dV += kt @ (Qu + 0.5 * Quu_k)
+        Vx = Qx + Kt.T @ (Quu_k + Qu) + Qux.T @ kt
+        Vxx = Qxx + Kt.T @ (Quu @ Kt + Qux) + Qux.T @ Kt
         Vxx = 0.5 * (Vxx + Vxx.T)
         Vx_all[t] = Vx
-    return K, k, Vx_all
+    return K, k, Vx_all, dV
 
 
 def rollout(problem: ILQProblem, x0, X, U, K, k, step, lower, upper, params):
@@ -200,11 +208,17 @@ def solve_box_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
         while not accepted:
             gains = backward_pass(lq, U, lo, hi, mu, None if gains is None else gains[1])
             if gains is not None:
-                K, k, _ = gains
+                K, k, _, dV = gains
                 if np.max(np.abs(k)) < opt.step_tolerance:
                     status, converged = "converged", True
                     reason = (f"converged at iteration {it}: feed-forward max|k| = "
                               f"{np.max(np.abs(k)):.2e} < step_tolerance {opt.step_tolerance:g}")
+                    break
+                if mu == 0 and -dV / max(1.0, abs(J)) < opt.tolerance:
+                    status, converged = "converged", True
+                    reason = (f"converged at iteration {it}: the LQ model's relative decrease of "
+                              f"the full step {-dV / max(1.0, abs(J)):.2e} < tolerance "
+                              f"{opt.tolerance:g}")
                     break
                 step = 1.0
                 for _ in range(opt.max_backtracking + 1):
@@ -243,7 +257,7 @@ def solve_box_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
     if gains is None:
         raise SolverError(f"{problem.name}: box-constrained iLQR could not compute a feedback law "
                           f"({reason}): the control Hessian is not positive definite")
-    K, _, Vx = gains
+    K, _, Vx, _ = gains
     return ILQRResult(X=X, U=U, cost=J, converged=converged, status=status, reason=reason,
                       iterations=it, time_s=time.perf_counter() - t0, history=history,
                       policy=AffinePolicy(X[:T].copy(), U.copy(), -K), costates=Vx)
