@@ -114,12 +114,11 @@ def _hide_unused(axes, used: int) -> None:
         ax.remove()
 
 
-# -- the figures -------------------------------------------------------------------------------
-def figure_scene(run: PlotData, markers: int = 10) -> Figure:
+# -- panels (one axes each; the reproduce figures compose them too) --------------------------------
+def scene_panel(ax, run: PlotData, markers: int = 10, legend_outside: bool = True) -> None:
     """The x–y scene: the static scene, every model's paths of every body, a dot every k steps
     (k chosen for about ``markers`` dots per path), a star at every θ* switch, a square at t = 0."""
     scene = run.scene()
-    fig, ax = plt.subplots(figsize=(7.5, 5.5))
     scene.static(ax, np.unique(run.theta, axis=0))
     T = len(run.theta) - 1
     k = max(1, T // markers)
@@ -145,9 +144,74 @@ def figure_scene(run: PlotData, markers: int = 10) -> Figure:
                        label="θ* switch at t = " + ", ".join(f"{s * run.dt:.3g} s" for s in switches))
                 ] if switches else []
     scene_handles, scene_labels = ax.get_legend_handles_labels()
+    place = dict(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0) if legend_outside \
+        else dict(loc="best")
     ax.legend(handles + scene_handles, [h.get_label() for h in handles] + scene_labels,
-              fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
+              fontsize=8, **place)
     ax.set_title(f"{run.name}: paths in the plane\n{run.schedule_text()}", fontsize=10)
+
+
+def state_panel(ax, run: PlotData, k: int) -> None:
+    """State component k over time, one line per model."""
+    q = run.states[k]
+    for model, r in run.models.items():
+        ax.plot(r.t, np.asarray(r.x)[:, k], **line_kw(model))
+    ax.set(title=q.text, xlabel=TIME, ylabel=q.axis_label)
+
+
+def control_panel(ax, run: PlotData, player: str, k: int) -> None:
+    """Control k of ``player`` over time (held over its ΔT: a step plot), one line per model."""
+    q = run.controls[player][k]
+    for model, r in run.models.items():
+        u = np.asarray(r.u[player])[:, k]
+        ax.step(r.t, np.append(u, u[-1]), where="post", **line_kw(model))
+    ax.set(title=f"{player}: {q.text}", xlabel=TIME, ylabel=q.axis_label)
+
+
+def estimate_panel(ax, run: PlotData, player: str, a: int, complete: bool = False) -> None:
+    """``player``'s estimate of θ component a (mean ± 1σ, σ = √Σ_aa, for Gaussian beliefs)
+    against θ*_t; the complete model's estimate is θ* itself, drawn only with ``complete``."""
+    q = run.intents[a]
+    gaussian = any(r.estimate[player].cov is not None for r in run.models.values())
+    for model, r in run.models.items():
+        if model == "complete" and not complete:
+            continue
+        est = r.estimate[player]
+        mean = np.asarray(est.mean)[:, a]
+        ax.plot(r.t, mean, **line_kw(model))
+        if est.cov is not None:
+            std = np.sqrt(np.maximum(est.cov[:, a, a], 0.0))
+            ax.fill_between(r.t, mean - std, mean + std, color=model_style(model)[0],
+                            alpha=0.2, lw=0, label=f"{model_style(model)[2]} ±1σ")
+    ax.plot(run.t, run.theta[:, a], color="k", lw=1.0, label="θ* (true intent)", zorder=1)
+    kind = "belief mean ± 1σ" if gaussian else "point estimate"
+    ax.set(title=f"{player}'s estimate of the {q.text} ({kind})", xlabel=TIME, ylabel=q.axis_label)
+    _legend(ax)
+
+
+def cost_panels(ax_stage, ax_cumulative, run: PlotData, player: str) -> None:
+    """``player``'s stage cost cⁱ(x_t, u_t; θ*_t) over time with the terminal cost at T as a dot,
+    and its cumulative cost Σ_{s≤t} cⁱ_s (the last value, the total, in the legend)."""
+    for model, r in run.models.items():
+        c, t = np.asarray(r.stage_cost[player]), r.t
+        kw = line_kw(model)
+        ax_stage.plot(t[:-1], c[:-1], **kw)
+        ax_stage.plot(t[-1:], c[-1:], "o", color=kw["color"])
+        if ax_cumulative is not None:
+            ax_cumulative.plot(t, np.cumsum(c), **(kw | {"label": f"{kw['label']}: total {c.sum():.5g}"}))
+    ax_stage.set(title=f"{player}: stage cost (dot: terminal cost at T)", xlabel=TIME,
+                 ylabel="stage cost cⁱ")
+    _legend(ax_stage)
+    if ax_cumulative is not None:
+        ax_cumulative.set(title=f"{player}: cumulative cost", xlabel=TIME, ylabel="cumulative cost Σ cⁱ")
+        _legend(ax_cumulative)
+
+
+# -- the figures -------------------------------------------------------------------------------
+def figure_scene(run: PlotData) -> Figure:
+    """The x–y scene with every model's paths (:func:`scene_panel`)."""
+    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    scene_panel(ax, run)
     return fig
 
 
@@ -156,11 +220,8 @@ def figure_trajectory(run: PlotData) -> Figure:
     n = len(run.states)
     cols = min(4, n)
     fig, axes = _grid(-(-n // cols), cols, 3.8, 2.8)
-    for k, q in enumerate(run.states):
-        ax = axes.flat[k]
-        for model, r in run.models.items():
-            ax.plot(r.t, np.asarray(r.x)[:, k], **line_kw(model))
-        ax.set(title=q.text, xlabel=TIME, ylabel=q.axis_label)
+    for k in range(n):
+        state_panel(axes.flat[k], run, k)
     _hide_unused(axes, n)
     _legend(axes.flat[0])
     fig.suptitle(f"{run.name}: states over time ({run.schedule_text()})", fontsize=10)
@@ -168,16 +229,12 @@ def figure_trajectory(run: PlotData) -> Figure:
 
 
 def figure_controls(run: PlotData) -> Figure:
-    """Every player's controls over time (a control is held over its ΔT: a step plot)."""
+    """Every player's controls over time, one row per player."""
     cols = max(len(c) for c in run.controls.values())
     fig, axes = _grid(len(run.players), cols, 4.6, 2.6)
     for i, player in enumerate(run.players):
-        for k, q in enumerate(run.controls[player]):
-            ax = axes[i, k]
-            for model, r in run.models.items():
-                u = np.asarray(r.u[player])[:, k]
-                ax.step(r.t, np.append(u, u[-1]), where="post", **line_kw(model))
-            ax.set(title=f"{player}: {q.text}", xlabel=TIME, ylabel=q.axis_label)
+        for k in range(len(run.controls[player])):
+            control_panel(axes[i, k], run, player, k)
         for ax in axes[i, len(run.controls[player]):]:
             ax.remove()
     _legend(axes[0, 0])
@@ -186,53 +243,21 @@ def figure_controls(run: PlotData) -> Figure:
 
 
 def figure_estimates(run: PlotData) -> Figure | None:
-    """Each uncertain player's estimate of every θ component (mean ± 1σ for Gaussian beliefs,
-    σ = √Σ_aa) against θ*_t; the complete model's estimate is θ* itself and is not drawn."""
+    """Each uncertain player's estimate of every θ component against θ*_t (:func:`estimate_panel`)."""
     if not run.uncertain:
         return None
-    d = len(run.intents)
-    fig, axes = _grid(len(run.uncertain), d, 6.0, 3.0)
+    fig, axes = _grid(len(run.uncertain), len(run.intents), 6.0, 3.0)
     for j, player in enumerate(run.uncertain):
-        gaussian = any(r.estimate[player].cov is not None for r in run.models.values())
-        for a, q in enumerate(run.intents):
-            ax = axes[j, a]
-            for model, r in run.models.items():
-                if model == "complete":
-                    continue
-                est = r.estimate[player]
-                mean = np.asarray(est.mean)[:, a]
-                ax.plot(r.t, mean, **line_kw(model))
-                if est.cov is not None:
-                    std = np.sqrt(np.maximum(est.cov[:, a, a], 0.0))
-                    ax.fill_between(r.t, mean - std, mean + std, color=model_style(model)[0],
-                                    alpha=0.2, lw=0, label=f"{model_style(model)[2]} ±1σ")
-            ax.plot(run.t, run.theta[:, a], color="k", lw=1.2,
-                    label="θ* (true intent)")
-            kind = "belief mean ± 1σ" if gaussian else "point estimate"
-            ax.set(title=f"{player}'s estimate of the {q.text} ({kind})", xlabel=TIME,
-                   ylabel=q.axis_label)
-            _legend(ax)
+        for a in range(len(run.intents)):
+            estimate_panel(axes[j, a], run, player, a)
     return fig
 
 
 def figure_costs(run: PlotData) -> Figure:
-    """Per player: the stage cost cⁱ(x_t, u_t; θ*_t) over time with the terminal cost at T as a
-    dot, and the cumulative cost Σ_{s≤t} cⁱ_s (its last value is the total)."""
+    """Stage and cumulative cost of every player (:func:`cost_panels`)."""
     fig, axes = _grid(2, len(run.players), 4.8, 2.9)
     for i, player in enumerate(run.players):
-        for model, r in run.models.items():
-            c, t = np.asarray(r.stage_cost[player]), r.t
-            kw = line_kw(model)
-            axes[0, i].plot(t[:-1], c[:-1], **kw)
-            axes[0, i].plot(t[-1:], c[-1:], "o", color=kw["color"])
-            axes[1, i].plot(t, np.cumsum(c), **(kw | {"label": f"{kw['label']}: total "
-                                                      f"{c.sum():.5g}"}))
-        axes[0, i].set(title=f"{player}: stage cost (dot: terminal cost at T)", xlabel=TIME,
-                       ylabel="stage cost cⁱ_t")
-        axes[1, i].set(title=f"{player}: cumulative cost", xlabel=TIME,
-                       ylabel="cumulative cost Σ cⁱ")
-        _legend(axes[0, i])
-        _legend(axes[1, i])
+        cost_panels(axes[0, i], axes[1, i], run, player)
     return fig
 
 
