@@ -141,8 +141,17 @@ def cmd_sweep(args) -> int:
 
 
 def plot_folder(folder: Path, fmt: str = "png") -> list[Path]:
-    """Re-draw every figure saved data allows in ``folder``: a run (results.json), a sweep
-    (points/), or, for a folder of those (a reproduce report), each of its sub-folders."""
+    """Re-draw every figure of ``folder`` from its saved JSON: a run (results.json), a sweep
+    (config.yaml and points/), a reproduce report (claims.json: its figures, then its runs and
+    sweeps), or any folder holding such folders."""
+    written = _plot_tree(folder, fmt)
+    if not written:
+        raise ConfigError(f"{folder}: nothing to plot (no results.json, no sweep points/ with its "
+                          "config.yaml, no claims.json, and no sub-folder with any of them)")
+    return written
+
+
+def _plot_tree(folder: Path, fmt: str) -> list[Path]:
     if (folder / "results.json").is_file():
         from .plots import plot_run
         from .results import load_results
@@ -151,12 +160,11 @@ def plot_folder(folder: Path, fmt: str = "png") -> list[Path]:
         from .sweep_plots import replot_sweep
         return replot_sweep(folder, fmt)
     written = []
+    if (folder / "claims.json").is_file():
+        from .reproduce_plots import replot
+        written += replot(folder, fmt)
     for sub in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
-        if (sub / "results.json").is_file() or (sub / "points").is_dir():
-            written += plot_folder(sub, fmt)
-    if not written:
-        raise ConfigError(f"{folder}: nothing to plot (no results.json, no sweep points/ with its "
-                          "config.yaml, and no sub-folder with either)")
+        written += _plot_tree(sub, fmt)
     return written
 
 

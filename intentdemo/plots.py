@@ -97,7 +97,8 @@ class PlotData:
                                   for a, _ in segs)
 
 
-def _legend(ax, **kw):
+def unique_legend(ax, **kw):
+    """A legend of the labelled artists, each label once."""
     handles, labels = ax.get_legend_handles_labels()
     unique = dict(zip(labels, handles))
     if unique:
@@ -183,10 +184,11 @@ def estimate_panel(ax, run: PlotData, player: str, a: int, complete: bool = Fals
             std = np.sqrt(np.maximum(est.cov[:, a, a], 0.0))
             ax.fill_between(r.t, mean - std, mean + std, color=model_style(model)[0],
                             alpha=0.2, lw=0, label=f"{model_style(model)[2]} ±1σ")
-    ax.plot(run.t, run.theta[:, a], color="k", lw=1.0, label="θ* (true intent)", zorder=1)
+    ax.step(run.t, run.theta[:, a], where="post", color="k", lw=1.0, label="θ* (true intent)",
+            zorder=1)
     kind = "belief mean ± 1σ" if gaussian else "point estimate"
     ax.set(title=f"{player}'s estimate of the {q.text} ({kind})", xlabel=TIME, ylabel=q.axis_label)
-    _legend(ax)
+    unique_legend(ax)
 
 
 def cost_panels(ax_stage, ax_cumulative, run: PlotData, player: str) -> None:
@@ -201,10 +203,10 @@ def cost_panels(ax_stage, ax_cumulative, run: PlotData, player: str) -> None:
             ax_cumulative.plot(t, np.cumsum(c), **(kw | {"label": f"{kw['label']}: total {c.sum():.5g}"}))
     ax_stage.set(title=f"{player}: stage cost (dot: terminal cost at T)", xlabel=TIME,
                  ylabel="stage cost cⁱ")
-    _legend(ax_stage)
+    unique_legend(ax_stage)
     if ax_cumulative is not None:
         ax_cumulative.set(title=f"{player}: cumulative cost", xlabel=TIME, ylabel="cumulative cost Σ cⁱ")
-        _legend(ax_cumulative)
+        unique_legend(ax_cumulative)
 
 
 # -- the figures -------------------------------------------------------------------------------
@@ -223,7 +225,7 @@ def figure_trajectory(run: PlotData) -> Figure:
     for k in range(n):
         state_panel(axes.flat[k], run, k)
     _hide_unused(axes, n)
-    _legend(axes.flat[0])
+    unique_legend(axes.flat[0])
     fig.suptitle(f"{run.name}: states over time ({run.schedule_text()})", fontsize=10)
     return fig
 
@@ -237,7 +239,7 @@ def figure_controls(run: PlotData) -> Figure:
             control_panel(axes[i, k], run, player, k)
         for ax in axes[i, len(run.controls[player]):]:
             ax.remove()
-    _legend(axes[0, 0])
+    unique_legend(axes[0, 0])
     fig.suptitle(f"{run.name}: controls over time", fontsize=10)
     return fig
 

@@ -1,7 +1,9 @@
 """``intentdemo reproduce``: every claim of the paper checked from the shipped configs
 (``intentdemo.configs``, the repository's configs/).
 
-Each check runs its experiments, draws one figure in the spirit of the paper's, and returns
+Each check runs its experiments, draws one figure laid out like the paper's
+(:mod:`.reproduce_plots`, from the results it keeps in ``runs/`` and its sweep folders, so
+``intentdemo plot REPORT_DIR`` re-draws them without solving), and returns
 :class:`Claim` s whose verdict ``holds`` is computed from the numbers they report. A claim carries
 the paper's own words (``paper_statement``, quoted with its section) and says whether its verdict
 follows from the method's construction (``by_construction`` with the reason), in which case a
@@ -20,7 +22,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
 
-import matplotlib.pyplot as plt
 import numpy as np
 
 from .belief_system import BeliefSystem
@@ -28,8 +29,8 @@ from .catalog import config_folder, shipped_configs
 from .config import load_config
 from .errors import SolverError
 from .experiment import ExperimentResult, run_experiment
-from .plots import COLORS
 from .provenance import config_sha256, provenance
+from .reproduce_plots import RUNS, draw
 from .results import json_safe
 
 # Actuation noise σ of the companion checks (per control component and step, every player),
@@ -70,6 +71,15 @@ def _run(name: str, parameters: dict | None = None, noise: dict | None = None,
     if seed is not None:
         cfg.noise.seed = seed
     return run_experiment(cfg, where=name)
+
+
+def _kept(name: str, out: Path) -> ExperimentResult:
+    """Run config ``name`` and keep its results in ``out/runs/<name>``, from which the report's
+    figures are drawn (its per-run figures on demand: ``intentdemo plot``)."""
+    res = _run(name)
+    res.config.plots = False
+    res.save(out / RUNS / Path(name).stem)
+    return res
 
 
 def _steps(res: ExperimentResult, model: str, player: str) -> list:
@@ -116,13 +126,6 @@ def _mean_std(rows: list[dict], key: str, col: str, model: str) -> dict:
 
 def _noise(scenario: str, players) -> dict:
     return {p: NOISE_SIGMA[scenario] for p in players}
-
-
-def _band(ax, x, mean, std, color, label, ls="-"):
-    """mean ± σ as a line and a shaded band."""
-    x, mean, std = (np.asarray(a, float) for a in (x, mean, std))
-    ax.plot(x, mean, ls, color=color, label=label, marker="o", ms=3)
-    ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.2)
 
 
 def demonstration_cost_of(res: ExperimentResult, model: str) -> float:
@@ -173,7 +176,7 @@ def check_h1(out: Path, quick: bool) -> list[Claim]:
         "left arm's path from passive",
         {"ratio": ratios, "active": steps_a, "passive": steps_p, "path_deviation_m": deviation,
          "complete": [com[r][0][col] for r in ratios]},
-        faster and monotone and exaggerates, str((folder / "sweep_estimate_error.png").relative_to(out)),
+        faster and monotone and exaggerates, draw("h1_bimanual", out),
         notes=[f"faster than passive at every ratio: {faster}; step count non-increasing in the "
                f"ratio: {monotone}; deviation increasing in the ratio: {exaggerates}"],
         paper_statement=H1_STATEMENT)]
@@ -195,21 +198,15 @@ def check_h1_noise(out: Path, quick: bool) -> Claim:
     holds = all(a < p for a, p in zip(stats["active"]["mean"], stats["passive"]["mean"]))
     paired = _by(rows, "ratio", "active"), _by(rows, "ratio", "passive")
     wins = [float(np.mean([a[col] < p[col] for a, p in zip(paired[0][r], paired[1][r])])) for r in ratios]
-    fig, ax = plt.subplots(figsize=(5.5, 3.4))
-    for m in ("active", "passive"):
-        _band(ax, ratios, stats[m]["mean"], stats[m]["std"], COLORS[m], m)
-    ax.set(xscale="log", xlabel="ratio ρ2/ρ1", ylabel="steps to 10 % of |θ̂₀ − θ*|",
-           title=f"H1 under actuation noise σ = {cfg.noise.sigma} (mean ± σ, {stats['active']['n']} seeds)")
-    ax.legend(fontsize=8)
+    values = {"ratio": ratios, "active_mean": stats["active"]["mean"], "active_std": stats["active"]["std"],
+              "passive_mean": stats["passive"]["mean"], "passive_std": stats["passive"]["std"],
+              "fraction_of_seeds_active_faster": wins, "never_reached": never}
     return Claim(
         "H1-noise", "Under actuation noise on both arms the uncertain arm's estimate still converges "
         "faster under Algorithm 1 than under passive, on average over the noise seeds, at every ratio.",
         f"steps until |θ̂ − θ*| ≤ 10 % (mean ± std over {stats['active']['n']} noise seeds; an "
         "estimate that never gets there counts as T + 1)",
-        {"ratio": ratios, "active_mean": stats["active"]["mean"], "active_std": stats["active"]["std"],
-         "passive_mean": stats["passive"]["mean"], "passive_std": stats["passive"]["std"],
-         "fraction_of_seeds_active_faster": wins, "never_reached": never},
-        holds, _save(fig, out / "h1_noise.png").name,
+        values, holds, draw("h1_noise", out, {"H1-noise": values}),
         notes=[f"noise: σ = {cfg.noise.sigma} m/s per velocity component and step (configs/"
                f"h1_bimanual_noise.yaml); sweep tables in {folder.name}/"],
         paper_statement="Sec. VI-A, H1 results: “a certain agent can robustly guide the learning of an "
@@ -261,27 +258,15 @@ def check_h1_action_time(out: Path, quick: bool) -> Claim:
 
 # -- H2: lunar lander, θ* switch ------------------------------------------------------------------
 def check_h2(out: Path, quick: bool) -> Claim:
-    res = _run("h2_lunar_lander.yaml")
+    res = _kept("h2_lunar_lander.yaml", out)
     steps = {m: _steps(res, m, "autopilot") for m in ("active", "passive")}
     holds = all(a is not None and (p is None or a < p) for a, p in zip(steps["active"], steps["passive"]))
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.2))
-    for model, run in res.runs.items():
-        if model != "complete":
-            ax1.plot(run.t, run.means[:, 0, 0], color=COLORS[model], label=model)
-        ax2.plot(run.t, run.x[:, 0], color=COLORS[model], label=model)
-    for ax in (ax1, ax2):
-        ax.plot(run.t, run.theta_true[:, 0], "k--", label="θ*")
-        ax.set_xlabel("time [s]")
-    ax1.set_title("autopilot's estimate θ̂ (θ* switches at t = 20)")
-    ax2.set_title("lander's horizontal position")
-    ax1.legend()
-    fig_path = _save(fig, out / "h2_lunar_lander.png")
     frac = res.config.metrics.convergence_fraction
     return Claim("H2", "The pre-computed teaching law π̄¹ conveys an unforeseen change of θ* faster "
                  "than the passive game, without recomputing π̄¹.",
                  f"steps until |θ̂ − θ*| ≤ {frac:g}·(jump), after t = 0 and after the switch at t = 20",
                  {**steps, "complete": _steps(res, "complete", "autopilot")},
-                 holds, fig_path.name,
+                 holds, draw("h2_lunar_lander", out),
                  paper_statement="Sec. VI-A, H2: “The pre-computed intent demonstration feedback policy "
                  "π̄¹_t can efficiently convey the certain player's unforeseen changes in its intent "
                  "without the need of recomputing π̄¹_t.” Results: “the autopilot's belief rapidly "
@@ -329,8 +314,7 @@ def _regret_sweeps(out: Path, quick: bool, noise: bool) -> dict:
 
 def _regret_claim(out: Path, sweeps: dict, noise: bool) -> tuple[dict, bool, str]:
     values, holds = {}, True
-    fig, axes = plt.subplots(1, len(sweeps), figsize=(5.2 * len(sweeps), 3.4))
-    for ax, (env, (rows, _)) in zip(axes, sweeps.items()):
+    for env, (rows, _) in sweeps.items():
         _, p1, players = H3_ENVIRONMENTS[env]
         stats = {m: _mean_std(rows, "parameters.theta", f"regret.{p1}", m) for m in ("active", "passive")}
         ok = all(a < p for a, p in zip(stats["active"]["mean"], stats["passive"]["mean"]))
@@ -338,17 +322,7 @@ def _regret_claim(out: Path, sweeps: dict, noise: bool) -> tuple[dict, bool, str
         values[env] = {"theta": stats["active"]["x"], "samples_per_theta": stats["active"]["n"],
                        **{f"{m}_{k}": stats[m][k] for m in stats for k in ("mean", "std")},
                        "player1_lower_at_every_theta": ok}
-        for k, player in enumerate(players):
-            for m, ls in (("active", "-"), ("passive", "--")):
-                st = _mean_std(rows, "parameters.theta", f"regret.{player}", m)
-                color = COLORS[m] if k == 0 else f"C{k + 1}"
-                _band(ax, st["x"], st["mean"], st["std"], color, f"{player} ({m})", ls)
-        ax.axhline(0, color="0.5", lw=0.8)
-        ax.set(xlabel="θ*", ylabel="regret", title=f"{env}: regret, mean ± σ over {stats['active']['n']} "
-               + ("noise seeds" if noise else "runs") + " per θ*")
-        ax.legend(fontsize=7)
-    name = "h3_regret_noise.png" if noise else "h3_regret.png"
-    return values, holds, _save(fig, out / name).name
+    return values, holds, draw("h3_regret_noise" if noise else "h3_regret", out)
 
 
 def check_h3(out: Path, quick: bool) -> list[Claim]:
@@ -396,31 +370,15 @@ def _belief_error(res: ExperimentResult) -> dict:
 
 
 def check_h4(out: Path, quick: bool) -> list[Claim]:
-    results = {th: _run(f"h4_furniture_theta_{th}.yaml") for th in H4_THETAS}
-    fig, axes = plt.subplots(3, 2, figsize=(10, 7), sharex=True)
+    results = {th: _kept(f"h4_furniture_theta_{th}.yaml", out) for th in H4_THETAS}
     cost, angle, belief, feasible = {}, {}, {}, {}
-    for col, (th, res) in enumerate(results.items()):
+    for th, res in results.items():
         target = float(th)
         cost[th] = {m: float(r.total_cost[0]) for m, r in res.runs.items()}
         angle[th] = {m: float(np.sum((r.x[:, 2] - target) ** 2)) for m, r in res.runs.items()}
         belief[th] = _belief_error(res)
         feasible[th] = demonstration_cost_of(res, "passive")
-        for model, run in res.runs.items():
-            c = COLORS[model]
-            if model != "complete":
-                mu, sd = run.means[:, 0, 0], np.sqrt(run.covs[:, 0, 0, 0])
-                axes[0, col].plot(run.t, mu, color=c, label=model)
-                axes[0, col].fill_between(run.t, mu - sd, mu + sd, color=c, alpha=0.2)
-            axes[1, col].plot(run.t[:-1], run.stage_cost[:-1, 0], color=c, label=model)
-            axes[2, col].plot(run.t, run.x[:, 2], color=c, label=model)
-        for row in (0, 2):
-            axes[row, col].axhline(target, ls="--", color="k")
-        axes[0, col].set_title(f"θ* = {th}: robot's belief μ ± σ")
-        axes[1, col].set_title("human's stage cost")
-        axes[2, col].set_title("table angle ψ")
-        axes[2, col].set_xlabel("time [s]")
-    axes[2, 0].legend(fontsize=8)
-    fig_path = _save(fig, out / "h4_furniture.png").name
+    fig_path = draw("h4_furniture", out)
     x0 = results["0.3"].scenario.parameters["x0"]
     task = all(cost[th]["active"] < cost[th]["passive"] for th in results)
     closer = all(angle[th]["active"] < angle[th]["passive"] for th in results)
@@ -476,20 +434,12 @@ def _h4_geometry(out: Path, quick: bool, x0: list) -> dict:
             ratio[th].append(e["active"] / e["passive"])
     slower = [r > 1 for r in ratio["0.3"]]
     faster = [r < 1 for r in ratio["1.1"]]
-    fig, ax = plt.subplots(figsize=(5.5, 3.4))
-    for th, color in zip(H4_THETAS, ("#1f77b4", "#d62728")):
-        ax.plot(ys, ratio[th], "o-", color=color, label=f"θ* = {th}")
-    ax.axhline(1, color="k", lw=0.8)
-    ax.axvline(x0[1], color="0.5", ls=":", label="the H4 configs' start")
-    ax.set(yscale="log", xlabel="robot start p^R_y0 (p^R_x0 = 2)",
-           ylabel="Σ(μ − θ*)²: active / passive",
-           title="H4 belief: above 1 = active slower")
-    ax.legend(fontsize=8)
     holds_where = [f"{y:g}" for y, s, f in zip(ys, slower, faster) if s and f]
-    return {"figure": _save(fig, out / "h4_geometry.png").name,
-            "values": {"p^R_y0": ys.tolist(), "active/passive θ*=0.3": ratio["0.3"],
-                       "active/passive θ*=1.1": ratio["1.1"], "slower at 0.3": slower,
-                       "faster at 1.1": faster, "mirror_max_difference": worst},
+    values = {"p^R_y0": ys.tolist(), "active/passive θ*=0.3": ratio["0.3"],
+              "active/passive θ*=1.1": ratio["1.1"], "slower at 0.3": slower,
+              "faster at 1.1": faster, "mirror_max_difference": worst}
+    figure = draw("h4_geometry", out, {"H4-belief": {"sensitivity": values, "robot start p^R_0": x0[:2]}})
+    return {"figure": figure, "values": values,
             "notes": [f"the authors' angle rate (cos term of ψ̇ with the opposite sign) is the same "
                       f"rigid rod with ψ measured clockwise, i.e. the mirror image y → −y; costs and "
                       f"the Kalman update (likelihood covariance I) are invariant under it, so their "
@@ -530,7 +480,7 @@ def check_h4_noise(out: Path, quick: bool) -> Claim:
 
 # -- Propositions 1 and 2 -------------------------------------------------------------------------
 def check_prop1(out: Path, quick: bool) -> Claim:
-    res = _run("prop1_lunar_lander.yaml")
+    res = _kept("prop1_lunar_lander.yaml", out)
     sc = res.scenario
     alpha = sc.players[1].estimator.step
     K = res.game.theta_gain(sc, 0)
@@ -541,20 +491,13 @@ def check_prop1(out: Path, quick: bool) -> Claim:
     ratio = err[1:][ok] / err[:-1][ok]
     cum = {m: res.metrics[m]["estimates"]["autopilot"]["cumulative_squared_error"] for m in res.runs}
     holds = bool(bound.max() < 1 and np.all(ratio <= bound[ok] + 1e-7) and cum["active"] <= cum["passive"])
-    fig, ax = plt.subplots(figsize=(6, 3.2))
-    for model, r in res.runs.items():
-        ax.semilogy(r.t, np.linalg.norm(r.means[:, 0] - r.theta_true, axis=1) + 1e-16,
-                    color=COLORS[model], label=f"{model} (Σ err² = {cum[model]:.4g})")
-    ax.semilogy(run.t, err[0] * np.concatenate([[1], np.cumprod(bound)]), "k:", label="bound Π c_t")
-    ax.set(xlabel="time [s]", title="Prop. 1: ‖θ̂_t − θ*‖ with ρ1 = 0")
-    ax.legend(fontsize=8)
+    values = {"c": float(bound.max()), "max_ratio_minus_bound": float(np.max(ratio - bound[ok])),
+              "active": cum["active"], "passive": cum["passive"], "c_t": bound.tolist()}
     return Claim("P1", "With a step size satisfying the condition, the teaching policy π¹(x; θ*) "
                  "contracts ‖θ̂ − θ*‖ by c = max_t σ_max(I − 2αK_θᵀK_θ) < 1 per step; the ρ1 = 0 "
                  "optimum does no worse.",
                  "c; max measured per-step ratio; Σ_t ‖θ̂_t − θ*‖² (active = optimum, passive = proof policy)",
-                 {"c": float(bound.max()), "max_ratio_minus_bound": float(np.max(ratio - bound[ok])),
-                  "active": cum["active"], "passive": cum["passive"]},
-                 holds, _save(fig, out / "prop1.png").name,
+                 values, holds, draw("prop1", out, {"P1": values}),
                  paper_statement="Sec. V-A, Proposition 1: “Pick a step size α ∈ (0, 1) such that the "
                  "largest singular value of (I − αK_θᵀK_θ) is less than 1, ∀t ≤ T. Then, there exists "
                  "a linear intent demonstration policy u¹_t = π̄¹_t(x_t, θ̂_t; θ*) such that "
@@ -567,15 +510,12 @@ def check_prop1(out: Path, quick: bool) -> Claim:
 
 
 def check_prop2(out: Path, quick: bool) -> Claim:
-    res = _run("prop2_lunar_lander.yaml")
+    res = _kept("prop2_lunar_lander.yaml", out)
     J = {m: res.metrics[m]["total_cost"]["human"] for m in res.runs}
     holds = J["active"] < J["complete"]
-    fig, ax = plt.subplots(figsize=(4.5, 3.2))
-    ax.bar(list(J), list(J.values()), color=[COLORS[m] for m in J])
-    ax.set(title="Prop. 2: player 1's task cost (θ̂₀ = θ*, ρ2 = 0)")
     return Claim("P2", "With ρ1 = 1, ρ2 = 0 and θ̂₀ = θ*, player 1's optimal active cost is strictly "
                  "below its complete-information cost.", "player 1's total task cost", J, holds,
-                 _save(fig, out / "prop2.png").name,
+                 draw("prop2", out),
                  paper_statement="Sec. V-A, Proposition 2: “Let ρ1 = 1 and ρ2 = 0. [...] suppose that "
                  "there exists a stage t < T such that the Jacobian of the cost-to-go function c̃¹_{t:T} "
                  "[...] with respect to the control ũ¹_{t:T} is nonzero, then, the optimal cost of player "
@@ -592,13 +532,6 @@ CHECKS: list[Callable[[Path, bool], Claim | list[Claim]]] = [
 
 
 # -- report ---------------------------------------------------------------------------------------
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 def _fmt(values) -> str:
     def one(v):
         if isinstance(v, float):

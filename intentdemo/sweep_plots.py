@@ -136,6 +136,58 @@ def _mark_none(ax, x, text: str, color) -> None:
                 textcoords="offset points", ha="center", fontsize=8, color=color, weight="bold")
 
 
+def metric_panel(ax, ok: list[dict], col: str, key: str | None, symbols: dict,
+                 path_states: list[str], models=None) -> bool:
+    """Column ``col`` of the finished rows ``ok`` against the group key, mean ± std per group and
+    model (``models``: all in the rows), "k/n" where only k of a group's n points have a value;
+    returns whether some group is incomplete."""
+    distinct, xpos, numeric = _group_values([r.get(key, "") if key else "" for r in ok])
+    log = numeric and len(distinct) > 2 and min(distinct) > 0 and max(distinct) / min(distinct) > 10
+    reach, incomplete = col.startswith("steps_to_reach."), False
+    for model in models or dict.fromkeys(r["model"] for r in ok):
+        color, ls, label = model_style(model)
+        xs, means, stds = [], [], []
+        for g in distinct:
+            group = [r for r in ok if r["model"] == model and (r.get(key, "") if key else "") == g]
+            v = np.array([r[col] for r in group if r.get(col) is not None], float)
+            if v.size < len(group):
+                incomplete = True
+                text = f"{v.size}/{len(group)}" + (" reached" if reach else "")
+                if v.size:
+                    ax.annotate(text, (xpos[g], v.mean()), xytext=(5, 5), weight="bold",
+                                textcoords="offset points", fontsize=8, color=color)
+                else:
+                    _mark_none(ax, xpos[g], text, color)
+            if v.size:
+                xs.append(xpos[g]), means.append(v.mean()), stds.append(v.std())
+        if not xs:
+            continue
+        xs, means, stds = map(np.asarray, (xs, means, stds))
+        ax.errorbar(xs, means, yerr=stds, fmt="o", ls=ls, capsize=3, color=color, label=label)
+        ax.fill_between(xs, means - stds, means + stds, color=color, alpha=0.15, lw=0)
+    title, ylabel = metric_label(col, symbols, path_states)
+    ax.set_title(title, fontsize=9)
+    ax.set(xlabel=key_label(key, symbols), ylabel=ylabel)
+    if log:
+        ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    if log or not numeric:
+        ax.set_xticks([xpos[g] for g in distinct], [str(g) for g in distinct],
+                      rotation=0 if numeric else 30)
+    ax.legend(fontsize=7)
+    return incomplete
+
+
+def counts_text(ok: list[dict], key: str | None, incomplete: bool) -> str:
+    """'mean ± std over n points per group' (and what k/n means, where some are missing)."""
+    n = {len([r for r in ok if r["model"] == m and (r.get(key, "") if key else "") == g])
+         for m in dict.fromkeys(r["model"] for r in ok)
+         for g in dict.fromkeys(r.get(key, "") if key else "" for r in ok)}
+    return ("mean ± std over " + "/".join(map(str, sorted(n))) + " points per group"
+            + ("; k/n reached: only k of the n points reached θ*, the mean is over those k; "
+               "open circle at the top: none reached" if incomplete else ""))
+
+
 def figure_metrics(rows: list[dict], sweep: SweepConfig, symbols: dict):
     key = group_key(sweep)
     ok = [r for r in rows if r["status"] == "ok"]
@@ -146,8 +198,6 @@ def figure_metrics(rows: list[dict], sweep: SweepConfig, symbols: dict):
     panels = [c for c in cols if c.startswith(prefix)] + \
         [c for c in cols if c.startswith("steps_to_reach.")] + \
         (["path_deviation"] if "path_deviation" in cols else [])
-    distinct, xpos, numeric = _group_values([r.get(key, "") if key else "" for r in ok])
-    log = numeric and len(distinct) > 2 and min(distinct) > 0 and max(distinct) / min(distinct) > 10
     ncols = min(3, len(panels))
     nrows = -(-len(panels) // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(5.0 * ncols, 3.8 * nrows), squeeze=False)
@@ -155,43 +205,8 @@ def figure_metrics(rows: list[dict], sweep: SweepConfig, symbols: dict):
         ax.remove()
     incomplete = False
     for ax, col in zip(axes.flat, panels):
-        reach = col.startswith("steps_to_reach.")
-        for model in dict.fromkeys(r["model"] for r in ok):
-            color, ls, label = model_style(model)
-            xs, means, stds = [], [], []
-            for g in distinct:
-                group = [r for r in ok if r["model"] == model and (r.get(key, "") if key else "") == g]
-                v = np.array([r[col] for r in group if r.get(col) is not None], float)
-                if v.size < len(group):
-                    incomplete = True
-                    text = f"{v.size}/{len(group)}" + (" reached" if reach else "")
-                    if v.size:
-                        ax.annotate(text, (xpos[g], v.mean()), xytext=(5, 5), weight="bold",
-                                    textcoords="offset points", fontsize=8, color=color)
-                    else:
-                        _mark_none(ax, xpos[g], text, color)
-                if v.size:
-                    xs.append(xpos[g]), means.append(v.mean()), stds.append(v.std())
-            if not xs:
-                continue
-            xs, means, stds = map(np.asarray, (xs, means, stds))
-            ax.errorbar(xs, means, yerr=stds, fmt="o", ls=ls, capsize=3, color=color, label=label)
-            ax.fill_between(xs, means - stds, means + stds, color=color, alpha=0.15, lw=0)
-        title, ylabel = metric_label(col, symbols, sweep.path_states)
-        ax.set_title(title, fontsize=9)
-        ax.set(xlabel=key_label(key, symbols), ylabel=ylabel)
-        if log:
-            ax.set_xscale("log")
-            ax.xaxis.set_minor_formatter(NullFormatter())
-        if log or not numeric:
-            ax.set_xticks([xpos[g] for g in distinct], [str(g) for g in distinct],
-                          rotation=0 if numeric else 30)
-        ax.legend(fontsize=7)
-    n = {len([r for r in ok if r["model"] == m and (r.get(key, "") if key else "") == g])
-         for m in dict.fromkeys(r["model"] for r in ok) for g in distinct}
-    fig.suptitle("mean ± std over " + "/".join(map(str, sorted(n))) + " points per group"
-                 + ("; k/n reached: only k of the n points reached θ*, the mean is over those k; "
-                    "open circle at the top: none reached" if incomplete else ""), fontsize=9)
+        incomplete |= metric_panel(ax, ok, col, key, symbols, sweep.path_states)
+    fig.suptitle(counts_text(ok, key, incomplete), fontsize=9)
     return fig
 
 
@@ -207,10 +222,16 @@ def plot_sweep(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str
     return [save(fig, Path(out) / f"{name}.{fmt}") for name, fig in figures.items()]
 
 
-def replot_sweep(out: Path, fmt: str = "png") -> list[Path]:
-    """Re-draw a sweep's figures from its folder (config.yaml and points/), solving nothing."""
+def saved_sweep(out: Path):
+    """(rows, series, config) of a finished sweep folder (config.yaml and points/), solving nothing."""
     from .config import load_config
     out = Path(out)
     cfg = load_config(out / "config.yaml")
     rows, series = collect(plan(cfg, str(out / "config.yaml")), out / "points", cfg.sweep.path_states)
+    return rows, series, cfg
+
+
+def replot_sweep(out: Path, fmt: str = "png") -> list[Path]:
+    """Re-draw a sweep's figures from its folder."""
+    rows, series, cfg = saved_sweep(out)
     return plot_sweep(rows, series, cfg.sweep, out, fmt)

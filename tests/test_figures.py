@@ -260,3 +260,33 @@ def test_a_scenario_without_scene_hooks_gets_a_default_scene_and_animation(tmp_p
     scene = run_figures(load_results(tmp_path / "out"))["scene"].axes[0]
     assert scene.get_xlabel() == "x [m]" and len(scene.lines) > 0
     plt.close("all")
+
+
+def test_reproduce_figures_are_redrawn_from_the_report_folder_alone(tmp_path, monkeypatch):
+    from intentdemo import reproduce as rep
+    from intentdemo.reproduce_plots import FIGURES
+    out = tmp_path / "report"
+    rep.reproduce(out, quick=True, checks=[rep.check_h2, rep.check_prop1, rep.check_prop2])
+    claims = json.loads((out / "claims.json").read_text())["claims"]
+    assert [c["figure"] for c in claims] == ["h2_lunar_lander.png", "prop1.png", "prop2.png"]
+    for png in out.rglob("*.png"):
+        png.unlink()
+    import intentdemo.experiment
+    monkeypatch.setattr(intentdemo.experiment, "run_experiment",
+                        lambda *a, **k: pytest.fail("plot must not solve"))
+    assert main(["plot", str(out)]) == 0
+    assert {p.name for p in out.glob("*.png")} == {"h2_lunar_lander.png", "prop1.png", "prop2.png"}
+    assert (out / "runs" / "h2_lunar_lander" / "scene.png").is_file()
+    values = {c["id"]: c["values"] for c in claims}
+    h2 = FIGURES["h2_lunar_lander"](out, values)
+    assert {model_style(m)[2] for m in ("active", "passive", "complete")} <= legend_texts(h2)
+    assert all(labelled(ax) for ax in h2.axes)
+    p1 = FIGURES["prop1"](out, values)
+    assert p1.axes[0].get_yscale() == "log" and "[m]" in p1.axes[0].get_ylabel()
+    passive = next(line for line in p1.axes[0].lines if line.get_label() == "passive")
+    bound = next(line for line in p1.axes[0].lines if line.get_label().startswith("bound"))
+    assert passive.get_zorder() >= bound.get_zorder()          # drawn over the bound, visible
+    p2 = FIGURES["prop2"](out, values)
+    diff = next(line for line in p2.axes[0].lines if line.get_label().startswith("active − complete"))
+    assert diff.get_ydata()[-1] == pytest.approx(values["P2"]["active"] - values["P2"]["complete"])
+    plt.close("all")
