@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 from pathlib import Path
 
 from .errors import ConfigError, IntentDemoError, ScenarioError, SolverError
@@ -304,6 +305,8 @@ def parser() -> argparse.ArgumentParser:
     from . import __version__
     ap = argparse.ArgumentParser(prog="intentdemo", description=__doc__.split("\n")[0])
     ap.add_argument("--version", action="version", version=f"intentdemo {__version__}")
+    ap.add_argument("--debug", action="store_true",
+                    help="print the traceback of an error (for bug reports; accepted anywhere)")
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run an experiment config")
     _config_arguments(run, "the experiment")
@@ -368,17 +371,35 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command. Errors are one line on stderr, never a traceback (``--debug``, anywhere
+    on the command line, adds it for bug reports): exit 2 for an invalid config or scenario,
+    1 for a failure, 130 when interrupted (Ctrl-C)."""
     import matplotlib
     matplotlib.use("Agg")               # the command line draws files only (the library selects nothing)
-    args = parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in argv
+    args = parser().parse_args([a for a in argv if a != "--debug"])
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        _report(debug, "interrupted")
+        return 130
     except (ConfigError, ScenarioError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        _report(debug, f"error: {exc}")
         return 2
     except IntentDemoError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        _report(debug, f"error: {exc}")
         return 1
+    except Exception as exc:  # noqa: BLE001 — a bug: one line unless --debug
+        _report(debug, f"internal error: {type(exc).__name__}: {exc} (this is a bug: please "
+                "report it with the output of the same command with --debug)")
+        return 1
+
+
+def _report(debug: bool, message: str) -> None:
+    if debug:
+        traceback.print_exc()
+    print(message, file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,10 @@
 """YAML experiment configs: typed dataclasses, one docstring comment per key, strict validation.
 
 Every key of a config file maps to a field below (nested blocks to nested dataclasses); an
-unknown key, a wrong type or a wrong dimension stops the run before any solve with a message
-naming the file and the dotted key.
+unknown key, a wrong type, a number outside the key's range (:data:`RANGES`) or a wrong
+dimension stops the run before any solve with a message naming the file and the dotted key.
+The file must be UTF-8 text; a key written twice in one mapping is an error naming both lines;
+a number in exponent form (``1e7``, ``2.5E-3``; plain YAML 1.1 reads these as strings) is a number.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
+import re
 import typing
 from contextvars import ContextVar
 from dataclasses import dataclass, field
@@ -27,6 +30,95 @@ from .solvers.ilqr import ILQROptions
 from .solvers.nlp import NLPOptions
 
 DEMONSTRATION_METHODS = ("ilqr", "nlp", "nlp_receding")
+
+#: The allowed values of every numeric key (list items and mapping values included), as an
+#: interval: ``[`` / ``]`` include the end, ``(`` / ``)`` exclude it, so ``inf`` is accepted only
+#: where the interval closes on it (``(0, inf]``). NaN is never accepted.
+RANGES = {
+    "rho1": "[0, inf)", "rho2": "[0, inf)",
+    "theta_schedule[].t": "[0, inf)", "theta_schedule[].theta": "(-inf, inf)",
+    "noise.sigma": "[0, inf)", "noise.seed": "[0, inf)",
+    "solver.game.max_iterations": "[1, inf)", "solver.game.tolerance": "(0, inf)",
+    "solver.game.initial_step": "(0, 1]", "solver.game.step_decrease": "(0, 1)",
+    "solver.game.max_backtracking": "[0, inf)", "solver.game.trust_region": "(0, inf]",
+    "solver.game.state_regularization": "[0, inf)", "solver.game.control_regularization": "[0, inf)",
+    "solver.game.grid_nodes": "[2, inf)", "solver.game.grid_sigmas": "(0, inf)",
+    "solver.game.grid_range": "(-inf, inf)",
+    "solver.demonstration.max_iterations": "[1, inf)", "solver.demonstration.tolerance": "(0, inf)",
+    "solver.demonstration.step_tolerance": "(0, inf)", "solver.demonstration.max_backtracking": "[0, inf)",
+    "solver.demonstration.regularization": "[0, inf)",
+    "solver.demonstration.regularization_max": "(0, inf)",
+    "solver.nlp.tolerance": "(0, inf)", "solver.nlp.constraint_tolerance": "(0, inf)",
+    "solver.nlp.max_iterations": "[1, inf)", "solver.nlp.warm_mu_init": "(0, inf)",
+    "solver.nlp.warm_bound_push": "(0, 0.5]", "solver.nlp.warm_mult_bound_push": "(0, inf)",
+    "solver.nlp.print_level": "[0, 12]",
+    "metrics.convergence_fraction": "(0, 1)",
+    "sweep.samples": "[0, inf)", "sweep.seed": "[0, inf)",
+    "fit.sigma": "(0, inf)", "fit.steps": "[0, inf)", "fit.tolerance": "(0, inf)",
+    "fit.max_iterations": "[1, inf)", "fit.rank_tolerance": "(0, 1)", "fit.replan_at": "[0, inf)",
+    "compare.perturbations": "[0, inf)", "compare.perturbation_scale": "(0, inf)", "compare.seed": "[0, inf)",
+}
+
+
+def in_range(value: float, interval: str) -> bool:
+    """Whether ``value`` lies in ``interval`` (written like ``(0, 1]``, ends may be ±inf)."""
+    m = re.fullmatch(r"([\[(])\s*([^,]+),\s*([^\])]+)([\])])", interval)
+    lo, hi = float(m.group(2)), float(m.group(3))
+    if np.isnan(value):
+        return False
+    return (lo < value or (m.group(1) == "[" and value == lo)) and \
+        (value < hi or (m.group(4) == "]" and value == hi))
+
+
+class _DuplicateKey(yaml.YAMLError):
+    pass
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing duplicate keys and reading ``1e7`` as a number."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
+            if isinstance(key, typing.Hashable) and key in seen:
+                raise _DuplicateKey(f"line {line}: key '{key}' is given twice "
+                                    f"(lines {seen[key]} and {line}); give it once")
+            seen[key] = line
+        return super().construct_mapping(node, deep)
+
+
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float",
+                              re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+                              list("-+0123456789."))
+
+
+def parse_yaml(text: str, where: str) -> Any:
+    """The YAML document ``text`` with the rules above (``where`` names it in errors)."""
+    try:
+        return yaml.load(text, Loader=_Loader)
+    except _DuplicateKey as exc:
+        raise ConfigError(f"{where}, {exc}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{where}: not valid YAML: {exc}") from None
+
+
+def read_yaml(path: Path) -> Any:
+    """The YAML document in ``path`` (UTF-8), with the rules above; ConfigError naming the file."""
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the config file: {exc.strerror}") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise ConfigError(f"{path}, line {line}: not UTF-8 text (byte 0x{raw[exc.start]:02x}); "
+                          "save the file as UTF-8") from None
+    return parse_yaml(text, str(path))
 
 
 @dataclass
@@ -136,15 +228,19 @@ def _type_name(tp) -> str:
     return getattr(tp, "__name__", str(tp).replace("typing.", ""))
 
 
-def _convert(value, tp, file: str, key: str):
+def _convert(value, tp, file: str, key: str, ref: str | None = None):
+    """``value`` as type ``tp`` at dotted ``key``; ``ref`` is its row of the reference (list
+    indices as ``[]``, mapping values as the mapping's key; default ``key``), which selects its
+    :data:`RANGES`."""
     where = f"{file}: key '{key}'"
+    ref = key if ref is None else ref
     origin, args = typing.get_origin(tp), typing.get_args(tp)
     if dataclasses.is_dataclass(tp):
         if isinstance(value, tp):            # a block given as an object in Python: checked too
             value = dataclasses.asdict(value)
         if not isinstance(value, dict):
             raise ConfigError(f"{where}: expected a mapping, got {value!r}")
-        return from_dict(tp, value, file, key + ".")
+        return from_dict(tp, value, file, key + ".", ref + ".")
     if tp is Any:
         return value
     if tp is bool:
@@ -152,15 +248,14 @@ def _convert(value, tp, file: str, key: str):
             raise ConfigError(f"{where}: expected true/false, got {value!r}")
         return value
     if tp is int:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or float(value) != int(value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                not np.isfinite(value) or float(value) != int(value):
             raise ConfigError(f"{where}: expected an integer, got {value!r}")
-        return int(value)
+        return _in_range(int(value), where, ref)
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{where}: expected a number, got {value!r}")
-        if not np.isfinite(value) and not (np.isinf(value) and value > 0):
-            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
-        return float(value)
+        return _in_range(float(value), where, ref)
     if tp is str:
         if not isinstance(value, str):
             raise ConfigError(f"{where}: expected a string, got {value!r}")
@@ -170,24 +265,37 @@ def _convert(value, tp, file: str, key: str):
             value = [value]
         if not isinstance(value, list):
             raise ConfigError(f"{where}: expected a list, got {value!r}")
-        return [_convert(v, args[0], file, f"{key}[{k}]") for k, v in enumerate(value)]
+        item_ref = ref + "[]" if dataclasses.is_dataclass(args[0]) else ref
+        return [_convert(v, args[0], file, f"{key}[{k}]", item_ref) for k, v in enumerate(value)]
     if origin is dict:
         if not isinstance(value, dict):
             raise ConfigError(f"{where}: expected a mapping, got {value!r}")
-        return {_convert(k, args[0], file, key): _convert(v, args[1], file, f"{key}.{k}")
+        return {_convert(k, args[0], file, key, ref): _convert(v, args[1], file, f"{key}.{k}", ref)
                 for k, v in value.items()}
     raise ConfigError(f"{where}: unsupported type {_type_name(tp)}")  # pragma: no cover
 
 
-def from_dict(cls, data: dict, file: str, prefix: str = ""):
-    """Build dataclass ``cls`` from a mapping, rejecting unknown keys and wrong types."""
+def _in_range(value, where: str, ref: str):
+    """``value`` if it lies in the range of key ``ref``; a float key without one must be finite."""
+    interval = RANGES.get(ref, "(-inf, inf)")
+    if not in_range(value, interval):
+        raise ConfigError(f"{where}: must be in {interval}, got {value!r}")
+    return value
+
+
+def from_dict(cls, data: dict, file: str, prefix: str = "", ref: str | None = None):
+    """Build dataclass ``cls`` from a mapping, rejecting unknown keys, wrong types and values
+    outside their :data:`RANGES`."""
+    ref = prefix if ref is None else ref
+    if not isinstance(data, dict):
+        raise ConfigError(f"{file}: expected a mapping of keys, got {data!r}")
     hints = typing.get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls)]
     unknown = [k for k in data if k not in names]
     if unknown:
         raise ConfigError(f"{file}: unknown key '{prefix}{unknown[0]}' "
                           f"(known keys{' of ' + prefix[:-1] if prefix else ''}: {', '.join(names)})")
-    values = {k: _convert(v, hints[k], file, prefix + str(k)) for k, v in data.items()}
+    values = {k: _convert(v, hints[k], file, prefix + str(k), ref + str(k)) for k, v in data.items()}
     token = _SOURCE.set(file)
     try:
         return cls(**values)
@@ -203,14 +311,8 @@ def load_config(source: str | Path, overrides: dict[str, Any] | None = None, *,
     like a key in the file, and an error names it (``origin`` says where it came from, e.g.
     ``--set``). A scenario given as a relative path is resolved beside the file."""
     path = resolve_config(source)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    try:
-        data = yaml.safe_load(text) or {}
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    data = read_yaml(path)
+    data = {} if data is None else data
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping of keys")
     return _with_overrides(data, path, str(path), overrides, origin)
@@ -270,14 +372,11 @@ def parse_assignment(text: str, where: str = "--set") -> tuple[str, Any]:
     key, sep, raw = text.partition("=")
     if not sep or not key.strip() or any(not part for part in key.strip().split(".")):
         raise ConfigError(f"{where} {text!r}: expected KEY=VALUE with a dotted key, e.g. rho2=8")
-    try:
-        return key.strip(), yaml.safe_load(raw)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{where} {text!r}: the value is not valid YAML: {exc}") from None
+    return key.strip(), parse_yaml(raw, f"{where} {text!r}: the value")
 
 
 def validate(cfg: ExperimentConfig, where: str) -> None:
-    """Checks that need no scenario (those that do are in :func:`theta_schedule`)."""
+    """Checks across keys that need no scenario (those that do are in :func:`theta_schedule`)."""
     from .learners import LEARNER_MODELS
     from .simulate import MODELS
     for m in cfg.models:
@@ -286,13 +385,14 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
                               f"(use {', '.join(MODELS + LEARNER_MODELS)})")
     if not cfg.models:
         raise ConfigError(f"{where}: key 'models' is empty")
-    if cfg.rho1 < 0 or cfg.rho2 < 0:
-        raise ConfigError(f"{where}: keys 'rho1'/'rho2' must be ≥ 0 (got {cfg.rho1}, {cfg.rho2})")
-    for name, s in cfg.noise.sigma.items():
-        if s < 0:
-            raise ConfigError(f"{where}: key 'noise.sigma.{name}' must be ≥ 0, got {s}")
-    if not 0 < cfg.metrics.convergence_fraction < 1:
-        raise ConfigError(f"{where}: key 'metrics.convergence_fraction' must be in (0, 1)")
+    if len(set(cfg.models)) != len(cfg.models):
+        raise ConfigError(f"{where}: key 'models': a model is listed twice ({', '.join(cfg.models)})")
+    for k in range(1, len(cfg.theta_schedule)):
+        t_prev, t = cfg.theta_schedule[k - 1].t, cfg.theta_schedule[k].t
+        if t <= t_prev:
+            raise ConfigError(f"{where}: key 'theta_schedule[{k}].t': t = {t} does not follow the "
+                              f"previous entry's t = {t_prev} (list the entries in increasing t, "
+                              "each t once)")
     from .solvers.nlp import CLOSED_LOOP, STARTS
     for key, values, known in (("starts", cfg.compare.starts, STARTS),
                                ("closed_loop", cfg.compare.closed_loop, CLOSED_LOOP)):
@@ -310,6 +410,8 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
     if cfg.solver.fast_math and not (cfg.solver.jit or jit_default()):
         raise ConfigError(f"{where}: key 'solver.fast_math' needs compiled Functions "
                           "('solver.jit: true' or INTENTDEMO_JIT=1)")
+    from .solvers.nlp import check_options
+    check_options(cfg.solver.nlp, where)
     if cfg.solver.demonstration_method not in DEMONSTRATION_METHODS:
         raise ConfigError(f"{where}: key 'solver.demonstration_method': unknown method "
                           f"'{cfg.solver.demonstration_method}' (use {', '.join(DEMONSTRATION_METHODS)})")
@@ -319,8 +421,7 @@ def theta_schedule(cfg: ExperimentConfig, scenario, where: str) -> np.ndarray:
     """θ*_t for t = 0..T (T+1, d) from the config's schedule or the scenario's constant θ*."""
     T, d = scenario.horizon, scenario.d
     out = np.tile(scenario.theta_true, (T + 1, 1))
-    entries = sorted(cfg.theta_schedule, key=lambda e: e.t)
-    for k, e in enumerate(entries):
+    for k, e in enumerate(cfg.theta_schedule):          # in increasing t (see validate)
         key = f"{where}: key 'theta_schedule[{k}]'"
         if len(e.theta) != d:
             raise ConfigError(f"{key}: theta has {len(e.theta)} entries, the scenario's θ has {d}")
@@ -368,7 +469,8 @@ def reference_rows(cls=ExperimentConfig, prefix: str = "") -> list[tuple[str, st
                 rows.append((key, f"list of {item.__name__}", json_default(default), docs.get(f.name, "")))
                 rows += reference_rows(item, key + "[].")
                 continue
-            rows.append((key, _type_name(tp), json_default(default), docs.get(f.name, "")))
+            allowed = f" in {RANGES[key]}" if key in RANGES else ""
+            rows.append((key, _type_name(tp) + allowed, json_default(default), docs.get(f.name, "")))
     return rows
 
 

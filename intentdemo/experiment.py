@@ -54,7 +54,8 @@ class ExperimentResult:
 
 
 def build_scenario(cfg: ExperimentConfig, where: str) -> Scenario:
-    return load_scenario(cfg.scenario, cfg.parameters, where=f"{where}: key 'scenario'")
+    """The config's scenario; errors name the config file and key (``scenario``, ``parameters.<key>``)."""
+    return load_scenario(cfg.scenario, cfg.parameters, where=where)
 
 
 @dataclass

@@ -28,16 +28,17 @@ from __future__ import annotations
 
 import importlib.util
 import sys
+import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import casadi as ca
 import numpy as np
 
 from .catalog import shipped_scenarios
 from .discretize import discretize
-from .errors import ScenarioError
+from .errors import IntentDemoError, ScenarioError
 from .estimators import Estimator, finite_vector
 
 
@@ -356,8 +357,8 @@ class ScenarioBuilder:
 
 
 # -- loading scenario files -------------------------------------------------------------------------
-def scenario_module(name_or_path: str, *, where: str = "scenario"):
-    """Import a scenario module by shipped name or by path to a .py file."""
+def scenario_file(name_or_path: str, *, where: str = "scenario") -> Path:
+    """The file of a scenario given by shipped name or by path to a .py file."""
     path = Path(name_or_path)
     if path.suffix != ".py":
         shipped = shipped_scenarios()
@@ -367,54 +368,139 @@ def scenario_module(name_or_path: str, *, where: str = "scenario"):
         path = shipped[name_or_path]
     if not path.is_file():
         raise ScenarioError(f"{where}: scenario file {path} not found")
+    return path
+
+
+def user_error(exc: BaseException, path: Path, where: str) -> ScenarioError:
+    """``exc`` raised by the code of scenario file ``path`` as one message, "scenario file X,
+    line N: <the error>", N being the file's innermost line on the way to the error."""
+    if isinstance(exc, SyntaxError) and exc.filename and Path(exc.filename).resolve() == path.resolve():
+        line, text = exc.lineno, f"SyntaxError: {exc.msg}"
+    else:
+        lines = [f.lineno for f in traceback.extract_tb(exc.__traceback__)
+                 if Path(f.filename).resolve() == path.resolve()]
+        line = lines[-1] if lines else None
+        text = str(exc) if isinstance(exc, IntentDemoError) else f"{type(exc).__name__}: {exc}"
+    return ScenarioError(f"{where}: scenario file {path}{f', line {line}' if line else ''}: {text}")
+
+
+def scenario_module(name_or_path: str, *, where: str = "scenario"):
+    """Import a scenario module by shipped name or by path to a .py file; any
+    failure of the file (syntax, an exception at import, a missing module, no ``PARAMETERS``
+    mapping or ``build`` function) is one ScenarioError naming the file and line."""
+    path = scenario_file(name_or_path, where=where)
     mod_name = f"intentdemo_scenario_{path.stem}_{abs(hash(str(path.resolve())))}"
     if mod_name in sys.modules:
         return sys.modules[mod_name]
     spec = importlib.util.spec_from_file_location(mod_name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[mod_name] = module
-    spec.loader.exec_module(module)
-    for attr in ("PARAMETERS", "build"):
-        if not hasattr(module, attr):
-            raise ScenarioError(f"{where}: scenario file {path} defines no '{attr}'")
+    try:
+        spec.loader.exec_module(module)
+        checks = (("PARAMETERS", dict, "a mapping of parameter names to default values"),
+                  ("build", Callable, "a function build(p) returning a Scenario"))
+        for attr, kind, what in checks:
+            if not isinstance(getattr(module, attr, None), kind):
+                raise ScenarioError(f"'{attr}' must be {what}, got "
+                                    f"{type(getattr(module, attr, None)).__name__}")
+        if not all(isinstance(k, str) for k in module.PARAMETERS):
+            raise ScenarioError("the keys of 'PARAMETERS' must be strings")
+    except (Exception, SystemExit) as exc:
+        del sys.modules[mod_name]
+        raise user_error(exc, path, where) from None
     return module
 
 
+def _like(default, value, key: str, where: str):
+    """``value`` of scenario parameter ``key`` if it has the structure of its default: a number
+    for a number (a whole number for an int; finite), true/false for a bool, a string for a
+    string, a list of as many entries for a list (entry by entry), a mapping of known keys."""
+    at = f"{where}: key 'parameters.{key}'"
+    like = f"like its default {default!r}, got {value!r}"
+    if default is None:
+        return value
+    if isinstance(default, (bool, np.bool_, str)):
+        if type(value) is not type(default) and not (isinstance(default, np.bool_) and isinstance(value, bool)):
+            raise ScenarioError(f"{at}: expected {'a string' if isinstance(default, str) else 'true/false'} {like}")
+        return value
+    if isinstance(default, (int, float, np.number)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+            raise ScenarioError(f"{at}: expected a number {like}")
+        if not np.isfinite(value):
+            raise ScenarioError(f"{at}: expected a finite number, got {value!r}")
+        if isinstance(default, (int, np.integer)):
+            if not float(value).is_integer():
+                raise ScenarioError(f"{at}: expected an integer {like}")
+            return int(value)
+        return value
+    if isinstance(default, (list, tuple, np.ndarray)):
+        if isinstance(value, tuple):
+            value = list(value)
+        if not isinstance(value, list) or (len(default) and len(value) != len(default)):
+            raise ScenarioError(f"{at}: expected a list of {len(default)} entries {like}")
+        if not len(default):
+            return value
+        return [_like(d, v, f"{key}[{k}]", where) for k, (d, v) in enumerate(zip(default, value))]
+    if isinstance(default, dict):
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{at}: expected a mapping {like}")
+        unknown = [k for k in value if k not in default]
+        if unknown:
+            raise ScenarioError(f"{at}: unknown entry '{unknown[0]}' (known: {', '.join(map(str, default))})")
+        return default | {k: _like(default[k], v, f"{key}.{k}", where) for k, v in value.items()}
+    if type(value) is not type(default):
+        raise ScenarioError(f"{at}: expected a {type(default).__name__} {like}")
+    return value
+
+
 def resolve_parameters(defaults: dict, overrides: dict | None, *, where: str) -> dict:
-    """Merge overrides into a scenario's PARAMETERS, checking keys, types and shapes."""
-    params = {k: v for k, v in defaults.items()}
+    """Merge overrides into a scenario's PARAMETERS, each checked against its default's type and
+    shape (:func:`_like`); errors name ``parameters.<key>``."""
+    params = dict(defaults)
     for key, value in (overrides or {}).items():
         if key not in defaults:
-            raise ScenarioError(f"{where}: unknown scenario parameter '{key}' "
-                                f"(known: {', '.join(sorted(defaults))})")
-        default = defaults[key]
-        if isinstance(default, bool) or isinstance(default, str):
-            if type(value) is not type(default):
-                raise ScenarioError(f"{where}: parameter '{key}' must be a {type(default).__name__}, "
-                                    f"got {value!r}")
-        else:
-            try:
-                arr = np.asarray(value, dtype=float)
-            except (TypeError, ValueError):
-                raise ScenarioError(f"{where}: parameter '{key}' must be numeric, got {value!r}") from None
-            if isinstance(value, bool) or arr.shape != np.shape(default):
-                raise ScenarioError(f"{where}: parameter '{key}' must have shape {np.shape(default)} "
-                                    f"like its default {default!r}, got {value!r}")
-            if not np.all(np.isfinite(arr)):
-                raise ScenarioError(f"{where}: parameter '{key}' is not finite: {value!r}")
-            if isinstance(default, int) and not float(value).is_integer():
-                raise ScenarioError(f"{where}: parameter '{key}' must be an integer, got {value!r}")
-            value = int(value) if isinstance(default, int) else value
-        params[key] = value
+            raise ScenarioError(f"{where}: key 'parameters.{key}': unknown scenario parameter "
+                                f"'{key}' (known: {', '.join(sorted(defaults))})")
+        params[key] = _like(defaults[key], value, key, where)
     return params
+
+
+def _build(module, params: dict, path: Path) -> Scenario:
+    """``module.build(params)``, checked to return a Scenario."""
+    scenario = module.build(params)
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(f"build() returned {type(scenario).__name__}, not a Scenario "
+                            "(end it with: return sc.build(x0=..., theta=...))")
+    return scenario
+
+
+def _culprits(module, params: dict, path: Path) -> list[str]:
+    """The overridden parameters that make ``build`` fail: each one that fails on its own over
+    the defaults, else all of them (their combination fails)."""
+    defaults, changed = module.PARAMETERS, [k for k in params if params[k] != module.PARAMETERS[k]]
+    alone = []
+    for key in changed:
+        try:
+            _build(module, defaults | {key: params[key]}, path)
+        except (Exception, SystemExit):  # noqa: BLE001 — any failure attributes the error to this key
+            alone.append(key)
+    return alone or changed
 
 
 def load_scenario(name_or_path: str, overrides: dict | None = None, *,
                   where: str = "scenario") -> Scenario:
-    """Build a scenario from its file with parameter overrides (validated)."""
-    module = scenario_module(name_or_path, where=where)
+    """Build a scenario from its file with parameter overrides (validated). An error of the
+    file's ``build`` names the file and line and, when overridden parameters cause it (it does
+    not happen with the defaults), those ``parameters.<key>``."""
+    path = scenario_file(name_or_path, where=f"{where}: key 'scenario'")
+    module = scenario_module(name_or_path, where=f"{where}: key 'scenario'")
     params = resolve_parameters(module.PARAMETERS, overrides, where=where)
-    scenario = module.build(params)
+    try:
+        scenario = _build(module, params, path)
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 — the user's code: reported with file and line
+        keys = _culprits(module, params, path)
+        at = f"{where}: key " + ", ".join(f"'parameters.{k}'" for k in keys) if keys else where
+        raise user_error(exc, path, at) from None
     scenario.parameters = params
     scenario.source = str(name_or_path)
     if not scenario.description:

@@ -45,10 +45,10 @@ from typing import Any
 
 import numpy as np
 
-from .config import ExperimentConfig, SweepConfig, from_dict, noise_sigma, set_dotted, validate
+from .config import ExperimentConfig, SweepConfig, from_dict, noise_sigma, set_dotted, theta_schedule, validate
 from .errors import ConfigError, IntentDemoError
 from .results import write_config, write_json
-from .scenario import resolve_parameters, scenario_module
+from .scenario import scenario_module
 
 RATIO = "ratio"  # pseudo-key: ρ2 = ratio·ρ1
 TIMING_COLUMNS = ("action_time_median_ms", "action_time_p99_ms", "solve_time_s", "point_time_s")
@@ -105,8 +105,6 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
     sw: SweepConfig = cfg.sweep
     if not sw.active:
         raise ConfigError(f"{where}: the config has no 'sweep' block (use 'intentdemo run')")
-    if sw.samples < 0:
-        raise ConfigError(f"{where}: key 'sweep.samples' must be ≥ 0, got {sw.samples}")
     if bool(sw.samples) != bool(sw.uniform):
         raise ConfigError(f"{where}: keys 'sweep.samples' and 'sweep.uniform' go together "
                           f"(samples = {sw.samples}, {len(sw.uniform)} uniform keys)")
@@ -142,6 +140,7 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
     if cfg.scenario.endswith(".py"):
         base["scenario"] = str(Path(cfg.scenario).resolve())   # workers may run elsewhere
     defaults = scenario_module(cfg.scenario, where=f"{where}: key 'scenario'").PARAMETERS
+    scenarios: dict[str, Any] = {}
     draws = [_draw(np.random.default_rng([sw.seed, k]), bounds) for k in range(sw.samples)] or [{}]
     points = []
     for combo in itertools.product(*sw.grid.values()):
@@ -162,12 +161,22 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
                 if isinstance(ratio, bool) or not isinstance(ratio, (int, float)):
                     raise ConfigError(f"{at}: 'ratio' must be a number, got {ratio!r}")
                 data["rho2"] = float(ratio) * float(data["rho1"])
-            point_cfg = from_dict(ExperimentConfig, data, at)
-            validate(point_cfg, at)
-            resolve_parameters(defaults, point_cfg.parameters, where=at)
-            noise_sigma(point_cfg, scenario, at)
+            check_point(from_dict(ExperimentConfig, data, at), at, scenarios)
             points.append(_point(index, values, data, at))
     return points
+
+
+def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> None:
+    """Every check a run of ``cfg`` makes before its first solve: the config, the scenario's own
+    checks with the point's parameters (``scenarios`` caches one build per parameter set), the
+    θ* schedule and the noise players."""
+    validate(cfg, where)
+    key = json.dumps(cfg.parameters, sort_keys=True, default=str)
+    if key not in scenarios:
+        from .experiment import build_scenario
+        scenarios[key] = build_scenario(cfg, where)
+    theta_schedule(cfg, scenarios[key], where)
+    noise_sigma(cfg, scenarios[key], where)
 
 
 def _draw(rng: np.random.Generator, bounds: dict) -> dict:

@@ -38,7 +38,7 @@ def test_config_errors_name_file_and_key(tmp_path, text, match):
 @pytest.mark.parametrize("text,match", [
     ("scenario: moon_base\n", r"unknown scenario 'moon_base' \(shipped: .*lunar_lander"),
     ("scenario: lunar_lander\nparameters: {gravty: 1}\n", r"unknown scenario parameter 'gravty'"),
-    ("scenario: lunar_lander\nparameters: {x0: [0, 1]}\n", r"parameter 'x0' must have shape \(4,\)"),
+    ("scenario: lunar_lander\nparameters: {x0: [0, 1]}\n", r"key 'parameters.x0': expected a list of 4 entries"),
     ("scenario: lunar_lander\ntheta_schedule: [{t: 0, theta: [1, 2]}]\n",
      r"theta_schedule\[0\]'.*2 entries, the scenario's θ has 1"),
     ("scenario: lunar_lander\ntheta_schedule: [{t: 99, theta: [1]}]\n", r"outside the horizon"),

@@ -22,17 +22,17 @@ from conftest import REPO
 
 FLAKY = '''
 from pathlib import Path
+import casadi as ca
 from intentdemo import GradientMLE, ScenarioBuilder
 PARAMETERS = {"fail": 0, "goal": [1.0], "marker": ""}
 def build(p):
-    if p["fail"] and Path(p["marker"]).exists():
-        raise RuntimeError("designed failure of this point")
+    designed_failure = p["fail"] and Path(p["marker"]).exists()   # NaN dynamics: fails at solve time
     sc = ScenarioBuilder("flaky", dt=0.1, horizon=6)
     x, = sc.state("x")
     th, = sc.intent("goal")
     a, = sc.player("a", "u")
     b, = sc.player("b", "u", estimator=GradientMLE(0.1, [0.0]))
-    sc.continuous_dynamics([a + b], method="euler")
+    sc.continuous_dynamics([a + b + (ca.sqrt(-1 - x ** 2) if designed_failure else 0)], method="euler")
     sc.cost("a", stage=(x - th) ** 2 + a ** 2, terminal=(x - th) ** 2)
     sc.cost("b", stage=(x - th) ** 2 + b ** 2)
     return sc.build(x0=[0.0], theta=p["goal"])
@@ -72,7 +72,7 @@ def test_plan_grid_ratio_wrapping_and_seeded_draws():
     (dict(grid={"ratio": [1], "rho2": [1]}), "set twice"),
     (dict(grid={"rho2": []}), "'sweep.grid.rho2' has no values"),
     (dict(grid={"noise.seed": [0.5]}), "noise.seed"),
-    (dict(grid={"parameters.horizon": [2.5]}), "parameter 'horizon' must be an integer"),
+    (dict(grid={"parameters.horizon": [2.5]}), "key 'parameters.horizon': expected an integer"),
     (dict(grid={"parameters.nope": [1]}), "unknown scenario parameter 'nope'"),
     (dict(grid={"ratio": [1]}, path_states=["p9x"]), "unknown states ['p9x']"),
     (dict(grid={"noise.sigma.middle": [0.1]}), "'noise.sigma.middle': no such player"),
@@ -127,9 +127,9 @@ def test_failed_point_is_recorded_others_finish_and_it_is_retried(tmp_path):
     out = tmp_path / "out"
     report = run_sweep(cfg, out, workers=2, progress_stream=io.StringIO())
     assert len(report.failed) == 1 and report.failed[0][0] == 1
-    assert "RuntimeError: designed failure of this point" in report.failed[0][1]
+    assert "SolverError: flaky_game: the initial rollout is not finite" in report.failed[0][1]
     errors = list((out / "points").glob("*.error.json"))
-    assert len(errors) == 1 and "designed failure" in json.loads(errors[0].read_text())["traceback"]
+    assert len(errors) == 1 and "SolverError" in json.loads(errors[0].read_text())["traceback"]
     rows = read_table(report.table)
     assert [r["status"] for r in rows if r["point"] == "1"] == ["failed"]
     assert sum(r["status"] == "ok" for r in rows) == 2 * 3

@@ -30,14 +30,19 @@ shapes, non-finite parameters) and non-finite scenario expressions at the initia
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import os
+import re
+import sys
+import tempfile
 from dataclasses import dataclass
 from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
-from ..errors import SolverError
+from ..errors import ConfigError, SolverError
 from ..policy import AffinePolicy
 from .problem import ILQProblem
 from .result import SolverResult
@@ -72,6 +77,66 @@ class NLPOptions:
     warm_bound_push: float = 1e-9      #: warm_start_(slack_)bound_push/frac of the primal+dual start
     warm_mult_bound_push: float = 1e-9  #: warm_start_mult_bound_push of the primal+dual warm start
     print_level: int = 0               #: Ipopt ``print_level`` (0 silent, 5 one line per iteration)
+
+
+def ipopt_options(o: NLPOptions, warm: bool) -> dict:
+    """The Ipopt options of the default-initialised or the primal+dual warm-started instance."""
+    ipopt = {"tol": o.tolerance, "constr_viol_tol": o.constraint_tolerance,
+             "max_iter": o.max_iterations, "print_level": o.print_level, "sb": "yes",
+             "linear_solver": "mumps"}
+    if warm:
+        ipopt.update({"warm_start_init_point": "yes", "mu_init": o.warm_mu_init,
+                      "warm_start_bound_push": o.warm_bound_push,
+                      "warm_start_bound_frac": o.warm_bound_push,
+                      "warm_start_slack_bound_push": o.warm_bound_push,
+                      "warm_start_slack_bound_frac": o.warm_bound_push,
+                      "warm_start_mult_bound_push": o.warm_mult_bound_push})
+    return ipopt
+
+
+_ACCEPTED: set[str] = set()   # Ipopt option sets already accepted in this process
+
+
+def check_options(o: NLPOptions, where: str) -> None:
+    """Let Ipopt check the options of both instances before any solve (an Ipopt built for
+    min x², never solved); a refused value is a ConfigError naming ``solver.nlp.<key>``."""
+    x = ca.SX.sym("x")
+    for warm in (False, True):
+        options = ipopt_options(o, warm)
+        if repr(options) in _ACCEPTED:
+            continue
+        with tempfile.TemporaryFile("w+") as log:
+            try:
+                with _stdout_to(log):
+                    ca.nlpsol("check_options", "ipopt", {"x": x, "f": x ** 2},
+                              {"print_time": False, "ipopt": options})
+                _ACCEPTED.add(repr(options))
+                continue
+            except RuntimeError as exc:
+                log.seek(0)
+                report = log.read() + str(exc)
+        name = re.search(r"Option: (\w+)|No such IPOPT option: (\w+)", report)
+        name = name and (name.group(1) or name.group(2))
+        allowed = re.search(r"^\s*(\S+ <=? \(.*\) <=? \S+)\s*$", report, re.M)
+        marker = object()
+        keys = [f.name for f in dataclasses.fields(o)
+                if ipopt_options(dataclasses.replace(o, **{f.name: marker}), warm).get(name) is marker]
+        key = f"solver.nlp.{keys[0]}" if keys else "solver.nlp"
+        raise ConfigError(f"{where}: key '{key}': Ipopt refuses {name} = {options.get(name)!r}"
+                          + (f" (allowed: {allowed.group(1)})" if allowed else ""))
+
+
+@contextlib.contextmanager
+def _stdout_to(file):
+    """Redirect file descriptor 1 (where Ipopt prints) to ``file`` for the block."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(file.fileno(), 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 @dataclass
@@ -225,19 +290,9 @@ class DemonstrationNLP:
         o = options or self.options
         key = (warm, dataclasses.astuple(o))
         if key not in self._solvers:
-            ipopt = {"tol": o.tolerance, "constr_viol_tol": o.constraint_tolerance,
-                     "max_iter": o.max_iterations, "print_level": o.print_level, "sb": "yes",
-                     "linear_solver": "mumps"}
-            if warm:
-                ipopt.update({"warm_start_init_point": "yes", "mu_init": o.warm_mu_init,
-                              "warm_start_bound_push": o.warm_bound_push,
-                              "warm_start_bound_frac": o.warm_bound_push,
-                              "warm_start_slack_bound_push": o.warm_bound_push,
-                              "warm_start_slack_bound_frac": o.warm_bound_push,
-                              "warm_start_mult_bound_push": o.warm_mult_bound_push})
             self._solvers[key] = ca.nlpsol(f"{self.problem.name}_nlp", "ipopt", self._symbols,
-                                            {"expand": True, "print_time": False,
-                                             "record_time": True, "ipopt": ipopt})
+                                           {"expand": True, "print_time": False, "record_time": True,
+                                            "ipopt": ipopt_options(o, warm)})
         return self._solvers[key]
 
     # -- starts ----------------------------------------------------------------------------------
