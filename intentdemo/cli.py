@@ -22,12 +22,15 @@ Exit codes: 0 success, 2 invalid config or scenario (nothing solved), 1 a solver
 failed its own verification (results.json is written with ``"valid": false``; the errors are
 printed before the summary), 3 with ``--strict`` when the verification gave warnings (printed
 after the summary). See :mod:`intentdemo.verify`.
+130 interrupted; any other failure 1. The output folder is replaced atomically (docs/errors.md).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import traceback
 from pathlib import Path
 
@@ -74,22 +77,41 @@ def _print_verdict(diagnostics, strict: bool, summary: str) -> int:
     return code
 
 
-def _output_folder(args, result: str) -> Path:
-    """The output folder (default runs/<config name>) without stale ``result``/error.txt files."""
+def _output(args, cfg, solve, save, plot):
+    """``solve()``, then ``save(result, folder)`` and ``plot(saved, folder)`` into a temporary
+    folder that replaces ``--out`` (default runs/<config name>) only when complete
+    (:func:`intentdemo.output.atomic_folder`); an error or Ctrl-C leaves ``--out`` as it was.
+    A SolverError is recorded: the folder then holds config.yaml and error.txt, no results
+    (exit 1). Plots that fail after the results are written are recorded the same way, the
+    results kept (exit 1)."""
+    from .output import atomic_folder, write_text
+    from .results import write_config
     out = Path(args.out or Path("runs") / Path(args.config).stem)
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in (result, "error.txt"):
-        (out / stale).unlink(missing_ok=True)
-    return out
-
-
-def _solve(out: Path, solve, *args, **kwargs):
-    """Run ``solve``; a SolverError is recorded in ``out/error.txt`` (and re-raised: exit 1)."""
-    try:
-        return solve(*args, **kwargs)
-    except SolverError as exc:
-        (out / "error.txt").write_text(f"{exc}\n")
-        raise
+    failure = result = None
+    with atomic_folder(out) as folder:
+        write_config(cfg, folder)
+        try:
+            result = solve()
+            saved = save(result, folder)
+        except SolverError as exc:
+            failure = exc
+        else:
+            try:
+                plot(saved, folder)
+            except OSError:
+                raise
+            except Exception as exc:  # noqa: BLE001 — matplotlib's or a draw hook's: results stay valid
+                first = exc                                  # the first error (matplotlib may mask it)
+                while first.__context__ is not None:
+                    first = first.__context__
+                failure = IntentDemoError(f"the plots failed ({type(first).__name__}: {first}); the "
+                                          f"results in {out} are complete")
+                failure.__cause__ = exc                      # for --debug
+        if failure is not None:
+            write_text(folder / "error.txt", f"{failure}\n")
+    if failure is not None:
+        raise failure
+    return out, result
 
 
 def _load(args):
@@ -101,16 +123,15 @@ def _load(args):
 
 def cmd_run(args) -> int:
     from .experiment import run_experiment
-    from .results import write_config
+    from .results import save_data, save_figures
 
     cfg = _load(args)
     if cfg.sweep.active:
         raise ConfigError(f"{args.config}: the config has a 'sweep' block: run it with "
                           f"'intentdemo sweep {args.config}'")
-    out = _output_folder(args, "results.json")
-    write_config(cfg, out)
-    res = _solve(out, run_experiment, cfg, where=str(args.config))
-    res.save(out, animate=args.animate)
+    out, res = _output(args, cfg, lambda: run_experiment(cfg, where=str(args.config)), save_data,
+                       lambda saved, folder: save_figures(saved, folder, plots=cfg.plots,
+                                                          animate=args.animate))
     code = _print_verdict(res.diagnostics, args.strict, _summary(res))
     print(f"wrote {out / 'results.json'}" + (" and plots" if cfg.plots else ""))
     return code
@@ -125,13 +146,16 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import run_sweep
+    from .sweep import DEFAULT_SCHEDULER_TIMEOUT, run_sweep
 
+    if args.scheduler_timeout is not None and not args.scheduler:
+        raise ConfigError("--scheduler-timeout applies to a Dask cluster (--scheduler) only")
+    timeout = DEFAULT_SCHEDULER_TIMEOUT if args.scheduler_timeout is None else args.scheduler_timeout
     cfg = _load(args)
     out = Path(args.out or Path("runs") / Path(args.config).stem)
     try:
         report = run_sweep(cfg, out, where=str(args.config), workers=args.workers,
-                           scheduler=args.scheduler)
+                           scheduler=args.scheduler, scheduler_timeout=timeout)
     except KeyboardInterrupt:
         print(f"\ninterrupted: the finished points are in {out / 'points'}; run the same command "
               "again to compute only the missing ones", file=sys.stderr)
@@ -228,16 +252,23 @@ def cmd_init(args) -> int:
 def cmd_compare(args) -> int:
     """iLQR vs the exact NLP: comparison.json (+ comparison.png) in the output folder."""
     from .compare import comparison_dict, plot_comparison, run_comparison, summary
-    from .results import write_config, write_json
+    from .results import write_json
 
     cfg = _load(args)
-    out = _output_folder(args, "comparison.json")
-    write_config(cfg, out)
-    comp = _solve(out, run_comparison, cfg, where=str(args.config))
-    data = comparison_dict(comp)
-    write_json(data, out / "comparison.json")
-    if cfg.plots:
-        plot_comparison(comp, out / "comparison.png")
+
+    def solve():
+        comp = run_comparison(cfg, where=str(args.config))
+        return comp, comparison_dict(comp)
+
+    def save(result, folder):
+        write_json(result[1], folder / "comparison.json")
+        return result[0]
+
+    def plot(comp, folder):
+        if cfg.plots:
+            plot_comparison(comp, folder / "comparison.png")
+
+    out, (comp, data) = _output(args, cfg, solve, save, plot)
     code = _print_verdict(comp.diagnostics, args.strict, summary(comp, data))
     print(f"wrote {out / 'comparison.json'}" + (" and comparison.png" if cfg.plots else ""))
     return code
@@ -267,23 +298,29 @@ def cmd_fit(args) -> int:
     """Learner inference: fit.json (+ fit.png) in the output folder."""
     from .inference import fit as fit_learners
     from .provenance import provenance
-    from .results import json_safe, write_config, write_json
+    from .results import json_safe, write_json
 
     cfg = _load(args)
-    out = _output_folder(args, "fit.json")
     where = str(args.config)
-    fit = _solve(out, fit_learners, cfg, args.observations, model=args.model, where=where)
-    print(fit_summary(fit))
-    if not fit.converged:
-        (out / "error.txt").write_text(f"the learner fit did not converge ({fit.diagnostics['status']})\n"
-                                       + fit_summary(fit) + "\n")
-        raise SolverError(f"{where}: the learner fit did not converge ({fit.diagnostics['status']}); "
-                          f"see {out / 'error.txt'}")
-    write_config(cfg, out)
-    write_json(json_safe(fit.to_dict() | {"provenance": provenance(cfg.to_dict())}), out / "fit.json")
-    if cfg.plots:
-        from .inference_plots import plot_fit
-        plot_fit(fit, fit.scenario, out / "fit.png")
+
+    def solve():
+        fit = fit_learners(cfg, args.observations, model=args.model, where=where)
+        print(fit_summary(fit))
+        if not fit.converged:
+            raise SolverError(f"{where}: the learner fit did not converge "
+                              f"({fit.diagnostics['status']})\n{fit_summary(fit)}")
+        return fit
+
+    def save(fit, folder):
+        write_json(json_safe(fit.to_dict() | {"provenance": provenance(cfg.to_dict())}), folder / "fit.json")
+        return fit
+
+    def plot(fit, folder):
+        if cfg.plots:
+            from .inference_plots import plot_fit
+            plot_fit(fit, fit.scenario, folder / "fit.png")
+
+    out, fit = _output(args, cfg, solve, save, plot)
     print(f"wrote {out / 'fit.json'}" + (" and fit.png" if cfg.plots else ""))
     return 0
 
@@ -328,6 +365,9 @@ def parser() -> argparse.ArgumentParser:
                     "verification gave a warning")
     sw.add_argument("--scheduler", help="address of a Dask distributed scheduler to run on "
                     "instead (e.g. tcp://127.0.0.1:8786; needs intentdemo[dask])")
+    sw.add_argument("--scheduler-timeout", type=float, metavar="S",
+                    help="stop the sweep (finished points kept) when the Dask scheduler, or every "
+                    "worker, is out of reach for S seconds (default 60)")
     sw.set_defaults(func=cmd_sweep)
     pl = sub.add_parser("plot", help="re-draw the figures of a run, sweep or reproduce folder "
                         "from its saved JSON (no solve)")
@@ -379,6 +419,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in argv
     args = parser().parse_args([a for a in argv if a != "--debug"])
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if in_main_thread else None
     try:
         return args.func(args)
     except KeyboardInterrupt:
@@ -394,6 +436,14 @@ def main(argv: list[str] | None = None) -> int:
         _report(debug, f"internal error: {type(exc).__name__}: {exc} (this is a bug: please "
                 "report it with the output of the same command with --debug)")
         return 1
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminated(signum, frame):
+    """SIGTERM ends a command like Ctrl-C: partial output removed, exit 130."""
+    raise KeyboardInterrupt
 
 
 def _report(debug: bool, message: str) -> None:

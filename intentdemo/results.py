@@ -16,6 +16,7 @@ import yaml
 
 from .errors import IntentDemoError
 from .experiment import ExperimentResult
+from .output import write_text
 from .provenance import FORMAT_VERSION, provenance
 from .simulate import Labels, Run
 
@@ -109,7 +110,7 @@ def load_results(path: str | Path) -> Results:
 
 def write_config(cfg, out: Path) -> None:
     """config.yaml: the resolved config (every default filled in)."""
-    (Path(out) / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    write_text(Path(out) / "config.yaml", yaml.safe_dump(cfg.to_dict(), sort_keys=False))
 
 
 def save(res: ExperimentResult, out: str | Path, *, animate: bool = False) -> Path:
@@ -118,17 +119,26 @@ def save(res: ExperimentResult, out: str | Path, *, animate: bool = False) -> Pa
     animation.gif."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    save_figures(save_data(res, out), out, plots=res.config.plots, animate=animate)
+    return out
+
+
+def save_data(res: ExperimentResult, out: Path) -> Results:
+    """config.yaml and results.json of ``res`` in ``out``; returns what load_results(out) gives."""
     write_config(res.config, out)
     data = to_dict(res)
     write_json(data, out / "results.json")
-    results = Results(res.runs, data)       # what load_results(out) gives: the figures need no more
-    if res.config.plots:
+    return Results(res.runs, data)           # the figures need no more
+
+
+def save_figures(results: Results, out: Path, *, plots: bool, animate: bool) -> None:
+    """The plots (``plots``) and animation.gif (``animate``) of saved results."""
+    if plots:
         from .plots import plot_run
         plot_run(results, out)
     if animate:
         from .animate import animate as write_animation
         write_animation(results, out / "animation.gif")
-    return out
 
 
 def json_safe(v):
@@ -150,6 +160,4 @@ def json_safe(v):
 
 def write_json(data: dict, path: Path) -> None:
     """Write JSON atomically (a half-written file never looks like a result)."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1, allow_nan=False))
-    tmp.replace(path)
+    write_text(path, json.dumps(data, indent=1, allow_nan=False))

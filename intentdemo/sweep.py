@@ -26,13 +26,17 @@ existing Dask distributed cluster; both give the same numbers (each point is det
 
 from __future__ import annotations
 
+import asyncio
 import concurrent.futures as cf
+import contextlib
 import copy
 import csv
 import dataclasses
 import hashlib
+import io
 import itertools
 import json
+import logging
 import math
 import os
 import sys
@@ -47,6 +51,7 @@ import numpy as np
 
 from .config import ExperimentConfig, SweepConfig, from_dict, noise_sigma, set_dotted, theta_schedule, validate
 from .errors import ConfigError, IntentDemoError
+from .output import locked, write_text
 from .results import write_config, write_json
 from .scenario import scenario_module
 
@@ -203,22 +208,79 @@ def run_point(config: dict, where: str) -> dict:
 
 
 # -- executors -------------------------------------------------------------------------------------
-def _dask_executor(address: str):
+DEFAULT_SCHEDULER_TIMEOUT = 60.0  # s: --scheduler-timeout
+
+
+class ClusterLost(IntentDemoError):
+    """The Dask scheduler, or every worker, was unreachable for longer than the timeout."""
+
+
+class _DaskHealth:
+    """Raises ClusterLost once the scheduler (or every worker) has been out of reach for
+    ``timeout`` seconds; called about once a second while points are in flight."""
+
+    def __init__(self, client, address: str, timeout: float):
+        self.client, self.address, self.timeout, self.since = client, address, timeout, None
+
+    def __call__(self, cancelled: bool = False) -> None:
+        """``cancelled``: the cluster dropped a running point, so an unhealthy cluster is lost now."""
+        status = self.client.status
+        workers = len(self.client.scheduler_info().get("workers", {})) if status == "running" else 0
+        if status == "running" and workers:
+            self.since = None
+            return
+        now = time.monotonic()
+        self.since = self.since or now
+        if cancelled or status in ("closing", "closed") or now - self.since >= self.timeout:
+            what = "the scheduler" if status != "running" else "every worker"
+            raise ClusterLost(f"lost {what} of the Dask cluster at {self.address} "
+                              f"(out of reach for {self.timeout:g} s, --scheduler-timeout)")
+
+
+def _dask_executor(address: str, timeout: float):
     try:
         from distributed import Client
     except ImportError:
         raise IntentDemoError("--scheduler needs the optional 'distributed' package: "
                               "pip install 'intentdemo[dask]'") from None
+    # distributed logs its reconnection attempts with tracebacks: this sweep reports the outcome
+    for name in ["distributed", *logging.root.manager.loggerDict]:
+        if name.split(".")[0] == "distributed":
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
     try:
-        client = Client(address, timeout="20s")
-    except (OSError, TimeoutError) as exc:
-        raise IntentDemoError(f"cannot connect to the Dask scheduler at {address}: {exc}") from None
+        client = Client(address, timeout=f"{timeout}s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise IntentDemoError(f"cannot connect to the Dask scheduler at {address} within "
+                              f"{timeout:g} s (--scheduler-timeout): {exc}") from None
     slots = sum(client.nthreads().values())
     if slots == 0:
         client.close()
         raise IntentDemoError(f"the Dask scheduler at {address} has no workers "
                               "(start one with: dask worker ADDRESS)")
-    return client, client.get_executor(), slots
+    return client, client.get_executor(), slots, _DaskHealth(client, address, timeout)
+
+
+def _worker_init(parent: int) -> None:
+    """A pool worker: Ctrl-C is the main process's to handle, and the worker ends within half a
+    second when the main process is gone (even SIGKILLed)."""
+    import signal
+    import threading
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _stop_pool(executor: cf.ProcessPoolExecutor) -> None:
+    """Drop the queued points and end the worker processes now (after an interrupt or error)."""
+    executor.shutdown(wait=False, cancel_futures=True)
+    for proc in list((getattr(executor, "_processes", None) or {}).values()):
+        proc.terminate()
 
 
 def default_workers() -> int:
@@ -255,8 +317,14 @@ class _Progress:
         self.stream.flush()
 
 
-def _execute(points: list[Point], folder: Path, executor, slots: int, progress: _Progress) -> None:
-    """Submit with a bounded window (2 per slot) and stream each result to disk as it finishes."""
+def _local_health(cancelled: bool = False) -> None:
+    """The local pool needs no watching (a dead worker breaks the pool: BrokenProcessPool)."""
+
+
+def _execute(points: list[Point], folder: Path, executor, slots: int, progress: _Progress,
+             health=_local_health) -> None:
+    """Submit with a bounded window (2 per slot) and stream each result to disk as it finishes;
+    ``health()`` is called about once a second and may stop the sweep (ClusterLost)."""
     queue, running = iter(points), {}
 
     def submit_next():
@@ -267,12 +335,20 @@ def _execute(points: list[Point], folder: Path, executor, slots: int, progress: 
     for _ in range(2 * slots):
         submit_next()
     while running:
-        finished, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+        finished, _ = cf.wait(running, timeout=1.0, return_when=cf.FIRST_COMPLETED)
+        health()
         for fut in finished:
             p = running.pop(fut)
             try:
                 out = fut.result()
+            except cf.process.BrokenProcessPool:
+                raise IntentDemoError("a worker process of the local pool died (killed, or out of "
+                                      "memory)") from None
+            except (cf.CancelledError, asyncio.CancelledError):
+                health(cancelled=True)
+                raise IntentDemoError(f"point {p.index} was cancelled by the executor") from None
             except Exception as exc:  # noqa: BLE001 — a lost worker fails this point only
+                health()
                 out = {"ok": False, "error": f"{type(exc).__name__}: {exc}",
                        "traceback": traceback.format_exc()}
             meta, ok = {"sweep": {"index": p.index, "id": p.id, "values": p.values}}, out["ok"]
@@ -301,47 +377,86 @@ class SweepReport:
 
 
 def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", workers: int | None = None,
-              scheduler: str | None = None, progress_stream=sys.stderr) -> SweepReport:
-    """Run (or resume) the sweep of ``cfg`` into ``out``; see the module docstring."""
+              scheduler: str | None = None, scheduler_timeout: float = DEFAULT_SCHEDULER_TIMEOUT,
+              progress_stream=None) -> SweepReport:
+    """Run (or resume) the sweep of ``cfg`` into ``out``; see the module docstring. ``out`` is
+    locked while the sweep runs (:func:`intentdemo.output.locked`). Interrupted (KeyboardInterrupt)
+    or stopped (IntentDemoError: a lost cluster, a dead pool worker), the finished points stay
+    and the next run computes the others."""
     t0 = time.perf_counter()
+    progress_stream = progress_stream or sys.stderr
     if workers is not None and (workers < 1 or scheduler):
         raise ConfigError(f"--workers must be ≥ 1 and applies to the local pool only "
                           f"(got {workers}{' with --scheduler' if scheduler else ''})")
+    if not scheduler_timeout > 0:
+        raise ConfigError(f"--scheduler-timeout must be a positive number of seconds, got {scheduler_timeout}")
     points = plan(cfg, where)
     out = Path(out)
     folder = out / "points"
-    folder.mkdir(parents=True, exist_ok=True)
-    write_config(cfg, out)
-    pending = [p for p in points if not (folder / f"{p.id}.json").is_file()]
-    for p in pending:
-        (folder / f"{p.id}.error.json").unlink(missing_ok=True)
-    progress = _Progress(len(points), len(points) - len(pending), progress_stream)
-    if pending:
-        if scheduler:
-            client, executor, slots = _dask_executor(scheduler)
-            try:
-                _execute(pending, folder, executor, slots, progress)
-            finally:
+    with locked(out):
+        folder.mkdir(parents=True, exist_ok=True)
+        write_config(cfg, out)
+        pending = [p for p in points if not _finished(folder, p, progress_stream)]
+        for p in pending:
+            (folder / f"{p.id}.error.json").unlink(missing_ok=True)
+        progress = _Progress(len(points), len(points) - len(pending), progress_stream)
+        try:
+            if pending and scheduler:
+                client, executor, slots, health = _dask_executor(scheduler, scheduler_timeout)
+                try:
+                    _execute(pending, folder, executor, slots, progress, health)
+                finally:
+                    with contextlib.suppress(Exception):        # the cluster may be gone
+                        executor.shutdown(wait=False)            # cancels what is still queued
+                        client.close(timeout=scheduler_timeout)
+            elif pending:
+                slots = workers or default_workers()
+                executor = cf.ProcessPoolExecutor(max_workers=slots, initializer=_worker_init,
+                                                  initargs=(os.getpid(),))
+                try:
+                    _execute(pending, folder, executor, slots, progress)
+                except BaseException:
+                    _stop_pool(executor)
+                    raise
                 executor.shutdown(wait=True)
-                client.close()
-        else:
-            slots = workers or default_workers()
-            with cf.ProcessPoolExecutor(max_workers=slots) as executor:
-                _execute(pending, folder, executor, slots, progress)
-    rows, series = collect(points, folder, cfg.sweep.path_states)
-    table = out / "sweep.csv"
-    write_table(rows, table)
-    summary = summarize(rows, cfg.sweep, len(points), len(pending))
-    (out / "summary.txt").write_text(summary + "\n")
-    if cfg.plots:
-        from .sweep_plots import plot_sweep
-        plot_sweep(rows, series, cfg.sweep, out)
+        except IntentDemoError as exc:
+            done = sum(_finished(folder, p) for p in points)
+            raise IntentDemoError(f"{exc}; the sweep stopped: {done} of {len(points)} points are "
+                                  f"finished in {folder}; run the same command again to compute "
+                                  "the others") from None
+        rows, series = collect(points, folder, cfg.sweep.path_states)
+        table = out / "sweep.csv"
+        write_table(rows, table)
+        summary = summarize(rows, cfg.sweep, len(points), len(pending))
+        write_text(out / "summary.txt", summary + "\n")
+        if cfg.plots:
+            from .sweep_plots import plot_sweep
+            plot_sweep(rows, series, cfg.sweep, out)
     failed = [(r["point"], r["error"]) for r in rows if r["status"] == "failed"]
     ok = [r for r in rows if r["status"] == "ok"]
     invalid = sorted({r["point"] for r in ok if r.get("valid") is False})
     warned = sorted({r["point"] for r in ok if r.get("diagnostics")} - set(invalid))
     return SweepReport(len(points), len(pending), len(points) - len(pending), failed, table,
                        summary, time.perf_counter() - t0, invalid, warned)
+
+
+def _finished(folder: Path, p: Point, warn=None) -> bool:
+    """Whether point ``p`` has a valid result file. A file that does not parse or belongs to
+    another point (truncated, corrupt) is removed, with a warning on ``warn``, to be recomputed."""
+    path = folder / f"{p.id}.json"
+    if not path.is_file():
+        return False
+    try:
+        data = json.loads(path.read_text())
+        if data["sweep"]["id"] != p.id or not isinstance(data["metrics"], dict):
+            raise ValueError("it belongs to another point")
+        return True
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        if warn is not None:
+            warn.write(f"warning: point file {path} is corrupt ({type(exc).__name__}: {exc}); "
+                       "computing the point again\n")
+            path.unlink(missing_ok=True)
+        return False
 
 
 # -- table -----------------------------------------------------------------------------------------
@@ -443,14 +558,12 @@ def columns(rows: list[dict]) -> list[str]:
 
 def write_table(rows: list[dict], path: Path) -> None:
     """sweep.csv: every row, the union of the columns (empty where a row has no value)."""
-    cols = columns(rows)
-    tmp = path.with_suffix(".csv.tmp")
-    with tmp.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols, restval="")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
-    tmp.replace(path)
+    text = io.StringIO(newline="")
+    w = csv.DictWriter(text, fieldnames=columns(rows), restval="")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    write_text(path, text.getvalue())
 
 
 def read_table(path: Path) -> list[dict]:
