@@ -64,10 +64,7 @@ class GameOptions(ILQGamesOptions):
             if value not in known:
                 raise ConfigError(f"{where}: key 'solver.game.{key}': unknown value '{value}' "
                                   f"(use {', '.join(known)})")
-        if self.grid_nodes < 2:
-            raise ConfigError(f"{where}: key 'solver.game.grid_nodes' must be ≥ 2, got {self.grid_nodes}")
-        if not self.grid_sigmas > 0:
-            raise ConfigError(f"{where}: key 'solver.game.grid_sigmas' must be > 0, got {self.grid_sigmas}")
+        # grid_nodes ≥ 2 and grid_sigmas > 0: config.RANGES
         if self.grid_range and not (len(self.grid_range) == 2 and self.grid_range[0] < self.grid_range[1]):
             raise ConfigError(f"{where}: key 'solver.game.grid_range' must be [lo, hi] with lo < hi, "
                               f"got {self.grid_range}")

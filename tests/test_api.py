@@ -160,14 +160,14 @@ def test_save_writes_what_the_cli_writes(tmp_path):
 
 # -- one call, settings validated in Python ---------------------------------------------------------
 @pytest.mark.parametrize("kwargs,match", [
-    (dict(rho2=-1), r"ExperimentConfig: keys 'rho1'/'rho2' must be ≥ 0 \(got 1.0, -1.0\)"),
+    (dict(rho2=-1), r"ExperimentConfig: key 'rho2': must be in \[0, inf\), got -1.0"),
     (dict(rho2="fast"), r"ExperimentConfig: key 'rho2': expected a number, got 'fast'"),
     (dict(models=["active", "clever"]), r"ExperimentConfig: key 'models': unknown model 'clever'"),
     (dict(solver={"game": {"max_iterations": 2.5}}),
      r"ExperimentConfig: key 'solver.game.max_iterations': expected an integer, got 2.5"),
     (dict(solver=SolverConfig(demonstration=ILQROptions(max_iterations="many"))),
      r"key 'solver.demonstration.max_iterations': expected an integer, got 'many'"),
-    (dict(metrics={"convergence_fraction": 2}), r"key 'metrics.convergence_fraction' must be in"),
+    (dict(metrics={"convergence_fraction": 2}), r"key 'metrics.convergence_fraction': must be in"),
 ])
 def test_settings_built_in_python_are_checked_like_yaml(kwargs, match):
     with pytest.raises(ConfigError, match=match):

@@ -159,7 +159,7 @@ def test_expansions_coincide_on_an_lq_game(tmp_path):
 
 @pytest.mark.parametrize("extra, match", [
     ("expansion: grid", r"player 'autopilot' keeps a point estimate"),
-    ("expansion: grid, grid_nodes: 1", r"key 'solver.game.grid_nodes' must be ≥ 2"),
+    ("expansion: grid, grid_nodes: 1", r"key 'solver.game.grid_nodes': must be in \[2, inf\)"),
     ("expansion: nearby", r"key 'solver.game.expansion': unknown value 'nearby'"),
     ("grid_range: [1.0, 0.0]", r"key 'solver.game.grid_range' must be \[lo, hi\]"),
 ])

@@ -64,7 +64,7 @@ def test_overrides_are_validated_like_file_keys():
     cases = {"noise.seed": ("abc", "--set noise.seed=abc: key 'noise.seed': expected an integer"),
              "solver.gme.max_iterations": (3, "--set solver.gme.max_iterations=3: unknown key 'solver.gme'"),
              "rho2.x": (1, "--set rho2.x=1: 'rho2' is not a block"),
-             "rho2": (-1, "--set rho2=-1: keys 'rho1'/'rho2' must be ≥ 0")}
+             "rho2": (-1, "--set rho2=-1: key 'rho2': must be in [0, inf)")}
     for key, (value, message) in cases.items():
         with pytest.raises(ConfigError) as err:
             load_config("h2_lunar_lander", {key: value}, origin="--set")
