@@ -283,15 +283,16 @@ def learners(system, params: np.ndarray, runs: dict) -> list[Diagnostic]:
                     f"{model}: player '{name}''s estimator expands the estimate error at "
                     f"{int(expanding.sum())} of {sc.horizon} steps (first t = "
                     f"{int(np.argmax(expanding))}; largest per-step factor {f[t]:.4g} at t = {t}; "
-                    f"{at_least_one} steps with factor ≥ 1): the step violates Proposition 1's "
-                    "condition there", model=model, player=name, t=int(np.argmax(expanding)),
-                    value=float(f[t])))
+                    f"{at_least_one} steps with factor ≥ 1)"
+                    + ("; its step α violates Proposition 1's condition σ_max(I − 2αKₜᵀKₜ) < 1 there"
+                       if sc.players[j].estimator.kind == "gradient_mle" else ""),
+                    model=model, player=name, t=int(np.argmax(expanding)), value=float(f[t])))
             else:
                 out.append(Diagnostic(
                     "info", "estimator_contraction",
-                    f"{model}: player '{name}''s estimator contracts the estimate error at every "
-                    f"step: largest per-step factor {f[t]:.4g} (t = {t}), {at_least_one} steps with "
-                    "factor ≥ 1", model=model, player=name, t=t, value=float(f[t])))
+                    f"{model}: player '{name}''s estimator never expands the estimate error: "
+                    f"largest per-step factor {f[t]:.4g} (t = {t}), {at_least_one} steps with "
+                    "factor 1 (no contraction)", model=model, player=name, t=t, value=float(f[t])))
     return out
 
 

@@ -273,3 +273,17 @@ def test_the_best_response_view_is_the_built_unilateral_problem():
         a, b = view.lq_approximation(X1, U1, None), built.lq_approximation(X2, U2, policy.flat())
         for key in b:
             assert np.max(np.abs(a[key] - b[key])) <= 1e-12 * max(1.0, np.max(np.abs(b[key]))), key
+
+
+def test_comparison_carries_the_verification(tmp_path):
+    """comparison.json: valid and diagnostics; an NLP start that stops at its iteration limit while
+    another converges is a not_converged warning, not an error."""
+    cfg = write(tmp_path, "cmp.yaml", "scenario: furniture\nparameters: {theta: [1.1]}\nplots: false\n"
+                "compare:\n  starts: [cold, warm_primal_dual]\n  closed_loop: []\n"
+                "solver:\n  nlp: {max_iterations: 2}\n")
+    assert main(["compare", str(cfg), "--out", str(tmp_path / "out")]) == 0
+    d = json.loads((tmp_path / "out" / "comparison.json").read_text())
+    assert d["valid"] and "local_nash" in {x["code"] for x in d["diagnostics"]}
+    (warn,) = [x for x in d["diagnostics"] if x["level"] == "warning"]
+    assert warn["code"] == "not_converged" and warn["model"] == "nlp cold"
+    assert main(["compare", str(cfg), "--out", str(tmp_path / "out"), "--strict"]) == 3
