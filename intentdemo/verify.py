@@ -29,10 +29,10 @@ code                          level    check
 ============================  =======  ==========================================================
 
 The contraction factor of uncertain player j at step t is that of the estimate-error map
-θ̂⁺ − θ* = J_t (θ̂ − θ*) with J_t = ∂mean(b⁺)/∂mean(b) at the executed (x_t, u¹_t): for the gradient
-MLE J_t = I − 2αK_tᵀK_t with K_t = ∂π¹_t/∂θ (Proposition 1's quantity) and the factor is
-σ_max(J_t); for the Gaussian belief J_t = Σ⁺Σ⁻¹, whose factor is its spectral radius (it
-contracts in the Σ⁻¹-norm). A factor of exactly 1 (an unobservable direction, K_t = 0) is
+θ̂⁺ − θ* = J_t (θ̂ − θ*), J_t = ∂mean(b⁺)/∂mean(b) at the executed (x_t, u¹_t) (:func:`error_maps`):
+for the gradient MLE J_t = I − 2αK_tᵀK_t with K_t = ∂π¹_t/∂θ (Proposition 1's quantity) and the
+factor is σ_max(J_t); for the Gaussian belief J_t = Σ_{t+1}Σ_t⁻¹, whose factor is its spectral
+radius (it contracts in the Σ⁻¹-norm); with another policy family or estimator, the Jacobian. A factor of exactly 1 (an unobservable direction, K_t = 0) is
 counted but is no warning. Any error makes a result invalid: ``valid`` is false in results.json
 and the CLI exits with 1.
 """
@@ -250,28 +250,53 @@ def _replay_jacobians(system):
     return step.mapaccum("replay", system.scenario.horizon)
 
 
-def contraction_factors(system, params: np.ndarray, run, replay=None) -> np.ndarray:
-    """Per step and uncertain player, the contraction factor of the estimate error (module doc),
-    along the run's executed controls; shape (T, N_uncertain). ``replay``: the Function of
-    :func:`_replay_jacobians` (built here if not given)."""
-    sc, d, Nu = system.scenario, system.scenario.d, len(system.uncertain)
-    z0 = system.z0(run.x[0], run.theta_true[0])
-    _, J = (replay or _replay_jacobians(system))(z0, run.u.T, np.asarray(params).T)
-    J = np.asarray(J).T.reshape(sc.horizon, Nu, d, d).transpose(0, 1, 3, 2)
+def error_maps(system, game_policy, params: np.ndarray, run, replay=None) -> np.ndarray:
+    """J_t of every uncertain player along a run, shape (T, N_uncertain, d, d). Where the learners'
+    policy family is the game policy (affine in θ), in closed form: the gradient MLE's
+    I − 2αK_tᵀK_t with K_t = ∂π¹_t/∂θ = −P¹_t[:, θ], the Gaussian belief's Σ_{t+1}Σ_t⁻¹ from the
+    run's covariances; otherwise (a policy family of ``solver.game.expansion``, another estimator)
+    the Jacobian of the belief update along the run replayed from its executed controls
+    (``replay``: the Function of :func:`_replay_jacobians`, built when needed)."""
+    sc, T, d, n = system.scenario, system.scenario.horizon, system.scenario.d, system.scenario.n
+    J = np.empty((T, len(system.uncertain), d, d))
+    generic = []
+    for k, j in enumerate(system.uncertain):
+        kind = sc.players[j].estimator.kind if system.family_nodes is None else None
+        if kind == "gradient_mle":
+            K = -game_policy.P[:, sc.control_slices()[0], n:]
+            J[:, k] = np.eye(d) - 2 * sc.players[j].estimator.step * K.transpose(0, 2, 1) @ K
+        elif kind == "gaussian":
+            J[:, k] = run.covs[1:, k] @ np.linalg.inv(run.covs[:-1, k])
+        else:
+            generic.append(k)
+    if generic:
+        z0 = system.z0(run.x[0], run.theta_true[0])
+        _, Jr = (replay or _replay_jacobians(system))(z0, run.u.T, np.asarray(params).T)
+        Jr = np.asarray(Jr).T.reshape(T, -1, d, d).transpose(0, 1, 3, 2)
+        J[:, generic] = Jr[:, generic]
+    return J
+
+
+def contraction_factors(J: np.ndarray) -> np.ndarray:
+    """Per step and player the factor of J_t (module doc): σ_max where J_t is symmetric, else the
+    spectral radius; shape (T, N_uncertain)."""
     symmetric = np.all(np.isclose(J, J.transpose(0, 1, 3, 2), rtol=1e-12, atol=1e-14), axis=(2, 3))
     sigma = np.linalg.norm(J, ord=2, axis=(2, 3))
     rho = np.max(np.abs(np.linalg.eigvals(J)), axis=2)
     return np.where(symmetric, sigma, rho)
 
 
-def learners(system, params: np.ndarray, runs: dict) -> list[Diagnostic]:
+def learners(system, game_policy, params: np.ndarray, runs: dict) -> list[Diagnostic]:
     """``estimator_unstable`` (some factor > 1) or ``estimator_contraction`` per uncertain player
     and learning model (active, passive)."""
-    sc, out, replay = system.scenario, [], _replay_jacobians(system)
+    sc, out = system.scenario, []
+    closed = system.family_nodes is None and all(
+        sc.players[j].estimator.kind in ("gradient_mle", "gaussian") for j in system.uncertain)
+    replay = None if closed else _replay_jacobians(system)
     for model, run in runs.items():
         if model == "complete":
             continue
-        factors = contraction_factors(system, params, run, replay)
+        factors = contraction_factors(error_maps(system, game_policy, params, run, replay))
         for k, j in enumerate(system.uncertain):
             name, f = sc.players[j].name, factors[:, k]
             expanding = f > 1 + CONTRACTION_TOLERANCE
@@ -363,5 +388,5 @@ def closed_loops(scenario: Scenario, system, game, params: np.ndarray, runs: dic
     learners' families; ``method``: the active model's teaching law)."""
     out = divergence(scenario, game, runs) + bound_violations(scenario, runs, {"active": method})
     if system.uncertain:
-        out += learners(system, params, runs)
+        out += learners(system, game.policy, params, runs)
     return out + no_uncertain_player(scenario, runs)

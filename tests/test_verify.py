@@ -204,15 +204,27 @@ def test_contraction_factor_is_propositions_quantity_and_divergence_is_an_error(
     assert div and all(d.level == "error" and d.model == "passive" for d in div)
 
 
-def test_gaussian_contraction_factor_is_the_covariance_ratio():
+@pytest.mark.parametrize("config", ["h2_lunar_lander.yaml", "h4_furniture_theta_0.3.yaml"])
+def test_closed_form_error_maps_equal_the_belief_updates_jacobian(config):
+    """I − 2αKᵀK (gradient MLE) and Σ_{t+1}Σ_t⁻¹ (Gaussian) = the CasADi Jacobian of the belief
+    update along the replayed run, also under actuation noise; the Gaussian factor is the
+    covariance ratio."""
     from intentdemo.experiment import prepare
-    from intentdemo.verify import contraction_factors
-    cfg = load_config(REPO / "configs" / "h4_furniture_theta_0.3.yaml")
+    from intentdemo.verify import _replay_jacobians, contraction_factors, error_maps
+    cfg = load_config(REPO / "configs" / config)
     cfg.models = ["passive"]
-    res, setup = run_experiment(cfg), prepare(cfg, "cfg")
-    f = contraction_factors(setup.system, res.game.policy.flat(), res.runs["passive"])
-    cov = res.runs["passive"].covs[:, 0, 0, 0]
-    assert np.max(np.abs(f[:, 0] - cov[1:] / cov[:-1])) < 1e-10         # Σ⁺Σ⁻¹ for d = 1
+    setup = prepare(cfg, config)
+    cfg.noise.sigma = {p.name: 0.05 for p in setup.scenario.players}
+    run = run_experiment(cfg).runs["passive"]
+    closed = error_maps(setup.system, setup.game.policy, setup.params, run)
+    _, Jr = _replay_jacobians(setup.system)(setup.system.z0(run.x[0], run.theta_true[0]),
+                                            run.u.T, setup.params.T)
+    d = setup.scenario.d
+    generic = np.asarray(Jr).T.reshape(closed.shape[0], -1, d, d).transpose(0, 1, 3, 2)
+    assert np.max(np.abs(closed - generic)) < 1e-10
+    if run.covs is not None:
+        cov = run.covs[:, 0, 0, 0]
+        assert np.max(np.abs(contraction_factors(closed)[:, 0] - cov[1:] / cov[:-1])) < 1e-12
 
 
 def test_non_finite_cost_is_an_error_naming_model_and_step():
