@@ -24,14 +24,14 @@ from typing import Callable
 
 import numpy as np
 
-from .belief_system import BeliefSystem
 from .catalog import config_folder, shipped_configs
 from .config import load_config
 from .errors import SolverError
-from .experiment import ExperimentResult, run_experiment
+from .experiment import ExperimentResult, prepare, run_experiment
 from .provenance import config_sha256, provenance
 from .reproduce_plots import RUNS, draw
 from .results import json_safe
+from .scenario import load_scenario
 
 # Actuation noise σ of the companion checks (per control component and step, every player),
 # chosen once as about 10 % of the scenario's RMS passive control (platooning 0.03–0.6,
@@ -124,21 +124,16 @@ def _mean_std(rows: list[dict], key: str, col: str, model: str) -> dict:
             "n": len(next(iter(by.values())))}
 
 
-def _noise(scenario: str, players) -> dict:
-    return {p: NOISE_SIGMA[scenario] for p in players}
-
-
 def demonstration_cost_of(res: ExperimentResult, model: str) -> float:
     """Player 1's demonstration objective J_demo evaluated at ``model``'s executed controls u¹
-    (open loop from z₀): with ρ2 = 0 and the passive run it equals the passive task cost, so
-    the passive controls are a feasible point of the demonstration problem."""
-    cfg, sc = res.config, res.scenario
-    system = BeliefSystem(sc, cfg.rho1, cfg.rho2)
-    prob, params = system.problem, res.game.policy.flat()
+    (open loop from z₀, the experiment's own belief system): with ρ2 = 0 and the passive run it
+    equals the passive task cost, so the passive controls are a feasible point of the problem."""
+    setup = prepare(res.config, "reproduce")
+    prob, params = setup.system.problem, setup.params
     T = prob.horizon
-    U = res.runs[model].u[:, sc.control_slices()[0]]
-    X, U = prob.rollout(system.z0(theta_star=res.runs[model].theta_true[0]), U, np.zeros((T + 1, prob.n)),
-                        np.zeros((T, prob.m, prob.n)), np.zeros((T, prob.m)), params)
+    U = res.runs[model].u[:, res.scenario.control_slices()[0]]
+    X, U = prob.rollout(setup.z0, U, np.zeros((T + 1, prob.n)), np.zeros((T, prob.m, prob.n)),
+                        np.zeros((T, prob.m)), params)
     return float(prob.costs(X, U, params)[0])
 
 
@@ -187,11 +182,10 @@ def check_h1_noise(out: Path, quick: bool) -> Claim:
     grid = {"ratio": [0.5, 2.0, 8.0], "noise.seed": list(range(5))} if quick else None
     rows, folder = _sweep("h1_bimanual_noise.yaml", out, grid)
     cfg = _config("h1_bimanual_noise.yaml")
-    col, horizon = "steps_to_reach.right", None
+    col, horizon = "steps_to_reach.right", load_scenario(cfg.scenario).horizon
     never = sum(r[col] is None for r in rows if r["model"] != "complete")
     for r in rows:                      # an estimate that never reached 10 % counts as T + 1 steps
         if r[col] is None:
-            horizon = horizon or _horizon(cfg.scenario)
             r[col] = horizon + 1
     stats = {m: _mean_std(rows, "ratio", col, m) for m in ("active", "passive")}
     ratios = stats["active"]["x"]
@@ -213,11 +207,6 @@ def check_h1_noise(out: Path, quick: bool) -> Claim:
         "uncertain agent, even under actuation noise, where the dynamics are less predictable.”")
 
 
-def _horizon(scenario: str) -> int:
-    from .scenario import load_scenario
-    return load_scenario(scenario).horizon
-
-
 def check_h1_action_time(out: Path, quick: bool) -> Claim:
     """The executed feedback law's per-action time and, separately, a full re-plan's time (the
     game and the demonstration problem re-solved from a state reached along the run)."""
@@ -227,13 +216,14 @@ def check_h1_action_time(out: Path, quick: bool) -> Claim:
     cfg.rho2 = cfg.rho1 * 1.0
     res = run_experiment(cfg, where="h1_bimanual_ratio_sweep.yaml (ratio 1)")
     run, sc = res.runs["active"], res.scenario
-    problem, gp = BeliefSystem(sc, cfg.rho1, cfg.rho2).problem, game_problem(sc)
+    setup, gp = prepare(cfg, "h1 re-plan"), game_problem(sc)
     replans = []
     for t in (0, sc.horizon // 3, 2 * sc.horizon // 3) * (1 if quick else 3):
-        z = np.concatenate([run.x[t], run.means[t].ravel(), run.theta_true[t]])
+        z = setup.system.z0(run.x[t], run.theta_true[t], list(run.means[t]))
         t0 = time.perf_counter()
         game = solve_game(sc, theta=run.theta_true[t], x0=run.x[t], options=cfg.solver.game, problem=gp)
-        solve_ilqr(problem, z, params=game.policy.flat(), options=cfg.solver.demonstration)
+        solve_ilqr(setup.system.problem, z, params=setup.system.parameters(game.policy, setup.families),
+                   options=cfg.solver.demonstration)
         replans.append(time.perf_counter() - t0)
     act = run.action_time_s
     values = {"action_time_median_s": float(np.median(act)), "action_time_max_s": float(np.max(act)),
@@ -244,8 +234,8 @@ def check_h1_action_time(out: Path, quick: bool) -> Claim:
     return Claim(
         "H1-time", "Each action of the certain arm is produced within 0.1 s.",
         "wall time per action of the executed feedback law π̄¹ (median, max over the run); separately "
-        "the time of a full re-plan (game + demonstration solve from a state reached along the run, "
-        "Functions already built)", values, holds,
+        "the time of a full re-plan (game + demonstration solve over the horizon T from a state "
+        "reached along the run, Functions already built)", values, holds,
         notes=[f"the paper computes π̄¹ once and executes it as a feedback law: one action is an "
                f"affine map (max {values['action_time_max_s'] * 1e6:.0f} µs here)",
                f"a full re-plan takes {values['replan_time_median_s'] * 1e3:.1f} ms (median, max "
@@ -455,7 +445,7 @@ def _h4_geometry(out: Path, quick: bool, x0: list) -> dict:
 
 def check_h4_noise(out: Path, quick: bool) -> Claim:
     seeds = range(5 if quick else 20)
-    sigma = _noise("furniture", ("human", "robot"))
+    sigma = {p: NOISE_SIGMA["furniture"] for p in ("human", "robot")}
     values, holds = {}, True
     for th in H4_THETAS:
         costs = {"active": [], "passive": []}
