@@ -50,7 +50,7 @@ class Comparison:
 
 def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
     """Solve the demonstration problem by iLQR and by the NLP from every start in ``cfg.compare``."""
-    setup = prepare(cfg, where)
+    setup = prepare(cfg, where, nlp=True)
     scenario, schedule, sigma, system, game = (setup.scenario, setup.schedule, setup.sigma,
                                                setup.system, setup.game)
     problem, params, z0 = system.problem, setup.params, setup.z0

@@ -57,6 +57,7 @@ RANGES = {
     "fit.sigma": "(0, inf)", "fit.steps": "[0, inf)", "fit.tolerance": "(0, inf)",
     "fit.max_iterations": "[1, inf)", "fit.rank_tolerance": "(0, 1)", "fit.replan_at": "[0, inf)",
     "compare.perturbations": "[0, inf)", "compare.perturbation_scale": "(0, inf)", "compare.seed": "[0, inf)",
+    "resources.max_memory_gib": "(0, inf]", "resources.compact_above_mib": "[0, inf]",
 }
 
 
@@ -186,6 +187,14 @@ class CompareConfig:
 
 
 @dataclass
+class ResourcesConfig:
+    """Limits checked before anything is built, and the storage of large runs (docs/errors.md)."""
+
+    max_memory_gib: float = 4.0      #: refuse a run whose estimated memory (intentdemo.resources) exceeds this many GiB (.inf: no limit)
+    compact_above_mib: float = 64.0  #: above this many MiB of per-step numbers (as JSON text), results.json refers to arrays in results.npz (.inf: always JSON)
+
+
+@dataclass
 class ExperimentConfig:
     """One experiment: a scenario, player 1's weights, the models to run and their settings."""
 
@@ -203,6 +212,7 @@ class ExperimentConfig:
     sweep: SweepConfig = field(default_factory=SweepConfig)  #: parameter sweep (run with ``intentdemo sweep``)
     compare: CompareConfig = field(default_factory=CompareConfig)  #: iLQR vs NLP comparison (run with ``intentdemo compare``)
     fit: FitOptions = field(default_factory=FitOptions)  #: learner inference from observed play (``intentdemo fit``, docs/inference.md)
+    resources: ResourcesConfig = field(default_factory=ResourcesConfig)  #: memory limit and compact storage of large runs
 
     def __post_init__(self):
         """Check the settings exactly as a YAML file's (types, then values), naming the key:

@@ -15,6 +15,7 @@ from .family import PolicyFamily, grid_thetas, learner_families
 from .game import GameSolution, game_problem, solve_game
 from .learners import InferThenDemonstrate, check_learner_models, learner_fits, learner_setup
 from .metrics import run_metrics
+from .resources import check_memory
 from .scenario import Scenario, load_scenario
 from .simulate import Run, simulate
 from . import verify
@@ -82,15 +83,18 @@ class Setup:
         return self.system.parameters(self.game.policy, self.families)
 
 
-def prepare(cfg: ExperimentConfig, where: str) -> Setup:
+def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False) -> Setup:
     """Validate the config (again: it may have changed since it was built) and against the
     scenario (no solve before that), then solve the game at θ* (player 1's laws) and the
-    learners' policy families (``solver.game.expansion``)."""
+    learners' policy families (``solver.game.expansion``). The run's memory estimate
+    (:func:`intentdemo.resources.check_memory`; ``nlp``: an NLP is solved whatever the
+    demonstration method) is checked before anything is built."""
     validate(cfg, where)
     scenario = build_scenario(cfg, where)
     schedule = theta_schedule(cfg, scenario, where)
     sigma = noise_sigma(cfg, scenario, where)
     check_learner_models(cfg, scenario, where)
+    check_memory(cfg, scenario, where, nlp=nlp)
     jit = cfg.solver.jit or jit_default()
     opt = cfg.solver.game
     if opt.expansion == "grid" and any(p.uncertain for p in scenario.players):

@@ -111,9 +111,16 @@ def _write_error(exc: OSError, tmp: Path, out: Path) -> IntentDemoError:
 
 def write_text(path: Path, text: str) -> None:
     """Write a text file atomically (a half-written file never looks like a result)."""
+    write_file(path, lambda handle: handle.write(text))
+
+
+def write_file(path: Path, write, *, binary: bool = False) -> None:
+    """Write ``path`` atomically: ``write(handle)`` fills a temporary file beside it, renamed to
+    ``path`` when complete; an OSError names ``path``."""
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
-        tmp.write_text(text)
+        with tmp.open("wb" if binary else "w") as handle:
+            write(handle)
         tmp.replace(path)
     except OSError as exc:
         tmp.unlink(missing_ok=True)

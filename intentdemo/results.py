@@ -16,7 +16,7 @@ import yaml
 
 from .errors import IntentDemoError
 from .experiment import ExperimentResult
-from .output import write_text
+from .output import write_file, write_text
 from .provenance import FORMAT_VERSION, provenance
 from .simulate import Labels, Run
 
@@ -103,6 +103,13 @@ def load_results(path: str | Path) -> Results:
     if version not in range(1, FORMAT_VERSION + 1):
         raise IntentDemoError(f"{path}: results format {version}, this intentdemo reads formats "
                               f"1 to {FORMAT_VERSION}")
+    if data.get("arrays"):                   # compact storage (save_data)
+        try:
+            with np.load(path.parent / data["arrays"]) as arrays:
+                data["models"] = _from_arrays(data["models"], arrays)
+        except (OSError, KeyError, ValueError) as exc:
+            raise IntentDemoError(f"{path}: its arrays are in {path.parent / data['arrays']}, which "
+                                  f"cannot be read: {exc}") from None
     labels = Labels.from_dict(data["scenario"])
     runs = {m: Run.from_dict(m, r, labels) for m, r in data["models"].items()}
     return Results(runs, data)
@@ -124,11 +131,47 @@ def save(res: ExperimentResult, out: str | Path, *, animate: bool = False) -> Pa
 
 
 def save_data(res: ExperimentResult, out: Path) -> Results:
-    """config.yaml and results.json of ``res`` in ``out``; returns what load_results(out) gives."""
+    """config.yaml and results.json of ``res`` in ``out``; returns what load_results(out) gives.
+    Above ``resources.compact_above_mib`` of per-step numbers, the runs' arrays go to
+    results.npz and results.json refers to them (docs/results.md)."""
     write_config(res.config, out)
     data = to_dict(res)
+    arrays: dict[str, np.ndarray] = {}
+    models = _to_arrays(data["models"], "models", arrays)
+    if sum(a.size for a in arrays.values()) * JSON_NUMBER_BYTES > res.config.resources.compact_above_mib * 2 ** 20:
+        data = data | {"models": models, "arrays": NPZ}
+        write_file(out / NPZ, lambda handle: np.savez(handle, **arrays), binary=True)
     write_json(data, out / "results.json")
     return Results(res.runs, data)           # the figures need no more
+
+
+NPZ = "results.npz"
+JSON_NUMBER_BYTES = 24                       # a number as JSON text, about (resources.json_bytes)
+
+
+def _to_arrays(tree, path: str, arrays: dict):
+    """``tree`` (nested mappings) with every rectangular list of numbers moved into ``arrays``
+    under its path and replaced by ``{"npz": path}``."""
+    if isinstance(tree, dict):
+        return {k: _to_arrays(v, f"{path}/{k}", arrays) for k, v in tree.items()}
+    if isinstance(tree, list) and tree:
+        try:
+            array = np.asarray(tree)
+        except ValueError:                   # ragged
+            return tree
+        if array.dtype.kind in "fiu":
+            arrays[path] = array
+            return {"npz": path}
+    return tree
+
+
+def _from_arrays(tree, arrays):
+    """The inverse of :func:`_to_arrays` (``arrays``: the loaded results.npz)."""
+    if isinstance(tree, dict):
+        if set(tree) == {"npz"}:
+            return arrays[tree["npz"]].tolist()
+        return {k: _from_arrays(v, arrays) for k, v in tree.items()}
+    return tree
 
 
 def save_figures(results: Results, out: Path, *, plots: bool, animate: bool) -> None:

@@ -53,6 +53,7 @@ from .config import ExperimentConfig, SweepConfig, from_dict, noise_sigma, set_d
 from .errors import ConfigError, IntentDemoError
 from .output import locked, write_text
 from .results import write_config, write_json
+from .resources import check_memory
 from .scenario import scenario_module
 
 RATIO = "ratio"  # pseudo-key: ρ2 = ratio·ρ1
@@ -174,7 +175,7 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
 def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> None:
     """Every check a run of ``cfg`` makes before its first solve: the config, the scenario's own
     checks with the point's parameters (``scenarios`` caches one build per parameter set), the
-    θ* schedule and the noise players."""
+    θ* schedule, the noise players and the memory estimate."""
     validate(cfg, where)
     key = json.dumps(cfg.parameters, sort_keys=True, default=str)
     if key not in scenarios:
@@ -182,6 +183,7 @@ def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> None:
         scenarios[key] = build_scenario(cfg, where)
     theta_schedule(cfg, scenarios[key], where)
     noise_sigma(cfg, scenarios[key], where)
+    check_memory(cfg, scenarios[key], where)
 
 
 def _draw(rng: np.random.Generator, bounds: dict) -> dict:

@@ -75,6 +75,12 @@ CONFIG_CASES = {
                       ["key 'parameters.prior_variance'", "furniture.py, line", "positive definite"]),
     "MLE step negative": (LANDER + "parameters: {mle_step: -1.0}\n", ["key 'parameters.mle_step'", "step"]),
     "unknown scenario": ("scenario: moon_base\n", ["key 'scenario'", "unknown scenario 'moon_base'"]),
+    # resources: the memory estimate is checked before anything is built
+    "horizon 1e7": (LANDER + "parameters: {horizon: 1e7}\n", ["about 220 GiB", "T = 10000000",
+                                                                "key 'resources.max_memory_gib' = 4"]),
+    "memory limit": (LANDER + "parameters: {horizon: 5000}\nresources: {max_memory_gib: 0.01}\n",
+                     ["T = 5000", "key 'resources.max_memory_gib' = 0.01"]),
+    "memory limit zero": (LANDER + "resources: {max_memory_gib: 0}\n", ["key 'resources.max_memory_gib'", "(0, inf]"]),
     "scenario not a file": ("scenario: nowhere/none.py\n", ["key 'scenario'", "none.py"]),
 }
 
@@ -124,6 +130,8 @@ SWEEP_CASES = {
     "point string parameter": (SWEEP + "sweep: {grid: {parameters.gravity: [1.0, heavy]}}\n",
                                ["sweep point 1", "key 'parameters.gravity'"]),
     "point inf ratio": (SWEEP + "sweep: {grid: {ratio: [1, .inf]}}\n", ["sweep point 1", "key 'rho2'"]),
+    "point too large": (SWEEP + "sweep: {grid: {parameters.horizon: [10, 1e7]}}\n",
+                        ["sweep point 1", "T = 10000000", "resources.max_memory_gib"]),
     "negative samples": (SWEEP + "sweep: {samples: -1, uniform: {rho2: [0, 1]}}\n", ["key 'sweep.samples'"]),
 }
 
@@ -170,6 +178,12 @@ def test_bad_sweep_point_stops_before_any_point_runs(tmp_path, capsys, case):
     cfg = _write(tmp_path / "cfg.yaml", text)
     check(capsys, ["sweep", str(cfg), "--out", str(tmp_path / "out"), "--workers", "1"], 2,
           [str(cfg)] + words, tmp_path)
+
+
+def test_compare_counts_the_nlp_in_its_memory_estimate(tmp_path, capsys):
+    cfg = _write(tmp_path / "cfg.yaml", LANDER + "parameters: {horizon: 200000}\n")
+    check(capsys, ["compare", str(cfg), "--out", str(tmp_path / "out")], 2,
+          [str(cfg), "T = 200000", "NLP", "resources.max_memory_gib"], tmp_path)
 
 
 def test_debug_shows_the_traceback_for_bug_reports(tmp_path, capsys):

@@ -1,0 +1,61 @@
+"""Memory estimate of a run, checked before anything is built (``resources.max_memory_gib``).
+
+The estimate counts what a run stores per step t = 0..T−1, in doubles::
+
+    bytes ≈ T · 8 · [16 · (K·N·(ñ + m)² + (n_z + m¹)²) + 60 · (n_z + m¹)² (NLP only)] + JSON
+
+with ñ = n + d the game state (x, θ), m the joint control size, N players, K the game solves
+kept (``solver.game.grid_nodes`` for the grid expansion, else 1), n_z = n + Σⱼ |bʲ| + d the
+demonstration state (x, beliefs, θ*) and m¹ player 1's control size; the factors 16 (iLQ
+solvers: linearisations, quadratisations, policies, value functions, trial copies) and 60
+(Ipopt's KKT system) were measured on the shipped scenarios (docs/errors.md), and JSON is the
+results of every model (:func:`json_bytes`) held as text once.
+"""
+
+from __future__ import annotations
+
+from .errors import ConfigError
+
+GIB = 2 ** 30
+_ILQ, _NLP, _JSON_NUMBER = 16, 60, 24          # measured factors (module docstring)
+
+
+def sizes(scenario) -> dict:
+    """n, d, m, N, m¹ and n_z of a scenario (the symbols of the module docstring)."""
+    n, d = scenario.n, scenario.d
+    beliefs = sum(p.estimator.size(d) for p in scenario.players if p.uncertain)
+    return {"n": n, "d": d, "m": sum(scenario.control_sizes), "N": len(scenario.players),
+            "m1": scenario.control_sizes[0], "nz": n + beliefs + d, "beliefs": beliefs}
+
+
+def json_bytes(scenario, models: int) -> int:
+    """The results of ``models`` interaction models as JSON text: per step x, u, θ̂ (and Σ),
+    θ*, the stage costs and an action time, about 24 characters a number."""
+    s = sizes(scenario)
+    per_step = s["n"] + s["m"] + s["beliefs"] + s["d"] + s["N"] + 2
+    return models * (scenario.horizon + 1) * per_step * _JSON_NUMBER
+
+
+def estimate_bytes(scenario, *, models: int, nlp: bool, game_solves: int = 1) -> int:
+    """The memory estimate of the module docstring."""
+    s = sizes(scenario)
+    game = game_solves * s["N"] * (s["n"] + s["d"] + s["m"]) ** 2
+    demo = (s["nz"] + s["m1"]) ** 2
+    per_step = 8 * (_ILQ * (game + demo) + (_NLP * demo if nlp else 0))
+    return scenario.horizon * per_step + json_bytes(scenario, models)
+
+
+def check_memory(cfg, scenario, where: str, *, nlp: bool = False) -> None:
+    """ConfigError (with the estimate) when the run of ``cfg`` would need more memory than
+    ``resources.max_memory_gib``; called before the belief system or any solver is built."""
+    nlp = nlp or cfg.solver.demonstration_method != "ilqr"
+    solves = cfg.solver.game.grid_nodes if cfg.solver.game.expansion == "grid" else 1
+    need = estimate_bytes(scenario, models=len(cfg.models), nlp=nlp, game_solves=solves)
+    limit = cfg.resources.max_memory_gib
+    if need > limit * GIB:
+        s = sizes(scenario)
+        raise ConfigError(
+            f"{where}: the run would need about {need / GIB:.3g} GiB of memory (horizon T = "
+            f"{scenario.horizon}, n = {s['n']}, m = {s['m']}, demonstration state n_z = {s['nz']}"
+            f"{', NLP' if nlp else ''}), more than key 'resources.max_memory_gib' = {limit:g}: "
+            "shorten the horizon (parameters.horizon) or raise resources.max_memory_gib")
