@@ -12,6 +12,8 @@ import pytest
 from intentdemo.cli import main
 from intentdemo.config import RANGES, load_config, reference_rows
 
+from conftest import TINY_GAME
+
 LANDER = "scenario: lunar_lander\nplots: false\n"
 
 # -- config files: (config text, words of the message); every one exits 2 before any solve -------
@@ -88,15 +90,7 @@ CONFIG_CASES = {
 GOOD_BUILD = """
 def build(p):
     sc = ScenarioBuilder("s", dt=0.1, horizon=p["horizon"])
-    x, = sc.state("x")
-    th, = sc.intent("th")
-    a, = sc.player("a", "u")
-    b, = sc.player("b", "u", estimator=GradientMLE(0.1, [0.0]))
-    sc.discrete_dynamics([x + a + b])
-    sc.cost("a", stage=(x - th) ** 2 + a ** 2)
-    sc.cost("b", stage=(x - th) ** 2 + b ** 2)
-    return sc.build(x0=[0.0], theta=[1.0])
-"""
+""" + TINY_GAME
 HEAD = "from intentdemo import GradientMLE, ScenarioBuilder\nPARAMETERS = {'horizon': 5}\n"
 SCENARIO_CASES = {
     "syntax error": (HEAD + "def build(p)\n    return 1\n", ["scn.py, line 3", "SyntaxError"]),

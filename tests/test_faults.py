@@ -17,6 +17,8 @@ import pytest
 from intentdemo.cli import main
 from intentdemo.sweep import read_table
 
+from conftest import TINY_GAME
+
 CLI = [sys.executable, "-m", "intentdemo.cli"]
 
 # A two-player scenario whose build announces itself (``started``), waits ``delay`` seconds, and
@@ -32,15 +34,7 @@ def build(p):
         Path(p["started"]).touch()
     time.sleep(p["delay"] + (0.3 if p["hold"] and Path(p["hold"]).exists() else 0.0))
     sc = ScenarioBuilder("slow", dt=0.1, horizon=6)
-    x, = sc.state("x")
-    th, = sc.intent("th")
-    a, = sc.player("a", "u")
-    b, = sc.player("b", "u", estimator=GradientMLE(0.1, [0.0]))
-    sc.discrete_dynamics([x + a + b])
-    sc.cost("a", stage=(x - th) ** 2 + a ** 2)
-    sc.cost("b", stage=(x - th) ** 2 + b ** 2)
-    return sc.build(x0=[0.0], theta=[1.0])
-def scene(ax, theta, p):
+''' + TINY_GAME + '''def scene(ax, theta, p):
     ax.set(xlabel="x")
 def bodies(x, p):
     return {"car": (x["x"], 0 * x["x"])}
