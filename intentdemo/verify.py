@@ -130,11 +130,9 @@ def _parameters_of(scenario: Scenario, i: int, x, u, theta, H) -> str:
             other = load_scenario(scenario.source, dict(scenario.parameters, **{key: value + 1.0}))
         except Exception:  # noqa: BLE001 — a parameter that cannot be perturbed is skipped
             continue
-        sl = other.control_slices()[i]
         hess = ca.Function("h", [other.x, other.u, other.theta],
                            [ca.hessian(other.players[i].stage_cost, other.players[i].u)[0]])
-        if other.players[i].u.numel() == sl.stop - sl.start and \
-                not np.allclose(np.asarray(hess(x, u, theta)), H):
+        if not np.allclose(np.asarray(hess(x, u, theta)), H):
             found.append((value >= 0, f"'{key}' = {value:g}" + (" (negative)" if value < 0 else "")))
     return ", ".join(name for _, name in sorted(found, key=lambda f: f[0]))
 

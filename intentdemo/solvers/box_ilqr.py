@@ -73,7 +73,6 @@ def box_qp(H: np.ndarray, g: np.ndarray, lower: np.ndarray, upper: np.ndarray,
             x = np.clip(x, lower, upper)
             return x, np.zeros(1, bool), np.zeros((0, 0))
     x = np.clip(np.zeros_like(g) if x0 is None else x0, lower, upper)
-    L = None
     value = 0.5 * x @ H @ x + g @ x
     free, L, old = np.ones(g.size, bool), None, None
     for _ in range(max_iterations):

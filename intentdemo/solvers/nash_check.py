@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 import casadi as ca
 import numpy as np
 
+from ..errors import SolverError
 from ..policy import AffinePolicy
 from .box_ilqr import solve_box_ilqr
 from .ilqr import ILQROptions
@@ -149,12 +150,20 @@ def unilateral_gains(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray,
             inits.append(moved)
         opt = options or ILQROptions()
         off_saddle = replace(opt, max_iterations=min(opt.max_iterations, OFF_SADDLE_ITERATIONS))
-        br = min((solve_box_ilqr(problem, x0, init=u,
-                                 options=opt if k == 0 else off_saddle)
-                  for k, u in enumerate(inits)), key=lambda r: r.cost)
-        out.append(UnilateralGain(i, float(J_eq[i]), br.cost,
-                                  (float(J_eq[i]) - br.cost) / max(1.0, abs(float(J_eq[i]))),
-                                  br.converged, br.reason))
+        results, failures = [], []
+        for k, u in enumerate(inits):
+            try:
+                results.append(solve_box_ilqr(problem, x0, init=u,
+                                              options=opt if k == 0 else off_saddle))
+            except SolverError as exc:      # a start that breaks down finds nothing: no gain
+                failures.append(str(exc))
+        br = min(results, key=lambda r: r.cost, default=None)
+        cost = float(J_eq[i]) if br is None else min(br.cost, float(J_eq[i]))
+        converged = br is not None and br.converged and not failures
+        reason = "; ".join(([br.reason] if br is not None else []) + failures)
+        out.append(UnilateralGain(i, float(J_eq[i]), cost,
+                                  (float(J_eq[i]) - cost) / max(1.0, abs(float(J_eq[i]))),
+                                  converged, reason))
     return out
 
 
