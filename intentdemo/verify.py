@@ -91,10 +91,12 @@ def cost_convexity(scenario: Scenario, game_problem, theta: np.ndarray) -> list[
     """Each player's stage-cost Hessian in its own controls along the zero-control rollout of the
     game problem from (x₀, θ̄): a negative eigenvalue is ``nonconvex_cost`` (an error)."""
     T, m = game_problem.horizon, game_problem.m
-    x0 = np.concatenate([scenario.x0, theta])
-    zero = game_problem.zero_parameters()
-    X, U = game_problem.rollout(x0, np.zeros((T, m)), np.zeros((T + 1, game_problem.n)),
-                                np.zeros((T, m, game_problem.n)), np.zeros((T, m)), zero)
+    zero, U = game_problem.zero_parameters(), np.zeros((T, game_problem.m))
+    X = np.empty((T + 1, game_problem.n))
+    X[0] = np.concatenate([scenario.x0, theta])
+    f = game_problem.dynamics          # step by step: the compiled rollout is the game solve's
+    for t in range(T):
+        X[t + 1] = np.asarray(f(X[t], U[t], zero[t])).ravel()
     if not np.all(np.isfinite(X)):
         return []          # the game solve reports a non-finite rollout itself
     R = game_problem.lq_approximation(X, U, zero)["R"]
