@@ -16,6 +16,7 @@ import contextlib
 import dataclasses
 import json
 import os
+import resource
 import statistics
 import sys
 import tempfile
@@ -38,6 +39,13 @@ from .baseline import UnicycleGameNumpy, lq_feedback_nash_numpy, regularize
 
 
 
+#: The reference C++ iLQGames (``timing`` branch, Release -O3) is not run here: measured side by
+#: side on this machine type, its cold solve of the three-player unicycle game takes 0.051 × the
+#: time of the numpy baseline of the same game (issue 16: 11 ms vs 19.5×), so "× C++" columns
+#: divide by 0.051 × the numpy baseline timed in the same row.
+CPP_PER_NUMPY = 0.051
+
+
 @dataclass
 class Row:
     name: str
@@ -45,14 +53,21 @@ class Row:
     baseline_s: float | None
     runs: int
     info: str = ""
+    min_s: float | None = None
+    cpp_s: float | None = None         #: the C++ reference's estimated time (CPP_PER_NUMPY)
 
     @property
     def ratio(self) -> float | None:
         return None if self.baseline_s is None else self.median_s / self.baseline_s
 
+    @property
+    def cpp_ratio(self) -> float | None:
+        return None if self.cpp_s is None else self.median_s / self.cpp_s
+
     def to_dict(self) -> dict:
-        return dict(name=self.name, median_s=self.median_s, baseline_s=self.baseline_s,
-                    ratio=self.ratio, runs=self.runs, info=self.info)
+        return dict(name=self.name, median_s=self.median_s, min_s=self.min_s,
+                    baseline_s=self.baseline_s, ratio=self.ratio, cpp_s=self.cpp_s,
+                    cpp_ratio=self.cpp_ratio, runs=self.runs, info=self.info)
 
 
 @contextlib.contextmanager
@@ -89,7 +104,31 @@ def measure(name: str, fn: Callable, baseline: Callable | None, runs: int,
             ts.append(_time(fn))
         if baseline is not None and k < nb:
             tb.append(_time(baseline))
-    return Row(name, statistics.median(ts), statistics.median(tb) if tb else None, runs, info)
+    return Row(name, statistics.median(ts), statistics.median(tb) if tb else None, runs, info,
+               min(ts))
+
+
+@contextlib.contextmanager
+def empty_cache():
+    """A fresh, empty $INTENTDEMO_CACHE for the duration (to time cold compiles)."""
+    old = os.environ.get("INTENTDEMO_CACHE")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["INTENTDEMO_CACHE"] = tmp
+        try:
+            yield
+        finally:
+            if old is None:
+                del os.environ["INTENTDEMO_CACHE"]
+            else:
+                os.environ["INTENTDEMO_CACHE"] = old
+
+
+def timed_compile(fn: Callable) -> tuple[float, float]:
+    """(wall time, CPU time of the compiler processes) of ``fn``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    wall = _time(fn)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
 
 
 # -- problems -------------------------------------------------------------------------------------
@@ -114,10 +153,10 @@ class Unicycle:
         self.module = scenario_module("unicycle_benchmark")
         self.scenario = load_scenario("unicycle_benchmark")
         sc = self.scenario
-        self.problems = {jit: self.module.benchmark_problem(sc) for jit in (False, True)}
-        self.problems[True] = dataclasses.replace(self.problems[True], jit=True)
-        self.euler = {jit: dataclasses.replace(self.module.benchmark_problem(sc, euler=True), jit=jit)
-                      for jit in (False, True)}
+        exact, euler = (self.module.benchmark_problem(sc, euler=e) for e in (False, True))
+        modes = {False: dict(jit=False), True: dict(jit=True), "fast": dict(jit=True, fast_math=True)}
+        self.problems = {k: dataclasses.replace(exact, **v) for k, v in modes.items()}
+        self.euler = {k: dataclasses.replace(euler, **v) for k, v in modes.items()}
         self.numpy = UnicycleGameNumpy(sc.parameters)
         T = sc.horizon
         self.Pm = np.zeros((T, 0))
@@ -125,7 +164,8 @@ class Unicycle:
             sc.x0, np.zeros((T, 6)), np.zeros((T + 1, 12)), np.zeros((T, 6, 12)), np.zeros((T, 6)),
             self.Pm)
 
-    def solve(self, jit: bool, euler: bool = False, **options) -> ILQGamesResult:
+    def solve(self, jit: bool | str, euler: bool = False, **options) -> ILQGamesResult:
+        """``jit``: False (default), True (compiled) or "fast" (compiled with fast_math)."""
         return solve_ilqgames(self.problems[jit], self.scenario.x0,
                               options=self.module.benchmark_options(**options),
                               linearization=self.euler[jit] if euler else None)
@@ -202,17 +242,19 @@ def unicycle_rows(runs: int, uni: Unicycle) -> list[Row]:
         np_res["r"] = uni.numpy.solve(uni.scenario.x0)
 
     default = {euler: uni.solve(False, euler) for euler in (False, True)}
-    for jit, euler in ((False, False), (True, False), (True, True)):
+    for jit, euler in ((False, False), (True, False), (True, True), ("fast", False), ("fast", True)):
         res = uni.solve(jit, euler)
-        tag = ("jit" if jit else "default") + (", euler jacobians" if euler else "")
+        tag = {False: "default", True: "jit", "fast": "jit, fast_math"}[jit] \
+            + (", euler jacobians" if euler else "")
         row = measure(f"ilqgames_solve unicycle cold [{tag}]", lambda j=jit, e=euler: uni.solve(j, e),
                       numpy_solve, runs * 3 if jit else runs, max(3, runs // 3), _info(res))
+        row.cpp_s = CPP_PER_NUMPY * row.baseline_s
         row.info = f"{row.median_s / res.iterations * 1e3:.3f} ms/it; " + row.info
         if jit:
             row.info += f"; |X, P jit − default| ≤ {_diff((res.X, res.policy.P), (default[euler].X, default[euler].policy.P)):.1e}"
         rows.append(row)
     X, U, costs, its, ok = np_res["r"]
-    rows[-1].info += (f"; numpy baseline (spec's algorithm): {its} it, costs "
+    next(r for r in rows if r.name.endswith("[jit, euler jacobians]")).info += (f"; numpy baseline (spec's algorithm): {its} it, costs "
                       + "/".join(f"{c:.4f}" for c in costs))
     tight = uni.solve(True, tolerance=1e-6, max_iterations=200)
     gains = unilateral_gains(uni.problems[True], tight.policy, uni.scenario.x0)
@@ -239,22 +281,46 @@ def build_rows(uni: Unicycle) -> list[Row]:
         first_iteration(dataclasses.replace(mod.benchmark_problem(load_scenario("unicycle_benchmark")),
                                             jit=jit))
 
-    old = os.environ.get("INTENTDEMO_CACHE")
-    with tempfile.TemporaryDirectory() as tmp:
-        os.environ["INTENTDEMO_CACHE"] = tmp
-        try:
-            cold = _time(lambda: build(True))
-        finally:
-            if old is None:
-                del os.environ["INTENTDEMO_CACHE"]
-            else:
-                os.environ["INTENTDEMO_CACHE"] = old
+    with empty_cache():
+        cold, cpu = timed_compile(lambda: build(True))
     build(True)  # make sure the user's cache holds them
-    rows = []
+    rows = [Row("build unicycle functions [jit, cold compile]", cold, None, 1,
+                f"compiler CPU {cpu:.2f} s (the wall time includes waiting for a core)")]
     for jit in (False, True):
         t = statistics.median(_time(lambda j=jit: build(j)) for _ in range(3))
         rows.append(Row(f"build unicycle functions [{'jit, cached' if jit else 'default'}]", t, cold, 3,
                         "baseline: jit compile into an empty cache (once)"))
+    return rows
+
+
+def scaling_rows(runs: int, uni: Unicycle, players=range(2, 7)) -> list[Row]:
+    """Growth with the horizon T (three-player benchmark game: one backward pass per knot) and
+    with the number of players N (the N-player unicycle game ``n_player_problem``: cold
+    compile of its Functions and the jit cold solve; per iteration, as the iteration counts
+    differ)."""
+    rows, sc = [], uni.scenario
+    for T in (25, 50, 100, 200, 400):
+        pr = dataclasses.replace(uni.problems[True], horizon=T)
+        X, U = pr.rollout(sc.x0, np.zeros((T, 6)), np.zeros((T + 1, 12)), np.zeros((T, 6, 12)),
+                          np.zeros((T, 6)), np.zeros((T, 0)))
+        row = measure(f"scaling backward pass unicycle_3p T={T} [jit]",
+                      lambda p=pr, X=X, U=U: p.feedback_nash(X, U, np.zeros((len(U), 0)), 5.0, 5.0),
+                      None, runs * 2)
+        row.info = f"{row.median_s / T * 1e6:.2f} µs per knot (min {row.min_s / T * 1e6:.2f})"
+        rows.append(row)
+    for N in players:
+        pr, x0 = uni.module.n_player_problem(N)
+        pr = dataclasses.replace(pr, jit=True)
+        with empty_cache():
+            wall, cpu = timed_compile(lambda p=pr: (p._backward_eval, p._rollout_eval, p._costs_eval))
+        rows.append(Row(f"scaling compile unicycle_{N}p [jit, cold]", wall, None, 1,
+                        f"compiler CPU {cpu:.2f} s; n = {pr.n}, m = {pr.m}"))
+        res = solve_ilqgames(pr, x0, options=uni.module.benchmark_options())
+        row = measure(f"scaling ilqgames_solve unicycle_{N}p cold [jit]",
+                      lambda p=pr, x=x0: solve_ilqgames(p, x, options=uni.module.benchmark_options()),
+                      None, max(3, runs // (N - 1)), info=_info(res))
+        row.info = f"{row.median_s / res.iterations * 1e3:.3f} ms/it; " + row.info
+        rows.append(row)
     return rows
 
 
@@ -378,18 +444,24 @@ def print_table(rows: list[Row]) -> None:
         print("no benchmark selected")
         return
     w = max(len(r.name) for r in rows)
-    print(f"{'benchmark':<{w}}  {'median':>11}  {'baseline':>11}  {'ratio':>8}  {'runs':>4}  info")
+    print(f"{'benchmark':<{w}}  {'median':>11}  {'min':>11}  {'baseline':>11}  {'ratio':>8}  "
+          f"{'× C++':>6}  {'runs':>4}  info")
+    ms = lambda t: "-" if t is None else f"{t * 1e3:9.3f}ms"  # noqa: E731
     for r in rows:
-        base = "-" if r.baseline_s is None else f"{r.baseline_s * 1e3:9.3f}ms"
         ratio = "-" if r.ratio is None else f"{r.ratio:8.4f}"
-        print(f"{r.name:<{w}}  {r.median_s * 1e3:9.3f}ms  {base:>11}  {ratio:>8}  {r.runs:>4}  {r.info}")
+        cpp = "-" if r.cpp_ratio is None else f"{r.cpp_ratio:6.3f}"
+        print(f"{r.name:<{w}}  {ms(r.median_s):>11}  {ms(r.min_s):>11}  {ms(r.baseline_s):>11}  "
+              f"{ratio:>8}  {cpp:>6}  {r.runs:>4}  {r.info}")
+    if any(r.cpp_s is not None for r in rows):
+        print(f"× C++: against the reference C++ iLQGames estimated as {CPP_PER_NUMPY} × the numpy "
+              "baseline of the same row (the C++ build is not run here)")
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--json", help="also write the rows as JSON to this file")
     ap.add_argument("--quick", action="store_true", help="fewer runs (rough numbers)")
     ap.add_argument("--only", help="run only the groups whose name contains this "
-                                   "(lq, unicycle, build, demonstration, verification)")
+                                   "(lq, unicycle, build, demonstration, verification, scaling)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -397,7 +469,8 @@ def run(args: argparse.Namespace) -> int:
     uni = Unicycle()
     groups = {"lq": lambda: lq_rows(runs, uni), "unicycle": lambda: unicycle_rows(runs, uni),
               "build": lambda: build_rows(uni), "demonstration": lambda: demonstration_rows(runs),
-              "verification": lambda: verification_rows(runs)}
+              "verification": lambda: verification_rows(runs),
+              "scaling": lambda: scaling_rows(runs, uni, range(2, 6 if args.quick else 7))}
     rows, load = [], os.getloadavg()
     for name, group in groups.items():
         if args.only and args.only not in name:

@@ -21,6 +21,7 @@ from .simulate import Run, simulate
 from . import verify
 from .solvers.box_ilqr import ClippedPolicy, solve_box_ilqr
 from .solvers.compiled import jit_default
+from .solvers.problem import build_seconds
 from .solvers.ilqr import ILQRResult, solve_ilqr
 from .solvers.nlp import DemonstrationNLP, RecedingHorizon, feedback_policy, solve_nlp
 from .verify import Diagnostic
@@ -183,7 +184,7 @@ def simulate_model(model: str, setup: Setup, truth: Setup | None, law, t_demo: f
 
 def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentResult:
     """Run every model of ``cfg``. Raises ConfigError before any solve, SolverError on failure."""
-    t_start = time.perf_counter()
+    t_start, build_start = time.perf_counter(), build_seconds()
     setup = prepare(cfg, where)
     truth = learner_setup(setup, cfg, where)
     demo, law, t_demo = None, None, 0.0
@@ -212,6 +213,7 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentRe
               "expansion": cfg.solver.game.expansion,
               "expansion_nodes": [] if setup.families is None else
               sorted({float(th) for f in setup.families for th in f.thetas.ravel()}),
-              "verification_s": t_verify, "total_s": time.perf_counter() - t_start}
+              "verification_s": t_verify, "build_s": build_seconds() - build_start,
+              "total_s": time.perf_counter() - t_start}
     return ExperimentResult(cfg, setup.scenario, setup.game, demo, runs, metrics, timing,
                             setup.families, diagnostics, fits)

@@ -57,7 +57,8 @@ from .resources import check_memory
 from .scenario import scenario_module
 
 RATIO = "ratio"  # pseudo-key: ρ2 = ratio·ρ1
-TIMING_COLUMNS = ("action_time_median_ms", "action_time_p99_ms", "solve_time_s", "point_time_s")
+TIMING_COLUMNS = ("action_time_median_ms", "action_time_p99_ms", "solve_time_s", "point_time_s",
+                  "build_time_s")
 
 
 @dataclass(frozen=True)
@@ -429,7 +430,8 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
         rows, series = collect(points, folder, cfg.sweep.path_states)
         table = out / "sweep.csv"
         write_table(rows, table)
-        summary = summarize(rows, cfg.sweep, len(points), len(pending))
+        summary = summarize(rows, cfg.sweep, len(points), len(pending),
+                            time.perf_counter() - t0)
         write_text(out / "summary.txt", summary + "\n")
         if cfg.plots:
             from .sweep_plots import plot_sweep
@@ -496,6 +498,7 @@ def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
         row["action_time_p99_ms"] = 1e3 * m["action_time_p99_s"]
         row["solve_time_s"] = m["solve_time_s"]
         row["point_time_s"] = data["timing"]["total_s"]
+        row["build_time_s"] = data["timing"].get("build_s")
         row["valid"] = data.get("valid")
         row["diagnostics"] = diagnostic_codes(data.get("diagnostics", []), model)
         rows.append(row | fit_columns(data.get("fits", {}), model))
@@ -589,8 +592,11 @@ def _mean_std(values) -> str:
     return (f"{v.mean():.4g}±{v.std():.2g}" if v.size > 1 else f"{v[0]:.4g}") + of
 
 
-def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int) -> str:
-    """Mean ± std of every metric column per (first grid key, model), and failures."""
+def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int,
+              elapsed_s: float | None = None) -> str:
+    """Mean ± std of every metric column per (first grid key, model), failures, and the speed:
+    points per second and the time spent building Functions (once per worker and structure:
+    points that differ only in numbers outside the Functions reuse them)."""
     key = group_key(sweep)
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] == "failed"]
@@ -616,6 +622,12 @@ def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int
         for code in filter(None, (r.get("diagnostics") or "").split(";")):
             counts.setdefault(code, set()).add(r["point"])
     invalid = {r["point"] for r in ok if r.get("valid") is False}
+    if elapsed_s is not None and computed:
+        points = {r["point"]: r.get("build_time_s") or 0.0 for r in ok}
+        lines.append(f"speed: {computed} points computed in {elapsed_s:.1f} s "
+                     f"({computed / elapsed_s:.2f} points/s); building the Functions took "
+                     f"{sum(points.values()):.2f} s in total over the points (one-off per worker "
+                     f"and problem structure)")
     lines.append(f"verification: {len(invalid)} invalid points"
                  + "".join(f"; {code}: {len(pts)} points" for code, pts in sorted(counts.items())))
     return "\n".join(lines)

@@ -28,6 +28,7 @@ import casadi as ca
 import numpy as np
 
 from intentdemo import ScenarioBuilder
+from intentdemo.discretize import discretize
 from intentdemo.solvers.ilqgames import ILQGamesOptions
 from intentdemo.solvers.problem import ILQProblem
 
@@ -53,28 +54,29 @@ BENCHMARK_OPTIONS = dict(max_iterations=1000, tolerance=0.1, initial_step=0.75, 
 
 
 def rate(x, u):
-    """ẋ of the three concatenated unicycles (state px, py, θ, v per player; u = (ω, a) each)."""
+    """ẋ of the concatenated unicycles (state px, py, θ, v per player; u = (ω, a) each)."""
     out = []
-    for i in range(3):
+    for i in range(x.numel() // 4):
         _, _, th, v = (x[4 * i + k] for k in range(4))
         out += [v * ca.cos(th), v * ca.sin(th), u[2 * i], u[2 * i + 1]]
     return ca.vertcat(*out)
 
 
-def _costs(p, x, u, goal1):
-    """(stage, terminal) cost of each player; ``goal1`` is player 1's goal (the intent)."""
-    goals = [goal1] + [ca.DM(g) for g in p["goals"][1:]]
+def _costs(p, x, u, goals):
+    """(stage, terminal) cost of each player (goals: (gx, gy) per player, player 1's may be the
+    intent)."""
+    N = x.numel() // 4
     lo, hi = p["speed_bounds"]
     r, wp = p["proximity_radius"], p["proximity_weight"]
-    pos = [x[4 * i:4 * i + 2] for i in range(3)]
+    pos = [x[4 * i:4 * i + 2] for i in range(N)]
     stage, terminal = [], []
-    for i in range(3):
+    for i in range(N):
         v = x[4 * i + 3]
         w, a = u[2 * i], u[2 * i + 1]
         common = 0.5 * p["speed_weight"] * v ** 2 \
             + ca.if_else(v < lo, 0.5 * p["speed_bound_weight"] * (v - lo) ** 2, 0) \
             + ca.if_else(v > hi, 0.5 * p["speed_bound_weight"] * (v - hi) ** 2, 0)
-        for j in range(3):
+        for j in range(N):
             if j != i:
                 d2 = ca.sumsqr(pos[i] - pos[j])
                 common += ca.if_else(d2 < r ** 2, 0.5 * wp * (r - ca.sqrt(d2)) ** 2, 0)
@@ -92,7 +94,8 @@ def build(p):
                                            label=["turn rate ω", "acceleration a"]))
                      for i in (1, 2, 3)))
     sc.continuous_dynamics(rate(x, u), method="rk4", substeps=p["substeps"])
-    for i, (stage, terminal) in enumerate(zip(*_costs(p, x, u, goal1))):
+    goals = [goal1] + [ca.DM(g) for g in p["goals"][1:]]
+    for i, (stage, terminal) in enumerate(zip(*_costs(p, x, u, goals))):
         sc.cost(f"P{i + 1}", stage=stage, terminal=terminal)
     return sc.build(x0=p["x0"], theta=p["goals"][0])
 
@@ -129,3 +132,21 @@ def benchmark_problem(scenario, *, euler: bool = False) -> ILQProblem:
 def benchmark_options(**overrides) -> ILQGamesOptions:
     """The spec's solver settings (initial step 0.75, halving, trust region 2, tolerance 0.1)."""
     return ILQGamesOptions(**{**BENCHMARK_OPTIONS, **overrides})
+
+
+def n_player_problem(N: int, horizon: int | None = None, p: dict = PARAMETERS) -> tuple[ILQProblem, np.ndarray]:
+    """The benchmark's game with N unicycles (the scaling benchmark): the same dynamics and
+    costs, players spaced on a circle of radius 3 (evenly, each shifted by 0.2 sin i rad so no
+    symmetry makes their equilibrium trivial) facing its centre at speed 0.1, each with the
+    opposite point as its goal (so all of them meet near the centre). Returns the problem
+    (4N states, 2N controls) and x₀."""
+    x, u = ca.SX.sym("x", 4 * N), ca.SX.sym("u", 2 * N)
+    f = ca.Function("rate", [x, u], [rate(x, u)])
+    x_next = discretize(f, x, u, p["dt"], "rk4", p["substeps"])
+    angles = 2 * np.pi * np.arange(N) / N + 0.2 * np.sin(np.arange(N))
+    start = 3.0 * np.c_[np.cos(angles), np.sin(angles)]
+    x0 = np.column_stack([start, angles + np.pi, np.full(N, 0.1)]).ravel()
+    stage, terminal = _costs(p, x, u, [ca.DM(-s) for s in start])
+    return ILQProblem(x=x, u=u, p=ca.SX(0, 1), x_next=x_next, stage_costs=stage,
+                      terminal_costs=terminal, control_sizes=[2] * N,
+                      horizon=horizon or p["horizon"], name=f"unicycle_{N}p"), x0

@@ -198,3 +198,25 @@ def test_solver_jit_key_runs_compiled_with_the_default_results(tmp_path, monkeyp
     for model in default.runs:
         assert np.max(np.abs(fast.runs[model].x - default.runs[model].x)) < 1e-10
         assert np.max(np.abs(fast.runs[model].means - default.runs[model].means)) < 1e-10
+
+
+def test_problems_of_one_structure_share_their_maps():
+    """Two builds of a scenario that differ only in x₀ and θ* (a sweep's points) share the built
+    Functions; a number inside the expressions (a cost weight) makes another structure."""
+    from intentdemo.config import load_config
+    from intentdemo.experiment import build_scenario
+    from intentdemo.game import game_problem
+
+    def problem(**overrides):
+        cfg = load_config("h3_platooning_regret", overrides={"plots": False, **overrides})
+        return game_problem(build_scenario(cfg, "test"))
+
+    a = problem(**{"parameters.theta": [0.3], "parameters.start_seed": 1})
+    b = problem(**{"parameters.theta": [0.7], "parameters.start_seed": 2})
+    assert a is not b and a.fingerprint == b.fingerprint
+    assert a._backward_eval is b._backward_eval and a._rollout_eval is b._rollout_eval
+    pr = cross_term_problem()
+    heavier = dataclasses.replace(pr, stage_costs=[1.5 * pr.stage_costs[0], pr.stage_costs[1]])
+    assert heavier.fingerprint != pr.fingerprint
+    X, U, Pm = np.zeros((26, 3)), np.ones((25, 3)), np.ones((25, 2))   # terminal costs 0
+    assert heavier.costs(X, U, Pm)[0] == pytest.approx(1.5 * pr.costs(X, U, Pm)[0])

@@ -17,6 +17,10 @@ Hessians are then never multiplied) mapped backwards over the horizon: only (X̄
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
+import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import NamedTuple
@@ -27,6 +31,42 @@ import numpy as np
 from .compiled import Evaluator, compile_parts, contiguous, jit_default
 from .riccati import (check_gains, closed_loop, coupled_gains, finalize, propagate, reverse_columns,
                       riccati_step, stage_terms, value_symbols)
+
+
+#: Horizon maps shared, within a process, by problems of the same fingerprint (the least recently
+#: used structures are dropped beyond this many): the points of a sweep that differ only in
+#: numbers outside the Functions (x₀, θ*, initial beliefs, seeds) build them once per worker.
+SHARED_STRUCTURES = 8
+_shared: OrderedDict[str, dict] = OrderedDict()
+_build = {"seconds": 0.0, "depth": 0}
+
+
+def build_seconds() -> float:
+    """Time this process has spent building (and compiling) horizon maps."""
+    return _build["seconds"]
+
+
+def shared_map(build):
+    """A cached property whose value is shared by every problem with the same
+    :attr:`ILQProblem.fingerprint` in this process (its build time counted in
+    :func:`build_seconds`)."""
+    @functools.wraps(build)
+    def get(self):
+        maps = _shared.setdefault(self.fingerprint, {})
+        _shared.move_to_end(self.fingerprint)
+        while len(_shared) > SHARED_STRUCTURES:
+            _shared.popitem(last=False)
+        if build.__name__ not in maps:
+            t0 = time.perf_counter()
+            _build["depth"] += 1
+            try:
+                maps[build.__name__] = build(self)
+            finally:
+                _build["depth"] -= 1
+            if _build["depth"] == 0:      # a nested build is in its caller's time
+                _build["seconds"] += time.perf_counter() - t0
+        return maps[build.__name__]
+    return cached_property(get)
 
 
 class Gains(NamedTuple):
@@ -76,6 +116,16 @@ class ILQProblem:
     def n_costs(self) -> int:
         return len(self.stage_costs)
 
+    @cached_property
+    def fingerprint(self) -> str:
+        """A hash of everything the horizon maps depend on: the serialised dynamics and costs
+        (every number in them), the sizes, the name and the compile flags."""
+        f = ca.Function("structure", [self.x, self.u, self.p],
+                        [self.x_next, *self.stage_costs, *self.terminal_costs])
+        text = "\0".join([f.serialize(), self.name, str(self.horizon), str(self.control_sizes),
+                           str(self.jit), str(self.fast_math)])
+        return hashlib.sha256(text.encode()).hexdigest()
+
     # -- one step as CasADi Functions (SX) ---------------------------------------------------------
     @cached_property
     def dynamics(self) -> ca.Function:
@@ -111,7 +161,7 @@ class ILQProblem:
         T, n, m = self.horizon, self.n, self.m
         return ca.MX.sym("X", n, T + 1), ca.MX.sym("U", m, T), ca.MX.sym("Pm", self.n_p, T)
 
-    @cached_property
+    @shared_map
     def _lq_eval(self) -> Evaluator:
         """(X, U, Pm) → A, B, Q, l, R, r, S in the numpy layout of :meth:`lq_approximation`."""
         T = self.horizon
@@ -182,7 +232,7 @@ class ILQProblem:
         return ca.Function("backward_step", [Zm, zm, *mx], [
             ca.horzcat(*(o[0] for o in out)), ca.horzcat(*(o[1] for o in out)), Pm.T, am]), parts
 
-    @cached_property
+    @shared_map
     def _backward_eval(self) -> Evaluator:
         """(X, U, Pm, ε) → (P, α): :meth:`_backward_step` mapped backwards over the horizon from
         the terminal value."""
@@ -203,12 +253,12 @@ class ILQProblem:
                         [reverse_columns(Ps, m), reverse_columns(alphas, 1)])
         return finalize(f, self.jit, self.fast_math, parts)
 
-    @cached_property
+    @shared_map
     def _rollout_eval(self) -> Evaluator:
         """mapaccum over T of: u = u_ref − P (x − x_ref) − ε α;  x⁺ = f(x, u, p)."""
         return self._rollout_function(clamped=False)
 
-    @cached_property
+    @shared_map
     def _clamped_rollout_eval(self) -> Evaluator:
         """The same with u clipped to [lower, upper] (two more inputs, m numbers each)."""
         return self._rollout_function(clamped=True)
@@ -235,14 +285,14 @@ class ILQProblem:
                                                     *mapped))
         return finalize(f, self.jit, self.fast_math)
 
-    @cached_property
+    @shared_map
     def _costs_eval(self) -> Evaluator:
         X, U, Pm = self._symbols()
         c = ca.sum2(self.stage.map(self.horizon)(X[:, :-1], U, Pm)) + self.terminal(X[:, -1])
         f = ca.Function(f"{self.name}_costs", [X, U, Pm], [ca.densify(c)])
         return finalize(f, self.jit, self.fast_math)
 
-    @cached_property
+    @shared_map
     def feedforward(self) -> ca.Function:
         """(x₀, U) → (α, X): the feed-forward of the (unregularised) LQ game about the open-loop
         rollout X of U from x₀. Zero exactly at a fixed point of iLQGames, so it is the residual
