@@ -28,6 +28,8 @@ OWN_FILES = ("config.yaml", "results.json", "results.npz", "comparison.json", "f
 
 def _usable_parent(out: Path) -> Path:
     """``out``'s parent, created if missing; ConfigError if ``out`` is or lies under a file."""
+    if out.name in ("", ".", ".."):
+        raise ConfigError(f"--out {out}: name the output folder itself (e.g. runs/x), not {out}")
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: is a file, not a folder")
     try:
@@ -79,7 +81,11 @@ def atomic_folder(out: Path):
     out = Path(out)
     with locked(out):
         _check_replaceable(out)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+        try:
+            tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+        except OSError as exc:
+            raise IntentDemoError(f"--out {out}: cannot create a folder beside it: "
+                                  f"{exc.strerror}") from None
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)                  # mkdtemp's 0700 → an ordinary folder

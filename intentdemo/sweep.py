@@ -391,7 +391,7 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
     if workers is not None and (workers < 1 or scheduler):
         raise ConfigError(f"--workers must be ≥ 1 and applies to the local pool only "
                           f"(got {workers}{' with --scheduler' if scheduler else ''})")
-    if not scheduler_timeout > 0:
+    if not 0 < scheduler_timeout < math.inf:
         raise ConfigError(f"--scheduler-timeout must be a positive number of seconds, got {scheduler_timeout}")
     points = plan(cfg, where)
     out = Path(out)

@@ -142,19 +142,20 @@ def test_failed_run_replaces_the_previous_output_as_a_whole(tmp_path, capsys):
     no_partial(tmp_path)
 
 
-@pytest.mark.parametrize("where", ["file", "under a file", "foreign folder"])
+@pytest.mark.parametrize("where", ["file", "under a file", "foreign folder", "current folder"])
 def test_impossible_or_foreign_out_is_a_clear_error(tmp_path, capsys, where):
     (tmp_path / "f").write_text("not a folder")
     (tmp_path / "mine").mkdir()
     (tmp_path / "mine" / "thesis.tex").write_text("precious")
     out = {"file": tmp_path / "f", "under a file": tmp_path / "f" / "sub",
-           "foreign folder": tmp_path / "mine"}[where]
+           "foreign folder": tmp_path / "mine", "current folder": Path(".")}[where]
     cfg = slow_config(tmp_path)
     assert main(["run", str(cfg), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert f"--out {out}" in err and "Traceback" not in err
     assert {"file": "is a file", "under a file": f"{tmp_path / 'f'} is a file",
-            "foreign folder": "'thesis.tex', which intentdemo does not write"}[where] in err
+            "foreign folder": "'thesis.tex', which intentdemo does not write",
+            "current folder": "name the output folder itself"}[where] in err
     assert (tmp_path / "mine" / "thesis.tex").read_text() == "precious"
     assert (tmp_path / "f").read_text() == "not a folder"
     no_partial(tmp_path)
@@ -342,6 +343,12 @@ def test_lost_cluster_stops_keeps_points_and_resume_completes(tmp_path, lost):
     assert len(rows) == 16 and all(r["status"] == "ok" for r in rows)
 
 
-def test_scheduler_timeout_without_a_scheduler_is_refused(tmp_path, capsys):
-    assert main(["sweep", str(sweep_config(tmp_path)), "--scheduler-timeout", "5"]) == 2
-    assert "--scheduler-timeout applies to a Dask cluster" in capsys.readouterr().err
+@pytest.mark.parametrize("argv, message", [
+    (["--scheduler-timeout", "5"], "--scheduler-timeout applies to a Dask cluster"),
+    (["--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "inf"], "--scheduler-timeout must be a positive"),
+    (["--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "0"], "--scheduler-timeout must be a positive"),
+])
+def test_bad_scheduler_timeout_is_refused(tmp_path, capsys, argv, message):
+    assert main(["sweep", str(sweep_config(tmp_path)), "--out", str(tmp_path / "out")] + argv) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out" / "points").exists()
