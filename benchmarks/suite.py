@@ -439,6 +439,42 @@ def verification_rows(runs: int) -> list[Row]:
     return rows
 
 
+def belief_model_rows(runs: int) -> list[Row]:
+    """The θ-gain methods and the grid family (K = 9) on furniture and platooning, each against
+    the game solve with the paper's −P_θ (targets: implicit adds ≤ 2× the solve, grid ≤ 5×)."""
+    from intentdemo.config import load_config
+    from intentdemo.experiment import build_scenario
+    from intentdemo.family import learner_families
+    from intentdemo.game import game_problem, solve_game
+    rows = []
+    for name, config in (("furniture", "h4_furniture_theta_0.3.yaml"), ("platooning", "h3_platooning.yaml")):
+        cfg = load_config(config_folder() / config)
+        sc = build_scenario(cfg, config)
+        pr = game_problem(sc)
+        # platooning: ±2σ₀, as configs/belief_models_h3_platooning.yaml (iLQGames cycles at ±3σ₀)
+        opt = dataclasses.replace(cfg.solver.game, grid_nodes=9, grid_sigmas=2.0 if name == "platooning" else 3.0)
+        base = measure(f"belief game_solve {name} (theta_gain lq)",
+                       lambda: solve_game(sc, options=opt, problem=pr), None, runs)
+        rows.append(base)
+        for method in ("implicit", "fd"):
+            gain = solve_game(sc, options=opt, problem=pr, theta_gain_method=method).gain
+            row = measure(f"belief game_solve {name} theta_gain {method}",
+                          lambda m=method: solve_game(sc, options=opt, problem=pr, theta_gain_method=m),
+                          None, runs, info=f"{gain.products} {'products' if method == 'implicit' else 're-solves'}")
+            row.baseline_s = base.median_s
+            row.info += f"; adds {row.ratio - 1:.2f}× the solve"
+            rows.append(row)
+        for method in ("lq", "implicit"):
+            o = dataclasses.replace(opt, expansion="grid", theta_gain=method)
+            fam = learner_families(sc, o, pr)[0]
+            row = measure(f"belief family grid K=9 {name} (slopes {method})",
+                          lambda o=o: learner_families(sc, o, pr), None, max(3, runs // 3),
+                          info=f"nodes θ ∈ [{fam.thetas[0, 0]:.3g}, {fam.thetas[-1, 0]:.3g}], warm-started")
+            row.baseline_s = base.median_s
+            rows.append(row)
+    return rows
+
+
 def print_table(rows: list[Row]) -> None:
     if not rows:
         print("no benchmark selected")
@@ -461,7 +497,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--json", help="also write the rows as JSON to this file")
     ap.add_argument("--quick", action="store_true", help="fewer runs (rough numbers)")
     ap.add_argument("--only", help="run only the groups whose name contains this "
-                                   "(lq, unicycle, build, demonstration, verification, scaling)")
+                                   "(lq, unicycle, build, demonstration, verification, scaling, belief)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -470,7 +506,8 @@ def run(args: argparse.Namespace) -> int:
     groups = {"lq": lambda: lq_rows(runs, uni), "unicycle": lambda: unicycle_rows(runs, uni),
               "build": lambda: build_rows(uni), "demonstration": lambda: demonstration_rows(runs),
               "verification": lambda: verification_rows(runs),
-              "scaling": lambda: scaling_rows(runs, uni, range(2, 6 if args.quick else 7))}
+              "scaling": lambda: scaling_rows(runs, uni, range(2, 6 if args.quick else 7)),
+              "belief": lambda: belief_model_rows(runs)}
     rows, load = [], os.getloadavg()
     for name, group in groups.items():
         if args.only and args.only not in name:

@@ -517,8 +517,14 @@ def check_prop2(out: Path, quick: bool) -> Claim:
                      "tests/test_lunar_lander.py checks against an independent dense QP"))
 
 
+def check_belief_models(out: Path, quick: bool) -> Claim:
+    """H3 and H4 under every belief model (:mod:`.belief_robustness`)."""
+    from .belief_robustness import check_belief_models as check
+    return check(out, quick)
+
+
 CHECKS: list[Callable[[Path, bool], Claim | list[Claim]]] = [
-    check_h1, check_h2, check_h3, check_h4, check_prop1, check_prop2]
+    check_h1, check_h2, check_h3, check_h4, check_prop1, check_prop2, check_belief_models]
 
 
 # -- report ---------------------------------------------------------------------------------------

@@ -38,7 +38,7 @@ from .solvers.problem import ILQProblem
 THETA_GAINS = ("lq", "implicit", "fd")
 FD_STEP = 1e-4          #: relative central-difference step of ``fd``
 FD_TOLERANCE = 1e-12    #: iLQGames tolerance of the ``fd`` re-solves
-KRYLOV_TOLERANCE = 1e-12  #: relative residual of the ``implicit`` linear solve
+KRYLOV_TOLERANCE = 1e-10  #: relative residual of the ``implicit`` linear solve
 
 
 @dataclass
@@ -74,7 +74,7 @@ def _implicit(problem: ILQProblem, result: ILQGamesResult, n: int):
     d = nt - n
     x0, U, params = result.X[0], result.U.T, problem.zero_parameters().T
     alpha, X = problem.feedforward(x0, U, params)
-    forward = problem.feedforward.forward(1)
+    forward = problem.feedforward_jvp
     zero_p = np.zeros(params.shape)
 
     def jvp(dx0, dU):  # (∂α/∂x̃₀ dx̃₀ + ∂α/∂U dU, dX) at the nominal

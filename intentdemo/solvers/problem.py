@@ -28,7 +28,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from .compiled import Evaluator, compile_parts, contiguous, jit_default
+from .compiled import Evaluator, compile_function, compile_parts, contiguous, jit_default
 from .riccati import (check_gains, closed_loop, coupled_gains, finalize, propagate, reverse_columns,
                       riccati_step, stage_terms, value_symbols)
 
@@ -306,6 +306,13 @@ class ILQProblem:
         X = ca.horzcat(x0, X)
         _, alpha = plain._backward_eval.function(X, U, Pm, ca.MX.zeros(2))
         return ca.Function(f"{self.name}_feedforward", [x0, U, Pm], [alpha, X])
+
+    @cached_property
+    def feedforward_jvp(self) -> ca.Function:
+        """The forward derivative of :attr:`feedforward` in one direction,
+        (x₀, U, Pm, α, X, δx₀, δU, δPm) → (δα, δX); compiled C when ``jit``."""
+        jvp = self.feedforward.forward(1)
+        return compile_function(jvp) if self.jit else jvp
 
     # -- numeric evaluation over the horizon (numpy in, numpy out) ---------------------------------
     def _check(self, X, U, Pm):

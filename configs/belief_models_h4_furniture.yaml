@@ -1,0 +1,17 @@
+# H4 under every belief model (docs/belief_models.md; reproduce's "BM" check): furniture moving,
+# ρ1 = 1, ρ2 = 0, θ* ∈ {0.3, 1.1}, the robot's Gaussian belief N(0.1, 0.4), for each θ-gain
+# {lq, implicit} × expansion of the robot's policy family {truth, prior, grid (K = 9 nodes over
+# μ₀ ± 3σ₀ = [−1.80, 2.00])}.
+# Run: intentdemo sweep belief_models_h4_furniture   (12 points)
+scenario: furniture
+rho1: 1.0
+rho2: 0.0
+models: [active, passive, complete]
+solver:
+  game:
+    grid_nodes: 9
+sweep:
+  grid:
+    solver.game.expansion: [truth, prior, grid]
+    solver.game.theta_gain: [lq, implicit]
+    parameters.theta: [0.3, 1.1]
