@@ -15,3 +15,4 @@ sweep:
     solver.game.expansion: [truth, prior, grid]
     solver.game.theta_gain: [lq, implicit]
     parameters.theta: [0.3, 1.1]
+  path_states: [pR_x, pR_y]   # the robot's handle

@@ -24,7 +24,8 @@ CONFIGS = sorted(REPO.glob("configs/*.yaml"))
 RUN_CONFIGS = [p for p in CONFIGS if not load_config(p).sweep.active]
 SWEEP_CONFIGS = [p for p in CONFIGS if load_config(p).sweep.active]
 SMALL_GRID = {"ratio": [1, 4], "noise.seed": [0, 1], "parameters.theta": [0.1, 0.81],
-              "parameters.start_seed": [0, 1]}
+              "parameters.start_seed": [0, 1], "solver.game.expansion": ["truth", "prior"],
+              "solver.game.theta_gain": ["lq"]}
 
 
 def saved(cfg_path, folder) -> Results:
@@ -143,7 +144,7 @@ def test_every_sweep_figure_is_labelled_in_words(cfg_path, tmp_path):
             assert {model_style(m)[2] for m in cfg.models if m != "complete"} <= legend_texts(fig)
         metrics = figures["sweep_metrics"]
         assert any("[m]" in ax.get_ylabel() for ax in metrics.axes)        # path deviation
-        if "parameters.theta" in cfg.sweep.grid:
+        if next(iter(cfg.sweep.grid)) == "parameters.theta":        # the plots' group key
             label = {"platooning": "θ*: target lane (lateral position) [m]",
                      "lunar_lander": "θ*: landing target [m]"}[cfg.scenario]
             assert metrics.axes[0].get_xlabel() == label
