@@ -23,7 +23,8 @@ import numpy as np
 from .config import ExperimentConfig, from_dict
 from .experiment import run_experiment
 from .plots import COLORS
-from .reproduce import Claim, _by, _config, _save, _sweep
+from .reproduce import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, Claim, _by, _config,
+                        _save, _sweep)
 from .sweep import plan
 
 THETA_GAINS, EXPANSIONS = ("lq", "implicit"), ("truth", "prior", "grid")
@@ -107,7 +108,10 @@ def check_belief_models(out: Path, quick: bool) -> Claim:
                  "1.1) hold under every θ-gain {lq, implicit} × family expansion {truth, prior, grid}.",
                  f"the H3 and H4 verdicts per belief model (H3: {len(next(iter(h3.values()))['theta'])} θ* × "
                  f"{n} starts); the H4 belief observation; mean solve times",
-                 values, holds, fig_path.name,
+                 values, holds, fig_path.name, paper_statement=f"{H3_STATEMENT}; {H4_STATEMENT}",
+                 by_construction=True,
+                 by_construction_reason=BY_CONSTRUCTION_RHO2_0 + "; under every belief model, since the "
+                 "demonstration problem plans against the same policy family the simulated learners use",
                  notes=[f"{name(k)}: H3 mean regret active " + ", ".join(
                      f"{a:.3g}±{sa:.2g}" for a, sa in zip(e["active"], e["active_std"])) + "; passive "
                      + ", ".join(f"{p:.3g}±{sp:.2g}" for p, sp in zip(e["passive"], e["passive_std"]))
