@@ -22,9 +22,8 @@ import numpy as np
 
 from .config import ExperimentConfig, from_dict
 from .experiment import run_experiment
-from .plots import COLORS
-from .reproduce import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, Claim, _by, _config,
-                        _save, _sweep)
+from .plots import model_style, save
+from .reproduce import BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, Claim, _by, _config, _sweep
 from .sweep import plan
 
 THETA_GAINS, EXPANSIONS = ("lq", "implicit"), ("truth", "prior", "grid")
@@ -85,15 +84,17 @@ def check_belief_models(out: Path, quick: bool) -> Claim:
     for (tg, ex), e in h3.items():
         ax = axes[THETA_GAINS.index(tg), EXPANSIONS.index(ex)]
         for model in ("active", "passive"):
-            ax.errorbar(e["theta"], e[model], e[f"{model}_std"], color=COLORS[model], marker="o",
-                        capsize=2, label=model)
+            color, ls, label = model_style(model)
+            ax.errorbar(e["theta"], e[model], e[f"{model}_std"], color=color, ls=ls, marker="o",
+                        capsize=2, label=label)
         ax.axhline(0.0, color="k", lw=0.5)
         ax.set_title(f"theta_gain {tg}, expansion {ex}", fontsize=9)
     for ax in axes[-1]:
-        ax.set_xlabel("θ*")
+        ax.set_xlabel("θ*: target lane (lateral position) [m]")
     axes[0, 0].set_ylabel("player 1's regret")
     axes[0, 0].legend(fontsize=8)
-    fig_path = _save(fig, out / "belief_models_h3.png")
+    fig.suptitle("H3 (platooning): player 1's regret against θ* under each belief model", fontsize=11)
+    fig_path = save(fig, out / "belief_models_h3.png")
     holds = all(e["holds"] for e in h3.values()) and all(e["holds"] for e in h4.values())
     values = {"H3 holds": {name(k): e["holds"] for k, e in h3.items()},
               "H4 holds": {name(k): e["holds"] for k, e in h4.items()},
