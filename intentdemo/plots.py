@@ -30,9 +30,10 @@ from .scene import Scene, scene_of
 
 MODEL_STYLE = {"active": ("#ff910a", "-", "active (Algorithm 1)"),
                "passive": ("#828282", "--", "passive"),
-               "complete": ("#1f77b4", ":", "complete information")}
-COLORS = {m: style[0] for m, style in MODEL_STYLE.items()}   # colour per model (reproduce.py)
-_OTHER = ("#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+               "complete": ("#1f77b4", ":", "complete information"),
+               "active_oracle": ("#2ca02c", "-.", "active, learners' true model known"),
+               "active_inferred": ("#9467bd", (0, (6, 2, 1, 2)), "active, learners' model inferred")}
+_OTHER = ("#8c564b", "#e377c2", "#17becf", "#bcbd22")
 TIME = "time [s]"
 
 
