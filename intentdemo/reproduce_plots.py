@@ -25,6 +25,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 
 from .plots import (PlotData, control_panel, cost_panels, estimate_panel, line_kw, model_style,
                     save, scene_panel, state_panel, unique_legend)
@@ -96,9 +97,10 @@ def figure_h1_noise(out: Path, claims: dict) -> Figure:
         ax.errorbar(v["ratio"], v[f"{m}_mean"], yerr=v[f"{m}_std"], fmt="o", capsize=3,
                     **line_kw(m))
     ax.set(xscale="log", xlabel="weight ratio ρ2/ρ1", ylabel="steps until θ̂ reaches θ* (10 %)",
-           title=f"H1 under actuation noise: mean ± std over the seeds\n({v['never_reached']} runs "
-                 "never reached θ*: counted as T + 1 steps)")
+           title="H1 under actuation noise: mean ± std over the seeds\nruns that never reached "
+                 f"θ* (counted as T + 1 steps): {v['never_reached']}")
     ax.set_xticks(v["ratio"], [f"{r:g}" for r in v["ratio"]])
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.legend(fontsize=8)
     return fig
 

@@ -24,7 +24,7 @@ from matplotlib.ticker import NullFormatter
 from .config import SweepConfig
 from .plots import model_style, save
 from .scenario import Quantity
-from .sweep import RATIO, _cell, collect, columns, group_key, plan
+from .sweep import RATIO, Point, _cell, collect, columns, group_key
 
 
 def _symbols(out: Path) -> dict:
@@ -223,11 +223,18 @@ def plot_sweep(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str
 
 
 def saved_sweep(out: Path):
-    """(rows, series, config) of a finished sweep folder (config.yaml and points/), solving nothing."""
+    """(rows, series, config) of a sweep folder, solving nothing: the points are the files in
+    points/ (each records its index, id and swept values), not a re-plan of config.yaml, so a
+    folder written by an older version still reads."""
     from .config import load_config
     out = Path(out)
     cfg = load_config(out / "config.yaml")
-    rows, series = collect(plan(cfg, str(out / "config.yaml")), out / "points", cfg.sweep.path_states)
+    points = {}
+    for path in sorted((out / "points").glob("*.json")):
+        meta = json.loads(path.read_text())["sweep"]
+        points.setdefault(meta["id"], Point(meta["index"], meta["values"], {}, str(path), meta["id"]))
+    ordered = sorted(points.values(), key=lambda p: p.index)
+    rows, series = collect(ordered, out / "points", cfg.sweep.path_states)
     return rows, series, cfg
 
 

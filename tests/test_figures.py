@@ -193,9 +193,14 @@ def test_plot_redraws_a_sweep_and_a_folder_of_folders(tmp_path):
     run_sweep(cfg, tmp_path / "report" / "h1", workers=1, progress_stream=open("/dev/null", "w"))
     for png in (tmp_path / "report" / "h1").glob("*.png"):
         png.unlink()
+    saved = tmp_path / "report" / "h1" / "config.yaml"      # as if written by another version:
+    saved.write_text(saved.read_text().replace("rho1: 1.0", "rho1: 1.5"))   # re-planning would miss
     assert main(["plot", str(tmp_path / "report"), "--format", "svg"]) == 0
     assert {p.name for p in (tmp_path / "report" / "h1").glob("*.svg")} == \
         {"sweep_estimate_error.svg", "sweep_metrics.svg"}
+    from intentdemo.sweep_plots import saved_sweep
+    rows, series, _ = saved_sweep(tmp_path / "report" / "h1")
+    assert {r["status"] for r in rows} == {"ok"} and len(rows) == 2 * 3 and len(series) == 2 * 2
 
 
 def test_plot_of_a_folder_without_results_is_a_clear_error(tmp_path, capsys):
