@@ -10,8 +10,8 @@ resumes) the sweep of a config with a ``sweep:`` block (docs/sweeps.md); it exit
 point failed or is invalid (the others still run), with 3 under ``--strict`` if any has warnings.
 
 ``intentdemo plot DIR [--format png|pdf|svg]`` re-draws the figures of a run folder (its
-results.json), a sweep folder (config.yaml and points/) or a folder of such folders (a reproduce
-report) from the saved JSON alone, solving nothing.
+results.json), a sweep folder (config.yaml and points/), a reproduce report (claims.json, runs/
+and its sweep folders) or any folder of such folders from the saved JSON alone, solving nothing.
 
 ``intentdemo fit CONFIG --observations RUN.json|RUN.csv [--model NAME] [--out DIR]`` infers the
 uncertain players' estimator parameters from an observed interaction (docs/inference.md) and
@@ -371,8 +371,8 @@ def parser() -> argparse.ArgumentParser:
     sw.set_defaults(func=cmd_sweep)
     pl = sub.add_parser("plot", help="re-draw the figures of a run, sweep or reproduce folder "
                         "from its saved JSON (no solve)")
-    pl.add_argument("folder", help="a run folder (results.json), a sweep folder (points/) or a "
-                    "folder of those")
+    pl.add_argument("folder", help="a run folder (results.json), a sweep folder (points/), a "
+                    "reproduce report (claims.json) or a folder of those")
     pl.add_argument("--format", choices=("png", "pdf", "svg"), default="png",
                     help="figure file format (default png)")
     pl.set_defaults(func=cmd_plot)
