@@ -265,7 +265,7 @@ def check_h2(out: Path, quick: bool) -> Claim:
 
 
 # -- H3: regret in both environments ----------------------------------------------------------------
-H3_STATEMENT = ("Sec. VI-A, H3 results: “Figure 6 shows each player's regret (y-axis) across all "
+H3_STATEMENT = ("Sec. VI-A, H3 results: “Figure 5 shows each player's regret (y-axis) across all "
                 "possible true intents of the certain player θ* (x-axis) in both environments. In both "
                 "cases, Algorithm 1 yields lower regret for the certain player (Player 1) compared to "
                 "the passive game baseline.” (setup: ρ1 = 1, ρ2 = 0)")
@@ -351,7 +351,7 @@ def check_h3(out: Path, quick: bool) -> list[Claim]:
 # -- H4: furniture moving, ρ2 = 0 -----------------------------------------------------------------
 H4_STATEMENT = ("Sec. VI-A, H4 results: “Even without explicit intent-demonstration terms in the cost, "
                 "Algorithm 1 enables the certain agent to influence the uncertain agent's belief and "
-                "achieve lower task cost than passive game (Figure 7 (a),(b)).”")
+                "achieve lower task cost than passive game (Figure 6 (a),(b)).”")
 H4_THETAS = ("0.3", "1.1")
 
 
