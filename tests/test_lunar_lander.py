@@ -83,6 +83,20 @@ def test_closed_loop_under_noise_plays_the_optimal_feedback_law():
     assert 0.4 < noise.std() < 0.6                                  # the autopilot played π² + noise
 
 
+def test_teaching_law_is_the_re_solved_optimum_at_any_state():
+    """Off the plan too: at random (t, x, θ̂, θ*) the teaching law π̄¹_t(z) of the ρ1 = 0 problem
+    (Prop. 1) equals the first control of the dense QP re-solved from there."""
+    res = run_experiment(load_config(REPO / "configs" / "prop1_lunar_lander.yaml"))
+    ref, law = reference(res), res.demonstration.policy
+    rng = np.random.default_rng(3)
+    for t in (0, 7, 31, ref.T - 1):
+        x = np.array(ref.p["x0"]) + rng.normal(scale=[5.0, 5.0, 2.0, 2.0])
+        theta_hat, theta = rng.uniform(-10, 40), rng.uniform(10, 40)
+        U, _ = ref.optimum(np.concatenate([x, [theta_hat, theta, 1.0]]), t)
+        u = law(t, np.concatenate([x, [theta_hat, theta]]))
+        assert abs(u[0] - U[0]) < 1e-7 * max(1.0, abs(U[0])), t
+
+
 def test_proposition_1_contraction_and_optimality():
     """Prop. 1 (ρ1 = 0): with K_θ from the independent equilibrium and the paper's step
     α_paper = 2α ∈ (0, 1) (our α is half the paper's), c = max_t σ_max(1 − α_paper K_θ²) < 1; the
