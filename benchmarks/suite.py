@@ -32,7 +32,7 @@ from intentdemo.errors import IntentDemoError
 from intentdemo.scenario import load_scenario, scenario_module
 from intentdemo.solvers.ilqgames import ILQGamesResult, solve_ilqgames
 from intentdemo.solvers.nash_check import unilateral_gains
-from intentdemo.solvers.problem import ILQProblem
+from intentdemo.solvers.problem import ILQProblem, clear_shared_maps
 from intentdemo.solvers.riccati import lq_feedback_nash
 
 from .baseline import UnicycleGameNumpy, lq_feedback_nash_numpy, regularize
@@ -71,17 +71,22 @@ class Row:
 
 
 @contextlib.contextmanager
-def jit_environment(jit: bool):
-    """$INTENTDEMO_JIT set to ``jit`` for the duration (the default of every problem/recursion)."""
-    old = os.environ.get("INTENTDEMO_JIT")
-    os.environ["INTENTDEMO_JIT"] = "1" if jit else "0"
+def environment(name: str, value: str):
+    """The environment variable ``name`` set to ``value`` for the duration."""
+    old = os.environ.get(name)
+    os.environ[name] = value
     try:
         yield
     finally:
         if old is None:
-            del os.environ["INTENTDEMO_JIT"]
+            del os.environ[name]
         else:
-            os.environ["INTENTDEMO_JIT"] = old
+            os.environ[name] = old
+
+
+def jit_environment(jit: bool):
+    """$INTENTDEMO_JIT set to ``jit`` for the duration (the default of every problem/recursion)."""
+    return environment("INTENTDEMO_JIT", "1" if jit else "0")
 
 
 def _time(fn: Callable) -> float:
@@ -111,16 +116,8 @@ def measure(name: str, fn: Callable, baseline: Callable | None, runs: int,
 @contextlib.contextmanager
 def empty_cache():
     """A fresh, empty $INTENTDEMO_CACHE for the duration (to time cold compiles)."""
-    old = os.environ.get("INTENTDEMO_CACHE")
-    with tempfile.TemporaryDirectory() as tmp:
-        os.environ["INTENTDEMO_CACHE"] = tmp
-        try:
-            yield
-        finally:
-            if old is None:
-                del os.environ["INTENTDEMO_CACHE"]
-            else:
-                os.environ["INTENTDEMO_CACHE"] = old
+    with tempfile.TemporaryDirectory() as tmp, environment("INTENTDEMO_CACHE", tmp):
+        yield
 
 
 def timed_compile(fn: Callable) -> tuple[float, float]:
@@ -278,6 +275,7 @@ def build_rows(uni: Unicycle) -> list[Row]:
         problem.costs(X, U, uni.Pm)
 
     def build(jit: bool):
+        clear_shared_maps()                  # build them, not share them with earlier problems
         first_iteration(dataclasses.replace(mod.benchmark_problem(load_scenario("unicycle_benchmark")),
                                             jit=jit))
 
@@ -387,7 +385,7 @@ def demonstration_rows(runs: int) -> list[Row]:
                          max(3, runs // 2))
         row = measure(f"closed_loop {name} per action (feedback law)",
                       lambda: [law(t, Z[t]) for t in range(T)], None, runs * 5)
-        row.median_s /= T
+        row.median_s, row.min_s = row.median_s / T, row.min_s / T
         row.baseline_s = replan.median_s
         row.info = "baseline: a full re-plan per action"
         rows += [row, replan]

@@ -4,14 +4,17 @@ Both the complete-information game (state x̃ = (x, θ), N players) and player 1
 problem (state z = (x, θ̂², …, θ̂ᴺ, θ*), one player) are :class:`ILQProblem`s. ``p_t`` is a per-step
 parameter vector (empty for the game; the uncertain players' policy data for the demonstration).
 
-Every map is built once as a CasADi Function and evaluated over the whole horizon in one call
+Every map is built once as a CasADi Function (once per process for problems of one structure,
+:attr:`ILQProblem.fingerprint`) and evaluated over the whole horizon in one call
 (``map`` for the LQ approximation and the costs, ``mapaccum`` for rollouts and for the backward
 pass), on the numpy arrays in place (no numpy ↔ DM conversion), so a solver iteration does not
 loop over time steps in Python. :meth:`ILQProblem.feedback_nash` fuses the LQ approximation and
 the Riccati recursion into one per-step SX Function (structural zeros of the Jacobians and
 Hessians are then never multiplied) mapped backwards over the horizon: only (X̄, Ū) go in and
 (P, α) come out. ``jit=True`` runs the same Functions as compiled C (cached on disk, see
-:mod:`.compiled`); the default needs no compiler.
+:mod:`.compiled`; the backward step then in three pieces, :meth:`ILQProblem._backward_step`);
+the default needs no compiler. :meth:`ILQProblem.workspace` binds a solve's buffers to the maps
+once.
 """
 
 from __future__ import annotations
@@ -39,6 +42,11 @@ from .riccati import (check_gains, closed_loop, coupled_gains, finalize, propaga
 SHARED_STRUCTURES = 8
 _shared: OrderedDict[str, dict] = OrderedDict()
 _build = {"seconds": 0.0, "depth": 0}
+
+
+def clear_shared_maps() -> None:
+    """Forget the shared maps (the next problem of each structure builds its own again)."""
+    _shared.clear()
 
 
 def build_seconds() -> float:
@@ -188,10 +196,9 @@ class ILQProblem:
         non-constant entries: constant ones, such as A's unit diagonal, stay constants in the
         pieces that use them), ``gains_step`` (coupled gains, closed loop, every player's stage
         terms) and ``propagate`` (one player's value through the closed loop, called for each
-        player), because the C compiler's register
-        allocation grows faster than linearly with a function's size: the pieces compile several
-        times faster than the one fused function (each its own object file, in parallel) and run
-        faster too.
+        player). The C compiler's register allocation grows faster than linearly with a
+        function's size: on the unicycle game the pieces (each its own object file, compiled in
+        parallel) take half the compiler time of the fused function and run 8 % faster.
         """
         n, N, m = self.n, self.n_costs, self.m
         sizes = tuple(self.control_sizes)
