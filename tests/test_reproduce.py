@@ -59,3 +59,13 @@ def test_reproduce_quick_writes_report_with_computed_verdicts(tmp_path):
     assert (out / "report.html").is_file()
     for c in claims:
         assert f"| {c['id']} |" in report and c["paper_statement"] in report
+    # every hypothesis figure, re-drawn from the report folder: titled, labelled axes, models named
+    import matplotlib.pyplot as plt
+    from intentdemo.reproduce_plots import FIGURES
+    for name, make in FIGURES.items():
+        fig = make(out, by)
+        for ax in fig.axes:
+            assert ax.get_title() and ax.get_xlabel() and ax.get_ylabel(), (name, ax.get_title())
+        legends = {t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()}
+        assert name == "h4_geometry" or any(t.startswith("active") for t in legends), name
+        plt.close(fig)
