@@ -218,13 +218,15 @@ def check_h1_action_time(out: Path, quick: bool) -> Claim:
     run, sc = res.runs["active"], res.scenario
     setup, gp = prepare(cfg, "h1 re-plan"), game_problem(sc)
     replans = []
-    for t in (0, sc.horizon // 3, 2 * sc.horizon // 3) * (1 if quick else 3):
+    steps = (0, sc.horizon // 3, 2 * sc.horizon // 3) * (1 if quick else 3)
+    for k, t in enumerate((0,) + steps):          # the first re-plan (lazy set-up) is not timed
         z = setup.system.z0(run.x[t], run.theta_true[t], list(run.means[t]))
         t0 = time.perf_counter()
         game = solve_game(sc, theta=run.theta_true[t], x0=run.x[t], options=cfg.solver.game, problem=gp)
         solve_ilqr(setup.system.problem, z, params=setup.system.parameters(game.policy, setup.families),
                    options=cfg.solver.demonstration)
-        replans.append(time.perf_counter() - t0)
+        if k:
+            replans.append(time.perf_counter() - t0)
     act = run.action_time_s
     values = {"action_time_median_s": float(np.median(act)), "action_time_max_s": float(np.max(act)),
               "replan_time_median_s": float(np.median(replans)), "replan_time_max_s": float(np.max(replans)),
