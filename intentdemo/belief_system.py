@@ -78,7 +78,7 @@ class BeliefSystem:
         """z⁺ given x⁺ and the observed u¹ (beliefs update from the state x before the step)."""
         d = self.scenario.d
         b_next = [self.scenario.players[j].estimator.update(
-            b, u1, lambda th, j=j: self._policy(0, x, th, learner=j), d)
+            b, x, u1, lambda th, j=j: self._policy(0, x, th, learner=j), d)
             for j, b in zip(self.uncertain, self.beliefs)]
         return ca.vertcat(x_next, *b_next, self.theta_star)
 

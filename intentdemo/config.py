@@ -29,7 +29,6 @@ from .inference import FitOptions
 from .solvers.ilqr import ILQROptions
 from .solvers.nlp import NLPOptions
 
-DEMONSTRATION_METHODS = ("ilqr", "nlp", "nlp_receding")
 
 #: The allowed values of every numeric key (list items and mapping values included), as an
 #: interval: ``[`` / ``]`` include the end, ``(`` / ``)`` exclude it, so ``inf`` is accepted only
@@ -142,7 +141,7 @@ class NoiseConfig:
 class SolverConfig:
     game: GameOptions = field(default_factory=GameOptions)  #: iLQGames (LQ: exact), θ-gain and policy family
     demonstration: ILQROptions = field(default_factory=ILQROptions)  #: LQR / iLQR of player 1
-    demonstration_method: str = "ilqr"  #: teaching law of the active model: ilqr (iLQR's law), nlp (Ipopt warm-started from iLQR, TV-LQR about its plan) or nlp_receding (NLP re-solved at every step)
+    demonstration_method: str = "ilqr"  #: teaching law of the teaching models: ilqr (iLQR's law), nlp (Ipopt warm-started from iLQR, TV-LQR about its plan), nlp_receding (NLP re-solved at every step) or another registered DemonstrationMethod
     nlp: NLPOptions = field(default_factory=NLPOptions)  #: Ipopt settings (demonstration_method nlp*, and intentdemo compare)
     jit: bool = False                #: compile the solvers' CasADi Functions to C (gcc, cached on disk; same results); INTENTDEMO_JIT=1 switches it on for every run
     fast_math: bool = False          #: with jit: compile with fused multiply-adds (faster; the last digits differ from the default's, loosely converged solves by more)
@@ -202,7 +201,7 @@ class ExperimentConfig:
     parameters: dict[str, Any] = field(default_factory=dict)  #: overrides of the scenario's PARAMETERS
     rho1: float = 1.0                #: ρ1, weight of player 1's task cost
     rho2: float = 0.0                #: ρ2, weight of the demonstration cost Σⱼ‖θ̂ʲ − θ*‖²
-    models: list[str] = field(default_factory=lambda: ["active", "passive", "complete"])  #: interaction models: active, passive, complete; with a learner model to compare also active_oracle (the demonstrator knows the learners' true model) and active_inferred (fits it after fit.replan_at steps, then re-plans); docs/inference.md
+    models: list[str] = field(default_factory=lambda: ["active", "passive", "complete"])  #: interaction models registered in intentdemo.models: active, passive, complete; with a learner model to compare also active_oracle (the demonstrator knows the learners' true model) and active_inferred (fits it after fit.replan_at steps, then re-plans); docs/inference.md
     learners: dict[str, dict[str, Any]] = field(default_factory=dict)  #: the simulated learners' true estimator parameters where they differ from the demonstrator's model: player -> {step, initial} (gradient MLE) or {prior_mean, prior_cov, noise_cov} (Gaussian)
     theta_schedule: list[ScheduleEntry] = field(default_factory=list)  #: θ* over time (default: constant scenario θ*)
     noise: NoiseConfig = field(default_factory=NoiseConfig)  #: actuation noise
@@ -387,12 +386,10 @@ def parse_assignment(text: str, where: str = "--set") -> tuple[str, Any]:
 
 def validate(cfg: ExperimentConfig, where: str) -> None:
     """Checks across keys that need no scenario (those that do are in :func:`theta_schedule`)."""
-    from .learners import LEARNER_MODELS
-    from .simulate import MODELS
+    from .models import MODELS
     for m in cfg.models:
-        if m not in MODELS + LEARNER_MODELS:
-            raise ConfigError(f"{where}: key 'models': unknown model '{m}' "
-                              f"(use {', '.join(MODELS + LEARNER_MODELS)})")
+        if m not in MODELS:
+            raise ConfigError(f"{where}: key 'models': unknown model '{m}' (use {', '.join(MODELS)})")
     if not cfg.models:
         raise ConfigError(f"{where}: key 'models' is empty")
     if len(set(cfg.models)) != len(cfg.models):
@@ -422,6 +419,7 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
                           "('solver.jit: true' or INTENTDEMO_JIT=1)")
     from .solvers.nlp import check_options
     check_options(cfg.solver.nlp, where)
+    from .experiment import DEMONSTRATION_METHODS
     if cfg.solver.demonstration_method not in DEMONSTRATION_METHODS:
         raise ConfigError(f"{where}: key 'solver.demonstration_method': unknown method "
                           f"'{cfg.solver.demonstration_method}' (use {', '.join(DEMONSTRATION_METHODS)})")

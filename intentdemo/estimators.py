@@ -1,7 +1,8 @@
 """Estimate (belief) dynamics θ̂⁺ = g(θ̂, x, u¹) of an uncertain player, as CasADi expressions.
 
-Each estimator stores its estimate in a flat vector b (the belief state) and builds g from a
-prediction π¹(x; θ) of player 1's action (the complete-information FNE policy, affine in θ).
+Each estimator stores its estimate in a flat vector b (the belief state) and builds g from the
+state x before the step, player 1's observed action u¹ and a prediction π¹(x; θ) of that action
+(the complete-information FNE policy, affine in θ).
 
 * :class:`GradientMLE` — point estimate, paper eq. (4):
   θ̂⁺ = θ̂ − α ∇_θ̂ ‖u¹ − π¹(x; θ̂)‖². The gradient is the exact one, *with* its factor 2:
@@ -50,8 +51,9 @@ class Estimator(ABC):
         return None
 
     @abstractmethod
-    def update(self, b: ca.SX, u1: ca.SX, predict: Prediction, d: int) -> ca.SX:
-        """b⁺ = g(b, x, u¹) as an expression; ``b`` must be a purely symbolic vector."""
+    def update(self, b: ca.SX, x: ca.SX, u1: ca.SX, predict: Prediction, d: int) -> ca.SX:
+        """b⁺ = g(b, x, u¹) as an expression of the belief b (a purely symbolic vector), the
+        state x before the step and the observed u¹; ``predict(θ)`` = π¹(x; θ)."""
 
     def validate(self, d: int, m1: int, where: str) -> None:
         """Check the estimator's numbers against θ's dimension d and player 1's control size."""
@@ -113,7 +115,7 @@ class GradientMLE(Estimator):
     def mean(self, b, d):
         return b
 
-    def update(self, b, u1, predict, d):
+    def update(self, b, x, u1, predict, d):
         residual = u1 - predict(b)
         return b - self.step * ca.gradient(ca.sumsqr(residual), b)
 
@@ -155,7 +157,7 @@ class GaussianBelief(Estimator):
     def covariance(self, b, d):
         return ca.reshape(b[d:], d, d)
 
-    def update(self, b, u1, predict, d):
+    def update(self, b, x, u1, predict, d):
         mu, cov = self.mean(b, d), self.covariance(b, d)
         theta = ca.SX.sym("theta_lin", d)
         gain_expr = ca.jacobian(predict(theta), theta)          # G = ∂π¹/∂θ

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -15,6 +16,7 @@ from .family import PolicyFamily, grid_thetas, learner_families
 from .game import GameSolution, game_problem, solve_game
 from .learners import InferThenDemonstrate, check_learner_models, learner_fits, learner_setup
 from .metrics import run_metrics
+from .models import MODELS
 from .resources import check_memory
 from .scenario import Scenario, load_scenario
 from .simulate import Run, simulate
@@ -132,22 +134,57 @@ def demonstrate(setup: Setup, cfg: ExperimentConfig, where: str) -> ILQRResult:
     return demo
 
 
-def teaching_law(setup: Setup, cfg: ExperimentConfig, demo: ILQRResult, where: str):
-    """The active model's law π̄¹_t(z) for ``solver.demonstration_method``: iLQR's feedback law,
-    or the NLP warm-started from iLQR (primal + dual) executed with the TV-LQR about its plan
-    (``nlp``) or re-solved at every step (``nlp_receding``)."""
-    method = cfg.solver.demonstration_method
-    if method == "ilqr":
-        return ilqr_law(setup, demo)
+@dataclass(frozen=True)
+class DemonstrationMethod:
+    """A ``solver.demonstration_method``: how the teaching law π̄¹_t(z) is made from iLQR's
+    solution of the demonstration problem (``law(setup, cfg, demo, where)`` -> (t, z) ↦ u¹)."""
+
+    name: str
+    law: Callable[[Setup, ExperimentConfig, ILQRResult, str], Callable]
+    description: str = ""
+
+
+DEMONSTRATION_METHODS: dict[str, DemonstrationMethod] = {}
+
+
+def register_method(method: DemonstrationMethod) -> DemonstrationMethod:
+    """Make ``method`` available as a value of ``solver.demonstration_method``."""
+    DEMONSTRATION_METHODS[method.name] = method
+    return method
+
+
+def nlp_plan(setup: Setup, cfg: ExperimentConfig, demo: ILQRResult, where: str):
+    """The NLP (options ``solver.nlp``) and its plan, warm-started from iLQR (primal + dual)."""
     problem, params = setup.system.problem, setup.params
     nlp = DemonstrationNLP(problem, options=cfg.solver.nlp, **setup.system.nlp_constraints())
     plan = solve_nlp(nlp, setup.z0, params=params,
                      init=nlp.start_from("warm_primal_dual", setup.z0, params, demo))
     if not plan.converged:
         raise SolverError(f"{where}: {plan.reason}")
-    if method == "nlp":
-        return feedback_policy(problem, plan.X, plan.U, params)
-    return RecedingHorizon(nlp, params, plan)
+    return nlp, plan
+
+
+def _tvlqr_about_nlp_plan(setup, cfg, demo, where):
+    _, plan = nlp_plan(setup, cfg, demo, where)
+    return feedback_policy(setup.system.problem, plan.X, plan.U, setup.params)
+
+
+def _receding_nlp(setup, cfg, demo, where):
+    nlp, plan = nlp_plan(setup, cfg, demo, where)
+    return RecedingHorizon(nlp, setup.params, plan)
+
+
+register_method(DemonstrationMethod("ilqr", lambda setup, cfg, demo, where: ilqr_law(setup, demo),
+                                    "iLQR's feedback law (clipped to player 1's control bounds)"))
+register_method(DemonstrationMethod("nlp", _tvlqr_about_nlp_plan,
+                                    "Ipopt warm-started from iLQR, TV-LQR about its plan"))
+register_method(DemonstrationMethod("nlp_receding", _receding_nlp,
+                                    "the NLP re-solved from every step"))
+
+
+def teaching_law(setup: Setup, cfg: ExperimentConfig, demo: ILQRResult, where: str):
+    """The teaching law π̄¹_t(z) of ``solver.demonstration_method`` (a registered method)."""
+    return DEMONSTRATION_METHODS[cfg.solver.demonstration_method].law(setup, cfg, demo, where)
 
 
 def ilqr_law(setup: Setup, demo: ILQRResult):
@@ -177,7 +214,7 @@ def simulate_model(model: str, setup: Setup, truth: Setup | None, law, t_demo: f
     run = simulate(kind, system, setup.game.policy, setup.schedule, teaching=teaching,
                    noise_sigma=setup.sigma, families=families, learners=learners,
                    rng=np.random.default_rng(cfg.noise.seed),
-                   solve_time_s=setup.game_time_s + (t_solve if kind == "active" else 0.0))
+                   solve_time_s=setup.game_time_s + (t_solve if MODELS[kind].teaches else 0.0))
     run.model = model
     return run, teaching
 
@@ -188,7 +225,8 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentRe
     setup = prepare(cfg, where)
     truth = learner_setup(setup, cfg, where)
     demo, law, t_demo = None, None, 0.0
-    if {"active", "active_inferred"} & set(cfg.models):
+    # the models that teach with the config's law (active_oracle plans with the learners' model)
+    if any(MODELS[m].teaches for m in cfg.models if m != "active_oracle"):
         t0 = time.perf_counter()
         demo = demonstrate(setup, cfg, where)
         law = teaching_law(setup, cfg, demo, where)

@@ -49,6 +49,7 @@ import numpy as np
 
 from .belief_system import BeliefSystem
 from .errors import ConfigError, SolverError
+from .models import informed
 
 #: free parameters when ``fit.parameters`` is empty, per estimator kind (Σ₀ and R together are not
 #: identifiable: scaling both by c leaves every belief mean unchanged)
@@ -223,8 +224,8 @@ def load_observations(path, scenario, model: str | None = None) -> Observations:
         name = model or ("active" if "active" in runs else next(iter(runs), None))
         if name not in runs:
             raise _bad(str(path), f"no run of model '{name}' (models: {', '.join(runs)})")
-        if name == "complete":
-            raise _bad(str(path), "in the 'complete' model the uncertain players act on θ*, not on "
+        if informed(name):
+            raise _bad(str(path), f"in the '{name}' model the uncertain players act on θ*, not on "
                                   "their estimates: there are no estimate dynamics to infer")
         sc_name = data.get("scenario", {}).get("name")
         if sc_name and sc_name != scenario.name:
@@ -427,7 +428,7 @@ class LearnerFit:
         slices = sc.control_slices()
         b_next, res = [], []
         for est, j, b in zip(ests, sys_.uncertain, sys_.beliefs):
-            b_next.append(est.update(b, u1, lambda th, j=j: sys_.policy(0, x, th, learner=j), d))
+            b_next.append(est.update(b, x, u1, lambda th, j=j: sys_.policy(0, x, th, learner=j), d))
             res.append(u[slices[j]] - sys_.policy(j, x, est.mean(b, d), learner=j))
         b_all = ca.vertcat(*sys_.beliefs)
         self.nb = b_all.numel()

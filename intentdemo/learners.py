@@ -25,9 +25,7 @@ import numpy as np
 from .belief_system import BeliefSystem
 from .errors import ConfigError, SolverError
 from .estimators import Estimator
-
-LEARNER_MODELS = ("active_oracle", "active_inferred")
-
+from .models import informed
 
 def learner_estimators(scenario, overrides: dict, where: str) -> dict[str, Estimator]:
     """The uncertain players' true estimators from the ``learners:`` block (validated)."""
@@ -78,8 +76,8 @@ def check_learner_models(cfg, scenario, where: str) -> None:
         if model not in cfg.models:
             raise ConfigError(f"{where}: key 'fit.models': '{model}' is not one of the models run "
                               f"({', '.join(cfg.models)})")
-        if model == "complete":
-            raise ConfigError(f"{where}: key 'fit.models': in 'complete' the learners act on θ*: "
+        if informed(model):
+            raise ConfigError(f"{where}: key 'fit.models': in '{model}' the learners act on θ*: "
                               "there are no estimate dynamics to fit")
 
 

@@ -24,6 +24,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from .metrics import schedule_segments
+from .models import informed
 from .results import Results
 from .scenario import Quantity
 from .scene import Scene, scene_of
@@ -172,11 +173,12 @@ def control_panel(ax, run: PlotData, player: str, k: int) -> None:
 
 def estimate_panel(ax, run: PlotData, player: str, a: int, complete: bool = False) -> None:
     """``player``'s estimate of θ component a (mean ± 1σ, σ = √Σ_aa, for Gaussian beliefs)
-    against θ*_t; the complete model's estimate is θ* itself, drawn only with ``complete``."""
+    against θ*_t; an informed model's (complete's) estimate is θ* itself, drawn only with
+    ``complete``."""
     q = run.intents[a]
     gaussian = any(r.estimate[player].cov is not None for r in run.models.values())
     for model, r in run.models.items():
-        if model == "complete" and not complete:
+        if informed(model) and not complete:
             continue
         est = r.estimate[player]
         mean = np.asarray(est.mean)[:, a]

@@ -1,11 +1,12 @@
-"""Closed-loop simulation of the three interaction models on one scenario.
+"""Closed-loop simulation of an interaction model (:mod:`.models`) on one scenario.
 
 * ``active``   — Algorithm 1: player 1 plays the teaching law π̄¹_t(z) with z = (x, b, θ*_t);
 * ``passive``  — player 1 plays its complete-information FNE policy π¹_t(x; θ*_t);
-* ``complete`` — every player plays πⁱ_t(x; θ*_t) (everybody knows θ*).
+* ``complete`` — every player plays πⁱ_t(x; θ*_t) (everybody knows θ*);
+* any other registered model: its own combination of these choices.
 
-In ``active`` and ``passive`` each uncertain player j plays πʲ_t(x; mean(bʲ)) and updates bʲ
-from player 1's *executed* action; in ``complete`` it plays πʲ_t(x; θ*_t). πʲ is player j's
+Uncertain players that are not informed play πʲ_t(x; mean(bʲ)) and, if they learn, update bʲ
+from player 1's *executed* action; informed ones play πʲ_t(x; θ*_t). πʲ is player j's
 policy family (``families``, see :mod:`.family`; default the game policy, expanded at θ*), the
 same one the demonstration problem plans against. θ*_t may follow a piecewise-constant schedule: it enters
 player 1's laws (π̄¹ through the θ* slot of z) and every player's evaluated cost, without any
@@ -30,10 +31,9 @@ import numpy as np
 
 from .belief_system import BeliefSystem
 from .errors import SolverError
+from .models import interaction_model
 from .named import Named
 from .policy import AffinePolicy
-
-MODELS = ("active", "passive", "complete")
 
 
 @dataclass(frozen=True)
@@ -160,10 +160,9 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
     act and update with theirs, and player 1's teaching law sees the beliefs the demonstrator
     tracks with its model from the same executed play. A teaching law with an ``observe(t, x, u)``
     method is told every executed step (a demonstrator that learns from the play)."""
-    if model not in MODELS:
-        raise ValueError(f"unknown interaction model '{model}' (use one of {', '.join(MODELS)})")
-    if model == "active" and teaching is None:
-        raise ValueError("the active model needs the teaching law π̄¹ (run the demonstration solve)")
+    how = interaction_model(model)
+    if how.teaches and teaching is None:
+        raise ValueError(f"the {model} model needs the teaching law π̄¹ (run the demonstration solve)")
     sc = system.scenario
     T, n, d, N = sc.horizon, sc.n, sc.d, len(sc.players)
     slices = sc.control_slices()
@@ -191,10 +190,9 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
         x, theta = z[:n], theta_schedule[t]
         means = np.asarray(truth.estimates(z)[0]).reshape(d, -1)
         start = time.perf_counter()
-        u1 = teaching(t, z if z_model is None else z_model) if model == "active" else \
-            laws[0](t, np.concatenate([x, theta]))
+        u1 = how.player1(t, z if z_model is None else z_model, x, theta, teaching, laws[0])
         times[t] = time.perf_counter() - start
-        estimates = np.tile(theta[:, None], (1, means.shape[1])) if model == "complete" else means
+        estimates = how.acted_on(theta, means)
         acts = dict(zip(truth.uncertain, truth.learner_actions.call([x, estimates, truth_data[t]])))
         u = np.concatenate([u1] + [np.asarray(acts[i]).ravel() if i in acts
                                    else laws[i](t, np.concatenate([x, theta])) for i in range(1, N)])
@@ -204,14 +202,17 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
         if not np.all(np.isfinite(u)):
             raise SolverError(f"{model}: non-finite control at step t = {t}")
         U[t] = u
-        if hasattr(teaching, "observe") and model == "active":
+        if hasattr(teaching, "observe") and how.teaches:
             teaching.observe(t, x, u)
+        beliefs = z[n:truth.nz - d].copy()
         z = np.asarray(truth.observe(z, u, truth_data[t])).ravel()
+        if not how.learns:                      # the learners' beliefs stay where they were
+            z[n:truth.nz - d] = beliefs
         if z_model is not None:
             z_model = np.asarray(system.observe(z_model, u, data[t])).ravel()
         if not np.all(np.isfinite(z)):
             raise SolverError(f"{model}: non-finite state or belief at step t = {t + 1}")
-    means, covs = _estimates(truth, Z, model, theta_schedule)
+    means, covs = _estimates(truth, Z, how.informed, theta_schedule)
     c, c_T = sc.cost_functions()
     stage = np.asarray(c.map(T)(Z[:T, :n].T, U.T, theta_schedule[:T].T)).T
     term = np.asarray(c_T(Z[T, :n], theta_schedule[T])).T
@@ -220,9 +221,9 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
                Labels.of(sc))
 
 
-def _estimates(system: BeliefSystem, Z: np.ndarray, model: str, theta_schedule: np.ndarray):
+def _estimates(system: BeliefSystem, Z: np.ndarray, informed: bool, theta_schedule: np.ndarray):
     d, Nu = system.scenario.d, len(system.uncertain)
-    if model == "complete":   # everybody knows θ*: the estimate is θ*, with no uncertainty
+    if informed:              # the uncertain players know θ*: the estimate is θ*, no uncertainty
         return np.repeat(theta_schedule[:, None, :], Nu, axis=1), None
     M, C = system.estimates.map(Z.shape[0])(Z.T)
     means = np.asarray(M).reshape(d, Z.shape[0], Nu).transpose(1, 2, 0)

@@ -51,6 +51,7 @@ import numpy as np
 
 from .config import ExperimentConfig, SweepConfig, from_dict, noise_sigma, set_dotted, theta_schedule, validate
 from .errors import ConfigError, IntentDemoError
+from .models import informed
 from .output import locked, write_text
 from .results import write_config, write_json
 from .resources import check_memory
@@ -541,7 +542,7 @@ def collect(points: list[Point], folder: Path, path_states: list[str]):
             {"error": "no result (the sweep was interrupted)"}
         rows += point_rows(p, data, path_states)
         for model, run in data.get("models", {}).items():
-            if model == "complete":
+            if informed(model):
                 continue
             theta = np.asarray(run["theta_true"])
             for player, est in run["estimate"].items():

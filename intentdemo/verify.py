@@ -44,6 +44,7 @@ from dataclasses import asdict, dataclass
 import casadi as ca
 import numpy as np
 
+from .models import MODELS
 from .scenario import Scenario
 
 LEVELS = ("info", "warning", "error")
@@ -288,13 +289,13 @@ def contraction_factors(J: np.ndarray) -> np.ndarray:
 
 def learners(system, game_policy, params: np.ndarray, runs: dict) -> list[Diagnostic]:
     """``estimator_unstable`` (some factor > 1) or ``estimator_contraction`` per uncertain player
-    and learning model (active, passive)."""
+    and learning model (active, passive, any registered model whose players learn)."""
     sc, out = system.scenario, []
     closed = system.family_nodes is None and all(
         sc.players[j].estimator.kind in ("gradient_mle", "gaussian") for j in system.uncertain)
     replay = None if closed else _replay_jacobians(system)
     for model, run in runs.items():
-        if model == "complete":
+        if not MODELS[model].learns:
             continue
         factors = contraction_factors(error_maps(system, game_policy, params, run, replay))
         for k, j in enumerate(system.uncertain):
@@ -385,8 +386,9 @@ def no_uncertain_player(scenario: Scenario, runs: dict) -> list[Diagnostic]:
 def closed_loops(scenario: Scenario, system, game, params: np.ndarray, runs: dict,
                  method: str) -> list[Diagnostic]:
     """Every check of the executed runs (``params``: the belief system's p_t, game policy and
-    learners' families; ``method``: the active model's teaching law)."""
-    out = divergence(scenario, game, runs) + bound_violations(scenario, runs, {"active": method})
+    learners' families; ``method``: the teaching models' teaching law)."""
+    teaching = {model: method for model in runs if MODELS[model].teaches}
+    out = divergence(scenario, game, runs) + bound_violations(scenario, runs, teaching)
     if system.uncertain:
         out += learners(system, game.policy, params, runs)
     return out + no_uncertain_player(scenario, runs)

@@ -1,6 +1,7 @@
 """The public API: one solver convention and one result base for every solver; typed runs with
 named access, the results.json round trip and save; intentdemo.run/compare/sweep and settings
-checked in Python exactly as in YAML."""
+checked in Python exactly as in YAML; extension seams (an interaction model, an estimator and a
+demonstration method defined in this file only)."""
 
 import dataclasses
 import inspect
@@ -13,8 +14,10 @@ import intentdemo
 from intentdemo import ConfigError, ExperimentConfig, IntentDemoError, SolverError, load_results
 from intentdemo.cli import main
 from intentdemo.config import SolverConfig, load_config
-from intentdemo.experiment import run_experiment
+from intentdemo.experiment import (DEMONSTRATION_METHODS, DemonstrationMethod, register_method,
+                                   run_experiment)
 from intentdemo.game import game_problem
+from intentdemo.models import MODELS, InteractionModel, register_model
 from intentdemo.results import write_json
 from intentdemo.scenario import load_scenario
 from intentdemo.solvers.ilqgames import ILQGamesResult, solve_ilqgames
@@ -214,3 +217,96 @@ def test_one_call_compare_and_sweep(tmp_path):
     report = intentdemo.sweep("h1_bimanual_ratio_sweep", tmp_path / "sw", workers=1, plots=False,
                               **{"sweep.grid": {"ratio": [1.0]}})
     assert report.points == 1 and not report.failed and report.table.is_file()
+
+
+# -- extension seams: a model, an estimator and a demonstration method defined here only -----------
+@pytest.fixture
+def frozen_model():
+    """A 4th interaction model, "frozen beliefs": player 1 plays its FNE policy, the uncertain
+    players act on their estimates, which never update."""
+    model = register_model(InteractionModel("frozen", teaches=False, informed=False, learns=False))
+    yield model
+    del MODELS[model.name]
+
+
+def test_a_fourth_interaction_model_runs_through_run_and_results(tmp_path, frozen_model):
+    res = intentdemo.run("h2_lunar_lander", models=["passive", "frozen", "complete"])
+    res.save(tmp_path)
+    data = load_results(tmp_path)
+    assert set(data.runs) == {"passive", "frozen", "complete"} and "frozen" in data.metrics
+    assert "regret" in data.metrics["frozen"]
+    sc, run = res.scenario, data.runs["frozen"]
+    prior = sc.players[1].estimator.initial_state(sc.d)
+    assert np.all(run.estimate["autopilot"].mean == prior)             # never updated
+    human, pilot = (res.game.player_policy(sc, i) for i in (0, 1))
+    theta = run.theta_true
+    for t in range(sc.horizon):                                       # the model's semantics
+        x = run.x[t]
+        assert np.allclose(run.u["human"][t], human(t, np.concatenate([x, theta[t]])), atol=1e-12)
+        assert np.allclose(run.u["autopilot"][t], pilot(t, np.concatenate([x, prior])), atol=1e-12)
+    assert np.max(np.abs(run.x - data.runs["passive"].x)) > 1.0        # learning matters
+    assert not res.demonstration                                       # nobody teaches: no solve
+
+
+ESTIMATOR_SCENARIO = '''
+import casadi as ca
+from intentdemo import ScenarioBuilder
+from intentdemo.estimators import GradientMLE
+
+PARAMETERS = {"step": 0.2}
+
+
+class NormalisedMLE(GradientMLE):
+    """θ̂⁺ = θ̂ − α/(1 + ‖x‖²) ∇‖u¹ − π¹(x; θ̂)‖²: a gradient step normalised by the state."""
+
+    kind = "normalised_mle"
+
+    def update(self, b, x, u1, predict, d):
+        return b - self.step / (1 + ca.sumsqr(x)) * ca.gradient(ca.sumsqr(u1 - predict(b)), b)
+
+
+def build(p):
+    sc = ScenarioBuilder("tug", dt=0.1, horizon=30)
+    pos, vel = sc.state("pos vel")
+    goal, = sc.intent("goal")
+    a1, = sc.player("leader", "a")
+    a2, = sc.player("helper", "a", estimator=NormalisedMLE(step=p["step"], initial=[0.0]))
+    sc.discrete_dynamics([pos + 0.1 * vel, vel + 0.1 * (a1 + a2)])
+    sc.cost("leader", stage=(pos - goal) ** 2 + a1 ** 2, terminal=10 * (pos - goal) ** 2)
+    sc.cost("helper", stage=(pos - goal) ** 2 + 2 * a2 ** 2)
+    return sc.build(x0=[0.0, 0.0], theta=[1.0])
+'''
+
+
+def test_a_new_estimator_sees_the_state_and_runs_through_run(tmp_path):
+    (tmp_path / "tug.py").write_text(ESTIMATOR_SCENARIO)
+    res = intentdemo.run({"scenario": str(tmp_path / "tug.py"), "rho2": 2.0, "plots": False})
+    res.save(tmp_path / "out")
+    data = load_results(tmp_path / "out")
+    sc, alpha = res.scenario, 0.2
+    law, K = res.game.player_policy(sc, 0), res.game.theta_gain(sc, 0)
+    for model in ("active", "passive"):
+        run = data.runs[model]
+        mean = run.estimate["helper"].mean
+        assert np.max(np.abs(np.diff(mean[:, 0]))) > 1e-3                   # it does learn
+        for t in range(sc.horizon):             # the recursion, from the state and u¹ in the file
+            x, u1 = run.x[t], run.u["leader"][t]
+            residual = u1 - law(t, np.concatenate([x, mean[t]]))
+            expected = mean[t] + 2 * alpha / (1 + x @ x) * K[t].T @ residual
+            assert np.allclose(mean[t + 1], expected, rtol=0, atol=1e-10), (model, t)
+
+
+def test_a_new_demonstration_method_is_one_registration():
+    """Open loop: player 1 replays iLQR's planned controls. Without noise or a change of θ* the
+    closed loop stays on the plan, so the run equals the feedback law's."""
+    register_method(DemonstrationMethod("open_loop", lambda setup, cfg, demo, where:
+                                        (lambda t, z: demo.U[t])))
+    try:
+        runs = {m: intentdemo.run("prop2_lunar_lander", models=["active"],
+                                  **{"solver.demonstration_method": m}).runs["active"]
+                for m in ("ilqr", "open_loop")}
+    finally:
+        del DEMONSTRATION_METHODS["open_loop"]
+    assert np.max(np.abs(runs["ilqr"].x - runs["open_loop"].x)) < 1e-9
+    with pytest.raises(ConfigError, match="unknown method 'open_loop'"):
+        ExperimentConfig(solver={"demonstration_method": "open_loop"})

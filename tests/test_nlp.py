@@ -397,3 +397,26 @@ def test_unknown_demonstration_method_is_a_config_error(tmp_path):
     path.write_text("scenario: lunar_lander\nsolver: {demonstration_method: dp}\n")
     with pytest.raises(ConfigError, match="solver.demonstration_method': unknown method 'dp'"):
         load_config(path)
+
+
+def test_the_layout_places_every_variable_and_row():
+    """The one Layout against the NLP's own constraint function: the dynamics rows are
+    F(z_t, u_t) − z_{t+1}, the path rows h(z_t, u_t), and every index maps back to its place."""
+    system, params, z0 = tiny(path=[("lift", lambda p, v, u: u + v, -5.0, 5.0)])
+    nlp = DemonstrationNLP(system.problem, **system.nlp_constraints())
+    lay, rng = nlp.layout, np.random.default_rng(0)
+    Z, U = rng.normal(size=(lay.H + 1, lay.nz)), rng.normal(size=(lay.H, lay.m))
+    w = lay.pack(Z, U)
+    assert w.size == lay.n_w and all(np.array_equal(a, b) for a, b in zip(lay.unpack(w), (Z, U)))
+    g = np.asarray(nlp._eval(w, nlp.parameters(z0, params))[1]).ravel()
+    assert g.size == lay.n_g
+    initial, dynamics, path = lay.split_rows(g)
+    F = np.array([np.asarray(system.problem.dynamics(Z[t], U[t], params[t])).ravel()
+                  for t in range(lay.H)])
+    assert np.allclose(initial, Z[0] - z0) and np.allclose(dynamics, F - Z[1:])
+    assert np.allclose(path[:, 0], U[:, 0] + Z[:-1, 1])
+    assert np.array_equal(lay.join_rows(initial, dynamics, path), g)
+    assert lay.row(lay.rows_before(2)) == ("dynamics", 2, 0)
+    assert lay.row(lay.rows_before(3) - 1) == ("path", 2, 0)
+    assert lay.variable(lay.fixed_before(2)) == ("u", 2, 0)
+    assert lay.variable(lay.fixed_before(2) - 1) == ("z", 2, lay.nz - 1)

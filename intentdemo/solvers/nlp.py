@@ -139,6 +139,81 @@ def _stdout_to(file):
         os.close(saved)
 
 
+@dataclass(frozen=True)
+class Layout:
+    """Where every variable and constraint sits: every offset of the NLP is computed here.
+
+    w = (z_0, u_0, z_1, u_1, …, z_{H−1}, u_{H−1}, z_H) and
+    g = (z_0 − z̄_0, [F_0 − z_1; h_0], …, [F_{H−1} − z_H; h_{H−1}]).
+    """
+
+    H: int    #: horizon
+    nz: int   #: state size
+    m: int    #: control size
+    nh: int   #: path constraints per step
+
+    @property
+    def n_w(self) -> int:
+        return (self.nz + self.m) * self.H + self.nz
+
+    @property
+    def n_g(self) -> int:
+        return self.nz + (self.nz + self.nh) * self.H
+
+    def pack(self, Z: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """w from Z (H+1, nz) and U (H, m)."""
+        return np.concatenate([np.hstack([Z[:self.H], U]).ravel(), Z[self.H]])
+
+    def unpack(self, w) -> tuple[np.ndarray, np.ndarray]:
+        """(Z (H+1, nz), U (H, m)) from w."""
+        w = np.asarray(w, float).ravel()
+        k = (self.nz + self.m) * self.H
+        ZU = w[:k].reshape(self.H, self.nz + self.m)
+        return np.vstack([ZU[:, :self.nz], w[k:]]), ZU[:, self.nz:].copy()
+
+    def unpack_symbolic(self, w: ca.MX) -> tuple[ca.MX, ca.MX]:
+        """(Z (nz × H+1), U (m × H)) from a symbolic w (CasADi's column-major layout)."""
+        k = (self.nz + self.m) * self.H
+        ZU = ca.reshape(w[:k], self.nz + self.m, self.H)
+        return ca.horzcat(ZU[:self.nz, :], w[k:]), ZU[self.nz:, :]
+
+    def join_rows(self, initial, dynamics, path) -> np.ndarray:
+        """g-shaped vector (values, bounds or multipliers) from its initial-condition rows (nz,),
+        dynamics rows (H, nz) and path-constraint rows (H, nh)."""
+        return np.concatenate([initial, np.hstack([dynamics, path]).ravel()])
+
+    def join_rows_symbolic(self, initial: ca.MX, dynamics: ca.MX, path: ca.MX | None) -> ca.MX:
+        """g from symbolic rows: initial (nz), dynamics (nz × H), path (nh × H) or None."""
+        per_step = dynamics if path is None else ca.vertcat(dynamics, path)
+        return ca.vertcat(initial, ca.vec(per_step))
+
+    def split_rows(self, g) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(initial (nz,), dynamics (H, nz), path (H, nh)) of a g-shaped vector."""
+        g = np.asarray(g, float).ravel()
+        steps = g[self.nz:].reshape(self.H, self.nz + self.nh)
+        return g[:self.nz], steps[:, :self.nz], steps[:, self.nz:]
+
+    def fixed_before(self, k: int) -> int:
+        """Entries of w holding z_0..z_k and u_0..u_{k−1} (fixed in a tail problem from step k)."""
+        return (self.nz + self.m) * k + self.nz
+
+    def rows_before(self, k: int) -> int:
+        """Rows of g of the initial condition and of steps t < k (relaxed in that tail problem)."""
+        return self.nz + (self.nz + self.nh) * k
+
+    def row(self, i: int) -> tuple[str, int, int]:
+        """Row i of g as (kind 'initial' | 'dynamics' | 'path', step t, index within the kind)."""
+        if i < self.nz:
+            return "initial", 0, i
+        t, r = divmod(i - self.nz, self.nz + self.nh)
+        return ("dynamics", t, r) if r < self.nz else ("path", t, r - self.nz)
+
+    def variable(self, i: int) -> tuple[str, int, int]:
+        """Entry i of w as (kind 'z' | 'u', step t, component)."""
+        t, r = divmod(i, self.nz + self.m)
+        return ("z", t, r) if r < self.nz else ("u", t, r - self.nz)
+
+
 @dataclass
 class PathConstraint:
     """lower ≤ h(z, u¹; p) ≤ upper at every t = 0..H−1."""
@@ -194,36 +269,21 @@ class DemonstrationNLP:
         self.u_names = list(u_names) if u_names is not None else [f"u[{i}]" for i in range(m)]
         self.constraints = list(path_constraints)
         self.nh = len(self.constraints)
+        self.layout = Layout(self.H, nz, m, self.nh)
         lo, hi = (-np.inf, np.inf) if control_bounds is None else control_bounds
         self.u_lower, self.u_upper = (np.resize(np.asarray(b, float).ravel(), m) if np.size(b) == 1
                                       else np.asarray(b, float).ravel() for b in (lo, hi))
         self._check_bounds()
         self._solvers: dict[tuple, ca.Function] = {}
 
-    # -- layout --------------------------------------------------------------------------------
-    @property
-    def n_w(self) -> int:
-        return (self.nz + self.m) * self.H + self.nz
-
-    def pack(self, Z: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """w = (z_0, u_0, …, z_{H−1}, u_{H−1}, z_H)."""
-        return np.concatenate([np.hstack([Z[:self.H], U]).ravel(), Z[self.H]])
-
-    def unpack(self, w) -> tuple[np.ndarray, np.ndarray]:
-        w = np.asarray(w, float).ravel()
-        k = (self.nz + self.m) * self.H
-        ZU = w[:k].reshape(self.H, self.nz + self.m)
-        return np.vstack([ZU[:, :self.nz], w[k:]]), ZU[:, self.nz:].copy()
-
+    # -- multipliers and parameters ------------------------------------------------------------
     def duals_from_costates(self, zeta: np.ndarray) -> np.ndarray:
         """λ_g with −ζ_0 on z_0 = z̄_0, ζ_{t+1} on the dynamics of step t, 0 on path constraints."""
-        dyn = np.hstack([zeta[1:self.H + 1], np.zeros((self.H, self.nh))])
-        return np.concatenate([-zeta[0], dyn.ravel()])
+        return self.layout.join_rows(-zeta[0], zeta[1:self.H + 1], np.zeros((self.H, self.nh)))
 
     def costates_from_duals(self, lam_g) -> np.ndarray:
-        lam_g = np.asarray(lam_g, float).ravel()
-        dyn = lam_g[self.nz:].reshape(self.H, self.nz + self.nh)[:, :self.nz]
-        return np.vstack([-lam_g[:self.nz], dyn])
+        initial, dynamics, _ = self.layout.split_rows(lam_g)
+        return np.vstack([-initial, dynamics])
 
     def parameters(self, z0, params) -> np.ndarray:
         """The Ipopt parameter vector (z̄_0, p_0, …, p_{H−1})."""
@@ -236,20 +296,15 @@ class DemonstrationNLP:
     # -- symbolic NLP ----------------------------------------------------------------------------
     @cached_property
     def _symbols(self):
-        nz, m, H, n_p = self.nz, self.m, self.H, self.problem.n_p
-        w = ca.MX.sym("w", self.n_w)
+        nz, H, n_p = self.nz, self.H, self.problem.n_p
+        w = ca.MX.sym("w", self.layout.n_w)
         par = ca.MX.sym("par", nz + n_p * H)
-        k = (nz + m) * H
-        ZU = ca.reshape(w[:k], nz + m, H)
-        Z = ca.horzcat(ZU[:nz, :], w[k:])
-        U = ZU[nz:, :]
+        Z, U = self.layout.unpack_symbolic(w)
         z0, P = par[:nz], ca.reshape(par[nz:], n_p, H)
         pr = self.problem
         gaps = pr.dynamics.map(H)(Z[:, :H], U, P) - Z[:, 1:]
-        rows = [gaps]
-        if self.nh:
-            rows.append(self._h_all.map(H)(Z[:, :H], U, P))
-        g = ca.vertcat(Z[:, 0] - z0, ca.vec(ca.vertcat(*rows)))
+        path = self._h_all.map(H)(Z[:, :H], U, P) if self.nh else None
+        g = self.layout.join_rows_symbolic(Z[:, 0] - z0, gaps, path)
         f = ca.sum2(pr.stage.map(H)(Z[:, :H], U, P)) + pr.terminal(Z[:, H])
         return dict(x=w, p=par, f=f, g=g)
 
@@ -268,18 +323,18 @@ class DemonstrationNLP:
     def _bounds(self, from_step: int = 0, w0=None):
         """lbx, ubx, lbg, ubg; with ``from_step`` k > 0 the knots t < k and z_k are fixed at w0
         and the initial-condition, dynamics and path rows of t < k are relaxed to (−∞, ∞)."""
-        nz, H = self.nz, self.H
-        inf = np.full(nz, np.inf)
-        lbx = np.concatenate([np.tile(np.concatenate([-inf, self.u_lower]), H), -inf])
-        ubx = np.concatenate([np.tile(np.concatenate([inf, self.u_upper]), H), inf])
-        h_lo = np.array([c.lower for c in self.constraints])
-        h_hi = np.array([c.upper for c in self.constraints])
-        lbg = np.concatenate([np.zeros(nz), np.tile(np.concatenate([np.zeros(nz), h_lo]), H)])
-        ubg = np.concatenate([np.zeros(nz), np.tile(np.concatenate([np.zeros(nz), h_hi]), H)])
+        lay, nz, H = self.layout, self.nz, self.H
+        free = np.full((H + 1, nz), np.inf)
+        lbx = lay.pack(-free, np.tile(self.u_lower, (H, 1)))
+        ubx = lay.pack(free, np.tile(self.u_upper, (H, 1)))
+        h_lo = np.tile([c.lower for c in self.constraints], (H, 1)).reshape(H, self.nh)
+        h_hi = np.tile([c.upper for c in self.constraints], (H, 1)).reshape(H, self.nh)
+        lbg = lay.join_rows(np.zeros(nz), np.zeros((H, nz)), h_lo)
+        ubg = lay.join_rows(np.zeros(nz), np.zeros((H, nz)), h_hi)
         if from_step > 0:
-            fixed = (nz + self.m) * from_step + nz
+            fixed = lay.fixed_before(from_step)
             lbx[:fixed] = ubx[:fixed] = w0[:fixed]
-            relaxed = nz + (nz + self.nh) * from_step
+            relaxed = lay.rows_before(from_step)
             lbg[:relaxed], ubg[:relaxed] = -np.inf, np.inf
         return lbx, ubx, lbg, ubg
 
@@ -318,7 +373,7 @@ class DemonstrationNLP:
         lam = None if costates is None else self.duals_from_costates(np.asarray(costates, float))
         return InitialGuess(start or ("warm_primal" if costates is None else "warm_primal_dual"),
                             np.asarray(Z, float).copy(), np.asarray(U, float).copy(), lam,
-                            None if costates is None else np.zeros(self.n_w))
+                            None if costates is None else np.zeros(self.layout.n_w))
 
     def start_from(self, start: str, z0, params, ilqr_result=None) -> InitialGuess:
         """The cold or a warm start (the warm ones need an :class:`ILQRResult`); the ``passive``
@@ -413,7 +468,7 @@ class DemonstrationNLP:
 
     def violation(self, Z, U, z0, params) -> tuple[float, str]:
         """Largest violation of any constraint or bound at (Z, U), and which one (with its step)."""
-        return self._violation(self.pack(np.asarray(Z, float), np.asarray(U, float)),
+        return self._violation(self.layout.pack(np.asarray(Z, float), np.asarray(U, float)),
                                self.parameters(z0, params))
 
     def _violation(self, w, par, bounds=None) -> tuple[float, str]:
@@ -425,14 +480,14 @@ class DemonstrationNLP:
         if max(vg[kg], vx[kx]) <= 0:
             return 0.0, "none"
         if vg[kg] >= vx[kx]:
-            if kg < self.nz:
-                return float(vg[kg]), f"the initial condition of '{self.z_names[kg]}'"
-            t, r = divmod(kg - self.nz, self.nz + self.nh)
-            label = f"the dynamics of '{self.z_names[r]}'" if r < self.nz else \
-                f"path constraint '{self.constraints[r - self.nz].name}'"
+            kind, t, r = self.layout.row(kg)
+            if kind == "initial":
+                return float(vg[kg]), f"the initial condition of '{self.z_names[r]}'"
+            label = f"the dynamics of '{self.z_names[r]}'" if kind == "dynamics" else \
+                f"path constraint '{self.constraints[r].name}'"
             return float(vg[kg]), f"{label} at step t = {t}"
-        t, r = divmod(kx, self.nz + self.m)
-        return float(vx[kx]), f"the bound on control '{self.u_names[r - self.nz]}' at step t = {t}"
+        _, t, r = self.layout.variable(kx)     # only controls have finite bounds
+        return float(vx[kx]), f"the bound on control '{self.u_names[r]}' at step t = {t}"
 
     def resolve_guess(self, result: NLPResult) -> InitialGuess:
         """Primal+dual start at a previous solution (for re-solves)."""
@@ -463,18 +518,18 @@ def solve_nlp(problem: DemonstrationNLP, x0, *, params=None, init: InitialGuess 
         Z0[from_step] = np.asarray(x0, float).ravel()
     nlp.check_point(Z0, U0, params, f"{guess.start} initial guess")
     warm = guess.lam_g is not None
-    w0 = nlp.pack(Z0, U0)
+    w0 = nlp.layout.pack(Z0, U0)
     bounds = nlp._bounds(from_step, w0)
     lbx, ubx, lbg, ubg = bounds
     args = dict(x0=w0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     if warm:
-        args.update(lam_g0=guess.lam_g, lam_x0=np.zeros(nlp.n_w) if guess.lam_x is None
+        args.update(lam_g0=guess.lam_g, lam_x0=np.zeros(nlp.layout.n_w) if guess.lam_x is None
                     else guess.lam_x)
     solver = nlp.solver(warm, options)
     sol = solver(**args)
     st = solver.stats()
     w = np.asarray(sol["x"]).ravel()
-    Z, U = nlp.unpack(w)
+    Z, U = nlp.layout.unpack(w)
     viol, where = nlp._violation(w, par, bounds)
     its = st.get("iterations", {})
     kkt = {"primal_infeasibility": float(its["inf_pr"][-1]) if its.get("inf_pr") else np.nan,
@@ -531,12 +586,12 @@ class RecedingHorizon:
         self.iterations: list[int] = []
 
     def __call__(self, t: int, z: np.ndarray) -> np.ndarray:
-        prev, nz = self.previous, self.nlp.nz
+        prev = self.previous
         Z = prev.X.copy()
         Z[t] = z
         lam_g = prev.lam_g.copy()
         if t > 0:                                    # multipliers of the relaxed rows
-            lam_g[:nz + t * (nz + self.nlp.nh)] = 0.0
+            lam_g[:self.nlp.layout.rows_before(t)] = 0.0
         guess = InitialGuess("receding", Z, prev.U.copy(), lam_g, prev.lam_x.copy())
         try:
             res = solve_nlp(self.nlp, z, params=self.params, init=guess, from_step=t)
