@@ -526,10 +526,10 @@ class LearnerFit:
 
     def _moments(self, beliefs: np.ndarray):
         """Belief means (K+1, N_u, d) and covariances (or None) through the system's estimates map."""
-        from .simulate import _estimates
+        from .simulate import belief_moments
         n, d = self.system.scenario.n, self.system.scenario.d
         Z = np.hstack([np.zeros((len(beliefs), n)), beliefs, np.zeros((len(beliefs), d))])
-        return _estimates(self.system, Z, "fit", None)
+        return belief_moments(self.system, Z)
 
     def _gaps(self, w):
         r, B = w[:self.n_raw], w[self.n_raw:].reshape(self.K, self.nb).T

@@ -212,7 +212,10 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
             z_model = np.asarray(system.observe(z_model, u, data[t])).ravel()
         if not np.all(np.isfinite(z)):
             raise SolverError(f"{model}: non-finite state or belief at step t = {t + 1}")
-    means, covs = _estimates(truth, Z, how.informed, theta_schedule)
+    if how.informed:          # the uncertain players know θ*: the estimate is θ*, no uncertainty
+        means, covs = np.repeat(theta_schedule[:, None, :], len(truth.uncertain), axis=1), None
+    else:
+        means, covs = belief_moments(truth, Z)
     c, c_T = sc.cost_functions()
     stage = np.asarray(c.map(T)(Z[:T, :n].T, U.T, theta_schedule[:T].T)).T
     term = np.asarray(c_T(Z[T, :n], theta_schedule[T])).T
@@ -221,10 +224,10 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
                Labels.of(sc))
 
 
-def _estimates(system: BeliefSystem, Z: np.ndarray, informed: bool, theta_schedule: np.ndarray):
+def belief_moments(system: BeliefSystem, Z: np.ndarray):
+    """Every uncertain player's estimate mean (T+1, N_u, d) and covariance ((T+1, N_u, d, d), or
+    None without Gaussian beliefs) along the belief-system states Z."""
     d, Nu = system.scenario.d, len(system.uncertain)
-    if informed:              # the uncertain players know θ*: the estimate is θ*, no uncertainty
-        return np.repeat(theta_schedule[:, None, :], Nu, axis=1), None
     M, C = system.estimates.map(Z.shape[0])(Z.T)
     means = np.asarray(M).reshape(d, Z.shape[0], Nu).transpose(1, 2, 0)
     gaussian = [system.scenario.players[j].estimator.covariance(system.beliefs[k], d) is not None
