@@ -23,11 +23,17 @@ failed its own verification (results.json is written with ``"valid": false``; th
 printed before the summary), 3 with ``--strict`` when the verification gave warnings (printed
 after the summary). See :mod:`intentdemo.verify`.
 130 interrupted; any other failure 1. The output folder is replaced atomically (docs/errors.md).
+
+Logging (:mod:`intentdemo.log`, on stderr): ``-v`` one line per solve, ``-vv`` every solver's
+iteration table, ``-q`` errors only (and no summary on stdout); anywhere on the command line.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import logging
 import signal
 import sys
 import threading
@@ -35,6 +41,11 @@ import traceback
 from pathlib import Path
 
 from .errors import ConfigError, IntentDemoError, ScenarioError, SolverError
+from .log import configure as configure_logging
+
+#: -q / -v / -vv anywhere on the command line: errors only, one line per solve, iteration tables
+VERBOSITY = {"-q": -1, "--quiet": -1, "-v": 1, "--verbose": 1, "-vv": 2}
+LEVELS = {-1: logging.ERROR, 0: logging.WARNING, 1: logging.INFO, 2: logging.DEBUG}
 
 
 def _summary(res) -> str:
@@ -344,6 +355,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--version", action="version", version=f"intentdemo {__version__}")
     ap.add_argument("--debug", action="store_true",
                     help="print the traceback of an error (for bug reports; accepted anywhere)")
+    ap.add_argument("-v", "--verbose", action="count", help="-v: one log line per solve; -vv: "
+                    "every solver's iteration table (on stderr; accepted anywhere)")
+    ap.add_argument("-q", "--quiet", action="store_true",
+                    help="print errors only (accepted anywhere)")
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run an experiment config")
     _config_arguments(run, "the experiment")
@@ -418,10 +433,15 @@ def main(argv: list[str] | None = None) -> int:
     matplotlib.use("Agg")               # the command line draws files only (the library selects nothing)
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in argv
-    args = parser().parse_args([a for a in argv if a != "--debug"])
+    verbosity = sum(VERBOSITY.get(a, 0) for a in argv)
+    args = parser().parse_args([a for a in argv if a != "--debug" and a not in VERBOSITY])
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminated) if in_main_thread else None
+    level = configure_logging(LEVELS[max(-1, min(2, verbosity))])
     try:
+        if verbosity < 0:                   # -q: the command's own summary lines too
+            with contextlib.redirect_stdout(io.StringIO()):
+                return args.func(args)
         return args.func(args)
     except KeyboardInterrupt:
         _report(debug, "interrupted")
@@ -437,6 +457,7 @@ def main(argv: list[str] | None = None) -> int:
                 "report it with the output of the same command with --debug)")
         return 1
     finally:
+        logging.getLogger("intentdemo").setLevel(level)
         if in_main_thread:
             signal.signal(signal.SIGTERM, previous)
 

@@ -1,11 +1,14 @@
 """The public API: one solver convention and one result base for every solver; typed runs with
 named access, the results.json round trip and save; intentdemo.run/compare/sweep and settings
 checked in Python exactly as in YAML; extension seams (an interaction model, an estimator and a
-demonstration method defined in this file only)."""
+demonstration method defined in this file only); the solvers' logs."""
 
 import dataclasses
 import inspect
 import json
+import logging
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -310,3 +313,63 @@ def test_a_new_demonstration_method_is_one_registration():
     assert np.max(np.abs(runs["ilqr"].x - runs["open_loop"].x)) < 1e-9
     with pytest.raises(ConfigError, match="unknown method 'open_loop'"):
         ExperimentConfig(solver={"demonstration_method": "open_loop"})
+
+
+# -- logging ------------------------------------------------------------------------------------------
+def test_solvers_log_a_fixed_width_iteration_table(caplog):
+    sc = load_scenario("furniture")
+    with caplog.at_level(logging.DEBUG, logger="intentdemo"):
+        res = solve_ilqgames(game_problem(sc), np.concatenate([sc.x0, sc.theta_true]))
+    lines = [r.getMessage() for r in caplog.records if r.name == "intentdemo.ilqgames"]
+    assert lines[0] == "iLQGames furniture_game"
+    header = lines[1].split()
+    assert header[:3] == ["iter", "step", "change"] and header[-2:] == ["xreg", "ureg"]
+    rows = [line for line in lines[2:] if line.split()[0].isdigit()]
+    assert len(rows) == res.iterations and len({len(line) for line in lines[1:-1]}) == 1
+    assert [int(r.split()[0]) for r in rows] == list(range(1, res.iterations + 1))
+    costs = [float(v) for v in rows[-1].split()[3:3 + len(sc.players)]]
+    assert np.allclose(costs, res.cost, rtol=1e-6)              # the row's costs are the result's
+    assert lines.count(lines[1]) == -(-res.iterations // 10)   # the header every 10 rows
+    assert lines[-1].startswith("iLQGames furniture_game: converged at iteration")
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="intentdemo"):   # off: no rows, no costs
+        quiet = solve_ilqgames(game_problem(sc), np.concatenate([sc.x0, sc.theta_true]))
+    assert not caplog.records and "costs" not in quiet.history[-1]
+    assert np.array_equal(quiet.X, res.X)
+
+
+VERBOSE = """
+from intentdemo.belief_system import BeliefSystem
+from intentdemo.game import solve_game
+from intentdemo.scenario import load_scenario
+from intentdemo.solvers.ilqr import ILQROptions, solve_ilqr
+sc = load_scenario("lunar_lander")
+system, game = BeliefSystem(sc, 1.0, 4.0), solve_game(sc)
+solve_ilqr(system.problem, system.z0(), params=system.parameters(game.policy),
+           options=ILQROptions(verbose=True))
+"""
+
+
+def test_verbose_shows_the_table_without_configuring_logging():
+    proc = subprocess.run([sys.executable, "-c", VERBOSE], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert lines[0] == "iLQR lunar_lander_demo" and lines[1].split() == [
+        "iter", "cost", "step", "decrease", "ureg"] and lines[2].split()[0] == "1"
+    assert "iLQGames" not in proc.stderr          # only the verbose solver, only its table
+
+
+def test_cli_verbosity(tmp_path, capsys):
+    config = REPO / "configs" / "prop2_lunar_lander.yaml"
+    level = logging.getLogger("intentdemo").level
+    assert main(["run", str(config), "--out", str(tmp_path / "a"), "-vv"]) == 0
+    out = capsys.readouterr()
+    assert "iLQGames lunar_lander_game" in out.err and " iter " in out.err and "ρ1" in out.out
+    assert main(["-v", "run", str(config), "--out", str(tmp_path / "b")]) == 0
+    out = capsys.readouterr()
+    assert "iLQR lunar_lander_demo: converged" in out.err and " iter " not in out.err
+    assert main(["run", str(config), "--out", str(tmp_path / "c"), "-q"]) == 0
+    out = capsys.readouterr()
+    assert out.out == "" and out.err == "" and (tmp_path / "c" / "results.json").is_file()
+    assert logging.getLogger("intentdemo").level == level       # restored after each command

@@ -36,8 +36,9 @@ import numpy as np
 from scipy.linalg import lapack
 
 from ..errors import SolverError
+from ..log import IterationTable, solver_logger, summary
 from ..policy import AffinePolicy
-from .ilqr import ILQROptions, ILQRResult
+from .ilqr import ITERATION_COLUMNS, ILQROptions, ILQRResult
 from .problem import ILQProblem
 from .result import initial_controls
 
@@ -184,6 +185,8 @@ def solve_box_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
         raise SolverError(f"{problem.name}: solve_box_ilqr solves single-player problems; use "
                           "solve_ilqgames for games")
     opt = options or ILQROptions()
+    log = solver_logger("box_ilqr", opt.verbose)
+    table = IterationTable(log, f"box-iLQR {problem.name}", ITERATION_COLUMNS)
     T, n, m = problem.horizon, problem.n, problem.m
     lo = np.full(m, -np.inf) if lower is None else np.broadcast_to(np.asarray(lower, float), (m,))
     hi = np.full(m, np.inf) if upper is None else np.broadcast_to(np.asarray(upper, float), (m,))
@@ -241,8 +244,7 @@ def solve_box_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
         X, U, J = Xn, Un, Jn
         mu = mu / 10 if mu > 1e-6 else 0.0
         history.append(dict(iteration=it, cost=J, step=step, regularization=mu))
-        if opt.verbose:
-            print(f"  box-iLQR {it:3d}  cost {J:16.9e}  step {step:7.4f}  mu {mu:8.1e}")
+        table.row(it, J, step, decrease, mu)
         if decrease < opt.tolerance:
             status, converged = "converged", True
             reason = (f"converged at iteration {it}: relative cost decrease {decrease:.2e} < "
@@ -257,6 +259,7 @@ def solve_box_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
         raise SolverError(f"{problem.name}: box-constrained iLQR could not compute a feedback law "
                           f"({reason}): the control Hessian is not positive definite")
     K, _, Vx, _ = gains
+    summary(log, f"box-iLQR {problem.name}", reason, time.perf_counter() - t0)
     return ILQRResult(X=X, U=U, cost=J, converged=converged, status=status, reason=reason,
                       iterations=it, time_s=time.perf_counter() - t0, history=history,
                       policy=AffinePolicy(X[:T].copy(), U.copy(), -K), costates=Vx)

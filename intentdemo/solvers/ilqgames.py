@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import SolverError
+from ..log import IterationTable, solver_logger, summary
 from ..policy import AffinePolicy
 from .problem import ILQProblem
 from .result import SolverResult, initial_controls
@@ -48,7 +49,7 @@ class ILQGamesOptions:
     trust_region: float = float("inf") #: reject a step if a state moves more than this (L∞)
     state_regularization: float = 0.0  #: εI added to every player's Q (non-convex costs)
     control_regularization: float = 0.0  #: εI added to every player's own R block
-    verbose: bool = False              #: print one line per iteration
+    verbose: bool = False              #: log the iteration table (logger intentdemo.ilqgames at DEBUG)
 
 
 @dataclass(kw_only=True)
@@ -70,11 +71,16 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
     The loop is lean: the nominals and gains live in the two slots of a
     :class:`~.problem.Workspace` bound to the compiled maps once, so an iteration is one
     backward pass and its rollouts with no argument passing; the costs are evaluated once at
-    the end (per iteration only when ``verbose``); the LQ game of the converged point is not
+    the end (per iteration only when the iteration table is logged, :mod:`intentdemo.log`); the LQ game of the converged point is not
     solved (as in the reference C++ solver): the returned gains are those that produced the
     converged step, about the previous nominal (within the tolerance of the returned one).
     """
     opt = options or ILQGamesOptions()
+    log = solver_logger("ilqgames", opt.verbose)
+    table = IterationTable(log, f"iLQGames {problem.name}", [
+        ("iter", 5, "d"), ("step", 10, ".4f"), ("change", 11, ".3e")]
+        + [(f"J{i + 1}", 15, ".7e") for i in range(problem.n_costs)]
+        + [("xreg", 9, ".1e"), ("ureg", 9, ".1e")])
     T, n, m = problem.horizon, problem.n, problem.m
     Pm = problem.zero_parameters() if params is None else params
     t0 = time.perf_counter()
@@ -116,11 +122,10 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
             break
         c = 1 - c
         history.append(dict(iteration=it, step=step, change=change))
-        if opt.verbose:
+        if table.enabled:
             costs = problem.costs(ws.X[c], ws.U[c], Pm)
             history[-1]["costs"] = costs.tolist()
-            print(f"  iLQGames {it:3d}  step {step:8.4f}  change {change:10.3e}  costs "
-                  + " ".join(f"{v:12.5f}" for v in costs))
+            table.row(it, step, change, *costs, opt.state_regularization, opt.control_regularization)
         if converged:
             status = "converged"
             reason = (f"converged at iteration {it}: step {step:.3g} moved no state by more than "
@@ -132,6 +137,7 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
                   f"state by {change:.2e}, ≈ {full_change:.2e} for a full step; tolerance "
                   f"{opt.tolerance:g})")
     X, U = ws.X[c].copy(), ws.U[c].copy()
+    summary(log, f"iLQGames {problem.name}", reason, time.perf_counter() - t0)
     return ILQGamesResult(X=X, U=U, cost=problem.costs(X, U, Pm), converged=converged,
                           status=status, reason=reason, iterations=it,
                           time_s=time.perf_counter() - t0, history=history,

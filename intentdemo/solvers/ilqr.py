@@ -24,10 +24,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import SolverError
+from ..log import IterationTable, solver_logger, summary
 from ..policy import AffinePolicy
 from .problem import ILQProblem
 from .result import SolverResult, initial_controls
 from .riccati import lq_feedback_nash
+
+
+#: iLQR's (and box-iLQR's) iteration table: accepted cost, step ε, relative cost decrease, μ
+ITERATION_COLUMNS = [("iter", 5, "d"), ("cost", 18, ".10e"), ("step", 10, ".4f"),
+                     ("decrease", 11, ".3e"), ("ureg", 9, ".1e")]
 
 
 @dataclass
@@ -40,7 +46,7 @@ class ILQROptions:
     max_backtracking: int = 20         #: halvings of ε per iteration
     regularization: float = 0.0        #: initial μ (μI added to the control Hessian)
     regularization_max: float = 1e8    #: give up when μ exceeds this
-    verbose: bool = False              #: print one line per iteration
+    verbose: bool = False              #: log the iteration table (logger intentdemo.ilqr at DEBUG)
 
 
 @dataclass(kw_only=True)
@@ -59,6 +65,8 @@ def solve_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None
         raise SolverError(f"{problem.name}: solve_ilqr solves single-player problems; use "
                           "solve_ilqgames for games")
     opt = options or ILQROptions()
+    log = solver_logger("ilqr", opt.verbose)
+    table = IterationTable(log, f"iLQR {problem.name}", ITERATION_COLUMNS)
     T, n, m = problem.horizon, problem.n, problem.m
     params = problem.zero_parameters() if params is None else params
     t0 = time.perf_counter()
@@ -107,8 +115,7 @@ def solve_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None
         X, U, J = Xn, Un, Jn
         mu = mu / 10 if mu > 1e-6 else 0.0
         history.append(dict(iteration=it, cost=J, step=step, regularization=mu))
-        if opt.verbose:
-            print(f"  iLQR {it:3d}  cost {J:16.9e}  step {step:7.4f}  mu {mu:8.1e}")
+        table.row(it, J, step, decrease, mu)
         if decrease < opt.tolerance:
             status, converged = "converged", True
             reason = (f"converged at iteration {it}: relative cost decrease {decrease:.2e} < "
@@ -117,6 +124,7 @@ def solve_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None
             break
     if sol is None:
         raise SolverError(f"{problem.name}: iLQR could not compute a feedback law ({status})")
+    summary(log, f"iLQR {problem.name}", reason, time.perf_counter() - t0)
     return ILQRResult(X=X, U=U, cost=J, converged=converged, status=status, reason=reason,
                       iterations=it, time_s=time.perf_counter() - t0, history=history,
                       policy=AffinePolicy(X[:T].copy(), U.copy(), sol.P.copy()),

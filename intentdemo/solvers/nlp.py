@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import logging
 import os
 import re
 import sys
@@ -43,12 +44,17 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ConfigError, SolverError
+from ..log import IterationTable, summary
 from ..policy import AffinePolicy
 from .problem import ILQProblem
 from .result import SolverResult
 from .riccati import lq_feedback_nash
 
 STARTS = ("cold", "warm_primal", "warm_primal_dual", "passive", "perturbed")
+#: the NLP's iteration table (logged after the solve from Ipopt's statistics)
+ITERATION_COLUMNS = [("iter", 5, "d"), ("objective", 18, ".10e"), ("inf_pr", 10, ".2e"),
+                     ("inf_du", 10, ".2e"), ("mu", 10, ".2e"), ("step", 10, ".2e"),
+                     ("reg", 9, ".1e")]
 CLOSED_LOOP = ("tvlqr", "receding")
 
 _STATUS_HINTS = {
@@ -534,10 +540,10 @@ def solve_nlp(problem: DemonstrationNLP, x0, *, params=None, init: InitialGuess 
     its = st.get("iterations", {})
     kkt = {"primal_infeasibility": float(its["inf_pr"][-1]) if its.get("inf_pr") else np.nan,
            "dual_infeasibility": float(its["inf_du"][-1]) if its.get("inf_du") else np.nan}
-    history = [dict(iteration=k, cost=float(f), primal_infeasibility=float(pr),
-                    dual_infeasibility=float(du))
-               for k, (f, pr, du) in enumerate(zip(its.get("obj", []), its.get("inf_pr", []),
-                                                   its.get("inf_du", [])))]
+    keys = dict(cost="obj", primal_infeasibility="inf_pr", dual_infeasibility="inf_du", mu="mu",
+                step="alpha_pr", regularization="regularization_size")
+    history = [dict(iteration=k, **{key: float(its[s][k]) for key, s in keys.items() if s in its})
+               for k in range(len(its.get("obj", [])))]
     status = st["return_status"]
     f = float(sol["f"])
     converged = bool(status == "Solve_Succeeded" and np.isfinite(f) and np.all(np.isfinite(w)))
@@ -555,6 +561,13 @@ def solve_nlp(problem: DemonstrationNLP, x0, *, params=None, init: InitialGuess 
             except SolverError as exc:
                 reason += f"; {exc}"
     lam_g = np.asarray(sol["lam_g"]).ravel()
+    log = logging.getLogger("intentdemo.nlp")
+    table = IterationTable(log, f"Ipopt {name} ({guess.start} start)", ITERATION_COLUMNS)
+    for h in history:
+        table.row(*(h.get(k, np.nan) for k in ("iteration", "cost", "primal_infeasibility",
+                                                "dual_infeasibility", "mu", "step",
+                                                "regularization")))
+    summary(log, f"Ipopt {name}", reason, float(st["t_wall_total"]))
     return NLPResult(X=Z, U=U, cost=f, converged=converged, status=status, reason=reason,
                      iterations=int(st["iter_count"]), time_s=float(st["t_wall_total"]),
                      history=history, start=guess.start, kkt_error=kkt,
