@@ -23,6 +23,7 @@ from intentdemo.game import game_problem
 from intentdemo.models import MODELS, InteractionModel, register_model
 from intentdemo.results import write_json
 from intentdemo.scenario import load_scenario
+from intentdemo.solvers.box_ilqr import solve_box_ilqr
 from intentdemo.solvers.ilqgames import ILQGamesResult, solve_ilqgames
 from intentdemo.solvers.ilqr import ILQROptions, ILQRResult, solve_ilqr
 from intentdemo.solvers.nlp import NLPResult, solve_nlp
@@ -31,7 +32,7 @@ from intentdemo.sweep import plan, run_point
 
 from conftest import REPO
 
-SOLVERS = [solve_ilqgames, solve_ilqr, solve_nlp]
+SOLVERS = [solve_ilqgames, solve_ilqr, solve_box_ilqr, solve_nlp]
 BASE = ["X", "U", "cost", "converged", "status", "reason", "iterations", "time_s", "history"]
 
 
