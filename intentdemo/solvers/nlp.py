@@ -357,22 +357,18 @@ class DemonstrationNLP:
         return self._solvers[key]
 
     # -- starts ----------------------------------------------------------------------------------
-    @cached_property
-    def _rollout(self) -> ca.Function:
-        pr = self.problem
-        return ca.Function("step", [pr.x, pr.u, pr.p], [pr.dynamics(pr.x, pr.u, pr.p)]) \
-            .mapaccum("nlp_rollout", self.H)
-
     def cold_start(self, z0, params) -> InitialGuess:
         """Rollout of u¹_t = 0 (clipped to the control bounds)."""
         return self.rollout_start(z0, params, np.zeros((self.H, self.m)), "cold")
 
     def rollout_start(self, z0, params, U, start: str) -> InitialGuess:
         """The primal start (Z, U) of the controls ``U`` (clipped to the bounds) rolled out from z₀."""
-        U = np.clip(np.asarray(U, float).reshape(self.H, self.m), self.u_lower, self.u_upper)
-        P = np.asarray(params, float).reshape(self.H, -1)
-        Zs = np.asarray(self._rollout(np.asarray(z0, float), U.T, P.T)).T
-        return InitialGuess(start, np.vstack([np.asarray(z0, float).ravel(), Zs]), U)
+        H, nz, m = self.H, self.nz, self.m
+        U = np.clip(np.asarray(U, float).reshape(H, m), self.u_lower, self.u_upper)
+        P = np.asarray(params, float).reshape(H, -1)
+        Z, _ = self.problem.rollout(np.asarray(z0, float).ravel(), U, np.zeros((H + 1, nz)),
+                                    np.zeros((H, m, nz)), np.zeros((H, m)), P)
+        return InitialGuess(start, Z, U)
 
     def warm_start(self, Z, U, costates=None, start: str | None = None) -> InitialGuess:
         """Primal (Z, U) and, if ``costates`` ζ_t are given, duals from them (see module doc)."""
