@@ -14,9 +14,9 @@ def affine_prediction(rng, m, d):
 
 
 def evaluate(est, d, m, predict, b0, u1):
-    b, u = ca.SX.sym("b", est.size(d)), ca.SX.sym("u", m)
-    f = ca.Function("g", [b, u], [est.update(b, u, predict, d)])
-    return np.asarray(f(b0, u1)).ravel()
+    b, x, u = ca.SX.sym("b", est.size(d)), ca.SX.sym("x", 2), ca.SX.sym("u", m)
+    f = ca.Function("g", [b, x, u], [est.update(b, x, u, predict, d)])
+    return np.asarray(f(b0, np.zeros(2), u1)).ravel()
 
 
 @pytest.mark.parametrize("m,d", [(1, 1), (2, 3)])
