@@ -15,7 +15,7 @@ from intentdemo.experiment import prepare, run_experiment
 from intentdemo.family import learner_families
 from intentdemo.game import GameOptions, solve_game
 
-from test_ilqgames import toy_game
+from reference import toy_game
 
 TIGHT = dict(tolerance=1e-12, max_iterations=2000)
 

@@ -4,12 +4,12 @@
 import numpy as np
 import pytest
 
-from intentdemo import GaussianBelief, ScenarioBuilder, load_scenario
+from intentdemo import load_scenario
 from intentdemo.game import game_problem, solve_game
 from intentdemo.solvers.ilqgames import ILQGamesOptions, solve_ilqgames
 from intentdemo.solvers.riccati import lq_feedback_nash
 
-from test_riccati import best_response
+from reference import best_response, toy_game
 
 
 def augmented_x0(sc):
@@ -80,21 +80,6 @@ def test_a_cut_step_is_not_convergence():
         trust_region=1e-3, max_iterations=20, max_backtracking=40))
     assert all(h["change"] <= 1e-3 for h in res.history)
     assert not res.converged and res.status == "iteration limit"
-
-
-def toy_game(quartic: float, coupled: float):
-    """Linear dynamics; costs quartic in the states when ``quartic`` > 0; player 1's problem
-    depends on player 2 only when ``coupled`` > 0."""
-    sc = ScenarioBuilder("toy", dt=0.1, horizon=20)
-    p1, p2 = sc.state("p1 p2")
-    goal, = sc.intent("goal")
-    u1, = sc.player("one", "u")
-    u2, = sc.player("two", "u", estimator=GaussianBelief([0.0], 1.0))
-    sc.discrete_dynamics([p1 + 0.1 * u1 + 0.05 * coupled * u2, p2 + 0.1 * u2])
-    sc.cost("one", stage=(p1 - goal) ** 2 + quartic * (p1 - goal) ** 4 + u1 ** 2
-            + coupled * (p2 - p1) ** 2)
-    sc.cost("two", stage=(p2 - p1) ** 2 + quartic * (p2 - goal) ** 4 + u2 ** 2)
-    return sc.build(x0=[2.0, -1.0], theta=[1.0])
 
 
 def theta_gain_error(sc, h, options):

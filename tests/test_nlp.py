@@ -8,7 +8,6 @@ import casadi as ca
 import numpy as np
 import pytest
 import yaml
-from scipy.optimize import lsq_linear
 
 from intentdemo import GradientMLE, ScenarioBuilder, SolverError
 from intentdemo.belief_system import BeliefSystem
@@ -18,55 +17,13 @@ from intentdemo.config import ConfigError, load_config
 from intentdemo.experiment import run_experiment
 from intentdemo.game import solve_game
 from intentdemo.provenance import config_sha256
-from intentdemo.scenario import load_scenario
 from intentdemo.simulate import simulate
 from intentdemo.solvers.ilqr import solve_ilqr
 from intentdemo.solvers.nlp import (DemonstrationNLP, NLPOptions, RecedingHorizon, feedback_policy,
                                    solve_nlp)
 
 from conftest import REPO
-
-
-def lunar(bound=None, rho2=4.0):
-    sc = load_scenario("lunar_lander")
-    if bound is not None:   # box bound on the human's thrust (player 1)
-        sc.control_bounds["human"] = type("B", (), {"lower": np.array([-bound]),
-                                                     "upper": np.array([bound])})()
-    game = solve_game(sc)
-    system = BeliefSystem(sc, 1.0, rho2)
-    return sc, system, game.policy.flat(), system.z0()
-
-
-def dense_qp(problem, z0, params, bounds=None):
-    """Independent solution of an LQ demonstration problem: condense the dynamics into
-    δZ = G δU, form J(δU) = J₀ + gᵀδU + ½δUᵀHδU with numpy, and solve it exactly (bounded:
-    by scipy's bounded least squares on the Cholesky factor of H)."""
-    T, nz, m = problem.horizon, problem.n, problem.m
-    X0, U0 = problem.rollout(z0, np.zeros((T, m)), np.zeros((T + 1, nz)), np.zeros((T, m, nz)),
-                             np.zeros((T, m)), params)
-    lq = problem.lq_approximation(X0, U0, params)
-    G = np.zeros(((T + 1) * nz, T * m))
-    for t in range(T):
-        G[(t + 1) * nz:(t + 2) * nz] = lq["A"][t] @ G[t * nz:(t + 1) * nz]
-        G[(t + 1) * nz:(t + 2) * nz, t * m:(t + 1) * m] += lq["B"][t]
-    Qz = np.zeros(((T + 1) * nz,) * 2)
-    R = np.zeros((T * m,) * 2)
-    S = np.zeros((T * m, (T + 1) * nz))
-    for t in range(T + 1):
-        Qz[t * nz:(t + 1) * nz, t * nz:(t + 1) * nz] = lq["Q"][t, 0]
-    for t in range(T):
-        R[t * m:(t + 1) * m, t * m:(t + 1) * m] = lq["R"][t, 0]
-        S[t * m:(t + 1) * m, t * nz:(t + 1) * nz] = lq["S"][t, 0]
-    H = G.T @ Qz @ G + R + S @ G + G.T @ S.T
-    g = G.T @ lq["l"][:, 0].ravel() + lq["r"][:, 0].ravel()
-    if bounds is None:
-        dU = np.linalg.solve(H, -g)
-    else:
-        L = np.linalg.cholesky(H).T          # H = LᵀL:  J = ½‖L δU + L⁻ᵀg‖² + const
-        dU = lsq_linear(L, -np.linalg.solve(L.T, g), bounds=bounds, method="bvls", tol=1e-14).x
-    U = U0 + dU.reshape(T, m)
-    X = X0 + (G @ dU).reshape(T + 1, nz)
-    return X, U, float(problem.costs(X, U, params)[0])
+from reference import dense_qp, lunar
 
 
 def test_lq_nlp_equals_exact_lqr_and_costates_are_the_multipliers():

@@ -9,43 +9,7 @@ from intentdemo import load_scenario
 from intentdemo.game import game_problem, solve_game
 from intentdemo.solvers.riccati import lq_feedback_nash
 
-
-def best_response(lq, sizes, P, alpha, i):
-    """Player i's optimal affine law against u_j = −P_j x − α_j (j ≠ i), by dynamic programming
-    over the homogeneous state (x, 1)."""
-    A, B, Q, l, R, r, S = (lq[k] for k in "A B Q l R r S".split())
-    T, n, m = B.shape
-    off = np.cumsum([0] + list(sizes))
-    own = slice(off[i], off[i + 1])
-    others = np.ones(m, bool)
-    others[own] = False
-    # cost-to-go V(x) = ½ [x;1]ᵀ W [x;1]
-    W = np.zeros((n + 1, n + 1))
-    W[:n, :n], W[:n, n], W[n, :n] = Q[T, i], l[T, i], l[T, i]
-    gains, ffs = [], []
-    for t in reversed(range(T)):
-        # u = E [x; 1] + G v, with v player i's own control and the others' laws substituted
-        E = np.zeros((m, n + 1))
-        E[others, :n], E[others, n] = -P[t][others], -alpha[t][others]
-        G = np.zeros((m, sizes[i]))
-        G[own] = np.eye(sizes[i])
-        # next homogeneous state: [x⁺; 1] = M [x; 1] + N v
-        M = np.zeros((n + 1, n + 1))
-        M[:n, :n], M[n, n] = A[t], 1.0
-        M[:n] += B[t] @ E
-        Nv = np.vstack([B[t] @ G, np.zeros((1, sizes[i]))])
-        # stage cost ½ xᵀQx + lᵀx + ½uᵀRu + rᵀu + uᵀSx as ½ [y;v]ᵀ H [y;v] with y = [x; 1]
-        Cyy = np.zeros((n + 1, n + 1))
-        Cyy[:n, :n], Cyy[:n, n], Cyy[n, :n] = Q[t, i], l[t, i], l[t, i]
-        Sy = np.hstack([S[t, i], r[t, i][:, None]])           # u-y cross terms, with rᵀu
-        Hyy = Cyy + E.T @ R[t, i] @ E + E.T @ Sy + Sy.T @ E + M.T @ W @ M
-        Hvy = G.T @ R[t, i] @ E + G.T @ Sy + Nv.T @ W @ M
-        Hvv = G.T @ R[t, i] @ G + Nv.T @ W @ Nv
-        K = np.linalg.solve(Hvv, Hvy)                          # v = −K [x; 1]
-        gains.append(K[:, :n]), ffs.append(K[:, n])
-        W = Hyy - Hvy.T @ K
-        W = 0.5 * (W + W.T)
-    return np.array(gains[::-1]), np.array(ffs[::-1])
+from reference import best_response
 
 
 def random_lq_game(rng, n, sizes, T):

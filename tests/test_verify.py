@@ -21,7 +21,7 @@ from intentdemo.sweep import plan, read_table, run_sweep
 from intentdemo.verify import Diagnostic, divergence, valid
 
 from conftest import REPO
-from test_nlp import dense_qp, lunar
+from reference import dense_qp, lunar
 
 BOUNDED = """
 import numpy as np
