@@ -465,7 +465,7 @@ def _finished(folder: Path, p: Point, warn=None) -> bool:
 
 
 # -- table -----------------------------------------------------------------------------------------
-def _cell(value):
+def cell(value):
     """A swept value as a table cell: a number for scalars and one-element lists, else JSON."""
     if isinstance(value, list) and len(value) == 1 and not isinstance(value[0], list):
         value = value[0]
@@ -474,7 +474,7 @@ def _cell(value):
 
 def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
     """The table rows of one finished point (one per interaction model)."""
-    head = {"point": point.index, "id": point.id} | {k: _cell(v) for k, v in point.values.items()}
+    head = {"point": point.index, "id": point.id} | {k: cell(v) for k, v in point.values.items()}
     if "error" in data:
         return [head | {"model": "", "status": "failed", "error": data["error"]}]
     names = data["scenario"]["state_names"]

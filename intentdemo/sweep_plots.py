@@ -24,7 +24,7 @@ from matplotlib.ticker import NullFormatter
 from .config import SweepConfig
 from .plots import model_style, save
 from .scenario import Quantity
-from .sweep import RATIO, Point, _cell, collect, columns, group_key
+from .sweep import RATIO, Point, cell, collect, columns, group_key
 
 
 def _symbols(out: Path) -> dict:
@@ -94,7 +94,7 @@ def figure_estimate_error(series, sweep: SweepConfig, symbols: dict):
     players = list(dict.fromkeys(s[2] for s in series))
     if not players:
         return None
-    groups = list(dict.fromkeys(_cell(s[0].get(key)) if key else "" for s in series))
+    groups = list(dict.fromkeys(cell(s[0].get(key)) if key else "" for s in series))
     cmap = plt.get_cmap("viridis", max(2, len(groups)))
     intents = [Quantity.from_dict(q) for q in symbols.get("intent", [])]
     unit = _unit(intents)
@@ -106,7 +106,7 @@ def figure_estimate_error(series, sweep: SweepConfig, symbols: dict):
         for g_idx, g in enumerate(groups):
             for model in models:
                 errs = [s[4] for s in series if s[1] == model and s[2] == player
-                        and (_cell(s[0].get(key)) if key else "") == g]
+                        and (cell(s[0].get(key)) if key else "") == g]
                 if not errs:
                     continue
                 counts.add(len(errs))
