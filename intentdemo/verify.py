@@ -53,7 +53,8 @@ CURVATURE_TOLERANCE = 1e-9   #: positive definite: λ_min > this × max(1, max|H
 CONVEXITY_TOLERANCE = 1e-9   #: convex: λ_min ≥ −this × max(1, max|H|)
 BOUND_TOLERANCE = 1e-6       #: absolute tolerance of control bounds and path constraints
 CONTRACTION_TOLERANCE = 1e-9  #: a factor above 1 + this is expanding
-DIVERGENCE_FACTOR = 1e3      #: multiple of the reference scale beyond which a run diverges
+DIVERGENCE_FACTOR = 100.0    #: multiple of the reference scale beyond which a run diverges (a
+#: per-step error factor of 1.1 over 50 steps already exceeds it; the shipped configs stay below 2.3)
 
 
 @dataclass
