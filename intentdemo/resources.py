@@ -2,14 +2,17 @@
 
 The estimate counts what a run stores per step t = 0..T−1, in doubles::
 
-    bytes ≈ T · 8 · [16 · (K·N·(ñ + m)² + (n_z + m¹)²) + 60 · (n_z + m¹)² (NLP only)] + JSON
+    bytes ≈ T · 8 · [16 · (K·N·(ñ + m)² + (n_z + m¹)²) + 4 · N·(ñ + m)² + 60 · (n_z + m¹)² (NLP only)]
+            + JSON
 
 with ñ = n + d the game state (x, θ), m the joint control size, N players, K the game solves
 kept (``solver.game.grid_nodes`` for the grid expansion, else 1), n_z = n + Σⱼ |bʲ| + d the
 demonstration state (x, beliefs, θ*) and m¹ player 1's control size; the factors 16 (iLQ
 solvers: linearisations, quadratisations, policies, value functions, trial copies) and 60
-(Ipopt's KKT system) were measured on the shipped scenarios (docs/errors.md), and JSON is the
-results of every model (:func:`json_bytes`) held as text once.
+(Ipopt's KKT system) were measured on the shipped scenarios (docs/errors.md), 4 is the
+self-verification's Nash test (:mod:`.verify`: the game's LQ approximations at the equilibrium
+and of a best response held at once; measured 3.3 on the lunar lander at T = 6000), and JSON is
+the results of every model (:func:`json_bytes`) held as text once.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from __future__ import annotations
 from .errors import ConfigError
 
 GIB = 2 ** 30
-_ILQ, _NLP, _JSON_NUMBER = 16, 60, 24          # measured factors (module docstring)
+_ILQ, _NLP, _VERIFY, _JSON_NUMBER = 16, 60, 4, 24   # measured factors (module docstring)
 
 
 def sizes(scenario) -> dict:
@@ -41,7 +44,8 @@ def estimate_bytes(scenario, *, models: int, nlp: bool, game_solves: int = 1) ->
     s = sizes(scenario)
     game = game_solves * s["N"] * (s["n"] + s["d"] + s["m"]) ** 2
     demo = (s["nz"] + s["m1"]) ** 2
-    per_step = 8 * (_ILQ * (game + demo) + (_NLP * demo if nlp else 0))
+    checks = _VERIFY * s["N"] * (s["n"] + s["d"] + s["m"]) ** 2
+    per_step = 8 * (_ILQ * (game + demo) + checks + (_NLP * demo if nlp else 0))
     return scenario.horizon * per_step + json_bytes(scenario, models)
 
 

@@ -33,8 +33,8 @@ print(peak() - before)
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc/self/status")
 def test_estimate_bounds_the_measured_peak_memory():
     """A lunar-lander run of T = 6000 steps (and its results as JSON): the estimate is at least
-    the peak resident memory the run adds, and at most twice it (measured: 110 MB against an
-    estimate of 141 MB; at T = 20000, 405 MB against 472 MB)."""
+    the peak resident memory the run adds, and at most twice it (measured: 140 MB against an
+    estimate of 166 MB; at T = 20000, 458 MB against 554 MB)."""
     measured = int(subprocess.run([sys.executable, "-c", PEAK, "6000"], capture_output=True, text=True,
                                   check=True, timeout=300).stdout)
     estimated = estimate_bytes(load_scenario("lunar_lander", {"horizon": 6000}), models=3, nlp=False)

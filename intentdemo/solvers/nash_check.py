@@ -216,8 +216,8 @@ def verify_equilibrium(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray, X
                        options: ILQROptions | None = None) -> EquilibriumCheck:
     """The conditions of the module docstring at the equilibrium nominal (X, U) with ``policy``
     (a policy evaluation of its gains, independent of the solver's Riccati recursion)."""
-    lq = game.lq_approximation(X, U, game.zero_parameters())
-    grads, H = policy_evaluation(lq, policy.P, game.control_sizes)
+    grads, H = policy_evaluation(game.lq_approximation(X, U, game.zero_parameters()), policy.P,
+                                 game.control_sizes)      # (the LQ arrays are freed here)
     curvature = np.array([np.linalg.eigvalsh(h).min(axis=1) for h in H])
     pd = [bool(np.all(c > tolerance * max(1.0, np.max(np.abs(h))))) for c, h in zip(curvature, H)]
     directions = {}
