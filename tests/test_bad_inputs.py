@@ -78,7 +78,7 @@ CONFIG_CASES = {
     "MLE step negative": (LANDER + "parameters: {mle_step: -1.0}\n", ["key 'parameters.mle_step'", "step"]),
     "unknown scenario": ("scenario: moon_base\n", ["key 'scenario'", "unknown scenario 'moon_base'"]),
     # resources: the memory estimate is checked before anything is built
-    "horizon 1e7": (LANDER + "parameters: {horizon: 1e7}\n", ["about 220 GiB", "T = 10000000",
+    "horizon 1e7": (LANDER + "parameters: {horizon: 1e7}\n", ["about 258 GiB", "T = 10000000",
                                                                 "key 'resources.max_memory_gib' = 4"]),
     "memory limit": (LANDER + "parameters: {horizon: 5000}\nresources: {max_memory_gib: 0.01}\n",
                      ["T = 5000", "key 'resources.max_memory_gib' = 0.01"]),
