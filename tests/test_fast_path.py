@@ -220,3 +220,34 @@ def test_problems_of_one_structure_share_their_maps():
     assert heavier.fingerprint != pr.fingerprint
     X, U, Pm = np.zeros((26, 3)), np.ones((25, 3)), np.ones((25, 2))   # terminal costs 0
     assert heavier.costs(X, U, Pm)[0] == pytest.approx(1.5 * pr.costs(X, U, Pm)[0])
+
+
+def test_shared_maps_are_safe_across_threads():
+    """Threads (a Dask worker's) evaluating problems that share one evaluator get their own
+    results (the evaluator's buffer is used by one call at a time)."""
+    import sys
+    import threading
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)          # switch threads as often as possible
+    try:
+        a, b = cross_term_problem(), cross_term_problem()
+        assert a._costs_eval is b._costs_eval
+        rng = np.random.default_rng(5)
+        inputs = [(rng.normal(size=(26, 3)), rng.normal(size=(25, 3)), rng.normal(size=(25, 2)))
+                  for _ in range(8)]
+        expected = [a.costs(*xs) for xs in inputs]
+        wrong = []
+
+        def work(pr, k):
+            for _ in range(500):
+                if not np.array_equal(pr.costs(*inputs[k]), expected[k]):
+                    wrong.append(k)
+
+        threads = [threading.Thread(target=work, args=((a, b)[k % 2], k)) for k in range(8)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(interval)
+    assert not wrong

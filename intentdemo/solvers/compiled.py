@@ -23,6 +23,7 @@ import re
 import shutil
 import subprocess
 import tempfile
+import threading
 from pathlib import Path
 from typing import Callable, NamedTuple, Sequence
 
@@ -161,6 +162,7 @@ class Evaluator:
     def __init__(self, f: ca.Function):
         self.function = f
         self._buffer, self._eval = f.buffer()
+        self._lock = threading.Lock()
         self._n_in = [f.nnz_in(i) for i in range(f.n_in())]
         self._n_out = [f.nnz_out(i) for i in range(f.n_out())]
         for i in range(f.n_out()):
@@ -168,8 +170,9 @@ class Evaluator:
                 raise ValueError(f"{f.name()}: output {f.name_out(i)} is not dense (densify it)")
 
     def __call__(self, inputs, outputs) -> None:
-        self._set(self._buffer, inputs, outputs)
-        self._eval()
+        with self._lock:      # one buffer: threads sharing the evaluator (shared maps) take turns
+            self._set(self._buffer, inputs, outputs)
+            self._eval()
 
     def bind(self, inputs, outputs) -> Callable[[], None]:
         """A call of f on these arrays, checked and bound once: each call of the returned

@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
+import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -41,7 +42,9 @@ from .riccati import (check_gains, closed_loop, coupled_gains, finalize, propaga
 #: numbers outside the Functions (x₀, θ*, initial beliefs, seeds) build them once per worker.
 SHARED_STRUCTURES = 8
 _shared: OrderedDict[str, dict] = OrderedDict()
-_build = {"seconds": 0.0, "depth": 0}
+_shared_lock = threading.Lock()
+_build_seconds = [0.0]
+_build_depth = threading.local()     # nesting of builds in this thread
 
 
 def clear_shared_maps() -> None:
@@ -50,8 +53,8 @@ def clear_shared_maps() -> None:
 
 
 def build_seconds() -> float:
-    """Time this process has spent building (and compiling) horizon maps."""
-    return _build["seconds"]
+    """Time this process (all its threads) has spent building (and compiling) horizon maps."""
+    return _build_seconds[0]
 
 
 def shared_map(build):
@@ -60,19 +63,21 @@ def shared_map(build):
     :func:`build_seconds`)."""
     @functools.wraps(build)
     def get(self):
-        maps = _shared.setdefault(self.fingerprint, {})
-        _shared.move_to_end(self.fingerprint)
-        while len(_shared) > SHARED_STRUCTURES:
-            _shared.popitem(last=False)
+        with _shared_lock:
+            maps = _shared.setdefault(self.fingerprint, {})
+            _shared.move_to_end(self.fingerprint)
+            while len(_shared) > SHARED_STRUCTURES:
+                _shared.popitem(last=False)
         if build.__name__ not in maps:
-            t0 = time.perf_counter()
-            _build["depth"] += 1
+            t0, depth = time.perf_counter(), getattr(_build_depth, "n", 0)
+            _build_depth.n = depth + 1
             try:
                 maps[build.__name__] = build(self)
             finally:
-                _build["depth"] -= 1
-            if _build["depth"] == 0:      # a nested build is in its caller's time
-                _build["seconds"] += time.perf_counter() - t0
+                _build_depth.n = depth
+            if depth == 0:                # a nested build is in its caller's time
+                with _shared_lock:
+                    _build_seconds[0] += time.perf_counter() - t0
         return maps[build.__name__]
     return cached_property(get)
 
