@@ -449,7 +449,7 @@ def belief_model_rows(runs: int) -> list[Row]:
         cfg = load_config(config_folder() / config)
         sc = build_scenario(cfg, config)
         pr = game_problem(sc)
-        # platooning: ±2σ₀, as configs/belief_models_h3_platooning.yaml (iLQGames cycles at ±3σ₀)
+        # platooning: ±2σ₀, as configs/belief_models_h3_platooning.yaml (iLQGames cycles near ±3σ₀ from some starts)
         opt = dataclasses.replace(cfg.solver.game, grid_nodes=9, grid_sigmas=2.0 if name == "platooning" else 3.0)
         base = measure(f"belief game_solve {name} (theta_gain lq)",
                        lambda: solve_game(sc, options=opt, problem=pr), None, runs)

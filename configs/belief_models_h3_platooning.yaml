@@ -2,7 +2,8 @@
 # of h3_platooning_regret.yaml (θ* over linspace(0.1, 0.9, 10) × 10 randomised starts, ρ1 = 1,
 # ρ2 = 0) for each θ-gain {lq, implicit} × expansion of the AVs' policy family {truth, prior, grid}.
 # The grid spans each AV's prior μ₀ ± 2σ₀ (σ₀ = 1), not the default ±3σ₀: at lanes 3σ₀ away
-# (θ ≈ −2 or 4) iLQGames does not converge (the cars' game cycles), so no family can be built there.
+# (θ ≈ −2 or 4) iLQGames fails to converge from some starts (the cars' game cycles; e.g. the node
+# θ = 3.96 of start_seed 3), and a grid whose node does not converge cannot be built.
 # Run: intentdemo sweep belief_models_h3_platooning   (600 points)
 scenario: platooning
 rho1: 1.0

@@ -101,7 +101,7 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False) -> Setup:
     jit = cfg.solver.jit or jit_default()
     opt = cfg.solver.game
     if opt.expansion == "grid" and any(p.uncertain for p in scenario.players):
-        grid_thetas(scenario, [j for j, p in enumerate(scenario.players) if p.uncertain], opt)
+        grid_thetas(scenario, [j for j, p in enumerate(scenario.players) if p.uncertain], opt, where)
     system = BeliefSystem(scenario, cfg.rho1, cfg.rho2, jit=jit, family_nodes={
         "truth": None, "prior": 1, "grid": opt.grid_nodes}[opt.expansion],
         fast_math=cfg.solver.fast_math)
@@ -114,7 +114,7 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False) -> Setup:
     if not game.result.converged:
         raise SolverError(f"{where}: the complete-information game did not converge "
                           f"({game.result.reason})")
-    families = learner_families(scenario, opt, problem, where=f"{where}: key 'solver.game.expansion'")
+    families = learner_families(scenario, opt, problem, where)
     t_game = time.perf_counter() - t0
     t0 = time.perf_counter()
     diagnostics += verify.nash(scenario, problem, game)

@@ -105,11 +105,11 @@ def prior_mean(scenario, j: int) -> np.ndarray:
     return np.asarray(ca.evalf(est.mean(ca.DM(est.initial_state(d)), d))).ravel()
 
 
-def grid_thetas(scenario, uncertain: list[int], options) -> np.ndarray:
+def grid_thetas(scenario, uncertain: list[int], options, where: str = "config") -> np.ndarray:
     """The grid's θ-nodes (K, 1): ``grid_range``, or the union of the priors' mean ± grid_sigmas·σ₀."""
     if scenario.d != 1:
-        raise ConfigError(f"solver.game.expansion: grid needs a one-dimensional θ; scenario "
-                          f"'{scenario.name}' has d = {scenario.d} (use truth or prior)")
+        raise ConfigError(f"{where}: key 'solver.game.expansion': grid needs a one-dimensional θ; "
+                          f"scenario '{scenario.name}' has d = {scenario.d} (use truth or prior)")
     if options.grid_range:
         lo, hi = options.grid_range
     else:
@@ -119,14 +119,15 @@ def grid_thetas(scenario, uncertain: list[int], options) -> np.ndarray:
             b0 = ca.DM(est.initial_state(scenario.d))
             cov = est.covariance(b0, scenario.d)
             if cov is None:
-                raise ConfigError(f"solver.game.grid_range: player '{scenario.players[j].name}' keeps a "
-                                  "point estimate (no prior σ₀): set the grid's [lo, hi]")
+                raise ConfigError(f"{where}: key 'solver.game.grid_range': player "
+                                  f"'{scenario.players[j].name}' keeps a point estimate (no prior "
+                                  "σ₀): set the grid's [lo, hi]")
             mu, sigma = prior_mean(scenario, j)[0], float(np.sqrt(np.asarray(ca.evalf(cov))[0, 0]))
             lo, hi = min(lo, mu - options.grid_sigmas * sigma), max(hi, mu + options.grid_sigmas * sigma)
     return np.linspace(lo, hi, options.grid_nodes)[:, None]
 
 
-def learner_families(scenario, options, problem=None, where: str = "solver.game.expansion"):
+def learner_families(scenario, options, problem=None, where: str = "config"):
     """Each uncertain player's family for ``options.expansion`` (a list in the order of the
     uncertain players; None for ``truth``: the learners use the game solved at θ*). Every node is
     solved from the scenario's x₀ with ``options`` (iLQGames settings and θ-gain)."""
@@ -141,8 +142,9 @@ def learner_families(scenario, options, problem=None, where: str = "solver.game.
     def solve(theta, init):
         game = solve_game(scenario, theta=theta, options=options, problem=problem, init=init)
         if not game.result.converged:
-            raise SolverError(f"{where}: the game at the expansion node θ = "
-                              f"{np.round(theta, 6).tolist()} did not converge ({game.result.reason})")
+            raise SolverError(f"{where}: key 'solver.game.expansion': the game at the expansion "
+                              f"node θ = {np.round(theta, 6).tolist()} did not converge "
+                              f"({game.result.reason})")
         return game
 
     if options.expansion == "prior":
@@ -152,7 +154,7 @@ def learner_families(scenario, options, problem=None, where: str = "solver.game.
             if key not in solved:
                 solved[key] = PolicyFamily([solve(np.array(key), None).policy], scenario.n)
         return [solved[tuple(prior_mean(scenario, j))] for j in uncertain]
-    thetas = grid_thetas(scenario, uncertain, options)
+    thetas = grid_thetas(scenario, uncertain, options, where)
     centre = np.mean([prior_mean(scenario, j) for j in uncertain], axis=0)
     first = int(np.argmin(np.abs(thetas[:, 0] - centre[0])))
     games = {first: solve(thetas[first], None)}

@@ -27,7 +27,6 @@ import dataclasses
 import time
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 from scipy.sparse.linalg import LinearOperator, gmres
 

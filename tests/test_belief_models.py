@@ -158,7 +158,7 @@ def test_expansions_coincide_on_an_lq_game(tmp_path):
 
 
 @pytest.mark.parametrize("extra, match", [
-    ("expansion: grid", r"player 'autopilot' keeps a point estimate"),
+    ("expansion: grid", r"cfg.yaml: key 'solver.game.grid_range': player 'autopilot' keeps a point estimate"),
     ("expansion: grid, grid_nodes: 1", r"key 'solver.game.grid_nodes': must be in \[2, inf\)"),
     ("expansion: nearby", r"key 'solver.game.expansion': unknown value 'nearby'"),
     ("grid_range: [1.0, 0.0]", r"key 'solver.game.grid_range' must be \[lo, hi\]"),
@@ -167,4 +167,4 @@ def test_expansion_config_errors(tmp_path, extra, match):
     path = tmp_path / "cfg.yaml"
     path.write_text(f"scenario: lunar_lander\nsolver: {{game: {{{extra}}}}}\n")
     with pytest.raises(ConfigError, match=match):
-        run_experiment(load_config(path))
+        run_experiment(load_config(path), str(path))
