@@ -25,7 +25,10 @@ the weighted fit and the σ update alternate). This is the likelihood of the lea
 
 Uncertainty (Laplace approximation): Cov(r) ≈ H⁻¹, H = ∇²_r NLL(r) of the single-shooting
 likelihood (beliefs eliminated) at the optimum, mapped to the reported entries by the delta
-method. Identifiability is judged on the Hessian scaled to each raw parameter's magnitude
+method; when σ is estimated the variances are scaled by N/(N − p) (N residuals, p free raw
+parameters: the degrees-of-freedom correction of least squares, because σ̂² = RSS/N of the MLE is
+biased low by that factor, which matters in short windows such as active_inferred's first
+steps; ``diagnostics.dof_factor``). Identifiability is judged on the Hessian scaled to each raw parameter's magnitude
 s_k = max(|r_k|, 1) — its entries are nats of log-likelihood per 100 % change of a parameter —: an
 eigenvalue below ``rank_tolerance`` × the largest (or below 1e-8 nats) is a direction the data do
 not determine; every parameter that moves along it is listed in ``diagnostics.unidentifiable``
@@ -502,7 +505,9 @@ class LearnerFit:
                 break
         nll_w, grad, H, Bs, Rs = (np.asarray(o) for o in self.single(raw, self._weights(sigma, False)))
         converged = status == "Solve_Succeeded" and np.all(np.isfinite(raw))
-        values, stds, diag = self._laplace(raw, H, grad)
+        N = K * self.n_res
+        dof = N / (N - self.n_raw) if len(given) < len(names) and N > self.n_raw else 1.0
+        values, stds, diag = self._laplace(raw, H, grad, dof)
         RSS = {n: float(np.sum(Rs[sl] ** 2)) for n, sl in zip(names, self.res_slices)}
         counts = {n: (sl.stop - sl.start) * K for n, sl in zip(names, self.res_slices)}
         loglik = float(sum(-0.5 * counts[n] * np.log(2 * np.pi * sigma[n] ** 2)
@@ -562,8 +567,9 @@ class LearnerFit:
             out[sc.players[j].name] = est.with_parameters(**values)
         return out
 
-    def _laplace(self, raw, H, grad):
-        """Values, Laplace std (None where not determined) and identifiability diagnostics."""
+    def _laplace(self, raw, H, grad, dof: float = 1.0):
+        """Values, Laplace std (None where not determined) and identifiability diagnostics;
+        ``dof`` = N/(N − p) scales the variances when σ was estimated (module doc)."""
         names, values, J_rows, owners = [], {}, [], []
         k = 0
         for fi, f in enumerate(self.fields):
@@ -593,7 +599,7 @@ class LearnerFit:
                    if moves.shape[1] and np.max(np.abs(moves[i])) / scale_rep[i] > 1e-3]
         Vi, li = V[:, ~null], lam[~null]
         cov_raw = (s[:, None] * (Vi / li) @ Vi.T * s[None, :]) if li.size else np.zeros((self.n_raw,) * 2)
-        var = np.einsum("ij,jk,ik->i", J, cov_raw, J)
+        var = dof * np.einsum("ij,jk,ik->i", J, cov_raw, J)
         stds = {n: (None if n in unident else float(np.sqrt(max(var[i], 0.0))))
                 for i, n in enumerate(names)}
         raw_owner = [fi for fi, f in enumerate(self.fields) for _ in range(f.n_raw)]
@@ -604,7 +610,7 @@ class LearnerFit:
         degenerate = [n for i, n in enumerate(names) if owners[i] in bad]
         weak = [n for n in names if stds[n] is not None and n.split(".")[-1].split("[")[0] in
                 (*POSITIVE, *COVARIANCES) and stds[n] > abs(values[n])]
-        diag = {"free_parameters": len(names), "raw_parameters": self.n_raw,
+        diag = {"free_parameters": len(names), "raw_parameters": self.n_raw, "dof_factor": dof,
                 "hessian_rank": int((~null).sum()),
                 "hessian_eigenvalues": lam.tolist(),
                 "condition_number": float(top / lam[~null].min()) if (~null).any() else None,

@@ -88,7 +88,9 @@ def test_laplace_std_is_the_inverse_fd_hessian_of_an_independent_likelihood():
             ei, ej = np.eye(2)[i] * h[i], np.eye(2)[j] * h[j]
             H[i, j] = (nll(x0 + ei + ej) - nll(x0 + ei - ej) - nll(x0 - ei + ej)
                        + nll(x0 - ei - ej)) / (4 * h[i] * h[j])
-    std_fd = np.sqrt(np.diag(np.linalg.inv(H)))
+    N, p_free = 120, 2                    # σ estimated: variances × N/(N − p)
+    assert f.diagnostics["dof_factor"] == N / (N - p_free)
+    std_fd = np.sqrt(np.diag(np.linalg.inv(H)) * N / (N - p_free))
     assert np.allclose([p["autopilot.step"]["std"], p["autopilot.initial[0]"]["std"]], std_fd,
                        rtol=1e-3)
     # the optimum: the independent likelihood does not decrease in any direction
