@@ -222,6 +222,9 @@ def load_observations(path, scenario, model: str | None = None) -> Observations:
         data = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise _bad(str(path), f"not valid JSON ({exc}); give a results.json, a RUN block or a .csv") from None
+    if isinstance(data, dict) and data.get("arrays"):     # compact storage: runs in results.npz
+        from .results import load_results
+        data = load_results(path).to_dict()
     if isinstance(data, dict) and "models" in data:
         runs = data["models"]
         name = model or ("active" if "active" in runs else next(iter(runs), None))

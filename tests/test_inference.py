@@ -150,6 +150,15 @@ def test_results_json_and_csv_give_the_same_fit(results_json, tmp_path):
     assert abs(f.parameters["autopilot.step"]["value"] - 0.45) < 1e-6
 
 
+def test_compact_results_are_read_from_their_npz(tmp_path):
+    res = lander_run()
+    res.config.resources.compact_above_mib = 0.0
+    res.save(tmp_path / "run")
+    assert (tmp_path / "run" / "results.npz").is_file()
+    f = fit(MODEL, tmp_path / "run" / "results.json", model="passive")
+    assert abs(f.parameters["autopilot.step"]["value"] - 0.45) < 1e-6
+
+
 def _edit(results_json, tmp_path, change):
     data = json.loads(results_json.read_text())
     change(data["models"]["passive"])
