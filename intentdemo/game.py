@@ -105,8 +105,8 @@ def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions
                problem: ILQProblem | None = None, *, theta_gain_method: str | None = None,
                init=None) -> GameSolution:
     """Solve the complete-information game at θ̄ (default θ*) from x₀ (default the scenario's),
-    optionally warm-started from ``init`` (controls or a result, see ``solve_ilqgames``); the θ-gain by ``theta_gain_method`` (default
-    ``options.theta_gain``, else ``lq``)."""
+    optionally warm-started from ``init`` (controls or a result, see ``solve_ilqgames``); the
+    θ-gain by ``theta_gain_method`` (default ``options.theta_gain``, else ``lq``)."""
     theta = scenario.theta_true if theta is None else np.asarray(theta, float).ravel()
     x0 = scenario.x0 if x0 is None else np.asarray(x0, float).ravel()
     options = options or GameOptions()
