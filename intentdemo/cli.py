@@ -193,7 +193,7 @@ def _plot_tree(folder: Path, fmt: str) -> list[Path]:
         from .results import load_results
         return plot_run(load_results(folder), folder, fmt)
     if (folder / "points").is_dir() and (folder / "config.yaml").is_file():
-        from .sweep_plots import replot_sweep
+        from .sweep import replot_sweep
         return replot_sweep(folder, fmt)
     written = []
     if (folder / "claims.json").is_file():

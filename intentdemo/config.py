@@ -152,6 +152,9 @@ class MetricsConfig:
     convergence_fraction: float = 0.05  #: estimate "reached" θ* when |θ̂ − θ*| ≤ this × initial error
 
 
+RATIO = "ratio"  # sweep pseudo-key: ρ2 = ratio·ρ1
+
+
 @dataclass
 class SweepConfig:
     """A parameter sweep (``intentdemo sweep``): each point is this config with dotted keys set.
@@ -172,6 +175,11 @@ class SweepConfig:
     @property
     def active(self) -> bool:
         return bool(self.grid or self.samples or self.uniform)
+
+    @property
+    def group_key(self) -> str | None:
+        """The first grid key (what the summary and the aggregate plots group by); None without a grid."""
+        return next(iter(self.grid), None)
 
 
 @dataclass

@@ -30,7 +30,8 @@ from matplotlib.ticker import NullFormatter
 from .plots import (PlotData, control_panel, cost_panels, estimate_panel, line_kw, model_style,
                     save, scene_panel, state_panel, unique_legend)
 from .results import load_results
-from .sweep_plots import _symbols, counts_text, metric_panel, saved_sweep
+from .sweep import saved_sweep
+from .sweep_plots import counts_text, metric_panel, recorded_symbols
 
 RUNS = "runs"      # report sub-folder holding the single runs' results folders
 
@@ -126,7 +127,7 @@ def _h3(out: Path, noise: bool) -> Figure:
         env = folder.name.removeprefix("h3_").split("_regret")[0]
         for k, player in enumerate(names):
             ax = axes[row, k]
-            metric_panel(ax, ok, f"regret.{player}", "parameters.theta", _symbols(folder),
+            metric_panel(ax, ok, f"regret.{player}", "parameters.theta", recorded_symbols(folder),
                          cfg.sweep.path_states, models=("active", "passive"))
             ax.axhline(0, color="0.5", lw=0.8)
             ax.set_title(f"{env}: {ax.get_title()}\n{counts_text(ok, 'parameters.theta', False)}",

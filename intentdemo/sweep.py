@@ -49,7 +49,8 @@ from typing import Any
 
 import numpy as np
 
-from .config import ExperimentConfig, SweepConfig, from_dict, noise_sigma, set_dotted, theta_schedule, validate
+from .config import (RATIO, ExperimentConfig, SweepConfig, from_dict, load_config, noise_sigma, set_dotted,
+                     theta_schedule, validate)
 from .errors import ConfigError, IntentDemoError
 from .models import informed
 from .output import locked, write_text
@@ -57,7 +58,6 @@ from .results import write_config, write_json
 from .resources import check_memory
 from .scenario import scenario_module
 
-RATIO = "ratio"  # pseudo-key: ρ2 = ratio·ρ1
 TIMING_COLUMNS = ("action_time_median_ms", "action_time_p99_ms", "solve_time_s", "point_time_s",
                   "build_time_s")
 
@@ -435,14 +435,39 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
                             time.perf_counter() - t0)
         write_text(out / "summary.txt", summary + "\n")
         if cfg.plots:
-            from .sweep_plots import plot_sweep
-            plot_sweep(rows, series, cfg.sweep, out)
+            _plot(rows, series, cfg.sweep, out)
     failed = [(r["point"], r["error"]) for r in rows if r["status"] == "failed"]
     ok = [r for r in rows if r["status"] == "ok"]
     invalid = sorted({r["point"] for r in ok if r.get("valid") is False})
     warned = sorted({r["point"] for r in ok if r.get("diagnostics")} - set(invalid))
     return SweepReport(len(points), len(pending), len(points) - len(pending), failed, table,
                        summary, time.perf_counter() - t0, invalid, warned)
+
+
+def _plot(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str = "png") -> list[Path]:
+    from .sweep_plots import plot_sweep  # matplotlib is loaded only when a sweep is drawn
+    return plot_sweep(rows, series, sweep, out, fmt)
+
+
+def saved_sweep(out: Path):
+    """(rows, series, config) of a sweep folder, solving nothing: the points are the files in
+    points/ (each records its index, id and swept values), not a re-plan of config.yaml, so a
+    folder written by an older version still reads."""
+    out = Path(out)
+    cfg = load_config(out / "config.yaml")
+    points = {}
+    for path in sorted((out / "points").glob("*.json")):
+        meta = json.loads(path.read_text())["sweep"]
+        points.setdefault(meta["id"], Point(meta["index"], meta["values"], {}, str(path), meta["id"]))
+    ordered = sorted(points.values(), key=lambda p: p.index)
+    rows, series = collect(ordered, out / "points", cfg.sweep.path_states)
+    return rows, series, cfg
+
+
+def replot_sweep(out: Path, fmt: str = "png") -> list[Path]:
+    """Re-draw a sweep's figures from its folder."""
+    rows, series, cfg = saved_sweep(out)
+    return _plot(rows, series, cfg.sweep, out, fmt)
 
 
 def _finished(folder: Path, p: Point, warn=None) -> bool:
@@ -530,11 +555,12 @@ def fit_columns(fits: dict, model: str) -> dict:
 def collect(points: list[Point], folder: Path, path_states: list[str]):
     """Rows of every point and the estimate-error series, reading one point file at a time.
 
-    ``series[(values-of-point, model, player)]`` is |θ̂_t − θ*_t| with t; only the per-point
-    error vectors are kept (T+1 numbers each), never a point's full results.
+    ``series`` holds (the point's swept values as table cells, model, player, t, |θ̂_t − θ*_t|);
+    only the per-point error vectors are kept (T+1 numbers each), never a point's full results.
     """
     rows, series = [], []
     for p in points:
+        cells = {k: cell(v) for k, v in p.values.items()}
         path = folder / f"{p.id}.json"
         if not path.is_file():
             path = folder / f"{p.id}.error.json"
@@ -547,7 +573,7 @@ def collect(points: list[Point], folder: Path, path_states: list[str]):
             theta = np.asarray(run["theta_true"])
             for player, est in run["estimate"].items():
                 err = np.linalg.norm(np.asarray(est["mean"]) - theta, axis=1)
-                series.append((p.values, model, player, np.asarray(run["t"]), err))
+                series.append((cells, model, player, np.asarray(run["t"]), err))
         del data
     return rows, series
 
@@ -578,10 +604,6 @@ def read_table(path: Path) -> list[dict]:
 
 
 # -- summary ---------------------------------------------------------------------------------------
-def group_key(sweep: SweepConfig) -> str | None:
-    return next(iter(sweep.grid), None)
-
-
 def _mean_std(values) -> str:
     """Mean ± std of the defined values; "(k of n)" when only k of the n values are defined."""
     values = list(values)
@@ -598,7 +620,7 @@ def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int
     """Mean ± std of every metric column per (first grid key, model), failures, and the speed:
     points per second and the time spent building Functions (once per worker and structure:
     points that differ only in numbers outside the Functions reuse them)."""
-    key = group_key(sweep)
+    key = sweep.group_key
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] == "failed"]
     metric_cols = [c for c in columns(ok) if c.split(".")[0] in

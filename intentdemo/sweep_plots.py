@@ -9,6 +9,9 @@ Titles and axes are in words with units (from the points' recorded symbols). Whe
 undefined for some points of a group (θ* never reached), the point is annotated "k/n" (k of the
 n points have a value, the mean is over those k), and a group where none has one is drawn as an
 open marker on the x axis labelled "0/n", so a curve never silently ends.
+
+The figures draw the rows and series that :func:`intentdemo.sweep.collect` reads (this module
+never imports :mod:`intentdemo.sweep`; :func:`intentdemo.sweep.replot_sweep` re-draws a folder).
 """
 
 from __future__ import annotations
@@ -21,13 +24,12 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
-from .config import SweepConfig
+from .config import RATIO, SweepConfig
 from .plots import model_style, save
 from .scenario import Quantity
-from .sweep import RATIO, Point, cell, collect, columns, group_key
 
 
-def _symbols(out: Path) -> dict:
+def recorded_symbols(out: Path) -> dict:
     """The recorded units and labels (scenario.symbols) of the first successful point."""
     for path in sorted((Path(out) / "points").glob("*.json")):
         if not path.name.endswith(".error.json"):
@@ -90,11 +92,11 @@ def _group_values(values: list) -> tuple[list, dict, bool]:
 
 
 def figure_estimate_error(series, sweep: SweepConfig, symbols: dict):
-    key = group_key(sweep)
+    key = sweep.group_key
     players = list(dict.fromkeys(s[2] for s in series))
     if not players:
         return None
-    groups = list(dict.fromkeys(cell(s[0].get(key)) if key else "" for s in series))
+    groups = list(dict.fromkeys(s[0].get(key) if key else "" for s in series))
     cmap = plt.get_cmap("viridis", max(2, len(groups)))
     intents = [Quantity.from_dict(q) for q in symbols.get("intent", [])]
     unit = _unit(intents)
@@ -106,7 +108,7 @@ def figure_estimate_error(series, sweep: SweepConfig, symbols: dict):
         for g_idx, g in enumerate(groups):
             for model in models:
                 errs = [s[4] for s in series if s[1] == model and s[2] == player
-                        and (cell(s[0].get(key)) if key else "") == g]
+                        and (s[0].get(key) if key else "") == g]
                 if not errs:
                     continue
                 counts.add(len(errs))
@@ -189,11 +191,11 @@ def counts_text(ok: list[dict], key: str | None, incomplete: bool) -> str:
 
 
 def figure_metrics(rows: list[dict], sweep: SweepConfig, symbols: dict):
-    key = group_key(sweep)
+    key = sweep.group_key
     ok = [r for r in rows if r["status"] == "ok"]
     if not ok:
         return None
-    cols = columns(ok)
+    cols = list(dict.fromkeys(c for r in ok for c in r))
     prefix = "regret." if any(c.startswith("regret.") for c in cols) else "cost."
     panels = [c for c in cols if c.startswith(prefix)] + \
         [c for c in cols if c.startswith("steps_to_reach.")] + \
@@ -218,27 +220,5 @@ def sweep_figures(rows: list[dict], series, sweep: SweepConfig, symbols: dict) -
 
 def plot_sweep(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str = "png") -> list[Path]:
     """Write the sweep's figures into ``out`` as ``<name>.<fmt>``."""
-    figures = sweep_figures(rows, series, sweep, _symbols(out))
+    figures = sweep_figures(rows, series, sweep, recorded_symbols(out))
     return [save(fig, Path(out) / f"{name}.{fmt}") for name, fig in figures.items()]
-
-
-def saved_sweep(out: Path):
-    """(rows, series, config) of a sweep folder, solving nothing: the points are the files in
-    points/ (each records its index, id and swept values), not a re-plan of config.yaml, so a
-    folder written by an older version still reads."""
-    from .config import load_config
-    out = Path(out)
-    cfg = load_config(out / "config.yaml")
-    points = {}
-    for path in sorted((out / "points").glob("*.json")):
-        meta = json.loads(path.read_text())["sweep"]
-        points.setdefault(meta["id"], Point(meta["index"], meta["values"], {}, str(path), meta["id"]))
-    ordered = sorted(points.values(), key=lambda p: p.index)
-    rows, series = collect(ordered, out / "points", cfg.sweep.path_states)
-    return rows, series, cfg
-
-
-def replot_sweep(out: Path, fmt: str = "png") -> list[Path]:
-    """Re-draw a sweep's figures from its folder."""
-    rows, series, cfg = saved_sweep(out)
-    return plot_sweep(rows, series, cfg.sweep, out, fmt)

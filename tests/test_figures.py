@@ -134,9 +134,9 @@ def test_every_sweep_figure_is_labelled_in_words(cfg_path, tmp_path):
     cfg.plots = False
     run_sweep(cfg, tmp_path, where=cfg_path.name, workers=1, progress_stream=open("/dev/null", "w"))
     from intentdemo.sweep import collect, plan
-    from intentdemo.sweep_plots import _symbols
+    from intentdemo.sweep_plots import recorded_symbols
     rows, series = collect(plan(cfg, "t"), tmp_path / "points", cfg.sweep.path_states)
-    figures = sweep_figures(rows, series, cfg.sweep, _symbols(tmp_path))
+    figures = sweep_figures(rows, series, cfg.sweep, recorded_symbols(tmp_path))
     try:
         assert set(figures) == {"sweep_estimate_error", "sweep_metrics"}
         for name, fig in figures.items():
@@ -199,7 +199,7 @@ def test_plot_redraws_a_sweep_and_a_folder_of_folders(tmp_path):
     assert main(["plot", str(tmp_path / "report"), "--format", "svg"]) == 0
     assert {p.name for p in (tmp_path / "report" / "h1").glob("*.svg")} == \
         {"sweep_estimate_error.svg", "sweep_metrics.svg"}
-    from intentdemo.sweep_plots import saved_sweep
+    from intentdemo.sweep import saved_sweep
     rows, series, _ = saved_sweep(tmp_path / "report" / "h1")
     assert {r["status"] for r in rows} == {"ok"} and len(rows) == 2 * 3 and len(series) == 2 * 2
 
@@ -297,3 +297,28 @@ def test_reproduce_figures_are_redrawn_from_the_report_folder_alone(tmp_path, mo
     diff = next(line for line in p2.axes[0].lines if line.get_label().startswith("active − complete"))
     assert diff.get_ydata()[-1] == pytest.approx(values["P2"]["active"] - values["P2"]["complete"])
     plt.close("all")
+
+
+def _imports(module: str, top_level: bool) -> set[str]:
+    """The intentdemo modules ``intentdemo.<module>`` imports (only at module level, or anywhere)."""
+    import ast
+    tree = ast.parse((REPO / "intentdemo" / f"{module}.py").read_text())
+    nodes = tree.body if top_level else list(ast.walk(tree))
+    names = set()
+    for node in nodes:
+        if isinstance(node, ast.ImportFrom) and node.level == 1:
+            names.add(node.module or "")
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("intentdemo."):
+            names.add(node.module.removeprefix("intentdemo."))
+        elif isinstance(node, ast.Import):
+            names |= {a.name.removeprefix("intentdemo.") for a in node.names if a.name.startswith("intentdemo.")}
+    return names
+
+
+def test_sweep_and_its_plots_import_each_other_in_one_direction_only():
+    """sweep_plots draws what sweep collects and never imports it; sweep loads the plots (and
+    matplotlib) only inside the call that draws."""
+    assert "sweep" not in _imports("sweep_plots", top_level=False)
+    assert "sweep_plots" not in _imports("sweep", top_level=True)
+    assert "sweep_plots" in _imports("sweep", top_level=False)      # the check sees imports at all
+    assert "config" in _imports("sweep_plots", top_level=True)
