@@ -38,7 +38,7 @@ from scipy.linalg import lapack
 from ..errors import SolverError
 from ..log import IterationTable, solver_logger, summary
 from ..policy import AffinePolicy
-from .ilqr import ITERATION_COLUMNS, ILQROptions, ILQRResult
+from .ilqr import ITERATION_COLUMNS, Direction, ILQROptions, ILQRResult, descend
 from .problem import ILQProblem
 from .result import initial_controls
 
@@ -167,14 +167,6 @@ def backward_pass(lq: dict, U: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     return K, k, Vx_all, dV
 
 
-def rollout(problem: ILQProblem, x0, X, U, K, k, step, lower, upper, params):
-    """Forward pass u_t = clip(ū_t + ε k_t + K_t (x_t − x̄_t)), x⁺ = f(x, u, p) (without finite
-    bounds: the problem's compiled rollout of the same law)."""
-    if not (np.isfinite(lower).any() or np.isfinite(upper).any()):
-        return problem.rollout(x0, U, X, -K, -step * k, params)
-    return problem.rollout(x0, U, X, -K, -step * k, params, lower=lower, upper=upper)
-
-
 def solve_box_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None = None,
                    init=None, options: ILQROptions | None = None, lower=None,
                    upper=None) -> ILQRResult:
@@ -195,71 +187,26 @@ def solve_box_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
     params = problem.zero_parameters() if params is None else \
         np.asarray(params, float).reshape(T, problem.n_p)
     t0 = time.perf_counter()
+    bounds = dict(lower=lo, upper=hi) if np.isfinite(lo).any() or np.isfinite(hi).any() else {}
     U = initial_controls(init, T, m, problem.name)
-    X, U = rollout(problem, x0, np.zeros((T + 1, n)), U, np.zeros((T, m, n)), np.zeros((T, m)),
-                   0.0, lo, hi, params)
-    J = float(problem.costs(X, U, params)[0])
-    if not (np.isfinite(J) and np.all(np.isfinite(X))):
-        raise SolverError(f"{problem.name}: the cost of the initial rollout is not finite")
-    mu, history, status, converged = opt.regularization, [], "iteration limit", False
-    reason = f"iteration limit {opt.max_iterations} reached"
-    gains, it = None, 0
-    for it in range(1, opt.max_iterations + 1):
-        lq = problem.lq_approximation(X, U, params)
-        accepted = False
-        while not accepted:
-            gains = backward_pass(lq, U, lo, hi, mu, None if gains is None else gains[1])
-            if gains is not None:
-                K, k, _, dV = gains
-                if np.max(np.abs(k)) < opt.step_tolerance:
-                    status, converged = "converged", True
-                    reason = (f"converged at iteration {it}: feed-forward max|k| = "
-                              f"{np.max(np.abs(k)):.2e} < step_tolerance {opt.step_tolerance:g}")
-                    break
-                if mu == 0 and -dV / max(1.0, abs(J)) < opt.tolerance:
-                    status, converged = "converged", True
-                    reason = (f"converged at iteration {it}: the LQ model's relative decrease of "
-                              f"the full step {-dV / max(1.0, abs(J)):.2e} < tolerance "
-                              f"{opt.tolerance:g}")
-                    break
-                step = 1.0
-                for _ in range(opt.max_backtracking + 1):
-                    Xn, Un = rollout(problem, x0, X, U, K, k, step, lo, hi, params)
-                    Jn = float(problem.costs(Xn, Un, params)[0]) if np.all(np.isfinite(Xn)) \
-                        else np.inf
-                    if np.isfinite(Jn) and Jn < J:
-                        accepted = True
-                        break
-                    step *= 0.5
-            if not accepted:
-                mu = max(10 * mu, 1e-6)
-                if mu > opt.regularization_max:
-                    status = "line search failed"
-                    reason = (f"line search failed at iteration {it}: no step lowered the cost "
-                              f"{J:.9e}, even with regularisation μ up to {opt.regularization_max:g}")
-                    break
-        if converged or not accepted:
-            break
-        decrease = (J - Jn) / max(1.0, abs(J))
-        X, U, J = Xn, Un, Jn
-        mu = mu / 10 if mu > 1e-6 else 0.0
-        history.append(dict(iteration=it, cost=J, step=step, regularization=mu))
-        table.row(it, J, step, decrease, mu)
-        if decrease < opt.tolerance:
-            status, converged = "converged", True
-            reason = (f"converged at iteration {it}: relative cost decrease {decrease:.2e} < "
-                      f"tolerance {opt.tolerance:g}")
-            lq, k_prev = problem.lq_approximation(X, U, params), gains[1]
-            gains = None
-            while gains is None and mu <= opt.regularization_max:
-                gains = backward_pass(lq, U, lo, hi, mu, k_prev)
-                mu = max(10 * mu, 1e-6) if gains is None else mu
-            break
-    if gains is None:
+    X, U = problem.rollout(x0, U, np.zeros((T + 1, n)), np.zeros((T, m, n)), np.zeros((T, m)),
+                           params, **bounds)
+
+    def box(lq, U, mu, previous):
+        """:func:`backward_pass` as a :class:`.ilqr.Direction` (P = −K, α = −k)."""
+        gains = backward_pass(lq, U, lo, hi, mu, None if previous is None else -previous.alpha)
+        if gains is None:
+            return None
+        K, k, Vx, dV = gains
+        return Direction(-K, -k, Vx, dV)
+
+    run = descend(problem, x0, X, U, params, opt, box, table, bounds=bounds)
+    if run.direction is None:
         raise SolverError(f"{problem.name}: box-constrained iLQR could not compute a feedback law "
-                          f"({reason}): the control Hessian is not positive definite")
-    K, _, Vx, _ = gains
-    summary(log, f"box-iLQR {problem.name}", reason, time.perf_counter() - t0)
-    return ILQRResult(X=X, U=U, cost=J, converged=converged, status=status, reason=reason,
-                      iterations=it, time_s=time.perf_counter() - t0, history=history,
-                      policy=AffinePolicy(X[:T].copy(), U.copy(), -K), costates=Vx)
+                          f"({run.reason}): the control Hessian is not positive definite")
+    summary(log, f"box-iLQR {problem.name}", run.reason, time.perf_counter() - t0)
+    return ILQRResult(X=run.X, U=run.U, cost=run.cost, converged=run.converged,
+                      status=run.status, reason=run.reason, iterations=run.iterations,
+                      time_s=time.perf_counter() - t0, history=run.history,
+                      policy=AffinePolicy(run.X[:T].copy(), run.U.copy(), run.direction.P),
+                      costates=run.direction.costates)

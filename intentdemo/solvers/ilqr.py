@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -57,47 +58,77 @@ class ILQRResult(SolverResult):
     costates: np.ndarray               #: (T+1, n): ζ_t = ∇V_t at the nominal
 
 
-def solve_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None = None,
-               init=None, options: ILQROptions | None = None) -> ILQRResult:
-    """Minimise the problem's single cost from x₀ (the convention of :mod:`.result`;
-    ``params``: (T, n_p), ``init``: nominal controls or a previous result)."""
-    if problem.n_costs != 1 or len(problem.control_sizes) != 1:
-        raise SolverError(f"{problem.name}: solve_ilqr solves single-player problems; use "
-                          "solve_ilqgames for games")
-    opt = options or ILQROptions()
-    log = solver_logger("ilqr", opt.verbose)
-    table = IterationTable(log, f"iLQR {problem.name}", ITERATION_COLUMNS)
-    T, n, m = problem.horizon, problem.n, problem.m
-    params = problem.zero_parameters() if params is None else params
-    t0 = time.perf_counter()
-    U = initial_controls(init, T, m, problem.name)
-    zeros_P = np.zeros((T, m, n))
-    X, U = problem.rollout(x0, U, np.zeros((T + 1, n)), zeros_P, np.zeros((T, m)), params)
+@dataclass
+class Direction:
+    """One backward pass: the law u = ū − P(x − x̄) − ε α with the costates ζ_t = ∇V_t, and
+    ``predicted`` = ΔV, the LQ model's cost change of the full step (None if not computed)."""
+
+    P: np.ndarray
+    alpha: np.ndarray
+    costates: np.ndarray
+    predicted: float | None = None
+
+
+@dataclass
+class Descent:
+    """What :func:`descend` ends with: the nominal, its cost, the stopping status and the
+    direction (gains) of the last backward pass."""
+
+    X: np.ndarray
+    U: np.ndarray
+    cost: float
+    converged: bool
+    status: str
+    reason: str
+    iterations: int
+    history: list
+    direction: Direction | None
+
+
+#: backward(lq, ū, μ, previous direction or None) -> Direction, or None where it fails at this μ
+BackwardPass = Callable[[dict, np.ndarray, float, "Direction | None"], "Direction | None"]
+
+
+def descend(problem: ILQProblem, x0, X, U, params, opt: ILQROptions, backward: BackwardPass,
+            table: IterationTable, *, bounds: dict | None = None,
+            exact_final_gains: bool = False) -> Descent:
+    """The iLQR iteration shared by :func:`solve_ilqr` and :func:`.box_ilqr.solve_box_ilqr`:
+    backward pass, backtracking line search over ε, Levenberg–Marquardt μ and the stopping
+    criteria of the module docstring (and, where the pass predicts ΔV, converged when
+    −ΔV/max(1, |J|) < ``tolerance`` at μ = 0). The forward pass is the problem's rollout (clipped
+    to ``bounds``). After convergence by cost decrease the gains are recomputed at the final
+    nominal, from μ = 0 if ``exact_final_gains`` else from the current μ, growing μ until a pass
+    succeeds."""
+    bounds = bounds or {}
     J = float(problem.costs(X, U, params)[0])
-    if not np.isfinite(J):
+    if not (np.isfinite(J) and np.all(np.isfinite(X))):
         raise SolverError(f"{problem.name}: the cost of the initial rollout is not finite")
     mu, history, status, converged = opt.regularization, [], "iteration limit", False
     reason = f"iteration limit {opt.max_iterations} reached"
-    sol, it = None, 0
+    d, it = None, 0
     for it in range(1, opt.max_iterations + 1):
         lq = problem.lq_approximation(X, U, params)
         accepted = False
         while not accepted:
-            try:
-                lq_mu = dict(lq, R=lq["R"] + mu * np.eye(m)) if mu > 0 else lq
-                sol = lq_feedback_nash(lq_mu, [m], jit=problem.jit, fast_math=problem.fast_math)
-            except SolverError:
-                sol = None
-            if sol is not None:
-                if np.max(np.abs(sol.alpha)) < opt.step_tolerance:
+            d = backward(lq, U, mu, d)
+            if d is not None:
+                if np.max(np.abs(d.alpha)) < opt.step_tolerance:
                     status, converged = "converged", True
                     reason = (f"converged at iteration {it}: feed-forward max|k| = "
-                              f"{np.max(np.abs(sol.alpha)):.2e} < step_tolerance {opt.step_tolerance:g}")
+                              f"{np.max(np.abs(d.alpha)):.2e} < step_tolerance {opt.step_tolerance:g}")
+                    break
+                if d.predicted is not None and mu == 0 \
+                        and -d.predicted / max(1.0, abs(J)) < opt.tolerance:
+                    status, converged = "converged", True
+                    reason = (f"converged at iteration {it}: the LQ model's relative decrease of "
+                              f"the full step {-d.predicted / max(1.0, abs(J)):.2e} < tolerance "
+                              f"{opt.tolerance:g}")
                     break
                 step = 1.0
                 for _ in range(opt.max_backtracking + 1):
-                    Xn, Un = problem.rollout(x0, U, X, sol.P, step * sol.alpha, params)
-                    Jn = float(problem.costs(Xn, Un, params)[0])
+                    Xn, Un = problem.rollout(x0, U, X, d.P, step * d.alpha, params, **bounds)
+                    Jn = float(problem.costs(Xn, Un, params)[0]) if np.all(np.isfinite(Xn)) \
+                        else np.inf
                     if np.isfinite(Jn) and Jn < J:
                         accepted = True
                         break
@@ -120,12 +151,48 @@ def solve_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None
             status, converged = "converged", True
             reason = (f"converged at iteration {it}: relative cost decrease {decrease:.2e} < "
                       f"tolerance {opt.tolerance:g}")
-            sol = lq_feedback_nash(problem.lq_approximation(X, U, params), [m], jit=problem.jit, fast_math=problem.fast_math)
+            lq, previous, d = problem.lq_approximation(X, U, params), d, None
+            mu = 0.0 if exact_final_gains else mu
+            while d is None and mu <= opt.regularization_max:
+                d = backward(lq, U, mu, previous)
+                mu = max(10 * mu, 1e-6) if d is None else mu
             break
-    if sol is None:
-        raise SolverError(f"{problem.name}: iLQR could not compute a feedback law ({status})")
-    summary(log, f"iLQR {problem.name}", reason, time.perf_counter() - t0)
-    return ILQRResult(X=X, U=U, cost=J, converged=converged, status=status, reason=reason,
-                      iterations=it, time_s=time.perf_counter() - t0, history=history,
-                      policy=AffinePolicy(X[:T].copy(), U.copy(), sol.P.copy()),
-                      costates=sol.zeta[:, 0, :].copy())
+    return Descent(X, U, J, converged, status, reason, it, history, d)
+
+
+def solve_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None = None,
+               init=None, options: ILQROptions | None = None) -> ILQRResult:
+    """Minimise the problem's single cost from x₀ (the convention of :mod:`.result`;
+    ``params``: (T, n_p), ``init``: nominal controls or a previous result)."""
+    if problem.n_costs != 1 or len(problem.control_sizes) != 1:
+        raise SolverError(f"{problem.name}: solve_ilqr solves single-player problems; use "
+                          "solve_ilqgames for games")
+    opt = options or ILQROptions()
+    log = solver_logger("ilqr", opt.verbose)
+    table = IterationTable(log, f"iLQR {problem.name}", ITERATION_COLUMNS)
+    T, n, m = problem.horizon, problem.n, problem.m
+    params = problem.zero_parameters() if params is None else params
+    t0 = time.perf_counter()
+    U = initial_controls(init, T, m, problem.name)
+    X, U = problem.rollout(x0, U, np.zeros((T + 1, n)), np.zeros((T, m, n)), np.zeros((T, m)),
+                           params)
+
+    def riccati(lq, U, mu, previous):
+        """The compiled one-player Riccati recursion with μI added to the control Hessian."""
+        try:
+            lq_mu = dict(lq, R=lq["R"] + mu * np.eye(m)) if mu > 0 else lq
+            sol = lq_feedback_nash(lq_mu, [m], jit=problem.jit, fast_math=problem.fast_math)
+        except SolverError:
+            return None
+        return Direction(sol.P, sol.alpha, sol.zeta[:, 0, :])
+
+    run = descend(problem, x0, X, U, params, opt, riccati, table, exact_final_gains=True)
+    if run.direction is None:
+        raise SolverError(f"{problem.name}: iLQR could not compute a feedback law ({run.reason})")
+    summary(log, f"iLQR {problem.name}", run.reason, time.perf_counter() - t0)
+    d = run.direction
+    return ILQRResult(X=run.X, U=run.U, cost=run.cost, converged=run.converged,
+                      status=run.status, reason=run.reason, iterations=run.iterations,
+                      time_s=time.perf_counter() - t0, history=run.history,
+                      policy=AffinePolicy(run.X[:T].copy(), run.U.copy(), d.P.copy()),
+                      costates=d.costates.copy())
