@@ -23,7 +23,8 @@ import numpy as np
 from .config import ExperimentConfig, from_dict
 from .experiment import run_experiment
 from .plots import model_style, save
-from .reproduce import BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, Claim, _by, _config, _sweep
+from .reproduce import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, Claim, _by, _config, _sweep,
+                        exclusion, exclusion_note)
 from .sweep import plan
 
 THETA_GAINS, EXPANSIONS = ("lq", "implicit"), ("truth", "prior", "grid")
@@ -31,11 +32,12 @@ H3_CONFIG, H4_CONFIG = "belief_models_h3_platooning.yaml", "belief_models_h4_fur
 TG, EX = "solver.game.theta_gain", "solver.game.expansion"
 
 
-def h3_table(out: Path, quick: bool) -> dict:
-    """{(θ-gain, expansion): {theta, active/passive mean and std of player 1's regret, n,
-    game_time_s}} from the H3 sweep (quick: θ* ∈ {0.1, 0.9}, one start)."""
+def h3_table(out: Path, quick: bool) -> tuple[dict, dict]:
+    """({(θ-gain, expansion): {theta, active/passive mean and std of player 1's regret, n,
+    game_time_s}}, the invalid points left out (:func:`.reproduce.exclusion`)) from the H3 sweep
+    (quick: θ* ∈ {0.1, 0.9}, one start)."""
     grid = {"parameters.theta": [0.1, 0.9], "parameters.start_seed": [0]} if quick else None
-    rows, _ = _sweep(H3_CONFIG, out, grid)
+    rows, _, excluded = _sweep(H3_CONFIG, out, grid)
     table = {}
     for tg in THETA_GAINS:
         for ex in EXPANSIONS:
@@ -51,7 +53,7 @@ def h3_table(out: Path, quick: bool) -> dict:
             entry["game_time_s"] = float(np.mean([r["solve_time_s"] for r in mine if r["model"] == "passive"]))
             entry["holds"] = all(a < p for a, p in zip(entry["active"], entry["passive"]))
             table[tg, ex] = entry
-    return table
+    return table, exclusion(excluded, rows)
 
 
 def h4_table() -> dict:
@@ -78,7 +80,7 @@ def h4_table() -> dict:
 
 
 def check_belief_models(out: Path, quick: bool) -> Claim:
-    h3, h4 = h3_table(out, quick), h4_table()
+    (h3, left_out), h4 = h3_table(out, quick), h4_table()
     name = lambda key: f"{key[0]}/{key[1]}"  # noqa: E731
     fig, axes = plt.subplots(len(THETA_GAINS), len(EXPANSIONS), figsize=(11, 5.5), sharex=True, sharey=True)
     for (tg, ex), e in h3.items():
@@ -102,7 +104,8 @@ def check_belief_models(out: Path, quick: bool) -> Claim:
               "H3 mean regret active − passive": {name(k): float(np.mean(np.subtract(e["active"], e["passive"])))
                                                   for k, e in h3.items()},
               "game + family solve s (H3, H4)": {name(k): [h3[k]["game_time_s"], h4[k]["game_time_s"]]
-                                                 for k in h3}}
+                                                 for k in h3},
+              "H3 excluded_invalid_points": left_out}
     n = next(iter(h3.values()))["n"]
     return Claim("BM", "Robustness to the belief model: H3 (player 1's mean regret active < passive at "
                  "every θ*) and H4 (human's task cost and Σ(ψ − θ*)² active < passive at θ* = 0.3 and "
@@ -116,4 +119,5 @@ def check_belief_models(out: Path, quick: bool) -> Claim:
                  notes=[f"{name(k)}: H3 mean regret active " + ", ".join(
                      f"{a:.3g}±{sa:.2g}" for a, sa in zip(e["active"], e["active_std"])) + "; passive "
                      + ", ".join(f"{p:.3g}±{sp:.2g}" for p, sp in zip(e["passive"], e["passive_std"]))
-                     + f" (θ* = {', '.join(f'{t:.3g}' for t in e['theta'])})" for k, e in h3.items()])
+                     + f" (θ* = {', '.join(f'{t:.3g}' for t in e['theta'])})" for k, e in h3.items()]
+                 + [exclusion_note(Path(H3_CONFIG).stem, left_out)])

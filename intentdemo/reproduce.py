@@ -93,10 +93,12 @@ def _number(v):
         return None if v == "" else v
 
 
-def _sweep(name: str, out: Path, grid: dict | None = None, folder: str | None = None) -> tuple[list[dict], Path]:
+def _sweep(name: str, out: Path, grid: dict | None = None,
+           folder: str | None = None) -> tuple[list[dict], Path, dict]:
     """Run the sweep of config ``name`` (its grid updated by ``grid``) with the sweep machinery
-    into ``out/folder``; returns its table rows (numbers parsed, empty cells None) and the folder."""
-    from .sweep import read_table, run_sweep
+    into ``out/folder``; returns the rows of the points whose result is valid (numbers parsed,
+    empty cells None, see :func:`.sweep.valid_rows`), the folder, and the points left out."""
+    from .sweep import read_table, run_sweep, valid_rows
     cfg = _config(name)
     if grid:
         cfg.sweep.grid.update(grid)
@@ -104,7 +106,21 @@ def _sweep(name: str, out: Path, grid: dict | None = None, folder: str | None = 
     report = run_sweep(cfg, path, where=name)
     if report.failed:
         raise SolverError(f"{name}: sweep points failed: {report.failed}")
-    return [{k: _number(v) for k, v in r.items()} for r in read_table(report.table)], path
+    rows, excluded = valid_rows([{k: _number(v) for k, v in r.items()} for r in read_table(report.table)])
+    return rows, path, excluded
+
+
+def exclusion(excluded: dict, rows: list[dict]) -> dict:
+    """A claim's record of the sweep points it left out: how many of how many, and why."""
+    points = len({r["point"] for r in rows}) + len(excluded)
+    return {"count": len(excluded), "of": points,
+            "diagnostics": {f"point {p}": codes for p, codes in excluded.items()}}
+
+
+def exclusion_note(name: str, record: dict) -> str:
+    reasons = "; ".join(f"{p}: {c or 'no code'}" for p, c in record["diagnostics"].items())
+    return (f"{name}: {record['count']} of {record['of']} sweep points excluded from the statistics "
+            f"because their result is not valid (valid: false)" + (f": {reasons}" if reasons else ""))
 
 
 def _by(rows: list[dict], key: str, model: str) -> dict:
@@ -152,8 +168,9 @@ H1_STATEMENT = ("Sec. VI-A, H1: “Uncertain agents coordinating under Algorithm
 
 
 def check_h1(out: Path, quick: bool) -> list[Claim]:
-    rows, folder = _sweep("h1_bimanual_ratio_sweep.yaml", out,
-                          {"ratio": [0.5, 2.0, 8.0]} if quick else None)
+    rows, folder, excluded = _sweep("h1_bimanual_ratio_sweep.yaml", out,
+                                    {"ratio": [0.5, 2.0, 8.0]} if quick else None)
+    left_out = exclusion(excluded, rows)
     col = "steps_to_reach.right"
     act, pas, com = (_by(rows, "ratio", m) for m in ("active", "passive", "complete"))
     ratios = list(act)
@@ -170,17 +187,18 @@ def check_h1(out: Path, quick: bool) -> list[Claim]:
         "steps until |θ̂ − θ*| ≤ 10 % of its initial value, per ratio ρ2/ρ1; max distance of the "
         "left arm's path from passive",
         {"ratio": ratios, "active": steps_a, "passive": steps_p, "path_deviation_m": deviation,
-         "complete": [com[r][0][col] for r in ratios]},
+         "complete": [com[r][0][col] for r in ratios], "excluded_invalid_points": left_out},
         faster and monotone and exaggerates, draw("h1_bimanual", out),
         notes=[f"faster than passive at every ratio: {faster}; step count non-increasing in the "
-               f"ratio: {monotone}; deviation increasing in the ratio: {exaggerates}"],
+               f"ratio: {monotone}; deviation increasing in the ratio: {exaggerates}",
+               exclusion_note(folder.name, left_out)],
         paper_statement=H1_STATEMENT)]
     return claims + [check_h1_noise(out, quick), check_h1_action_time(out, quick)]
 
 
 def check_h1_noise(out: Path, quick: bool) -> Claim:
     grid = {"ratio": [0.5, 2.0, 8.0], "noise.seed": list(range(5))} if quick else None
-    rows, folder = _sweep("h1_bimanual_noise.yaml", out, grid)
+    rows, folder, excluded = _sweep("h1_bimanual_noise.yaml", out, grid)
     cfg = _config("h1_bimanual_noise.yaml")
     col, horizon = "steps_to_reach.right", load_scenario(cfg.scenario).horizon
     never = sum(r[col] is None for r in rows if r["model"] != "complete")
@@ -194,7 +212,8 @@ def check_h1_noise(out: Path, quick: bool) -> Claim:
     wins = [float(np.mean([a[col] < p[col] for a, p in zip(paired[0][r], paired[1][r])])) for r in ratios]
     values = {"ratio": ratios, "active_mean": stats["active"]["mean"], "active_std": stats["active"]["std"],
               "passive_mean": stats["passive"]["mean"], "passive_std": stats["passive"]["std"],
-              "fraction_of_seeds_active_faster": wins, "never_reached": never}
+              "fraction_of_seeds_active_faster": wins, "never_reached": never,
+              "excluded_invalid_points": exclusion(excluded, rows)}
     return Claim(
         "H1-noise", "Under actuation noise on both arms the uncertain arm's estimate still converges "
         "faster under Algorithm 1 than under passive, on average over the noise seeds, at every ratio.",
@@ -202,7 +221,8 @@ def check_h1_noise(out: Path, quick: bool) -> Claim:
         "estimate that never gets there counts as T + 1)",
         values, holds, draw("h1_noise", out, {"H1-noise": values}),
         notes=[f"noise: σ = {cfg.noise.sigma} m/s per velocity component and step (configs/"
-               f"h1_bimanual_noise.yaml); sweep tables in {folder.name}/"],
+               f"h1_bimanual_noise.yaml); sweep tables in {folder.name}/",
+               exclusion_note(folder.name, values["excluded_invalid_points"])],
         paper_statement="Sec. VI-A, H1 results: “a certain agent can robustly guide the learning of an "
         "uncertain agent, even under actuation noise, where the dynamics are less predictable.”")
 
@@ -295,7 +315,7 @@ def _h3_grid(env: str, quick: bool, noise: bool) -> dict | None:
 
 
 def _regret_sweeps(out: Path, quick: bool, noise: bool) -> dict:
-    """{environment: (rows, folder)} of the H3 regret sweeps (with actuation noise: the nominal
+    """{environment: (rows, folder, excluded points)} of the H3 regret sweeps (with actuation noise: the nominal
     start and noise seeds instead of randomised starts)."""
     found = {}
     for env, (name, _, _) in H3_ENVIRONMENTS.items():
@@ -304,22 +324,25 @@ def _regret_sweeps(out: Path, quick: bool, noise: bool) -> dict:
     return found
 
 
-def _regret_claim(out: Path, sweeps: dict, noise: bool) -> tuple[dict, bool, str]:
-    values, holds = {}, True
-    for env, (rows, _) in sweeps.items():
+def _regret_claim(out: Path, sweeps: dict, noise: bool) -> tuple[dict, bool, str, list[str]]:
+    """(values per environment, verdict, figure, notes on the excluded sweep points)."""
+    values, holds, notes = {}, True, []
+    for env, (rows, folder, excluded) in sweeps.items():
         _, p1, players = H3_ENVIRONMENTS[env]
         stats = {m: _mean_std(rows, "parameters.theta", f"regret.{p1}", m) for m in ("active", "passive")}
         ok = all(a < p for a, p in zip(stats["active"]["mean"], stats["passive"]["mean"]))
         holds = holds and ok
         values[env] = {"theta": stats["active"]["x"], "samples_per_theta": stats["active"]["n"],
                        **{f"{m}_{k}": stats[m][k] for m in stats for k in ("mean", "std")},
-                       "player1_lower_at_every_theta": ok}
-    return values, holds, draw("h3_regret_noise" if noise else "h3_regret", out)
+                       "player1_lower_at_every_theta": ok,
+                       "excluded_invalid_points": exclusion(excluded, rows)}
+        notes.append(exclusion_note(folder.name, values[env]["excluded_invalid_points"]))
+    return values, holds, draw("h3_regret_noise" if noise else "h3_regret", out), notes
 
 
 def check_h3(out: Path, quick: bool) -> list[Claim]:
     sweeps = _regret_sweeps(out, quick, noise=False)
-    values, holds, fig = _regret_claim(out, sweeps, noise=False)
+    values, holds, fig, excluded_notes = _regret_claim(out, sweeps, noise=False)
     feasible = {}
     for env, (name, p1, _) in H3_ENVIRONMENTS.items():
         res = _run(name)
@@ -334,9 +357,9 @@ def check_h3(out: Path, quick: bool) -> list[Claim]:
         values, holds, fig, paper_statement=H3_STATEMENT, by_construction=True,
         by_construction_reason=BY_CONSTRUCTION_RHO2_0, companion="H3-noise",
         notes=[f"{env}: J_demo(U_passive) = {f['J_demo(U_passive)']:.6g}, passive task cost "
-               f"{f['J_passive']:.6g} (base config)" for env, f in feasible.items()])
+               f"{f['J_passive']:.6g} (base config)" for env, f in feasible.items()] + excluded_notes)
     noisy = _regret_sweeps(out, quick, noise=True)
-    nvalues, nholds, nfig = _regret_claim(out, noisy, noise=True)
+    nvalues, nholds, nfig, nexcluded_notes = _regret_claim(out, noisy, noise=True)
     companion = Claim(
         "H3-noise", "Companion of H3: with actuation noise on every player (the same noise sequence "
         "for the three models), player 1's mean regret under active is still below passive at "
@@ -346,7 +369,7 @@ def check_h3(out: Path, quick: bool) -> list[Claim]:
         nvalues, nholds, nfig, paper_statement=H3_STATEMENT,
         notes=["not by construction: the noisy passive controls are not a feasible point of the "
                "noise-free demonstration problem the teaching law was computed for, and the "
-               "feedback laws (not only the plans) decide the costs"])
+               "feedback laws (not only the plans) decide the costs", *nexcluded_notes])
     return [main, companion]
 
 

@@ -30,7 +30,7 @@ from matplotlib.ticker import NullFormatter
 from .plots import (PlotData, control_panel, cost_panels, estimate_panel, line_kw, model_style,
                     save, scene_panel, state_panel, unique_legend)
 from .results import load_results
-from .sweep import saved_sweep
+from .sweep import saved_sweep, valid_rows
 from .sweep_plots import counts_text, metric_panel, recorded_symbols
 
 RUNS = "runs"      # report sub-folder holding the single runs' results folders
@@ -123,7 +123,7 @@ def _h3(out: Path, noise: bool) -> Figure:
     cols = max(len(p) for p in players)
     fig, axes = plt.subplots(len(sweeps), cols, figsize=(5.2 * cols, 3.9 * len(sweeps)), squeeze=False)
     for row, ((folder, rows, _, cfg), names) in enumerate(zip(sweeps, players)):
-        ok = [r for r in rows if r["status"] == "ok"]
+        ok = valid_rows([r for r in rows if r["status"] == "ok"])[0]   # the claim's points
         env = folder.name.removeprefix("h3_").split("_regret")[0]
         for k, player in enumerate(names):
             ax = axes[row, k]

@@ -603,6 +603,20 @@ def read_table(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+def valid_rows(rows: list[dict]) -> tuple[list[dict], dict]:
+    """(the rows of the points whose result is valid, the points left out): a point whose
+    self-verification failed (``valid: false``, e.g. not a local Nash equilibrium) enters no
+    claim's statistics; ``excluded`` maps each such point to its diagnostic codes over its models
+    (';'-separated), which the claim reports (:func:`.reproduce.exclusion`)."""
+    invalid = {int(r["point"]) for r in rows if r.get("valid") in (False, "False")}
+    excluded: dict = {p: [] for p in sorted(invalid)}
+    for r in rows:
+        if int(r["point"]) in invalid:
+            excluded[int(r["point"])] += str(r.get("diagnostics") or "").split(";")
+    excluded = {p: ";".join(dict.fromkeys(filter(None, codes))) for p, codes in excluded.items()}
+    return [r for r in rows if int(r["point"]) not in invalid], excluded
+
+
 # -- summary ---------------------------------------------------------------------------------------
 def _mean_std(values) -> str:
     """Mean ± std of the defined values; "(k of n)" when only k of the n values are defined."""

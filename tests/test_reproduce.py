@@ -36,6 +36,10 @@ def test_reproduce_quick_writes_report_with_computed_verdicts(tmp_path):
         assert set(by[h3]) == {"platooning", "lunar_lander"}           # both environments
         assert verdict[h3] == all(a < p for env in by[h3].values()
                                   for a, p in zip(env["active_mean"], env["passive_mean"]))
+    for claim in ("H1", "H1-noise", "H3", "H3-noise"):      # the invalid points left out, counted
+        for v in (by[claim].values() if claim.startswith("H3") else [by[claim]]):
+            left_out = v["excluded_invalid_points"]
+            assert left_out["count"] == len(left_out["diagnostics"]) <= left_out["of"]
     for env in by["H3"].values():   # the reason it holds by construction, measured
         f = env["feasible_point"]
         assert abs(f["J_demo(U_passive)"] - f["J_passive"]) <= 1e-9 * abs(f["J_passive"])
@@ -69,3 +73,33 @@ def test_reproduce_quick_writes_report_with_computed_verdicts(tmp_path):
         legends = {t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()}
         assert name == "h4_geometry" or any(t.startswith("active") for t in legends), name
         plt.close(fig)
+
+
+def test_invalid_sweep_points_are_excluded_from_a_claim_and_counted(monkeypatch, tmp_path):
+    """A point whose result is not valid (here: not a local Nash equilibrium) enters no claim's
+    statistics, and the claim says how many points it left out and why; with it averaged in, the
+    verdict would flip."""
+    from intentdemo import reproduce
+    from intentdemo.sweep import valid_rows
+
+    def row(point, theta, model, regret, valid="True", codes=""):
+        return {"point": point, "model": model, "parameters.theta": theta, "regret.human": regret,
+                "valid": valid, "diagnostics": codes}
+    rows = [row(0, 0.1, "active", 1.0), row(0, 0.1, "passive", 2.0),
+            row(1, 0.1, "active", 1.5), row(1, 0.1, "passive", 2.5),
+            row(2, 0.1, "active", 50.0, "False", "not_local_nash"),
+            row(2, 0.1, "passive", 0.0, "False", "not_local_nash;solver_not_converged")]
+    kept, excluded = valid_rows(rows)
+    assert excluded == {2: "not_local_nash;solver_not_converged"} and {r["point"] for r in kept} == {0, 1}
+    monkeypatch.setattr(reproduce, "draw", lambda *a, **k: None)
+    values, holds, _, notes = reproduce._regret_claim(
+        tmp_path, {"platooning": (kept, tmp_path / "h3_platooning_regret", excluded)}, noise=False)
+    v = values["platooning"]
+    assert holds and v["active_mean"] == [1.25] and v["passive_mean"] == [2.25]
+    assert v["samples_per_theta"] == 2
+    assert v["excluded_invalid_points"] == {"count": 1, "of": 3, "diagnostics": {
+        "point 2": "not_local_nash;solver_not_converged"}}
+    assert "1 of 3 sweep points excluded" in notes[0] and "not_local_nash" in notes[0]
+    everything = reproduce._regret_claim(                  # the same points, nothing left out
+        tmp_path, {"platooning": (rows, tmp_path / "h3_platooning_regret", {})}, noise=False)
+    assert not everything[1]
