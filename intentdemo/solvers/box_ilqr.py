@@ -205,8 +205,4 @@ def solve_box_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
         raise SolverError(f"{problem.name}: box-constrained iLQR could not compute a feedback law "
                           f"({run.reason}): the control Hessian is not positive definite")
     summary(log, f"box-iLQR {problem.name}", run.reason, time.perf_counter() - t0)
-    return ILQRResult(X=run.X, U=run.U, cost=run.cost, converged=run.converged,
-                      status=run.status, reason=run.reason, iterations=run.iterations,
-                      time_s=time.perf_counter() - t0, history=run.history,
-                      policy=AffinePolicy(run.X[:T].copy(), run.U.copy(), run.direction.P),
-                      costates=run.direction.costates)
+    return run.result(t0)

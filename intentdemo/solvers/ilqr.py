@@ -84,6 +84,15 @@ class Descent:
     history: list
     direction: Direction | None
 
+    def result(self, t0: float) -> ILQRResult:
+        """The solver's result (started at ``t0``): the law u = ū − P(x − x̄) about the nominal."""
+        d, T = self.direction, len(self.U)
+        return ILQRResult(X=self.X, U=self.U, cost=self.cost, converged=self.converged,
+                          status=self.status, reason=self.reason, iterations=self.iterations,
+                          time_s=time.perf_counter() - t0, history=self.history,
+                          policy=AffinePolicy(self.X[:T].copy(), self.U.copy(), d.P.copy()),
+                          costates=d.costates.copy())
+
 
 #: backward(lq, ū, μ, previous direction or None) -> Direction, or None where it fails at this μ
 BackwardPass = Callable[[dict, np.ndarray, float, "Direction | None"], "Direction | None"]
@@ -190,9 +199,4 @@ def solve_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None
     if run.direction is None:
         raise SolverError(f"{problem.name}: iLQR could not compute a feedback law ({run.reason})")
     summary(log, f"iLQR {problem.name}", run.reason, time.perf_counter() - t0)
-    d = run.direction
-    return ILQRResult(X=run.X, U=run.U, cost=run.cost, converged=run.converged,
-                      status=run.status, reason=run.reason, iterations=run.iterations,
-                      time_s=time.perf_counter() - t0, history=run.history,
-                      policy=AffinePolicy(run.X[:T].copy(), run.U.copy(), d.P.copy()),
-                      costates=d.costates.copy())
+    return run.result(t0)
