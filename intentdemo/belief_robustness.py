@@ -49,7 +49,7 @@ def h3_table(out: Path, quick: bool) -> tuple[dict, dict]:
                 entry["theta"] = list(by)
                 entry[model] = [float(np.mean(v)) for v in regrets]
                 entry[f"{model}_std"] = [float(np.std(v)) for v in regrets]
-                entry["n"] = len(regrets[0])
+                entry["n"] = [len(v) for v in regrets]
             entry["game_time_s"] = float(np.mean([r["solve_time_s"] for r in mine if r["model"] == "passive"]))
             entry["holds"] = all(a < p for a, p in zip(entry["active"], entry["passive"]))
             table[tg, ex] = entry
@@ -106,7 +106,7 @@ def check_belief_models(out: Path, quick: bool) -> Claim:
               "game + family solve s (H3, H4)": {name(k): [h3[k]["game_time_s"], h4[k]["game_time_s"]]
                                                  for k in h3},
               "H3 excluded_invalid_points": left_out}
-    n = next(iter(h3.values()))["n"]
+    n = max(next(iter(h3.values()))["n"])
     return Claim("BM", "Robustness to the belief model: H3 (player 1's mean regret active < passive at "
                  "every θ*) and H4 (human's task cost and Σ(ψ − θ*)² active < passive at θ* = 0.3 and "
                  "1.1) hold under every θ-gain {lq, implicit} × family expansion {truth, prior, grid}.",

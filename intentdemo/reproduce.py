@@ -118,6 +118,7 @@ def exclusion(excluded: dict, rows: list[dict]) -> dict:
 
 
 def exclusion_note(name: str, record: dict) -> str:
+    """The claim's note on the points of sweep ``name`` it left out (:func:`exclusion`)."""
     reasons = "; ".join(f"{p}: {c or 'no code'}" for p, c in record["diagnostics"].items())
     return (f"{name}: {record['count']} of {record['of']} sweep points excluded from the statistics "
             f"because their result is not valid (valid: false)" + (f": {reasons}" if reasons else ""))
@@ -133,11 +134,11 @@ def _by(rows: list[dict], key: str, model: str) -> dict:
 
 
 def _mean_std(rows: list[dict], key: str, col: str, model: str) -> dict:
-    """{"x": values of key, "mean": […], "std": […], "n": rows per value} of column ``col``."""
+    """{"x": values of key, "mean": […], "std": […], "n": [rows per value]} of column ``col``."""
     by = _by(rows, key, model)
     vals = [np.array([r[col] for r in rs], float) for rs in by.values()]
     return {"x": list(by), "mean": [float(v.mean()) for v in vals], "std": [float(v.std()) for v in vals],
-            "n": len(next(iter(by.values())))}
+            "n": [len(rs) for rs in by.values()]}
 
 
 def demonstration_cost_of(res: ExperimentResult, model: str) -> float:
@@ -217,7 +218,7 @@ def check_h1_noise(out: Path, quick: bool) -> Claim:
     return Claim(
         "H1-noise", "Under actuation noise on both arms the uncertain arm's estimate still converges "
         "faster under Algorithm 1 than under passive, on average over the noise seeds, at every ratio.",
-        f"steps until |θ̂ − θ*| ≤ 10 % (mean ± std over {stats['active']['n']} noise seeds; an "
+        f"steps until |θ̂ − θ*| ≤ 10 % (mean ± std over {max(stats['active']['n'])} noise seeds; an "
         "estimate that never gets there counts as T + 1)",
         values, holds, draw("h1_noise", out, {"H1-noise": values}),
         notes=[f"noise: σ = {cfg.noise.sigma} m/s per velocity component and step (configs/"

@@ -96,7 +96,7 @@ def test_invalid_sweep_points_are_excluded_from_a_claim_and_counted(monkeypatch,
         tmp_path, {"platooning": (kept, tmp_path / "h3_platooning_regret", excluded)}, noise=False)
     v = values["platooning"]
     assert holds and v["active_mean"] == [1.25] and v["passive_mean"] == [2.25]
-    assert v["samples_per_theta"] == 2
+    assert v["samples_per_theta"] == [2]                  # rows per θ*, after the exclusion
     assert v["excluded_invalid_points"] == {"count": 1, "of": 3, "diagnostics": {
         "point 2": "not_local_nash;solver_not_converged"}}
     assert "1 of 3 sweep points excluded" in notes[0] and "not_local_nash" in notes[0]
