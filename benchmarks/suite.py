@@ -171,10 +171,10 @@ class Unicycle:
         """One iteration from the zero-control rollout: the LQ game, the line search (α·0.75,
         halved until the rollout stays within the trust region 2: two rollouts here), costs."""
         pr, X, U, Pm = self.problems[jit], self.X0, self.U0, self.Pm
-        P, alpha = pr.feedback_nash(X, U, Pm, 5.0, 5.0)
+        gains = pr.feedback_nash(X, U, Pm, 5.0, 5.0)
         step = 0.75
         while True:
-            Xn, Un = pr.rollout(self.scenario.x0, U, X, P, step * alpha, Pm)
+            Xn, Un = pr.rollout(self.scenario.x0, U, X, gains.P, step * gains.alpha, Pm)
             if np.max(np.abs(Xn - X)) <= 2.0:
                 return pr.costs(Xn, Un, Pm)
             step *= 0.5

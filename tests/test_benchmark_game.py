@@ -92,10 +92,10 @@ def test_one_euler_iteration_matches_numpy_reference(game):
     T = sc.horizon
     X, U = ref.rollout(sc.x0, np.zeros((T + 1, 12)), np.zeros((T, 6)), np.zeros((T, 6, 12)),
                        np.zeros((T, 6)))
-    P, alpha = euler.feedback_nash(X, U, euler.zero_parameters(), 5.0, 5.0)
+    gains = euler.feedback_nash(X, U, euler.zero_parameters(), 5.0, 5.0)
     A, B = ref.euler_jacobians(X)
     Pn, an = lq_feedback_nash_numpy(dict(A=A, B=B, **ref.quadratize(X, U, (5.0, 5.0))), [2, 2, 2])
-    assert np.allclose(P, Pn, atol=1e-10) and np.allclose(alpha, an, atol=1e-10)
+    assert np.allclose(gains.P, Pn, atol=1e-10) and np.allclose(gains.alpha, an, atol=1e-10)
 
 
 def test_cold_start_converges_and_tight_solution_is_local_nash(game):
@@ -107,7 +107,7 @@ def test_cold_start_converges_and_tight_solution_is_local_nash(game):
                            options=mod.benchmark_options(tolerance=1e-6, max_iterations=200))
     assert tight.converged
     # a fixed point: the LQ game about the solution has (almost) no feed-forward left
-    _, alpha = exact.feedback_nash(tight.X, tight.U, exact.zero_parameters(), 5.0, 5.0)
+    alpha = exact.feedback_nash(tight.X, tight.U, exact.zero_parameters(), 5.0, 5.0).alpha
     assert np.max(np.abs(alpha)) < 1e-5
     # no player gains by re-optimising against the others' feedback laws
     gains = unilateral_gains(mod.benchmark_problem(sc), tight.policy, sc.x0)

@@ -61,8 +61,9 @@ def test_fused_lq_step_equals_approximation_plus_riccati():
     assert np.abs(lq["S"]).max() > 0
     for eps in ((0.0, 0.0), (3.0, 2.0)):
         ref = lq_feedback_nash(regularize(lq, [2, 1], *eps), [2, 1])
-        P, alpha = pr.feedback_nash(X, U, Pm, *eps)
-        assert np.allclose(P, ref.P, atol=1e-10) and np.allclose(alpha, ref.alpha, atol=1e-10)
+        gains = pr.feedback_nash(X, U, Pm, *eps)
+        assert np.allclose(gains.P, ref.P, atol=1e-10) and np.allclose(gains.alpha, ref.alpha, atol=1e-10)
+        assert gains.Z is None and gains.zeta is None       # the fused pass keeps only the gains
 
 
 def test_in_place_maps_match_plain_casadi_calls():
@@ -108,8 +109,9 @@ def test_compiled_path_reproduces_default_exactly():
     assert np.allclose(pr.costs(X, U, Pm), pj.costs(X, U, Pm), atol=1e-10, rtol=0)
     # the compiled backward pass (three pieces, cross terms S and parameters p) = the fused one
     for eps in ((0.0, 0.0), (3.0, 2.0)):
-        for a, b in zip(pr.feedback_nash(X, U, Pm, *eps), pj.feedback_nash(X, U, Pm, *eps)):
-            assert np.allclose(a, b, atol=1e-10, rtol=0)
+        a, b = pr.feedback_nash(X, U, Pm, *eps), pj.feedback_nash(X, U, Pm, *eps)
+        for k in ("P", "alpha"):
+            assert np.allclose(getattr(a, k), getattr(b, k), atol=1e-10, rtol=0)
 
 
 @needs_cc

@@ -27,13 +27,12 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
 from .compiled import Evaluator, compile_function, compile_parts, contiguous, jit_default
-from .riccati import (check_gains, closed_loop, coupled_gains, finalize, propagate, reverse_columns,
+from .riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, propagate, reverse_columns,
                       riccati_step, stage_terms, value_symbols)
 
 
@@ -80,13 +79,6 @@ def shared_map(build):
                     _build_seconds[0] += time.perf_counter() - t0
         return maps[build.__name__]
     return cached_property(get)
-
-
-class Gains(NamedTuple):
-    """Feedback-Nash gains of δuₜ = −Pₜ δxₜ − αₜ: P (T, m, n), α (T, m)."""
-
-    P: np.ndarray
-    alpha: np.ndarray
 
 
 @dataclass

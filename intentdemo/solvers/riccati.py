@@ -31,13 +31,15 @@ from .compiled import Evaluator, compile_function, contiguous, jit_default
 
 
 @dataclass
-class LQSolution:
-    """Gains of δuₜ = −Pₜ δxₜ − αₜ and the value data Zₜ, ζₜ of every player (t = 0..T)."""
+class Gains:
+    """Feedback-Nash gains of δuₜ = −Pₜ δxₜ − αₜ and, where the solve returns them
+    (:func:`lq_feedback_nash`), the value data Zₜ, ζₜ of every player (t = 0..T); the fused
+    backward pass of ``ILQProblem.feedback_nash`` keeps only the gains (Z, ζ None)."""
 
-    P: np.ndarray      # (T, m, n)
-    alpha: np.ndarray  # (T, m)
-    Z: np.ndarray      # (T+1, N, n, n)
-    zeta: np.ndarray   # (T+1, N, n)
+    P: np.ndarray                   # (T, m, n)
+    alpha: np.ndarray               # (T, m)
+    Z: np.ndarray | None = None     # (T+1, N, n, n)
+    zeta: np.ndarray | None = None  # (T+1, N, n)
 
 
 def riccati_step(Z, zeta, A, B, Q, l, R, r, S, sizes):
@@ -165,7 +167,7 @@ def check_gains(P: np.ndarray, alpha: np.ndarray, where: str = "") -> None:
 
 
 def lq_feedback_nash(lq: dict, sizes: list[int], *, jit: bool | None = None,
-                     fast_math: bool = False) -> LQSolution:
+                     fast_math: bool = False) -> Gains:
     """Solve the LQ game (or LQR when len(sizes) == 1) given the arrays of ``lq_approximation``
     (Rᵢ symmetric); ``jit`` compiles the recursion (default ``$INTENTDEMO_JIT``), ``fast_math``
     with fused multiply-adds."""
@@ -179,4 +181,4 @@ def lq_feedback_nash(lq: dict, sizes: list[int], *, jit: bool | None = None,
                                                           [P, alpha, Z[:T], zeta[:T]])
     check_gains(P, alpha)
     Z[T], zeta[T] = Q[T], l[T]
-    return LQSolution(P, alpha, Z, zeta)
+    return Gains(P, alpha, Z, zeta)
