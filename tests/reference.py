@@ -8,11 +8,12 @@ scipy) that the toolbox's solvers are checked against, and the small games they 
 * :func:`lunar` — the lunar lander's belief system, game data and z₀ (optionally a box bound on
   player 1's thrust), on which :func:`dense_qp` is used;
 * :func:`toy_game` — a two-player game with linear dynamics whose costs are quartic and/or
-  coupled on demand (where the θ-gains of the LQ step are and are not exact).
-
-(tests/lq_reference.py is the lunar lander's independent numpy model, used by
-test_lunar_lander.py.)
+  coupled on demand (where the θ-gains of the LQ step are and are not exact);
+* :class:`LanderReference` — the LQ lunar lander's intent demonstration as an independent numpy
+  model (its own Riccati recursion and dense QP, from the maths and the scenario's numbers only).
 """
+
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import lsq_linear
@@ -116,3 +117,146 @@ def toy_game(quartic: float, coupled: float):
             + coupled * (p2 - p1) ** 2)
     sc.cost("two", stage=(p2 - p1) ** 2 + quartic * (p2 - goal) ** 4 + u2 ** 2)
     return sc.build(x0=[2.0, -1.0], theta=[1.0])
+
+
+@dataclass
+class LanderReference:
+    """An independent numpy model of the LQ lunar lander's intent demonstration (paper Sec. IV-A).
+
+    Written from the maths and the scenario's numbers only (nothing from intentdemo's game, belief
+    system or solvers), so the package can be checked against it:
+
+    * the physical map of a planar double integrator under gravity, exact for controls held over ΔT;
+    * the complete-information feedback Nash equilibrium by the coupled Riccati recursion
+      (Başar & Olsder, Cor. 6.1) over the homogeneous state x̂ = (x, θ, 1): uⁱ_t = −P̂ⁱ_t x̂;
+    * the demonstration problem (paper eq. (1)) over ẑ = (x, θ̂, θ*, 1) with the autopilot's
+      gradient-MLE update θ̂⁺ = θ̂ + 2α K_θᵀ (u¹ − π¹(x; θ̂)), K_θ = ∂π¹/∂θ, solved as ONE dense QP
+      in player 1's controls (U ↦ ½UᵀHU + gᵀU + const), from any time t₀ and state ẑ.
+
+    Costs are the scenario's (no factor ½): human c¹ = w_g(px − θ)² + w_e a_h²,
+    c¹_T = w_T((px − θ)² + vx²); autopilot c² = w_g²(px − θ)² + w_a py² + w_d vy² + w_e²‖a‖²,
+    c²_T = w_T²((px − θ)² + vx² + py² + vy²); the demonstration objective
+    Σ_{t=0}^{T−1} ρ1 c¹_t + ρ1 c¹_T + ρ2 Σ_{t=0}^{T} (θ̂_t − θ*)².
+    """
+
+    p: dict            # the scenario's PARAMETERS (with overrides)
+    rho1: float
+    rho2: float
+
+    # -- physics and costs over x̂ = (px, py, vx, vy, θ, 1) ----------------------------------------
+    def __post_init__(self):
+        p, dt = self.p, self.p["dt"]
+        self.T, self.alpha = int(p["horizon"]), float(p["mle_step"])
+        A = np.eye(6)
+        A[0, 2] = A[1, 3] = dt
+        A[1, 5], A[3, 5] = -0.5 * p["gravity"] * dt ** 2, -p["gravity"] * dt
+        acc = np.zeros((6, 2))                      # (ax, ay) total accelerations
+        acc[0, 0] = acc[1, 1] = 0.5 * dt ** 2
+        acc[2, 0] = acc[3, 1] = dt
+        self.A, self.B = A, [acc[:, :1], acc]       # human: ax only; autopilot: (ax, ay)
+        e_goal = np.array([1.0, 0, 0, 0, -1.0, 0])  # px − θ
+        unit = np.eye(6)
+        outer = lambda v: np.outer(v, v)            # noqa: E731
+        self.Q = [p["human_goal_weight"] * outer(e_goal),
+                  p["pilot_goal_weight"] * outer(e_goal) + p["pilot_altitude_weight"] * outer(unit[1])
+                  + p["pilot_descent_weight"] * outer(unit[3])]
+        self.QT = [p["human_terminal_weight"] * (outer(e_goal) + outer(unit[2])),
+                   p["pilot_terminal_weight"] * (outer(e_goal) + outer(unit[2]) + outer(unit[1])
+                                                 + outer(unit[3]))]
+        self.R = [p["human_effort_weight"] * np.eye(1), p["pilot_effort_weight"] * np.eye(2)]
+        self.P = self._feedback_nash()              # [(T, 1, 6), (T, 2, 6)]
+
+    def _feedback_nash(self):
+        """Coupled Riccati: (Rᵢ + BᵢᵀZᵢBᵢ)Pᵢ + BᵢᵀZᵢ Σ_{j≠i} BⱼPⱼ = BᵢᵀZᵢA, Zᵢ ← Qᵢ + PᵢᵀRᵢPᵢ + FᵀZᵢF."""
+        A, B, sizes = self.A, self.B, [1, 2]
+        off = np.cumsum([0] + sizes)
+        Z = [q.copy() for q in self.QT]
+        gains = [np.zeros((self.T, m, 6)) for m in sizes]
+        for t in reversed(range(self.T)):
+            M, rhs = np.zeros((3, 3)), np.zeros((3, 6))
+            for i in range(2):
+                rows = slice(off[i], off[i + 1])
+                rhs[rows] = B[i].T @ Z[i] @ A
+                for j in range(2):
+                    M[rows, off[j]:off[j + 1]] = B[i].T @ Z[i] @ B[j] + (self.R[i] if i == j else 0)
+            Pt = np.linalg.solve(M, rhs)
+            F = A - sum(B[j] @ Pt[off[j]:off[j + 1]] for j in range(2))
+            for i in range(2):
+                Pi = Pt[off[i]:off[i + 1]]
+                gains[i][t] = Pi
+                Z[i] = self.Q[i] + Pi.T @ self.R[i] @ Pi + F.T @ Z[i] @ F
+        return gains
+
+    def law(self, i: int, t: int, x, theta) -> np.ndarray:
+        """Player i's FNE law πⁱ_t(x; θ)."""
+        return -self.P[i][t] @ np.concatenate([x, np.atleast_1d(theta), [1.0]])
+
+    def theta_gain(self, t: int) -> np.ndarray:
+        """K_θ,t = ∂π¹_t/∂θ (1 × 1)."""
+        return -self.P[0][t][:, 4:5]
+
+    # -- the demonstration problem over ẑ = (px, py, vx, vy, θ̂, θ*, 1) -----------------------------
+    def step_matrices(self, t: int):
+        """ẑ⁺ = 𝒜_t ẑ + ℬ_t u¹ with u² = π²_t(x; θ̂) and the gradient-MLE update of θ̂."""
+        P1, P2 = self.P[0][t], self.P[1][t]
+        hat = np.zeros((6, 7))                    # x̂ as a function of ẑ with θ = θ̂
+        hat[:4, :4] = np.eye(4)
+        hat[4, 4], hat[5, 6] = 1.0, 1.0
+        Az = np.zeros((7, 7))
+        Bz = np.zeros((7, 1))
+        phys = self.A - self.B[1] @ P2            # autopilot's law substituted (it acts on θ̂)
+        Az[[0, 1, 2, 3, 6]] = (phys @ hat)[[0, 1, 2, 3, 5]]
+        Bz[:4] = self.B[0][:4]
+        K = self.theta_gain(t)                    # θ̂⁺ = θ̂ + 2αKᵀ(u¹ − π¹(x; θ̂)), π¹ = −P1 x̂
+        Az[4] = hat[4] + 2 * self.alpha * (K.T @ (P1 @ hat))[0]
+        Bz[4] = 2 * self.alpha * K[0, 0]
+        Az[5, 5] = 1.0
+        return Az, Bz
+
+    def state_costs(self, t: int, terminal: bool) -> np.ndarray:
+        """C_t with c̄(ẑ) = ẑᵀ C_t ẑ (player 1's task state cost at θ* and ρ2 (θ̂ − θ*)²)."""
+        emb = np.zeros((6, 7))                    # x̂ with θ = θ* (player 1's own cost)
+        emb[:4, :4] = np.eye(4)
+        emb[4, 5], emb[5, 6] = 1.0, 1.0
+        Q = self.QT[0] if terminal else self.Q[0]
+        demo = np.zeros(7)
+        demo[4], demo[5] = 1.0, -1.0
+        return self.rho1 * emb.T @ Q @ emb + self.rho2 * np.outer(demo, demo)
+
+    def z0(self, x0=None, theta_hat0=None, theta=None) -> np.ndarray:
+        p = self.p
+        return np.concatenate([p["x0"] if x0 is None else x0,
+                               p["theta_hat0"] if theta_hat0 is None else np.atleast_1d(theta_hat0),
+                               p["theta"] if theta is None else np.atleast_1d(theta), [1.0]])
+
+    def dense_qp(self, z0: np.ndarray, t0: int = 0):
+        """The demonstration problem from (t₀, ẑ₀) as one QP: J(U) = ½UᵀHU + gᵀU + k over
+        U = (u¹_{t₀}, …, u¹_{T−1}). Returns (H, g, k, Φ, Γ) with ẑ_t = Φ_t ẑ₀ + Γ_t U."""
+        n = self.T - t0
+        Phi = [np.eye(7)]
+        Gam = [np.zeros((7, n))]
+        for k, t in enumerate(range(t0, self.T)):
+            Az, Bz = self.step_matrices(t)
+            Phi.append(Az @ Phi[-1])
+            G = Az @ Gam[-1]
+            G[:, k] += Bz[:, 0]
+            Gam.append(G)
+        H = 2 * self.rho1 * self.p["human_effort_weight"] * np.eye(n)
+        g, k0 = np.zeros(n), 0.0
+        for k in range(n + 1):
+            C = self.state_costs(t0 + k, terminal=k == n)
+            a = Phi[k] @ z0
+            H += 2 * Gam[k].T @ C @ Gam[k]
+            g += 2 * Gam[k].T @ C @ a
+            k0 += a @ C @ a
+        return H, g, k0, Phi, Gam
+
+    def optimum(self, z0: np.ndarray, t0: int = 0):
+        """(U*, J*) of the demonstration problem from (t₀, ẑ₀)."""
+        H, g, k0, _, _ = self.dense_qp(z0, t0)
+        U = np.linalg.solve(H, -g)
+        return U, float(0.5 * U @ H @ U + g @ U + k0)
+
+    def objective(self, z0: np.ndarray, U: np.ndarray, t0: int = 0) -> float:
+        H, g, k0, _, _ = self.dense_qp(z0, t0)
+        return float(0.5 * U @ H @ U + g @ U + k0)

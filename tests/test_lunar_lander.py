@@ -12,7 +12,7 @@ from intentdemo.simulate import simulate
 from intentdemo.solvers.ilqr import solve_ilqr
 
 from conftest import REPO
-from lq_reference import LanderReference
+from reference import LanderReference
 
 
 def test_lq_demonstration_is_exact_lqr_and_closed_loop_reproduces_it():
@@ -38,7 +38,7 @@ def reference(res) -> LanderReference:
 
 
 def test_game_is_the_independent_feedback_nash_equilibrium():
-    """The game's laws equal the coupled Riccati recursion written in plain numpy (tests/lq_reference.py)."""
+    """The game's laws equal the coupled Riccati recursion written in plain numpy (tests/reference.py)."""
     res = run_experiment(ExperimentConfig(scenario="lunar_lander", models=["complete"]))
     ref, pol = reference(res), res.game.policy
     for i, rows in enumerate((slice(0, 1), slice(1, 3))):
