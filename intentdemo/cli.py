@@ -3,7 +3,8 @@
 CONFIG is a path or the name of a shipped config (``intentdemo configs`` lists them;
 ``intentdemo init NAME DIR`` copies one to edit); ``--set`` overrides any dotted key of it,
 checked like a key in the file (``--set rho2=8 --set noise.seed=3``). ``intentdemo scenarios``
-lists the shipped scenarios.
+lists the shipped scenarios; ``intentdemo reference`` prints the table of every config key, its
+type, default and meaning (the generated part of docs/yaml_reference.md).
 
 ``intentdemo sweep CONFIG [--out DIR] [--workers N] [--scheduler ADDRESS] [--strict]`` runs (or
 resumes) the sweep of a config with a ``sweep:`` block (docs/sweeps.md); it exits with 1 if any
@@ -228,6 +229,12 @@ def cmd_configs(args) -> int:
     return 0
 
 
+def cmd_reference(args) -> int:
+    from .config import reference_markdown
+    print(reference_markdown(), end="")
+    return 0
+
+
 def cmd_init(args) -> int:
     """Copy a shipped config (and with --with-scenario its scenario file) into a folder."""
     import re
@@ -396,6 +403,8 @@ def parser() -> argparse.ArgumentParser:
     sc.set_defaults(func=cmd_scenarios)
     cf = sub.add_parser("configs", help="list the shipped experiment configs")
     cf.set_defaults(func=cmd_configs)
+    ref = sub.add_parser("reference", help="print the table of every config key (docs/yaml_reference.md)")
+    ref.set_defaults(func=cmd_reference)
     init = sub.add_parser("init", help="copy a shipped config into a folder to edit and run")
     init.add_argument("name", help="a shipped config (intentdemo configs)")
     init.add_argument("dir", help="destination folder (created if needed)")

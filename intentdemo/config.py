@@ -497,13 +497,9 @@ def json_default(value) -> str:
 
 
 def reference_markdown() -> str:
-    """The YAML reference table of docs/yaml_reference.md (``python -m intentdemo.config``)."""
+    """The YAML reference table of docs/yaml_reference.md (``intentdemo reference``)."""
     lines = ["| key | type | default | meaning |", "|---|---|---|---|"]
     for key, tp, default, meaning in reference_rows():
         default = f"`{default}`" if default else ""
         lines.append(f"| `{key}` | {tp} | {default} | {meaning.replace('|', chr(92) + '|')} |")
     return "\n".join(lines) + "\n"
-
-
-if __name__ == "__main__":
-    print(reference_markdown(), end="")

@@ -5,6 +5,7 @@ import re
 
 import yaml
 
+from intentdemo.cli import main
 from intentdemo.config import ExperimentConfig, from_dict, reference_markdown, reference_rows
 
 from conftest import REPO
@@ -42,3 +43,11 @@ def test_documented_defaults_load_back_to_the_code_defaults():
         node[leaf] = float("inf") if default == "inf" else yaml.safe_load(default)
     data["scenario"] = "lunar_lander"
     assert from_dict(ExperimentConfig, data, "test.yaml") == ExperimentConfig(scenario="lunar_lander")
+
+
+def test_the_reference_command_prints_the_documented_table(capsys):
+    """`intentdemo reference` (the generator of the table) prints exactly the table in the docs."""
+    assert main(["reference"]) == 0
+    printed = capsys.readouterr().out
+    assert printed == reference_markdown()
+    assert printed in (REPO / "docs" / "yaml_reference.md").read_text()
