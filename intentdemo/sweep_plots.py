@@ -176,7 +176,8 @@ def metric_panel(ax, ok: list[dict], col: str, key: str | None, symbols: dict,
     if log or not numeric:
         ax.set_xticks([xpos[g] for g in distinct], [str(g) for g in distinct],
                       rotation=0 if numeric else 30)
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[0]:          # no model has a value: only the k/n marks
+        ax.legend(fontsize=7)
     return incomplete
 
 
