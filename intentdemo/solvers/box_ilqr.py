@@ -36,11 +36,10 @@ import numpy as np
 from scipy.linalg import lapack
 
 from ..errors import SolverError
-from ..log import IterationTable, solver_logger, summary
+from ..log import summary
 from ..policy import AffinePolicy
-from .ilqr import ITERATION_COLUMNS, Direction, ILQROptions, ILQRResult, descend
+from .ilqr import Direction, ILQROptions, ILQRResult, descend, start
 from .problem import ILQProblem
-from .result import initial_controls
 
 
 @dataclass
@@ -173,24 +172,14 @@ def solve_box_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
     """Minimise the problem's single cost from x₀ with u_lo ≤ u_t ≤ u_hi (default unbounded), in
     the convention of :mod:`.result`; the result's ``policy`` is the unclipped affine law (wrap it
     in :class:`ClippedPolicy` to execute it) and its ``costates`` are ∇V_t at the nominal."""
-    if problem.n_costs != 1 or len(problem.control_sizes) != 1:
-        raise SolverError(f"{problem.name}: solve_box_ilqr solves single-player problems; use "
-                          "solve_ilqgames for games")
-    opt = options or ILQROptions()
-    log = solver_logger("box_ilqr", opt.verbose)
-    table = IterationTable(log, f"box-iLQR {problem.name}", ITERATION_COLUMNS)
-    T, n, m = problem.horizon, problem.n, problem.m
+    m = problem.m
     lo = np.full(m, -np.inf) if lower is None else np.broadcast_to(np.asarray(lower, float), (m,))
     hi = np.full(m, np.inf) if upper is None else np.broadcast_to(np.asarray(upper, float), (m,))
     if np.any(lo > hi):
         raise SolverError(f"{problem.name}: control bounds have lower > upper ({lo} > {hi})")
-    params = problem.zero_parameters() if params is None else \
-        np.asarray(params, float).reshape(T, problem.n_p)
-    t0 = time.perf_counter()
     bounds = dict(lower=lo, upper=hi) if np.isfinite(lo).any() or np.isfinite(hi).any() else {}
-    U = initial_controls(init, T, m, problem.name)
-    X, U = problem.rollout(x0, U, np.zeros((T + 1, n)), np.zeros((T, m, n)), np.zeros((T, m)),
-                           params, **bounds)
+    setup = start(problem, x0, params=params, init=init, options=options, solver="solve_box_ilqr",
+              logger="box_ilqr", title="box-iLQR", bounds=bounds)
 
     def box(lq, U, mu, previous):
         """:func:`backward_pass` as a :class:`.ilqr.Direction` (P = −K, α = −k)."""
@@ -200,9 +189,9 @@ def solve_box_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
         K, k, Vx, dV = gains
         return Direction(-K, -k, Vx, dV)
 
-    run = descend(problem, x0, X, U, params, opt, box, table, bounds=bounds)
+    run = descend(problem, x0, setup.X, setup.U, setup.params, setup.opt, box, setup.table, bounds=bounds)
     if run.direction is None:
         raise SolverError(f"{problem.name}: box-constrained iLQR could not compute a feedback law "
                           f"({run.reason}): the control Hessian is not positive definite")
-    summary(log, f"box-iLQR {problem.name}", run.reason, time.perf_counter() - t0)
-    return run.result(t0)
+    summary(setup.log, f"box-iLQR {problem.name}", run.reason, time.perf_counter() - setup.t0)
+    return run.result(setup.t0)

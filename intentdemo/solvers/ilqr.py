@@ -169,22 +169,47 @@ def descend(problem: ILQProblem, x0, X, U, params, opt: ILQROptions, backward: B
     return Descent(X, U, J, converged, status, reason, it, history, d)
 
 
+@dataclass
+class Start:
+    """What both iLQR solvers set up before :func:`descend`: options, log, iteration table,
+    parameters, the initial rollout (X, U) and the start time."""
+
+    opt: ILQROptions
+    log: object
+    table: IterationTable
+    params: np.ndarray
+    X: np.ndarray
+    U: np.ndarray
+    t0: float
+
+
+def start(problem: ILQProblem, x0, *, params, init, options: ILQROptions | None, solver: str,
+          logger: str, title: str, bounds: dict | None = None) -> Start:
+    """Check that ``problem`` has one player, and roll out the initial controls (clipped to
+    ``bounds`` if given) with the parameters (T, n_p) (default: zero)."""
+    if problem.n_costs != 1 or len(problem.control_sizes) != 1:
+        raise SolverError(f"{problem.name}: {solver} solves single-player problems; use "
+                          "solve_ilqgames for games")
+    opt = options or ILQROptions()
+    log = solver_logger(logger, opt.verbose)
+    table = IterationTable(log, f"{title} {problem.name}", ITERATION_COLUMNS)
+    T, n, m = problem.horizon, problem.n, problem.m
+    params = problem.zero_parameters() if params is None else \
+        np.asarray(params, float).reshape(T, problem.n_p)
+    t0 = time.perf_counter()
+    U = initial_controls(init, T, m, problem.name)
+    X, U = problem.rollout(x0, U, np.zeros((T + 1, n)), np.zeros((T, m, n)), np.zeros((T, m)),
+                           params, **(bounds or {}))
+    return Start(opt, log, table, params, X, U, t0)
+
+
 def solve_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None = None,
                init=None, options: ILQROptions | None = None) -> ILQRResult:
     """Minimise the problem's single cost from x₀ (the convention of :mod:`.result`;
     ``params``: (T, n_p), ``init``: nominal controls or a previous result)."""
-    if problem.n_costs != 1 or len(problem.control_sizes) != 1:
-        raise SolverError(f"{problem.name}: solve_ilqr solves single-player problems; use "
-                          "solve_ilqgames for games")
-    opt = options or ILQROptions()
-    log = solver_logger("ilqr", opt.verbose)
-    table = IterationTable(log, f"iLQR {problem.name}", ITERATION_COLUMNS)
-    T, n, m = problem.horizon, problem.n, problem.m
-    params = problem.zero_parameters() if params is None else params
-    t0 = time.perf_counter()
-    U = initial_controls(init, T, m, problem.name)
-    X, U = problem.rollout(x0, U, np.zeros((T + 1, n)), np.zeros((T, m, n)), np.zeros((T, m)),
-                           params)
+    setup = start(problem, x0, params=params, init=init, options=options, solver="solve_ilqr",
+              logger="ilqr", title="iLQR")
+    m = problem.m
 
     def riccati(lq, U, mu, previous):
         """The compiled one-player Riccati recursion with μI added to the control Hessian."""
@@ -195,8 +220,9 @@ def solve_ilqr(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None
             return None
         return Direction(sol.P, sol.alpha, sol.zeta[:, 0, :])
 
-    run = descend(problem, x0, X, U, params, opt, riccati, table, exact_final_gains=True)
+    run = descend(problem, x0, setup.X, setup.U, setup.params, setup.opt, riccati, setup.table,
+                  exact_final_gains=True)
     if run.direction is None:
         raise SolverError(f"{problem.name}: iLQR could not compute a feedback law ({run.reason})")
-    summary(log, f"iLQR {problem.name}", run.reason, time.perf_counter() - t0)
-    return run.result(t0)
+    summary(setup.log, f"iLQR {problem.name}", run.reason, time.perf_counter() - setup.t0)
+    return run.result(setup.t0)
