@@ -57,7 +57,8 @@ def unilateral_problem(game: ILQProblem, player: int) -> ILQProblem:
     sub = lambda e: ca.substitute(e, game.u, u)  # noqa: E731
     return ILQProblem(game.x, v, p, sub(game.x_next), [sub(game.stage_costs[player])],
                       [game.terminal_costs[player]], [stop - start], game.horizon,
-                      name=f"{game.name}_best_response_{player + 1}", jit=game.jit)
+                      name=f"{game.name}_best_response_{player + 1}", jit=game.jit,
+                      constants=game.constants, constant_values=game.constant_values)
 
 
 class UnilateralView:

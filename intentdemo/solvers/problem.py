@@ -3,6 +3,9 @@
 Both the complete-information game (state x̃ = (x, θ), N players) and player 1's demonstration
 problem (state z = (x, θ̂², …, θ̂ᴺ, θ*), one player) are :class:`ILQProblem`s. ``p_t`` is a per-step
 parameter vector (empty for the game; the uncertain players' policy data for the demonstration).
+κ (:attr:`ILQProblem.constants`, default none) are numbers inside f, cᵢ and φᵢ that do not change
+the problem's structure (cost weights, ρ1, ρ2): every map takes them as an input, fed from the
+problem's :attr:`~ILQProblem.constant_values`, so problems that differ only in them share the maps.
 
 Every map is built once as a CasADi Function (once per process for problems of one structure,
 :attr:`ILQProblem.fingerprint`) and evaluated over the whole horizon in one call
@@ -38,7 +41,8 @@ from .riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, 
 
 #: Horizon maps shared, within a process, by problems of the same fingerprint (the least recently
 #: used structures are dropped beyond this many): the points of a sweep that differ only in
-#: numbers outside the Functions (x₀, θ*, initial beliefs, seeds) build them once per worker.
+#: numbers outside the Functions (x₀, θ*, initial beliefs, seeds) or in the constants κ build them
+#: once per worker.
 SHARED_STRUCTURES = 8
 _shared: OrderedDict[str, dict] = OrderedDict()
 _shared_lock = threading.Lock()
@@ -83,7 +87,7 @@ def shared_map(build):
 
 @dataclass
 class ILQProblem:
-    """Dynamics f(x, u, p), stage costs cᵢ(x, u, p) and terminal costs φᵢ(x), i = 1..N.
+    """Dynamics f(x, u, p; κ), stage costs cᵢ(x, u, p; κ) and terminal costs φᵢ(x; κ), i = 1..N.
 
     ``control_sizes`` partitions u into the players' controls (one entry for a single-player
     problem). ``horizon`` is T: controls u_0..u_{T−1}, states x_0..x_T. ``jit`` evaluates the
@@ -91,6 +95,13 @@ class ILQProblem:
     ``$INTENTDEMO_JIT``). ``fast_math`` (with ``jit``) compiles with fused multiply-adds:
     faster, but the last digits differ from the default's (see :mod:`.compiled`). Set both at
     construction (``dataclasses.replace(problem, jit=True)``).
+
+    ``constants`` κ (SX symbols, default none) with ``constant_values`` (as many numbers): the
+    numbers of f, cᵢ, φᵢ that may change without changing the structure. The horizon maps take κ
+    as an input (fed from ``constant_values`` by every method here), the fingerprint leaves the
+    values out, and :attr:`dynamics`, :attr:`stage`, :attr:`terminal` and :attr:`feedforward`
+    are at the values. So a problem with the numbers baked in and one with them as κ give the
+    same results, and problems differing only in the values build (and compile) the maps once.
     """
 
     x: ca.SX
@@ -104,6 +115,21 @@ class ILQProblem:
     name: str = "problem"
     jit: bool = field(default_factory=jit_default)
     fast_math: bool = False
+    constants: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
+    constant_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __post_init__(self):
+        values = np.asarray(self.constant_values, float).ravel()
+        if not (self.constants.is_column() and self.constants.is_valid_input()):
+            raise ValueError(f"{self.name}: constants must be a column of distinct SX symbols")
+        if values.size != self.constants.numel():
+            raise ValueError(f"{self.name}: {self.constants.numel()} constants "
+                             f"{self.constants} but {values.size} constant_values")
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise ValueError(f"{self.name}: constant {self.constants[int(bad[0])]} has the "
+                             f"non-finite value {values[bad[0]]}")
+        self.constant_values = contiguous(values)
 
     @property
     def n(self) -> int:
@@ -124,8 +150,9 @@ class ILQProblem:
     @cached_property
     def fingerprint(self) -> str:
         """A hash of everything the horizon maps depend on: the serialised dynamics and costs
-        (every number in them), the sizes, the name and the compile flags."""
-        f = ca.Function("structure", [self.x, self.u, self.p],
+        (every number in them, κ as symbols: not their values), the sizes, the name and the
+        compile flags."""
+        f = ca.Function("structure", [self.x, self.u, self.p, self.constants],
                         [self.x_next, *self.stage_costs, *self.terminal_costs])
         text = "\0".join([f.serialize(), self.name, str(self.horizon), str(self.control_sizes),
                            str(self.jit), str(self.fast_math)])
@@ -133,20 +160,32 @@ class ILQProblem:
 
     # -- one step as CasADi Functions (SX) ---------------------------------------------------------
     @cached_property
+    def _steps(self) -> tuple[ca.Function, ca.Function, ca.Function]:
+        """f(x, u, p, κ), c(x, u, p, κ), φ(x, κ): what the horizon maps are built from."""
+        k = self.constants
+        return (ca.Function(f"{self.name}_f", [self.x, self.u, self.p, k], [self.x_next]),
+                ca.Function(f"{self.name}_c", [self.x, self.u, self.p, k],
+                            [ca.vertcat(*self.stage_costs)]),
+                ca.Function(f"{self.name}_cT", [self.x, k], [ca.vertcat(*self.terminal_costs)]))
+
+    @cached_property
     def dynamics(self) -> ca.Function:
-        return ca.Function(f"{self.name}_f", [self.x, self.u, self.p], [self.x_next])
+        """f(x, u, p) at this problem's constant values."""
+        return fix_inputs(self._steps[0], {3: self.constant_values})
 
     @cached_property
     def stage(self) -> ca.Function:
-        return ca.Function(f"{self.name}_c", [self.x, self.u, self.p], [ca.vertcat(*self.stage_costs)])
+        """c(x, u, p) → (c₁, …, c_N) at this problem's constant values."""
+        return fix_inputs(self._steps[1], {3: self.constant_values})
 
     @cached_property
     def terminal(self) -> ca.Function:
-        return ca.Function(f"{self.name}_cT", [self.x], [ca.vertcat(*self.terminal_costs)])
+        """φ(x) → (φ₁, …, φ_N) at this problem's constant values."""
+        return fix_inputs(self._steps[2], {1: self.constant_values})
 
     def _lq_expressions(self):
         """A = ∂f/∂x, B = ∂f/∂u and per cost Q, l, R, r, S (Hessian/gradient blocks in (x, u)),
-        as structurally sparse SX expressions of (x, u, p)."""
+        as structurally sparse SX expressions of (x, u, p, κ)."""
         x, u, n = self.x, self.u, self.n
         xu = ca.vertcat(x, u)
         Q, l, R, r, S = [], [], [], [], []
@@ -164,27 +203,28 @@ class ILQProblem:
     # -- horizon maps (MX over the SX steps), evaluated in place -----------------------------------
     def _symbols(self):
         T, n, m = self.horizon, self.n, self.m
-        return ca.MX.sym("X", n, T + 1), ca.MX.sym("U", m, T), ca.MX.sym("Pm", self.n_p, T)
+        return (ca.MX.sym("X", n, T + 1), ca.MX.sym("U", m, T), ca.MX.sym("Pm", self.n_p, T),
+                ca.MX.sym("kappa", self.constants.numel()))
 
     @shared_map
     def _lq_eval(self) -> Evaluator:
-        """(X, U, Pm) → A, B, Q, l, R, r, S in the numpy layout of :meth:`lq_approximation`."""
-        T = self.horizon
+        """(X, U, Pm, κ) → A, B, Q, l, R, r, S in the numpy layout of :meth:`lq_approximation`."""
+        T, k = self.horizon, self.constants
         A, B, Q, l, R, r, S = self._lq_expressions()
-        step = ca.Function("lq_step", [self.x, self.u, self.p],
+        step = ca.Function("lq_step", [self.x, self.u, self.p, k],
                            [ca.densify(A.T), ca.densify(B.T), _flat(Q), _cols(l), _flat(R), _cols(r),
                             _flat(S)])
         QT, lT = self._terminal_expressions()
-        term = ca.Function("lq_terminal", [self.x], [_flat(QT), _cols(lT)])
-        X, U, Pm = self._symbols()
-        A_, B_, Q_, l_, R_, r_, S_ = step.map(T)(X[:, :T], U, Pm)
-        QT_, lT_ = term(X[:, T])
-        f = ca.Function(f"{self.name}_lq", [X, U, Pm],
+        term = ca.Function("lq_terminal", [self.x, k], [_flat(QT), _cols(lT)])
+        X, U, Pm, K = self._symbols()
+        A_, B_, Q_, l_, R_, r_, S_ = step.map(T)(X[:, :T], U, Pm, ca.repmat(K, 1, T))
+        QT_, lT_ = (ca.densify(v) for v in term(X[:, T], K))   # (a constant call is sparse)
+        f = ca.Function(f"{self.name}_lq", [X, U, Pm, K],
                         [A_, B_, ca.horzcat(Q_, QT_), ca.horzcat(l_, lT_), R_, r_, S_])
         return finalize(f, self.jit, self.fast_math)
 
     def _backward_step(self) -> tuple[ca.Function, tuple]:
-        """One backward step (Z, ζ, x, u, p, ε) → (Z⁻, ζ⁻, Pᵀ, α) and the compiled
+        """One backward step (Z, ζ, x, u, p, κ, ε) → (Z⁻, ζ⁻, Pᵀ, α) and the compiled
         :class:`~.compiled.Part` s it calls: the LQ approximation
         (+ε₀I on every Q, +ε₁I on each player's own R block) and the Riccati step at one knot.
 
@@ -204,7 +244,7 @@ class ILQProblem:
         A, B, Q, l, R, r, S = self._lq_expressions()
         Q = [q + eps[0] * ca.SX.eye(n) for q in Q]
         R = [Ri + eps[1] * own_block(sizes, i) for i, Ri in enumerate(R)]
-        inputs = [Z, zeta, self.x, self.u, self.p, eps]
+        inputs = [Z, zeta, self.x, self.u, self.p, self.constants, eps]
         if not self.jit:
             Zn, zn, P, alpha = riccati_step(Zl, zl, A, B, Q, l, R, r, S, sizes)
             return ca.Function("backward_step", inputs, [ca.horzcat(*Zn), ca.horzcat(*zn),
@@ -226,7 +266,7 @@ class ILQProblem:
                            [ca.densify(v) for v in propagate(Zi, ZBi, zi, A, Fs, bs, Ps, Cs, cs)])
         parts = compile_parts([lq, gains, prop], self.fast_math)
         lq, gains, prop = (part.function for part in parts)
-        mx = [ca.MX.sym(k, v.sparsity()) for k, v in zip(("x", "u", "p", "eps"), inputs[2:])]
+        mx = [ca.MX.sym(k, v.sparsity()) for k, v in zip(("x", "u", "p", "kappa", "eps"), inputs[2:])]
         Zm, zm = ca.MX.sym("Z", n, N * n), ca.MX.sym("zeta", n, N)
         values = lq(*mx)
         Pm, am, Fm, bm, *rest = gains(Zm, zm, *values)
@@ -238,28 +278,28 @@ class ILQProblem:
 
     @shared_map
     def _backward_eval(self) -> Evaluator:
-        """(X, U, Pm, ε) → (P, α): :meth:`_backward_step` mapped backwards over the horizon from
-        the terminal value."""
+        """(X, U, Pm, κ, ε) → (P, α): :meth:`_backward_step` mapped backwards over the horizon
+        from the terminal value."""
         T, n, m = self.horizon, self.n, self.m
         step, parts = self._backward_step()
         eps = ca.SX.sym("eps", 2)
         QT, lT = self._terminal_expressions()
-        term = ca.Function("value_terminal", [self.x, eps],
+        term = ca.Function("value_terminal", [self.x, self.constants, eps],
                            [ca.horzcat(*[ca.densify(q + eps[0] * ca.SX.eye(n)) for q in QT]),
                             _cols(lT)])
-        X, U, Pm = self._symbols()
+        X, U, Pm, K = self._symbols()
         e = ca.MX.sym("eps", 2)
-        ZT, zT = term(X[:, T], e)
+        ZT, zT = (ca.densify(v) for v in term(X[:, T], K, e))
         _, _, Ps, alphas = step.mapaccum("backward", T, 2)(
             ZT, zT, reverse_columns(X[:, :T], 1), reverse_columns(U, 1), reverse_columns(Pm, 1),
-            ca.repmat(e, 1, T))
-        f = ca.Function(f"{self.name}_backward", [X, U, Pm, e],
+            ca.repmat(K, 1, T), ca.repmat(e, 1, T))
+        f = ca.Function(f"{self.name}_backward", [X, U, Pm, K, e],
                         [reverse_columns(Ps, m), reverse_columns(alphas, 1)])
         return finalize(f, self.jit, self.fast_math, parts)
 
     @shared_map
     def _rollout_eval(self) -> Evaluator:
-        """mapaccum over T of: u = u_ref − P (x − x_ref) − ε α;  x⁺ = f(x, u, p)."""
+        """mapaccum over T of: u = u_ref − P (x − x_ref) − ε α;  x⁺ = f(x, u, p, κ)."""
         return self._rollout_function(clamped=False)
 
     @shared_map
@@ -271,52 +311,67 @@ class ILQProblem:
         T, n, m = self.horizon, self.n, self.m
         x, u_ref, x_ref = ca.SX.sym("x", n), ca.SX.sym("u_ref", m), ca.SX.sym("x_ref", n)
         Pt, alpha, p = ca.SX.sym("P", n, m), ca.SX.sym("alpha", m), ca.SX.sym("p", self.n_p)
+        k = ca.SX.sym("kappa", self.constants.numel())
         eps, lo, hi = ca.SX.sym("step"), ca.SX.sym("lower", m), ca.SX.sym("upper", m)
         u = u_ref - Pt.T @ (x - x_ref) - eps * alpha
         if clamped:
             u = ca.fmin(ca.fmax(u, lo), hi)
         bounds = [lo, hi] if clamped else []
-        step = ca.Function("rollout_step", [x, u_ref, x_ref, Pt, alpha, p, eps] + bounds,
-                           [ca.densify(self.dynamics(x, u, p)), u])
+        step = ca.Function("rollout_step", [x, u_ref, x_ref, Pt, alpha, p, k, eps] + bounds,
+                           [ca.densify(self._steps[0](x, u, p, k)), u])
         x0, X_ref = ca.MX.sym("x0", n), ca.MX.sym("X_ref", n, T)
-        _, U, Pm = self._symbols()
+        _, U, Pm, K = self._symbols()
         P, A, e = ca.MX.sym("P", n, T * m), ca.MX.sym("alpha", m, T), ca.MX.sym("step")
         L, H = ca.MX.sym("lower", m), ca.MX.sym("upper", m)
-        args = [x0, U, X_ref, P, A, Pm, e] + ([L, H] if clamped else [])
+        args = [x0, U, X_ref, P, A, Pm, K, e] + ([L, H] if clamped else [])
         mapped = [ca.repmat(b, 1, T) for b in (L, H)] if clamped else []
         f = ca.Function(f"{self.name}_{'clamped_' if clamped else ''}rollout", args,
-                        step.mapaccum("rollout", T)(x0, U, X_ref, P, A, Pm, ca.repmat(e, 1, T),
-                                                    *mapped))
+                        step.mapaccum("rollout", T)(x0, U, X_ref, P, A, Pm, ca.repmat(K, 1, T),
+                                                    ca.repmat(e, 1, T), *mapped))
         return finalize(f, self.jit, self.fast_math)
 
     @shared_map
     def _costs_eval(self) -> Evaluator:
-        X, U, Pm = self._symbols()
-        c = ca.sum2(self.stage.map(self.horizon)(X[:, :-1], U, Pm)) + self.terminal(X[:, -1])
-        f = ca.Function(f"{self.name}_costs", [X, U, Pm], [ca.densify(c)])
+        X, U, Pm, K = self._symbols()
+        _, stage, terminal = self._steps
+        c = ca.sum2(stage.map(self.horizon)(X[:, :-1], U, Pm, ca.repmat(K, 1, self.horizon))) \
+            + terminal(X[:, -1], K)
+        f = ca.Function(f"{self.name}_costs", [X, U, Pm, K], [ca.densify(c)])
         return finalize(f, self.jit, self.fast_math)
 
     @shared_map
-    def feedforward(self) -> ca.Function:
-        """(x₀, U) → (α, X): the feed-forward of the (unregularised) LQ game about the open-loop
-        rollout X of U from x₀. Zero exactly at a fixed point of iLQGames, so it is the residual
-        the implicit function theorem differentiates. Built from the default (interpreted) maps,
-        whatever ``jit`` says, so CasADi can differentiate it."""
+    def _feedforward(self) -> ca.Function:
+        """(x₀, U, Pm, κ) → (α, X), built from the default (interpreted) maps, whatever ``jit``
+        says, so CasADi can differentiate it."""
         plain = self if not self.jit else dataclasses.replace(self, jit=False)
         T, n, m = self.horizon, self.n, self.m
-        x0, (_, U, Pm) = ca.MX.sym("x0", n), self._symbols()
+        x0, (_, U, Pm, K) = ca.MX.sym("x0", n), self._symbols()
         X, _ = plain._rollout_eval.function(x0, U, ca.MX.zeros(n, T), ca.MX.zeros(n, T * m),
-                                            ca.MX.zeros(m, T), Pm, 1)
+                                            ca.MX.zeros(m, T), Pm, K, 1)
         X = ca.horzcat(x0, X)
-        _, alpha = plain._backward_eval.function(X, U, Pm, ca.MX.zeros(2))
-        return ca.Function(f"{self.name}_feedforward", [x0, U, Pm], [alpha, X])
+        _, alpha = plain._backward_eval.function(X, U, Pm, K, ca.MX.zeros(2))
+        return ca.Function(f"{self.name}_feedforward", [x0, U, Pm, K], [alpha, X])
+
+    @shared_map
+    def _feedforward_jvp(self) -> ca.Function:
+        """The forward derivative of :attr:`_feedforward` in one direction; compiled C when
+        ``jit``."""
+        jvp = self._feedforward.forward(1)
+        return compile_function(jvp) if self.jit else jvp
+
+    @cached_property
+    def feedforward(self) -> ca.Function:
+        """(x₀, U, Pm) → (α, X): the feed-forward of the (unregularised) LQ game about the open-loop
+        rollout X of U from x₀, at this problem's constant values. Zero exactly at a fixed point
+        of iLQGames, so it is the residual the implicit function theorem differentiates."""
+        return fix_inputs(self._feedforward, {3: self.constant_values})
 
     @cached_property
     def feedforward_jvp(self) -> ca.Function:
         """The forward derivative of :attr:`feedforward` in one direction,
-        (x₀, U, Pm, α, X, δx₀, δU, δPm) → (δα, δX); compiled C when ``jit``."""
-        jvp = self.feedforward.forward(1)
-        return compile_function(jvp) if self.jit else jvp
+        (x₀, U, Pm, α, X, δx₀, δU, δPm) → (δα, δX) (κ fixed: δκ = 0)."""
+        kappa = self.constant_values
+        return fix_inputs(self._feedforward_jvp, {3: kappa, 9: np.zeros_like(kappa)})
 
     # -- numeric evaluation over the horizon (numpy in, numpy out) ---------------------------------
     def _check(self, X, U, Pm):
@@ -336,7 +391,7 @@ class ILQProblem:
         out = dict(A=np.empty((T, n, n)), B=np.empty((T, n, m)), Q=np.empty((T + 1, N, n, n)),
                    l=np.empty((T + 1, N, n)), R=np.empty((T, N, m, m)), r=np.empty((T, N, m)),
                    S=np.empty((T, N, m, n)))
-        self._lq_eval(self._check(X, U, Pm), list(out.values()))
+        self._lq_eval([*self._check(X, U, Pm), self.constant_values], list(out.values()))
         return out
 
     def feedback_nash(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray, state_regularization:
@@ -347,7 +402,7 @@ class ILQProblem:
         T, n, m = self.horizon, self.n, self.m
         P, alpha = np.empty((T, m, n)), np.empty((T, m))
         eps = np.array([state_regularization, control_regularization], float)
-        self._backward_eval([*self._check(X, U, Pm), eps], [P, alpha])
+        self._backward_eval([*self._check(X, U, Pm), self.constant_values, eps], [P, alpha])
         check_gains(P, alpha, f"{self.name}: ")
         return Gains(P, alpha)
 
@@ -358,7 +413,7 @@ class ILQProblem:
         X, U = np.empty((T + 1, n)), np.empty((T, m))
         X[0] = x0
         args = [X[0], contiguous(U_ref), contiguous(X_ref[:T]), contiguous(P), contiguous(alpha),
-                contiguous(Pm), np.ones(1)]
+                contiguous(Pm), self.constant_values, np.ones(1)]
         if lower is None and upper is None:
             self._rollout_eval(args, [X[1:], U])
         else:
@@ -382,16 +437,17 @@ class ILQProblem:
         self._check(X[0], U[0], Pm)
         step = np.ones(1)
         eps = np.array([state_regularization, control_regularization], float)
-        rollout = [self._rollout_eval.bind([X[k][0], U[k], X[k][:T], P[k], alpha[k], Pm, step],
-                                           [X[1 - k][1:], U[1 - k]]) for k in range(2)]
-        backward = [lin._backward_eval.bind([X[k], U[k], Pm, eps], [P[k], alpha[k]])
-                    for k in range(2)]
+        kappa = self.constant_values
+        rollout = [self._rollout_eval.bind([X[k][0], U[k], X[k][:T], P[k], alpha[k], Pm, kappa,
+                                            step], [X[1 - k][1:], U[1 - k]]) for k in range(2)]
+        backward = [lin._backward_eval.bind([X[k], U[k], Pm, lin.constant_values, eps],
+                                            [P[k], alpha[k]]) for k in range(2)]
         return Workspace(X, U, P, alpha, step, rollout, backward)
 
     def costs(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray) -> np.ndarray:
         """Each cost's total Σ_t cᵢ(x_t, u_t, p_t) + φᵢ(x_T), shape (N,)."""
         out = np.empty(self.n_costs)
-        self._costs_eval(self._check(X, U, Pm), [out])
+        self._costs_eval([*self._check(X, U, Pm), self.constant_values], [out])
         return out
 
     def zero_parameters(self) -> np.ndarray:
@@ -418,6 +474,16 @@ class Workspace:
 
     def finite_gains(self, k: int) -> bool:
         return bool(np.isfinite(self.P[k]).all() and np.isfinite(self.alpha[k]).all())
+
+
+def fix_inputs(f: ca.Function, fixed: dict) -> ca.Function:
+    """``f`` (SX or MX) with the inputs at the given indices fixed to numbers, the others kept
+    in order (numbers fixed in an SX Function are inlined in its expressions)."""
+    sym, kind = (f.sx_in(), ca.SX) if f.is_a("SXFunction") else (f.mx_in(), ca.MX)
+    free = [i for i in range(f.n_in()) if i not in fixed]
+    args = [kind(ca.DM(fixed[i])) if i in fixed else sym[i] for i in range(f.n_in())]
+    return ca.Function(f.name(), [sym[i] for i in free], f.call(args),
+                       [f.name_in(i) for i in free], f.name_out())
 
 
 def _flat(Ms) -> ca.SX:
