@@ -110,7 +110,7 @@ class BeliefSystem:
         d, Nu = self.scenario.d, len(self.uncertain)
         theta = ca.SX.sym("theta_hat", d, Nu)
         u = [self._policy(j, self.x, theta[:, k], learner=j) for k, j in enumerate(self.uncertain)]
-        return ca.Function("learner_actions", [self.x, theta, self.p], u)
+        return ca.Function("learner_actions", [self.x, theta, self.p], [ca.densify(e) for e in u])
 
     # -- sizes and layout ----------------------------------------------------------------------------
     @property
@@ -173,11 +173,12 @@ class BeliefSystem:
 
     @cached_property
     def observe(self) -> ca.Function:
-        """Closed-loop step with executed controls: (z, u_all, p) -> z⁺ (beliefs see u¹)."""
+        """Closed-loop step with executed controls: (z, u_all, p) -> z⁺ (beliefs see u¹).
+        Like ``estimates`` and ``learner_actions``, dense outputs (bound to numpy in simulate)."""
         u = ca.SX.sym("u", sum(self.scenario.control_sizes))
         f = self.scenario.dynamics_function()
         z_next = self._next(self.x, f(self.x, u), u[:self.u1.numel()])
-        return ca.Function("observe", [self.z, u, self.p], [z_next])
+        return ca.Function("observe", [self.z, u, self.p], [ca.densify(z_next)])
 
     @cached_property
     def estimates(self) -> ca.Function:
@@ -189,4 +190,5 @@ class BeliefSystem:
             means.append(est.mean(b, d))
             cov = est.covariance(b, d)
             covs.append(ca.SX.zeros(d, d) if cov is None else cov)
-        return ca.Function("estimates", [self.z], [ca.horzcat(*means), ca.horzcat(*covs)])
+        return ca.Function("estimates", [self.z], [ca.densify(ca.horzcat(*means)),
+                                                   ca.densify(ca.horzcat(*covs))])

@@ -34,6 +34,7 @@ from .errors import SolverError
 from .models import interaction_model
 from .named import Named
 from .policy import AffinePolicy
+from .solvers.compiled import Evaluator
 
 
 @dataclass(frozen=True)
@@ -175,6 +176,8 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
     rng = rng or np.random.default_rng(0)
     sigma = np.zeros(N) if noise_sigma is None else np.asarray(noise_sigma, float)
     theta_star_slot = slice(system.nz - d, system.nz)
+    calls = StepCalls(truth)
+    model_calls = StepCalls(system) if learners is not None else None
     z = truth.z0(x0, theta_schedule[0], beliefs0)
     z_model = system.z0(x0, theta_schedule[0]) if learners is not None else None
     Z = np.zeros((T + 1, system.nz))
@@ -188,13 +191,13 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
         if z_model is not None:
             z_model[theta_star_slot] = theta_schedule[t]
         x, theta = z[:n], theta_schedule[t]
-        means = np.asarray(truth.estimates(z)[0]).reshape(d, -1)
+        means = calls.estimates(z)
         start = time.perf_counter()
         u1 = how.player1(t, z if z_model is None else z_model, x, theta, teaching, laws[0])
         times[t] = time.perf_counter() - start
         estimates = how.acted_on(theta, means)
-        acts = dict(zip(truth.uncertain, truth.learner_actions.call([x, estimates, truth_data[t]])))
-        u = np.concatenate([u1] + [np.asarray(acts[i]).ravel() if i in acts
+        acts = dict(zip(truth.uncertain, calls.learner_actions(x, estimates, truth_data[t])))
+        u = np.concatenate([u1] + [acts[i] if i in acts
                                    else laws[i](t, np.concatenate([x, theta])) for i in range(1, N)])
         for i, sl in enumerate(slices):
             if sigma[i] > 0:
@@ -205,11 +208,11 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
         if hasattr(teaching, "observe") and how.teaches:
             teaching.observe(t, x, u)
         beliefs = z[n:truth.nz - d].copy()
-        z = np.asarray(truth.observe(z, u, truth_data[t])).ravel()
+        z = calls.observe(z, u, truth_data[t])
         if not how.learns:                      # the learners' beliefs stay where they were
             z[n:truth.nz - d] = beliefs
         if z_model is not None:
-            z_model = np.asarray(system.observe(z_model, u, data[t])).ravel()
+            z_model = model_calls.observe(z_model, u, data[t])
         if not np.all(np.isfinite(z)):
             raise SolverError(f"{model}: non-finite state or belief at step t = {t + 1}")
     if how.informed:          # the uncertain players know θ*: the estimate is θ*, no uncertainty
@@ -222,6 +225,45 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
     return Run(model, np.arange(T + 1) * sc.dt, Z[:, :n].copy(), U, means, covs,
                np.asarray(theta_schedule, float).copy(), np.vstack([stage, term]), times, solve_time_s,
                Labels.of(sc))
+
+
+class StepCalls:
+    """A belief system's per-step Functions (``estimates``, ``learner_actions``, ``observe``)
+    evaluated on numpy buffers bound once (:class:`.solvers.compiled.Evaluator`): no numpy ↔ DM
+    conversion per call, the same evaluation (bit for bit) as calling the Functions. Each method
+    copies its arguments in and returns fresh arrays."""
+
+    def __init__(self, system: BeliefSystem):
+        sc = system.scenario
+        n, d, Nu = sc.n, sc.d, len(system.uncertain)
+        self.z, self.u = np.zeros(system.nz), np.zeros(sum(sc.control_sizes))
+        self.x, self.p = np.zeros(n), np.zeros(system.n_p)
+        self.theta_hat = np.zeros((Nu, d))   # the CasADi matrix d × N_u (columns: players)
+        self.means, self.z_next = np.zeros((Nu, d)), np.zeros(system.nz)
+        self.actions = [np.zeros(sc.control_sizes[j]) for j in system.uncertain]
+        covs = np.zeros(system.estimates.nnz_out(1))
+        self._estimates = Evaluator(system.estimates).bind([self.z], [self.means, covs])
+        self._actions = Evaluator(system.learner_actions).bind([self.x, self.theta_hat, self.p],
+                                                               self.actions)
+        self._observe = Evaluator(system.observe).bind([self.z, self.u, self.p], [self.z_next])
+
+    def estimates(self, z: np.ndarray) -> np.ndarray:
+        """Every uncertain player's estimate mean at z, d × N_u."""
+        self.z[:] = z
+        self._estimates()
+        return self.means.T.copy()
+
+    def learner_actions(self, x: np.ndarray, theta_hat: np.ndarray, p: np.ndarray) -> list:
+        """πʲ_t(x; θ̂ʲ) of every uncertain player (θ̂: d × N_u)."""
+        self.x[:], self.theta_hat[:], self.p[:] = x, theta_hat.T, p
+        self._actions()
+        return [a.copy() for a in self.actions]
+
+    def observe(self, z: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """z⁺ after the executed controls u."""
+        self.z[:], self.u[:], self.p[:] = z, u, p
+        self._observe()
+        return self.z_next.copy()
 
 
 def belief_moments(system: BeliefSystem, Z: np.ndarray):

@@ -253,3 +253,69 @@ def test_shared_maps_are_safe_across_threads():
     finally:
         sys.setswitchinterval(interval)
     assert not wrong
+
+
+class DMStepCalls:
+    """The closed loop's per-step calls as the simulator made them before StepCalls: every
+    Function called on numpy arguments through DM conversion."""
+
+    def __init__(self, system):
+        self.system = system
+
+    def estimates(self, z):
+        return np.asarray(self.system.estimates(z)[0]).reshape(self.system.scenario.d, -1)
+
+    def learner_actions(self, x, theta_hat, p):
+        return [np.asarray(a).ravel() for a in self.system.learner_actions.call([x, theta_hat, p])]
+
+    def observe(self, z, u, p):
+        return np.asarray(self.system.observe(z, u, p)).ravel()
+
+
+def test_bound_step_calls_reproduce_the_dm_calls_bit_for_bit(monkeypatch):
+    """The simulator's buffer-bound calls give the DM calls' runs exactly, on furniture (Gaussian
+    beliefs) with actuation noise on both players and learners whose true prior and noise differ
+    from the demonstrator's model (two belief systems stepped per step), for every model."""
+    from intentdemo import simulate as sim
+    from intentdemo.config import load_config
+    from intentdemo.experiment import run_experiment
+    cfg = load_config("h4_furniture_theta_1.1", overrides={
+        "noise.sigma.human": 0.05, "noise.sigma.robot": 0.1, "noise.seed": 4,
+        "learners": {"robot": {"prior_mean": [0.4], "noise_cov": 0.3}},
+        "models": ["active", "passive", "complete", "active_oracle"]})
+    fast = run_experiment(cfg)
+    monkeypatch.setattr(sim, "StepCalls", DMStepCalls)
+    slow = run_experiment(cfg)
+    for model, run in slow.runs.items():
+        for name in ("x", "u", "means", "covs", "stage_cost"):
+            assert np.array_equal(getattr(fast.runs[model], name), getattr(run, name)), (model, name)
+    assert not np.array_equal(fast.runs["active"].x, fast.runs["active_oracle"].x)  # learners act
+
+
+def test_bound_step_calls_lay_out_several_players_and_intents_like_casadi():
+    """Two uncertain players (a Gaussian belief, a gradient MLE) over a 2-d θ: the buffers' layout
+    (θ̂ is d × N_u, one column per player) gives the DM calls' numbers at random arguments."""
+    from intentdemo.belief_system import BeliefSystem
+    from intentdemo.estimators import GaussianBelief, GradientMLE
+    from intentdemo.scenario import ScenarioBuilder
+    from intentdemo.simulate import StepCalls
+    sc = ScenarioBuilder("three", dt=0.1, horizon=5)
+    x, y = sc.state("x y")
+    g, h = sc.intent("g h")
+    a, = sc.player("a", "u")
+    b, = sc.player("b", "u", estimator=GaussianBelief([0.1, 0.2], np.diag([1.0, 2.0])))
+    c1, c2 = sc.player("c", "v w", estimator=GradientMLE(0.1, [0.3, -0.2]))
+    sc.discrete_dynamics([x + a + b + c1 * y, y + a * x + c2])
+    sc.cost("a", stage=(x - g) ** 2 + (y - h) ** 2 + a ** 2)
+    sc.cost("b", stage=(x - h) ** 2 + b ** 2 + y ** 2)
+    sc.cost("c", stage=(y - g) ** 2 + c1 ** 2 + 2 * c2 ** 2 + x * y)
+    system = BeliefSystem(sc.build(x0=[0.0, 1.0], theta=[1.0, -1.0]), 1.0, 0.5)
+    rng = np.random.default_rng(1)
+    z, u, p = rng.normal(size=system.nz), rng.normal(size=4), rng.normal(size=system.n_p)
+    theta_hat = rng.normal(size=(2, 2))
+    fast, slow = StepCalls(system), DMStepCalls(system)
+    assert np.array_equal(fast.estimates(z), slow.estimates(z))
+    for mine, theirs in zip(fast.learner_actions(z[:2], theta_hat, p),
+                            slow.learner_actions(z[:2], theta_hat, p), strict=True):
+        assert mine.shape == theirs.shape and np.array_equal(mine, theirs)
+    assert np.array_equal(fast.observe(z, u, p), slow.observe(z, u, p))
