@@ -13,6 +13,7 @@ import copy
 import dataclasses
 import json
 import re
+import types
 import typing
 from contextvars import ContextVar
 from dataclasses import dataclass, field
@@ -143,7 +144,7 @@ class SolverConfig:
     demonstration: ILQROptions = field(default_factory=ILQROptions)  #: LQR / iLQR of player 1
     demonstration_method: str = "ilqr"  #: teaching law of the teaching models: ilqr (iLQR's law), nlp (Ipopt warm-started from iLQR, TV-LQR about its plan), nlp_receding (NLP re-solved at every step) or another registered DemonstrationMethod
     nlp: NLPOptions = field(default_factory=NLPOptions)  #: Ipopt settings (demonstration_method nlp*, and intentdemo compare)
-    jit: bool = False                #: compile the solvers' CasADi Functions to C (gcc, cached on disk; same results); INTENTDEMO_JIT=1 switches it on for every run
+    jit: bool | None = None          #: compile the solvers' CasADi Functions to C (gcc, cached on disk; the same results bit for bit): true or false; unset (null), a run compiles with INTENTDEMO_JIT=1 only and a sweep on the local pool whenever a C compiler is on PATH (docs/sweeps.md)
     fast_math: bool = False          #: with jit: compile with fused multiply-adds (faster; the last digits differ from the default's, loosely converged solves by more)
 
 
@@ -240,6 +241,8 @@ _SOURCE: ContextVar[str] = ContextVar("config_source", default="ExperimentConfig
 
 
 def _type_name(tp) -> str:
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):    # bool | None: "bool or null"
+        return " or ".join("null" if a is type(None) else _type_name(a) for a in typing.get_args(tp))
     if typing.get_origin(tp) is not None:
         return str(tp).replace("typing.", "")
     return getattr(tp, "__name__", str(tp).replace("typing.", ""))
@@ -260,6 +263,11 @@ def _convert(value, tp, file: str, key: str, ref: str | None = None):
         return from_dict(tp, value, file, key + ".", ref + ".")
     if tp is Any:
         return value
+    if origin in (typing.Union, types.UnionType) and type(None) in args:   # X | None
+        if value is None:
+            return None
+        rest = [a for a in args if a is not type(None)]
+        return _convert(value, rest[0] if len(rest) == 1 else typing.Union[tuple(rest)], file, key, ref)
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where}: expected true/false, got {value!r}")
@@ -318,6 +326,15 @@ def from_dict(cls, data: dict, file: str, prefix: str = "", ref: str | None = No
         return cls(**values)
     finally:
         _SOURCE.reset(token)
+
+
+def compiles(cfg: ExperimentConfig, unset: bool | None = None) -> bool:
+    """Whether a run of ``cfg`` compiles its Functions: ``solver.jit`` where set, else ``unset``
+    (what the caller, e.g. a sweep, decided for an unset key), else ``$INTENTDEMO_JIT``."""
+    from .solvers.compiled import jit_default
+    if cfg.solver.jit is not None:
+        return cfg.solver.jit
+    return jit_default() if unset is None else unset
 
 
 def load_config(source: str | Path, overrides: dict[str, Any] | None = None, *,
@@ -421,8 +438,7 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
                           f"(> 0) for the perturbed starts, got {cfg.compare.perturbations} and "
                           f"{cfg.compare.perturbation_scale}")
     cfg.solver.game.validate(where)
-    from .solvers.compiled import jit_default
-    if cfg.solver.fast_math and not (cfg.solver.jit or jit_default()):
+    if cfg.solver.fast_math and not compiles(cfg):
         raise ConfigError(f"{where}: key 'solver.fast_math' needs compiled Functions "
                           "('solver.jit: true' or INTENTDEMO_JIT=1)")
     from .solvers.nlp import check_options

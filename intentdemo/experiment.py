@@ -10,7 +10,7 @@ from typing import Callable
 import numpy as np
 
 from .belief_system import BeliefSystem
-from .config import ExperimentConfig, noise_sigma, theta_schedule, validate
+from .config import ExperimentConfig, compiles, noise_sigma, theta_schedule, validate
 from .errors import SolverError
 from .family import PolicyFamily, grid_thetas, learner_families
 from .game import GameSolution, game_problem, solve_game
@@ -22,7 +22,6 @@ from .scenario import Scenario, load_scenario
 from .simulate import Run, simulate
 from . import verify
 from .solvers.box_ilqr import ClippedPolicy, solve_box_ilqr
-from .solvers.compiled import jit_default
 from .solvers.problem import build_seconds
 from .solvers.ilqr import ILQRResult, solve_ilqr
 from .solvers.nlp import DemonstrationNLP, RecedingHorizon, feedback_policy, solve_nlp
@@ -86,19 +85,20 @@ class Setup:
         return self.system.parameters(self.game.policy, self.families)
 
 
-def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False) -> Setup:
+def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool | None = None) -> Setup:
     """Validate the config (again: it may have changed since it was built) and against the
     scenario (no solve before that), then solve the game at θ* (player 1's laws) and the
     learners' policy families (``solver.game.expansion``). The run's memory estimate
     (:func:`intentdemo.resources.check_memory`; ``nlp``: an NLP is solved whatever the
-    demonstration method) is checked before anything is built."""
+    demonstration method) is checked before anything is built. ``jit``: whether to compile
+    where ``solver.jit`` is unset (:func:`.config.compiles`)."""
     validate(cfg, where)
     scenario = build_scenario(cfg, where)
     schedule = theta_schedule(cfg, scenario, where)
     sigma = noise_sigma(cfg, scenario, where)
     check_learner_models(cfg, scenario, where)
     check_memory(cfg, scenario, where, nlp=nlp)
-    jit = cfg.solver.jit or jit_default()
+    jit = compiles(cfg, jit)
     opt = cfg.solver.game
     if opt.expansion == "grid" and any(p.uncertain for p in scenario.players):
         grid_thetas(scenario, [j for j, p in enumerate(scenario.players) if p.uncertain], opt, where)
@@ -219,10 +219,13 @@ def simulate_model(model: str, setup: Setup, truth: Setup | None, law, t_demo: f
     return run, teaching
 
 
-def run_experiment(cfg: ExperimentConfig, where: str = "config") -> ExperimentResult:
-    """Run every model of ``cfg``. Raises ConfigError before any solve, SolverError on failure."""
+def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
+                   jit: bool | None = None) -> ExperimentResult:
+    """Run every model of ``cfg``. Raises ConfigError before any solve, SolverError on failure.
+    ``jit``: whether to compile the Functions where ``solver.jit`` is unset (a sweep's choice;
+    default ``$INTENTDEMO_JIT``); the results are the same either way."""
     t_start, build_start = time.perf_counter(), build_seconds()
-    setup = prepare(cfg, where)
+    setup = prepare(cfg, where, jit=jit)
     truth = learner_setup(setup, cfg, where)
     demo, law, t_demo = None, None, 0.0
     # the models that teach with the config's law (active_oracle plans with the learners' model)

@@ -22,6 +22,9 @@ and run by :func:`intentdemo.experiment.run_experiment`. The output folder holds
 Re-running the same sweep into the same folder computes only the points without a result file.
 Points run on a local process pool (``workers``, default = cores) or, with ``scheduler``, on an
 existing Dask distributed cluster; both give the same numbers (each point is deterministic).
+On the local pool, points that leave ``solver.jit`` unset run compiled when a C compiler is on
+PATH: the first point compiles (once; cached on disk) while the others start uncompiled
+(:func:`_execute`); compiled and uncompiled runs give the same results bit for bit.
 """
 
 from __future__ import annotations
@@ -57,6 +60,7 @@ from .output import locked, write_text
 from .results import write_config, write_json
 from .resources import check_memory
 from .scenario import scenario_module
+from .solvers.compiled import compiler_available
 
 TIMING_COLUMNS = ("action_time_median_ms", "action_time_p99_ms", "solve_time_s", "point_time_s",
                   "build_time_s")
@@ -198,14 +202,15 @@ def _label(values: dict) -> str:
 
 
 # -- one point (runs in a worker) --------------------------------------------------------------------
-def run_point(config: dict, where: str) -> dict:
-    """Run one point; never raises (a failure is returned, so the sweep goes on)."""
+def run_point(config: dict, where: str, jit: bool | None = None) -> dict:
+    """Run one point; never raises (a failure is returned, so the sweep goes on). ``jit``: whether
+    to compile where the point leaves ``solver.jit`` unset (the results are the same)."""
     from .experiment import run_experiment
     from .results import to_dict
     try:
         cfg = from_dict(ExperimentConfig, config, where)
         validate(cfg, where)
-        return {"ok": True, "result": to_dict(run_experiment(cfg, where))}
+        return {"ok": True, "result": to_dict(run_experiment(cfg, where, jit=jit))}
     except Exception as exc:  # noqa: BLE001 — any failure of one point is reported, not fatal
         return {"ok": False, "error": f"{type(exc).__name__}: {exc}",
                 "traceback": traceback.format_exc()}
@@ -326,23 +331,37 @@ def _local_health(cancelled: bool = False) -> None:
 
 
 def _execute(points: list[Point], folder: Path, executor, slots: int, progress: _Progress,
-             health=_local_health) -> None:
+             health=_local_health, compile_first: bool = False) -> None:
     """Submit with a bounded window (2 per slot) and stream each result to disk as it finishes;
-    ``health()`` is called about once a second and may stop the sweep (ClusterLost)."""
+    ``health()`` is called about once a second and may stop the sweep (ClusterLost).
+
+    ``compile_first`` (points that leave ``solver.jit`` unset, to be compiled): the first point
+    runs compiled, building the C code once into the disk cache, while the others run uncompiled
+    on the other slots; every point submitted after it has finished runs compiled, loading the
+    cache. Should the compiled first point fail, it runs again uncompiled: if that succeeds or
+    fails otherwise (compiling was what failed), the rest run uncompiled too."""
     queue, running = iter(points), {}
+    jit = None                       # for the points submitted next (None: as configured)
+    first = first_error = None       # the point that compiles, until its outcome is known
+
+    def submit(p: Point, use_jit) -> None:
+        running[executor.submit(run_point, p.config, p.where, use_jit)] = (p, use_jit)
 
     def submit_next():
         p = next(queue, None)
         if p is not None:
-            running[executor.submit(run_point, p.config, p.where)] = p
+            submit(p, jit)
 
-    for _ in range(2 * slots):
+    if compile_first and points:
+        first, jit = next(queue), False
+        submit(first, True)
+    for _ in range((slots if first else 2 * slots) - len(running)):
         submit_next()
     while running:
         finished, _ = cf.wait(running, timeout=1.0, return_when=cf.FIRST_COMPLETED)
         health()
         for fut in finished:
-            p = running.pop(fut)
+            p, used = running.pop(fut)
             try:
                 out = fut.result()
             except cf.process.BrokenProcessPool:
@@ -355,6 +374,16 @@ def _execute(points: list[Point], folder: Path, executor, slots: int, progress: 
                 health()
                 out = {"ok": False, "error": f"{type(exc).__name__}: {exc}",
                        "traceback": traceback.format_exc()}
+            if p is first:
+                if used and not out["ok"]:          # compiled, it failed: once more uncompiled
+                    first_error = out["error"]
+                    submit(p, False)
+                    continue
+                # compile from now on, unless compiling was what failed (the uncompiled run
+                # succeeded, or failed differently)
+                first, jit = None, used or out.get("error") == first_error
+                for _ in range(2 * slots - len(running) - 1):
+                    submit_next()
             meta, ok = {"sweep": {"index": p.index, "id": p.id, "values": p.values}}, out["ok"]
             if ok:
                 write_json(meta | out["result"], folder / f"{p.id}.json")
@@ -418,7 +447,8 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
                 executor = cf.ProcessPoolExecutor(max_workers=slots, initializer=_worker_init,
                                                   initargs=(os.getpid(),))
                 try:
-                    _execute(pending, folder, executor, slots, progress)
+                    _execute(pending, folder, executor, slots, progress,
+                             compile_first=cfg.solver.jit is None and compiler_available())
                 except BaseException:
                     _stop_pool(executor)
                     raise

@@ -118,6 +118,11 @@ def _compiler() -> str:
     return os.environ.get("CC", "gcc")
 
 
+def compiler_available() -> bool:
+    """Whether the C compiler (``$CC``, default gcc) is on PATH."""
+    return shutil.which(_compiler()) is not None
+
+
 def _run_compiler(jobs) -> None:
     """Run the jobs (name, C source or None, target, flags, extra inputs) in parallel; each
     target appears atomically (a concurrent run sees the old file or the new one)."""
