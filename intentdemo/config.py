@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import json
 import re
 import types
@@ -226,7 +227,7 @@ class ExperimentConfig:
         """Check the settings exactly as a YAML file's (types, then values), naming the key:
         ``ExperimentConfig(rho2=-1)`` raises like ``rho2: -1`` in a file does."""
         where = _SOURCE.get()
-        hints = typing.get_type_hints(type(self))
+        hints = type_hints(type(self))
         for f in dataclasses.fields(self):
             setattr(self, f.name, _convert(getattr(self, f.name), hints[f.name], where, f.name))
         validate(self, where)
@@ -238,6 +239,13 @@ class ExperimentConfig:
 #: what a config being built is named in errors: the file (and override) while
 #: :func:`from_dict` builds it, else the class (a config constructed in Python)
 _SOURCE: ContextVar[str] = ContextVar("config_source", default="ExperimentConfig")
+
+
+@functools.cache
+def type_hints(cls) -> dict:
+    """``typing.get_type_hints(cls)``, resolved once per class (a config is converted and
+    checked field by field many times in a sweep)."""
+    return typing.get_type_hints(cls)
 
 
 def _type_name(tp) -> str:
@@ -314,7 +322,7 @@ def from_dict(cls, data: dict, file: str, prefix: str = "", ref: str | None = No
     ref = prefix if ref is None else ref
     if not isinstance(data, dict):
         raise ConfigError(f"{file}: expected a mapping of keys, got {data!r}")
-    hints = typing.get_type_hints(cls)
+    hints = type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls)]
     unknown = [k for k in data if k not in names]
     if unknown:
@@ -487,7 +495,7 @@ def _field_docs(cls) -> dict[str, str]:
 
 def reference_rows(cls=ExperimentConfig, prefix: str = "") -> list[tuple[str, str, str, str]]:
     """(key, type, default, meaning) for every YAML key, nested blocks included, in order."""
-    rows, docs, hints = [], _field_docs(cls), typing.get_type_hints(cls)
+    rows, docs, hints = [], _field_docs(cls), type_hints(cls)
     for f in dataclasses.fields(cls):
         tp, key = hints[f.name], prefix + f.name
         default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default

@@ -53,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from .config import (RATIO, ExperimentConfig, SweepConfig, from_dict, load_config, noise_sigma, set_dotted,
-                     theta_schedule, validate)
+                     theta_schedule, type_hints, validate)
 from .errors import ConfigError, IntentDemoError
 from .models import informed
 from .output import locked, write_text
@@ -90,7 +90,7 @@ def _check_key(key: str, where: str) -> None:
         return
     cls, parts = ExperimentConfig, key.split(".")
     for k, part in enumerate(parts):
-        hints = typing.get_type_hints(cls)
+        hints = type_hints(cls)
         if part not in hints or part == "sweep":
             known = [f for f in hints if f != "sweep"]
             raise ConfigError(f"{where}: '{key}' is not a config key ('{part}' is not one of "
