@@ -15,8 +15,9 @@ from intentdemo.scenario import scenario_module
 from intentdemo.solvers import compiled
 from intentdemo.solvers.compiled import compile_function
 from intentdemo.solvers.ilqgames import solve_ilqgames
-from intentdemo.solvers.problem import ILQProblem
-from intentdemo.solvers.riccati import lq_feedback_nash
+from intentdemo.solvers.kernels import propagate_kernel
+from intentdemo.solvers.problem import ILQProblem, structured_symbol
+from intentdemo.solvers.riccati import lq_feedback_nash, propagate
 
 needs_cc = pytest.mark.skipif(shutil.which("gcc") is None, reason="no C compiler")
 
@@ -138,16 +139,44 @@ def test_fast_math_needs_compiled_functions(monkeypatch):
 
 
 @needs_cc
-def test_compiled_benchmark_solve_reproduces_default():
-    """Even the path-sensitive loose solve (spec §8) is reproduced: the C code rounds like
-    CasADi's virtual machine (no fused multiply-adds, no fast-math)."""
+@pytest.mark.parametrize("euler", [False, True])
+def test_compiled_benchmark_solve_reproduces_default(euler):
+    """Even the path-sensitive loose solve (spec §8) is reproduced bit for bit: the C code
+    (CasADi's and the hand-written kernel's) rounds like CasADi's virtual machine (no fused
+    multiply-adds, no fast-math), with exact and with Euler Jacobians (constant entries in B)."""
     mod, sc = scenario_module("unicycle_benchmark"), load_scenario("unicycle_benchmark")
-    pr = mod.benchmark_problem(sc)
-    a = solve_ilqgames(pr, sc.x0, options=mod.benchmark_options())
-    b = solve_ilqgames(dataclasses.replace(pr, jit=True), sc.x0, options=mod.benchmark_options())
+    pr, lin = mod.benchmark_problem(sc), mod.benchmark_problem(sc, euler=True) if euler else None
+    a = solve_ilqgames(pr, sc.x0, options=mod.benchmark_options(), linearization=lin)
+    b = solve_ilqgames(dataclasses.replace(pr, jit=True), sc.x0, options=mod.benchmark_options(),
+                       linearization=lin and dataclasses.replace(lin, jit=True))
     assert a.iterations == b.iterations
-    assert np.allclose(a.X, b.X, atol=1e-10, rtol=0) and np.allclose(a.cost, b.cost, atol=1e-10)
-    assert np.allclose(a.policy.P, b.policy.P, atol=1e-10, rtol=0)
+    assert np.array_equal(a.X, b.X) and np.array_equal(a.cost, b.cost)
+    assert np.array_equal(a.policy.P, b.policy.P)
+
+
+@needs_cc
+def test_propagate_kernel_rounds_like_its_sx():
+    """The hand-written C of Zᵢ⁻ = Cᵢ + FᵀZᵢF, ζᵢ⁻ = cᵢ + Fᵀ(ζᵢ + Zᵢβ) equals the SX of
+    ``riccati.propagate`` bit for bit, for an A with free entries, constants (1, −0.3, an
+    explicit 0) and an empty column."""
+    n, m = 5, 3
+    a = ca.SX.sym("a", 4)
+    A = ca.SX(n, n)
+    A[0, 0], A[1, 1], A[2, 2], A[3, 3] = 1, a[0], 1, -0.3
+    A[0, 1], A[2, 1], A[4, 3], A[1, 0] = a[1], a[2], a[3], 0
+    A, free, _ = structured_symbol("d", A)
+    syms = [ca.SX.sym(k, *shape) for k, shape in (("Z", (n, n)), ("ZB", (n, m)), ("zeta", (n, 1)))]
+    rest = [ca.SX.sym(k, *shape) for k, shape in (("F", (n, n)), ("beta", (n, 1)), ("P", (m, n)),
+                                                   ("C", (n, n)), ("c", (n, 1)))]
+    args = [*syms, free, *rest]
+    sx = ca.Function("prop_sx", args, [ca.densify(v) for v in propagate(*syms, A, *rest)])
+    kernel = compiled.compile_parts([propagate_kernel("prop_kernel_test", A, m)])[0].function
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        values = [rng.normal(size=sx.size_in(i)) for i in range(sx.n_in())]
+        for out_sx, out_k in zip(sx(*values), kernel(*values)):
+            assert np.array_equal(np.asarray(out_sx), np.asarray(out_k))
+            assert np.abs(np.asarray(out_sx)).max() > 0
 
 
 @needs_cc

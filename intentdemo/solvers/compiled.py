@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SolverError
+from .kernels import Kernel
 
 #: -O2 with the host's vector units: 1.2× faster than -O1 on the unicycle backward pass and as
 #: fast as -O3, which compiles slower. No fused multiply-adds (-ffp-contract=off) and no
@@ -75,37 +76,72 @@ def compile_function(f: ca.Function, fast_math: bool = False, parts: Sequence[Pa
     return ca.external(f.name(), str(so))
 
 
-def compile_parts(functions: Sequence[ca.Function], fast_math: bool = False) -> list[Part]:
-    """Each Function compiled into its own object file, all at once (one compiler process each:
-    the C compiler's time grows faster than linearly with a function's size, so pieces compile
-    faster than the whole, and in parallel), cached on disk, and loaded as externals."""
+def compile_parts(functions: Sequence[ca.Function | Kernel], fast_math: bool = False) -> list[Part]:
+    """Each Function (or hand-written :class:`~.kernels.Kernel`) compiled into its own object
+    file, all at once (one compiler process each: the C compiler's time grows faster than
+    linearly with a function's size, so pieces compile faster than the whole, and in
+    parallel), cached on disk, and loaded as externals."""
     flags = _flags(fast_math)
     jobs, parts = [], []
     for f in functions:
         f, source = _source(f)
-        stem = cache_dir() / f"{f.name()}_{_key(source, flags)}"
+        name = f.name if isinstance(f, Kernel) else f.name()
+        pflags = _kernel_flags(flags) if isinstance(f, Kernel) else flags
+        stem = cache_dir() / f"{name}_{_key(source, pflags)}"
         obj, so = stem.with_suffix(".o"), stem.with_suffix(".so")
         if not (obj.is_file() and so.is_file()):
-            jobs.append((f.name(), source, obj, [*flags, "-c"], []))
-        parts.append((f.name(), obj, so))
+            jobs.append((name, source, obj, [*pflags, "-c"], []))
+        parts.append((name, obj, so))
     _run_compiler(jobs)
     _run_compiler([(name, None, so, [*flags, "-shared"], [str(obj)])
                    for name, obj, so in parts if not so.is_file()])
     return [Part(ca.external(name, str(so)), obj) for name, obj, so in parts]
 
 
-def _source(f: ca.Function) -> tuple[ca.Function, str]:
-    """f under a C identifier, and its generated C source."""
+def _source(f: ca.Function | Kernel) -> tuple[ca.Function | Kernel, str]:
+    """f under a C identifier, and its generated C source (a :class:`~.kernels.Kernel`'s own)."""
+    if isinstance(f, Kernel):
+        return f, f.source()
     name = re.sub(r"\W", "_", f.name())
     if name != f.name():
         f = ca.Function(name, f.mx_in(), f.call(f.mx_in()), f.name_in(), f.name_out())
     cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     cg.add(f)
-    return f, cg.dump()
+    return f, _unchecked(cg.dump())
+
+
+_READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+_BODY = re.compile(r"(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, "
+                   r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n)(.*?\n)(\}\n)", re.S)
+
+
+def _unchecked(code: str) -> str:
+    """CasADi's C for an SX Function tests an input's pointer at every read
+    (``arg[i]? arg[i][k] : 0``); on a backward step's hundreds of reads those branches nearly
+    double gcc's time (its partial-redundancy elimination). Here each body tests each input
+    pointer once (a null input reads zeros): the same results, half the compile time, the same
+    run time. (Testing the output pointers once as well compiles no faster and runs 4 % slower.)"""
+    def body(match: re.Match) -> str:
+        text = match.group(2)
+        reads = _READ.findall(text)
+        if len(reads) < 64:
+            return match.group(0)
+        n_in = 1 + max(int(i) for i, _ in reads)
+        size = 1 + max(int(k) for _, k in reads)
+        head = (f"  static const casadi_real zeros_[{size}];\n  const casadi_real* in_[{n_in}];\n"
+                f"  int k_;\n  for (k_=0; k_<{n_in}; ++k_) in_[k_] = arg[k_] ? arg[k_] : zeros_;\n")
+        return match.group(1) + head + _READ.sub(r"in_[\1][\2]", text) + match.group(3)
+    return _BODY.sub(body, code)
 
 
 def _flags(fast_math: bool) -> tuple[str, ...]:
     return FAST_FLAGS if fast_math else FLAGS
+
+
+def _kernel_flags(flags: tuple[str, ...]) -> tuple[str, ...]:
+    """A :class:`~.kernels.Kernel`'s flags: -O3, whose loop vectoriser makes the hand-written
+    loops 1.3× faster than -O2 (exactly: it vectorises only loops over independent outputs)."""
+    return tuple("-O3" if f == "-O2" else f for f in flags)
 
 
 def _key(source: str, flags, *extra: str) -> str:

@@ -35,7 +35,8 @@ import casadi as ca
 import numpy as np
 
 from .compiled import Evaluator, compile_function, compile_parts, contiguous, jit_default
-from .riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, propagate, reverse_columns,
+from .kernels import propagate_kernel
+from .riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, reverse_columns,
                       riccati_step, stage_terms, value_symbols)
 
 
@@ -223,19 +224,20 @@ class ILQProblem:
                         [A_, B_, ca.horzcat(Q_, QT_), ca.horzcat(l_, lT_), R_, r_, S_])
         return finalize(f, self.jit, self.fast_math)
 
-    def _backward_step(self) -> tuple[ca.Function, tuple]:
-        """One backward step (Z, ζ, x, u, p, κ, ε) → (Z⁻, ζ⁻, Pᵀ, α) and the compiled
-        :class:`~.compiled.Part` s it calls: the LQ approximation
-        (+ε₀I on every Q, +ε₁I on each player's own R block) and the Riccati step at one knot.
+    def _backward_step(self) -> tuple[ca.Function, ca.Function, tuple]:
+        """One backward step (Z, ζ, x, u, p, κ, ε) → (Z⁻, ζ⁻, Pᵀ, α), the terminal value
+        (x_T, κ, ε) → (Z_T, ζ_T) and the compiled :class:`~.compiled.Part` s they call: the LQ
+        approximation (+ε₀I on every Q, +ε₁I on each player's own R block) and the Riccati step
+        at one knot.
 
-        Interpreted, it is one SX Function (fewest virtual-machine nodes). Compiled, it is an MX
-        Function of three SX Functions with the same arithmetic: ``lq_step`` (the LQ data's
+        Interpreted, the step is one SX Function (fewest virtual-machine nodes). Compiled, it is
+        an MX Function of three pieces with the same arithmetic: ``lq_step`` (the LQ data's
         non-constant entries: constant ones, such as A's unit diagonal, stay constants in the
         pieces that use them), ``gains_step`` (coupled gains, closed loop, every player's stage
         terms) and ``propagate`` (one player's value through the closed loop, called for each
-        player). The C compiler's register allocation grows faster than linearly with a
-        function's size: on the unicycle game the pieces (each its own object file, compiled in
-        parallel) take half the compiler time of the fused function and run 8 % faster.
+        player: a hand-written C kernel that rounds exactly like its SX, :mod:`.kernels`). The
+        C compiler's time grows faster than linearly with a function's size: the pieces and the
+        terminal value are compiled in parallel, each into its own object file.
         """
         n, N, m = self.n, self.n_costs, self.m
         sizes = tuple(self.control_sizes)
@@ -245,10 +247,14 @@ class ILQProblem:
         Q = [q + eps[0] * ca.SX.eye(n) for q in Q]
         R = [Ri + eps[1] * own_block(sizes, i) for i, Ri in enumerate(R)]
         inputs = [Z, zeta, self.x, self.u, self.p, self.constants, eps]
+        QT, lT = self._terminal_expressions()
+        term = ca.Function(f"{self.name}_value_terminal", [self.x, self.constants, eps],
+                           [ca.horzcat(*[ca.densify(q + eps[0] * ca.SX.eye(n)) for q in QT]),
+                            _cols(lT)])
         if not self.jit:
             Zn, zn, P, alpha = riccati_step(Zl, zl, A, B, Q, l, R, r, S, sizes)
             return ca.Function("backward_step", inputs, [ca.horzcat(*Zn), ca.horzcat(*zn),
-                                                         ca.densify(P.T), ca.densify(alpha)]), ()
+                                                         ca.densify(P.T), ca.densify(alpha)]), term, ()
         data = [structured_symbol(f"d{k}", M) for k, M in enumerate([A, B, *Q, *l, *R, *r, *S])]
         lq = ca.Function(f"{self.name}_lq_step", inputs[2:], [values for _, _, values in data])
         A, B, Q, l, R, r, S = _split([M for M, _, _ in data], N)
@@ -259,13 +265,9 @@ class ILQProblem:
         gains = ca.Function(f"{self.name}_gains_step", [Z, zeta, *(free for _, free, _ in data)],
                             [ca.densify(v) for v in (P, alpha, F, beta, *ZB, *(C for C, _ in terms),
                                                      *(c for _, c in terms))])
-        Zi, ZBi, zi = ca.SX.sym("Z", n, n), ca.SX.sym("ZB", n, m), ca.SX.sym("zeta", n)
-        Fs, bs, Ps = ca.SX.sym("F", n, n), ca.SX.sym("beta", n), ca.SX.sym("P", m, n)
-        Cs, cs = ca.SX.sym("C", n, n), ca.SX.sym("c", n)
-        prop = ca.Function(f"{self.name}_propagate", [Zi, ZBi, zi, data[0][1], Fs, bs, Ps, Cs, cs],
-                           [ca.densify(v) for v in propagate(Zi, ZBi, zi, A, Fs, bs, Ps, Cs, cs)])
-        parts = compile_parts([lq, gains, prop], self.fast_math)
-        lq, gains, prop = (part.function for part in parts)
+        prop = propagate_kernel(f"{self.name}_propagate", A, m)
+        parts = compile_parts([lq, gains, prop, term], self.fast_math)
+        lq, gains, prop, term = (part.function for part in parts)
         mx = [ca.MX.sym(k, v.sparsity()) for k, v in zip(("x", "u", "p", "kappa", "eps"), inputs[2:])]
         Zm, zm = ca.MX.sym("Z", n, N * n), ca.MX.sym("zeta", n, N)
         values = lq(*mx)
@@ -274,19 +276,14 @@ class ILQProblem:
         out = [prop(Zm[:, i * n:(i + 1) * n], ZBm[i], zm[:, i], values[0], Fm, bm, Pm, Cm[i],
                     cm[i]) for i in range(N)]
         return ca.Function("backward_step", [Zm, zm, *mx], [
-            ca.horzcat(*(o[0] for o in out)), ca.horzcat(*(o[1] for o in out)), Pm.T, am]), parts
+            ca.horzcat(*(o[0] for o in out)), ca.horzcat(*(o[1] for o in out)), Pm.T, am]), term, parts
 
     @shared_map
     def _backward_eval(self) -> Evaluator:
         """(X, U, Pm, κ, ε) → (P, α): :meth:`_backward_step` mapped backwards over the horizon
         from the terminal value."""
-        T, n, m = self.horizon, self.n, self.m
-        step, parts = self._backward_step()
-        eps = ca.SX.sym("eps", 2)
-        QT, lT = self._terminal_expressions()
-        term = ca.Function("value_terminal", [self.x, self.constants, eps],
-                           [ca.horzcat(*[ca.densify(q + eps[0] * ca.SX.eye(n)) for q in QT]),
-                            _cols(lT)])
+        T, m = self.horizon, self.m
+        step, term, parts = self._backward_step()
         X, U, Pm, K = self._symbols()
         e = ca.MX.sym("eps", 2)
         ZT, zT = (ca.densify(v) for v in term(X[:, T], K, e))

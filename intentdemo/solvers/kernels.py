@@ -1,0 +1,170 @@
+"""Hand-written C for pieces of the compiled backward step, rounding exactly like their SX.
+
+CasADi generates straight-line scalar C from an SX Function: gcc cannot vectorise it, and its
+compile time grows with the number of instructions. A :class:`Kernel` is the same computation
+written as C loops over the columns of the (column-major) matrices: every output element is
+computed by the same floating-point operations in the same order as in the SX expression it
+replaces (CasADi's sparse product accumulates Σₖ x_ik y_kj in ascending k starting from the
+first product; ``gram`` and ``dot`` likewise), and only the loops over *independent* outputs are
+vectorised, so, compiled without fused multiply-adds, the result is bit for bit the SX
+Function's (tested). Products with structural zeros of a sparse factor are skipped, as SX
+skips them; a constant entry is multiplied as SX multiplies it (x·1 = x and 0 + x = x are
+exact in IEEE arithmetic, so SX's simplifications do not change a value).
+
+:func:`propagate_kernel` is :func:`~.riccati.propagate` (Zᵢ⁻ = Cᵢ + FᵀZᵢF, ζᵢ⁻ = cᵢ + Fᵀ(ζᵢ + Zᵢβ)),
+the largest piece of the unicycle games' step: N of the step's n³-sized products.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import NamedTuple, Sequence
+
+import casadi as ca
+
+
+class Kernel(NamedTuple):
+    """A CasADi-callable C function: its name, the sparsity of each input and output, and the
+    C body of ``int f(const double** arg, double** res, ...)`` (reading ``arg[i]``, writing
+    ``res[i]``, all dense column-major; it returns 0) with the declarations it needs."""
+
+    name: str
+    sparsity_in: Sequence[ca.Sparsity]
+    sparsity_out: Sequence[ca.Sparsity]
+    declarations: str
+    body: str
+
+    def source(self) -> str:
+        """The C source: CasADi's generated interface of a Function with these inputs and
+        outputs (names, sparsities, work sizes, reference counting) around the kernel's body."""
+        f = ca.Function(self.name, [ca.SX.sym(f"i{k}", sp) for k, sp in enumerate(self.sparsity_in)],
+                        [ca.SX.zeros(sp) for sp in self.sparsity_out])
+        cg = ca.CodeGenerator(f"{self.name}.c", {"with_header": False})
+        cg.add(f)
+        code = cg.dump()
+        head = re.search(r"static int casadi_f0\(const casadi_real\*\* arg, casadi_real\*\* res, "
+                         r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n", code)
+        end = code.index("\n}\n", head.end())
+        return (code[:head.start()] + self.declarations + "\n" + code[head.start():head.end()]
+                + self.body + "\n  return 0;" + code[end:])
+
+
+def _ints(values) -> str:
+    return "{" + ", ".join(str(int(v)) for v in values) + "}" if len(values) else "{0}"
+
+
+def _reals(values) -> str:
+    return "{" + ", ".join(repr(float(v)) for v in values) + "}" if len(values) else "{0}"
+
+
+def _dense(rows: int, cols: int = 1) -> ca.Sparsity:
+    return ca.Sparsity.dense(rows, cols)
+
+
+class _Factor(NamedTuple):
+    """A sparse matrix M of constants and free symbols as C: its pattern, its constants and
+    where each free symbol is in the input vector (in M's nonzero order, as
+    :func:`~.problem.structured_symbol` makes it)."""
+
+    prefix: str
+    n_free: int
+    declarations: str
+
+    def load(self, values: str) -> str:
+        """C filling the nonzeros {prefix}_nz of M from the free values ``values``."""
+        p = self.prefix
+        return (f"  for (k = 0; k < {p}_nnz; ++k) {p}_nz[k] = {p}_free[k] >= 0 ? "
+                f"{values}[{p}_free[k]] : {p}_const[k];\n")
+
+    def right_product(self, out: str, X: str, rows: int) -> str:
+        """C for out = X M (X rows × M.rows, dense, column-major; out dense), each entry
+        Σₖ X_ik M_kj over M's nonzeros in ascending k from the first product, as SX does."""
+        p = self.prefix
+        return f"""  for (j = 0; j < {p}_ncol; ++j) {{
+    kk = {p}_colind[j];
+    if (kk == {p}_colind[j + 1]) {{
+      for (i = 0; i < {rows}; ++i) {out}[i + {rows} * j] = 0;
+    }} else {{
+      for (i = 0; i < {rows}; ++i) {out}[i + {rows} * j] = {X}[i + {rows} * {p}_row[kk]] * {p}_nz[kk];
+      for (++kk; kk < {p}_colind[j + 1]; ++kk)
+        for (i = 0; i < {rows}; ++i) {out}[i + {rows} * j] += {X}[i + {rows} * {p}_row[kk]] * {p}_nz[kk];
+    }}
+  }}
+"""
+
+
+def _factor(prefix: str, M: ca.SX) -> _Factor:
+    sp = M.sparsity()
+    free, const, n_free = [], [], 0
+    for k in range(sp.nnz()):
+        e = M.nz[k]
+        if e.is_constant():
+            free.append(-1), const.append(float(ca.DM(e)))
+        else:
+            free.append(n_free), const.append(0.0)
+            n_free += 1
+    size = max(sp.nnz(), 1)
+    return _Factor(prefix, n_free, f"""#define {prefix}_nnz {sp.nnz()}
+#define {prefix}_ncol {sp.size2()}
+static const casadi_int {prefix}_colind[{sp.size2() + 1}] = {_ints(sp.colind())};
+static const casadi_int {prefix}_row[{size}] = {_ints(sp.row())};
+static const casadi_int {prefix}_free[{size}] = {_ints(free)};
+static const casadi_real {prefix}_const[{size}] = {_reals(const)};
+""")
+
+
+def _inputs(count: int, size: int) -> tuple[str, str]:
+    """Declarations and C reading ``count`` inputs into in[k] (a null input reads zeros)."""
+    return (f"static const casadi_real k_zeros[{max(size, 1)}] = {{0}};\n",
+            f"  const casadi_real *in[{count}];\n"
+            f"  for (k = 0; k < {count}; ++k) in[k] = arg[k] ? arg[k] : k_zeros;\n")
+
+
+def propagate_kernel(name: str, A: ca.SX, m: int) -> Kernel:
+    """Kernel of ``propagate(Z, ZB, ζ, a, F, β, P, C, c) → (C + gram(F, ZA − (ZB)P), c + Fᵀ(ζ + Zβ))``
+    where A (n × n, SX) has constant entries and free symbols ``a``
+    (:func:`~.riccati.propagate`)."""
+    n = A.shape[0]
+    fa = _factor("a", A)
+    decl, read = _inputs(9, max(n * n, n * m, fa.n_free))
+    body = f"""
+  casadi_int i, j, k, kk;
+  casadi_real a_nz[a_nnz > 0 ? a_nnz : 1], ZF[KN * KN], Ft[KN * KN], g[KN], v[KN];
+  casadi_real Zo[KN * KN], zo[KN];  /* written to res at the end: res may alias an input */
+  const casadi_real *Z, *ZB, *zeta, *F, *beta, *P, *C, *c;
+{read}  Z = in[0]; ZB = in[1]; zeta = in[2]; F = in[4]; beta = in[5]; P = in[6]; C = in[7]; c = in[8];
+{fa.load("in[3]")}  /* ZF = Z A - (ZB) P (sums in ascending k, from the first product) */
+{fa.right_product("ZF", "Z", n)}  for (j = 0; j < KN; ++j) {{
+    casadi_real zbp[KN];
+    for (i = 0; i < KN; ++i) zbp[i] = ZB[i] * P[KM * j];
+    for (k = 1; k < KM; ++k)
+      for (i = 0; i < KN; ++i) zbp[i] += ZB[i + KN * k] * P[k + KM * j];
+    for (i = 0; i < KN; ++i) ZF[i + KN * j] = ZF[i + KN * j] - zbp[i];
+  }}
+  for (i = 0; i < KN; ++i)
+    for (j = 0; j < KN; ++j) Ft[j + KN * i] = F[i + KN * j];
+  /* Z- = C + gram(F, ZF): (F' ZF)_jk = sum_i F_ij ZF_ik for j <= k, mirrored */
+  for (k = 0; k < KN; ++k) {{
+    for (j = 0; j < KN; ++j) g[j] = Ft[j] * ZF[KN * k];
+    for (i = 1; i < KN; ++i)
+      for (j = 0; j < KN; ++j) g[j] += Ft[j + KN * i] * ZF[i + KN * k];
+    for (j = 0; j <= k; ++j) {{
+      Zo[j + KN * k] = C[j + KN * k] + g[j];
+      Zo[k + KN * j] = C[k + KN * j] + g[j];
+    }}
+  }}
+  /* zeta- = c + F' (zeta + Z beta) */
+  for (i = 0; i < KN; ++i) v[i] = Z[i] * beta[0];
+  for (k = 1; k < KN; ++k)
+    for (i = 0; i < KN; ++i) v[i] += Z[i + KN * k] * beta[k];
+  for (i = 0; i < KN; ++i) v[i] = zeta[i] + v[i];
+  for (j = 0; j < KN; ++j) g[j] = Ft[j] * v[0];
+  for (i = 1; i < KN; ++i)
+    for (j = 0; j < KN; ++j) g[j] += Ft[j + KN * i] * v[i];
+  for (j = 0; j < KN; ++j) zo[j] = c[j] + g[j];
+  if (res[0]) for (k = 0; k < KN * KN; ++k) res[0][k] = Zo[k];
+  if (res[1]) for (k = 0; k < KN; ++k) res[1][k] = zo[k];"""
+    sparsity_in = [_dense(n, n), _dense(n, m), _dense(n), _dense(fa.n_free), _dense(n, n),
+                   _dense(n), _dense(m, n), _dense(n, n), _dense(n)]
+    return Kernel(name, sparsity_in, [_dense(n, n), _dense(n)],
+                  f"#define KN {n}\n#define KM {m}\n" + fa.declarations + decl, body)
