@@ -13,8 +13,9 @@ it the learners' family is the game policy itself (one node at θ*, the paper's)
     c̄_t = ρ1·c¹(x, u; θ*) + ρ2·Σⱼ ‖mean(bʲ) − θ*‖²,   c̄_T = ρ1·c¹_T(x; θ*) + ρ2·Σⱼ ‖mean(bʲ_T) − θ*‖².
 
 For an LQ game with the gradient-MLE estimator this system is linear and c̄ quadratic, so the
-demonstration problem is an exact LQR. ρ1 and ρ2 are constants κ of the demonstration problem
-(:class:`~.solvers.problem.ILQProblem`): systems differing only in them share its maps.
+demonstration problem is an exact LQR. ρ1, ρ2 and the scenario's constants are the constants κ
+of the demonstration problem (:class:`~.solvers.problem.ILQProblem`): systems differing only in
+them share its maps.
 """
 
 from __future__ import annotations
@@ -63,17 +64,18 @@ class BeliefSystem:
         self.z = ca.vertcat(self.x, *self.beliefs, self.theta_star)
         self.u1 = ca.SX.sym("u1", sc.control_sizes[0])
         self.rho = ca.SX.sym("rho", 2)      # (ρ1, ρ2): constants κ of the demonstration problem
-        f = sc.dynamics_function()
-        c, c_T = sc.cost_functions()
+        f = sc.dynamics_function(with_constants=True)
+        c, c_T = sc.cost_functions(with_constants=True)
+        k = sc.constants
 
         means = {j: sc.players[j].estimator.mean(b, d) for j, b in zip(self.uncertain, self.beliefs)}
         u_all = [self.u1] + [policy(i, self.x, means[i], learner=i) if i in means
                              else policy(i, self.x, self.theta_star) for i in range(1, len(sc.players))]
         u_all = ca.vertcat(*u_all)
         demo = sum((ca.sumsqr(mu - self.theta_star) for mu in means.values()), ca.SX(0))
-        self.z_next = self._next(self.x, f(self.x, u_all), self.u1)
-        self.stage_cost = self.rho[0] * c(self.x, u_all, self.theta_star)[0] + self.rho[1] * demo
-        self.terminal_cost = self.rho[0] * c_T(self.x, self.theta_star)[0] + self.rho[1] * demo
+        self.z_next = self._next(self.x, f(self.x, u_all, k), self.u1)
+        self.stage_cost = self.rho[0] * c(self.x, u_all, self.theta_star, k)[0] + self.rho[1] * demo
+        self.terminal_cost = self.rho[0] * c_T(self.x, self.theta_star, k)[0] + self.rho[1] * demo
         self._u_all = u_all
 
     def _next(self, x, x_next, u1):
@@ -151,7 +153,7 @@ class BeliefSystem:
         sc = self.scenario
         p1 = sc.players[0]
         bounds = sc.control_bounds.get(p1.name)
-        h_xu = [(name, ca.Function(name, [sc.x, sc.u, sc.theta], [expr]), lo, hi)
+        h_xu = [(name, ca.Function(name, [sc.x, sc.u, sc.theta], [sc.fix_constants(expr)]), lo, hi)
                 for name, expr, lo, hi in sc.path_constraints]
         path = [PathConstraint(name, ca.Function(name, [self.z, self.u1, self.p],
                                                  [h(self.x, self._u_all, self.theta_star)]), lo, hi)
@@ -164,12 +166,13 @@ class BeliefSystem:
     @cached_property
     def problem(self) -> ILQProblem:
         """Player 1's demonstration problem: z⁺ = F_t(z, u¹; p_t), cost Σ c̄_t + c̄_T, with
-        constants κ = (ρ1, ρ2)."""
+        constants κ = (ρ1, ρ2, the scenario's constants)."""
         return ILQProblem(self.z, self.u1, self.p, self.z_next, [self.stage_cost],
                           [self.terminal_cost], [self.u1.numel()], self.scenario.horizon,
                           name=f"{self.scenario.name}_demo", jit=self.jit,
-                          fast_math=self.fast_math, constants=self.rho,
-                          constant_values=[self.rho1, self.rho2])
+                          fast_math=self.fast_math,
+                          constants=ca.vertcat(self.rho, self.scenario.constants),
+                          constant_values=[self.rho1, self.rho2, *self.scenario.constant_values])
 
     @cached_property
     def observe(self) -> ca.Function:

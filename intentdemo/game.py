@@ -72,8 +72,9 @@ class GameOptions(ILQGamesOptions):
 
 def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | None = None,
                  fast_math: bool = False) -> ILQProblem:
-    """The N-player problem over x̃ = (x, θ) with θ⁺ = θ and the players' declared costs
-    (``jit``: compiled Functions, default ``$INTENTDEMO_JIT``; ``fast_math``: with FMA)."""
+    """The N-player problem over x̃ = (x, θ) with θ⁺ = θ and the players' declared costs, the
+    scenario's constants its constants κ (``jit``: compiled Functions, default
+    ``$INTENTDEMO_JIT``; ``fast_math``: with FMA)."""
     xt = ca.vertcat(scenario.x, scenario.theta)
     return ILQProblem(
         x=xt, u=scenario.u, p=ca.SX(0, 1), x_next=ca.vertcat(scenario.x_next, scenario.theta),
@@ -81,7 +82,7 @@ def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | Non
         terminal_costs=[p.terminal_cost for p in scenario.players],
         control_sizes=scenario.control_sizes, horizon=horizon or scenario.horizon,
         name=f"{scenario.name}_game", jit=jit_default() if jit is None else jit,
-        fast_math=fast_math)
+        fast_math=fast_math, constants=scenario.constants, constant_values=scenario.constant_values)
 
 
 @dataclass

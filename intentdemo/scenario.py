@@ -19,9 +19,18 @@ may carry a unit and a display label, which every figure and results.json use::
     a1, = sc.player("leader", "a", unit="m/s²")
     a2, = sc.player("follower", "a", unit="m/s²", estimator=GradientMLE(step=0.1, initial=[0.0]))
     sc.continuous_dynamics([vx, a1 + a2], method="rk4")
-    sc.cost("leader", stage=(px - goal) ** 2 + a1 ** 2)
+    w = sc.constant("effort_weight", p["effort_weight"])
+    sc.cost("leader", stage=(px - goal) ** 2 + w * a1 ** 2)
     ...
     return sc.build(x0=[0, 0], theta=[1.0])
+
+A *constant* (``sc.constant(name, value)``) is a number of the expressions that may change
+without changing their structure, typically a cost weight: it is a symbol κ in the expressions and
+an input of the game's and the demonstration's Functions (:class:`~.solvers.problem.ILQProblem`'s
+constants), so runs that differ only in constants (a sweep over the weight) build and compile
+those Functions once. A number Python decides with (a comparison, a size, a branch) stays a plain
+number. Everything else sees the expressions at the constants' values
+(:meth:`Scenario.fix_constants`, :meth:`Scenario.dynamics_function`, :meth:`Scenario.cost_functions`).
 """
 
 from __future__ import annotations
@@ -106,7 +115,8 @@ class Scenario:
     """A declared game: symbols, discrete dynamics, costs, estimators and default numbers.
 
     ``f`` is the discrete map x_{t+1} = f(x_t, u_t) with u the joint control (u¹, …, uᴺ);
-    every cost is an SX expression of (x, u, θ) (stage) or (x, θ) (terminal).
+    every cost is an SX expression of (x, u, θ) (stage) or (x, θ) (terminal). Any expression may
+    also use the declared constants κ (``constants``, with ``constant_values``).
     """
 
     name: str
@@ -127,6 +137,8 @@ class Scenario:
     source: str = ""
     states: tuple[Quantity, ...] = ()     # units and labels of x (default: the names)
     intents: tuple[Quantity, ...] = ()    # units and labels of θ (default: the names)
+    constants: ca.SX = field(default_factory=lambda: ca.SX(0, 1))   # κ (``ScenarioBuilder.constant``)
+    constant_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self):
         self.states = self.states or tuple(Quantity(n) for n in self.state_names)
@@ -168,16 +180,30 @@ class Scenario:
                 "intent": [q.to_dict() for q in self.intents],
                 "controls": {p.name: [q.to_dict() for q in p.controls] for p in self.players}}
 
-    def dynamics_function(self) -> ca.Function:
-        """f(x, u) -> x⁺ as a CasADi Function."""
-        return ca.Function("f", [self.x, self.u], [self.x_next], ["x", "u"], ["x_next"])
+    def fix_constants(self, expr: ca.SX) -> ca.SX:
+        """``expr`` (any of the scenario's expressions) with every constant κ at its value."""
+        return ca.substitute(expr, self.constants, ca.DM(self.constant_values))
 
-    def cost_functions(self) -> tuple[ca.Function, ca.Function]:
-        """(c(x, u, θ) -> [N], c_T(x, θ) -> [N]) for all players, evaluated at one θ."""
+    def _function(self, name, inputs, names, output, out_name, with_constants):
+        """Function of ``inputs`` and κ (``with_constants``), else of ``inputs`` at κ's values."""
+        if with_constants:
+            return ca.Function(name, [*inputs, self.constants], [output], [*names, "kappa"], [out_name])
+        return ca.Function(name, inputs, [self.fix_constants(output)], names, [out_name])
+
+    def dynamics_function(self, with_constants: bool = False) -> ca.Function:
+        """f(x, u) -> x⁺ as a CasADi Function (``with_constants``: f(x, u, κ))."""
+        return self._function("f", [self.x, self.u], ["x", "u"], self.x_next, "x_next",
+                              with_constants)
+
+    def cost_functions(self, with_constants: bool = False) -> tuple[ca.Function, ca.Function]:
+        """(c(x, u, θ) -> [N], c_T(x, θ) -> [N]) for all players, evaluated at one θ
+        (``with_constants``: κ is one more, last input)."""
         stage = ca.vertcat(*[p.stage_cost for p in self.players])
         term = ca.vertcat(*[p.terminal_cost for p in self.players])
-        return (ca.Function("c", [self.x, self.u, self.theta], [stage], ["x", "u", "theta"], ["c"]),
-                ca.Function("c_T", [self.x, self.theta], [term], ["x", "theta"], ["c_T"]))
+        return (self._function("c", [self.x, self.u, self.theta], ["x", "u", "theta"], stage, "c",
+                               with_constants),
+                self._function("c_T", [self.x, self.theta], ["x", "theta"], term, "c_T",
+                               with_constants))
 
 
 def _names(names: str | Sequence[str]) -> list[str]:
@@ -226,6 +252,8 @@ class ScenarioBuilder:
         self._x_next: ca.SX | None = None
         self._bounds: dict[str, Bounds] = {}
         self._constraints: list[tuple[str, ca.SX, float, float]] = []
+        self._constants: list[ca.SX] = []
+        self._constant_values: list[float] = []
 
     # -- symbols -------------------------------------------------------------------------------
     def state(self, names: str | Sequence[str], *, unit: str | Sequence[str] | None = None,
@@ -267,6 +295,28 @@ class ScenarioBuilder:
                                   estimator=estimator, stage=None, terminal=None,
                                   controls=tuple(quantities)))
         return syms
+
+    def constant(self, name: str, value) -> ca.SX:
+        """Declare a constant κ: a number of the dynamics, costs or constraints (a cost weight)
+        that may change without changing their structure. Returns the SX symbol to write in
+        its place; the game's and the demonstration's Functions take it as an input, so runs
+        differing only in constants build (and compile) them once. Keep numbers that Python
+        decides with (comparisons, sizes, branches) plain numbers."""
+        where = f"scenario '{self.name}', constant '{name}'"
+        if not isinstance(name, str) or not name.isidentifier():
+            raise ScenarioError(f"scenario '{self.name}': a constant's name must be an identifier, "
+                                f"got {name!r}")
+        taken = {str(s) for s in self._x + self._theta + self._constants} \
+            | {str(s) for p in self._players for s in ca.symvar(p["u"])}
+        if name in taken:
+            raise ScenarioError(f"{where}: the name is already declared")
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)) \
+                or not np.isfinite(value):
+            raise ScenarioError(f"{where}: the value must be a finite number, got {value!r}")
+        symbol = ca.SX.sym(name)
+        self._constants.append(symbol)
+        self._constant_values.append(float(value))
+        return symbol
 
     # -- dynamics and costs ----------------------------------------------------------------------
     def continuous_dynamics(self, rate, *, method: str = "rk4", substeps: int = 1) -> None:
@@ -331,7 +381,8 @@ class ScenarioBuilder:
                         ca.vertcat(*self._theta), tuple(self._theta_names), players, self._x_next,
                         self.dt, self.horizon, x0, theta, dict(parameters or {}), dict(self._bounds),
                         list(self._constraints), states=tuple(self._states),
-                        intents=tuple(self._intents))
+                        intents=tuple(self._intents), constants=ca.vertcat(ca.SX(0, 1), *self._constants),
+                        constant_values=np.array(self._constant_values, float))
 
     # -- helpers -----------------------------------------------------------------------------------
     def _u(self) -> ca.SX:
@@ -347,7 +398,7 @@ class ScenarioBuilder:
         if expr.shape != shape:
             raise ScenarioError(f"scenario '{self.name}': {what} has shape {expr.shape}, expected {shape}")
         allowed = list(self._x) + (list(self._theta) if allow_theta else []) \
-            + ([self._u()] if allow_u else [])
+            + ([self._u()] if allow_u else []) + self._constants
         allowed_vars = ca.vertcat(*allowed) if allowed else ca.SX(0, 1)
         free = set(str(s) for s in ca.symvar(expr)) - set(str(s) for s in ca.symvar(allowed_vars))
         if free:

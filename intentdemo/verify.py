@@ -135,7 +135,8 @@ def _parameters_of(scenario: Scenario, i: int, x, u, theta, H) -> str:
         except Exception:  # noqa: BLE001 — a parameter that cannot be perturbed is skipped
             continue
         hess = ca.Function("h", [other.x, other.u, other.theta],
-                           [ca.hessian(other.players[i].stage_cost, other.players[i].u)[0]])
+                           [ca.hessian(other.fix_constants(other.players[i].stage_cost),
+                                       other.players[i].u)[0]])
         if not np.allclose(np.asarray(hess(x, u, theta)), H):
             found.append((value >= 0, f"'{key}' = {value:g}" + (" (negative)" if value < 0 else "")))
     return ", ".join(name for _, name in sorted(found, key=lambda f: f[0]))
@@ -204,7 +205,8 @@ def constraint_violations(scenario: Scenario, run) -> list[tuple[str, str, float
                             int(np.argmax(v[:, k] > BOUND_TOLERANCE))))
     T = scenario.horizon
     for name, expr, lo, hi in scenario.path_constraints:
-        h = ca.Function(name, [scenario.x, scenario.u, scenario.theta], [expr]).map(T)
+        h = ca.Function(name, [scenario.x, scenario.u, scenario.theta],
+                        [scenario.fix_constants(expr)]).map(T)
         vals = np.asarray(h(run.x[:T].T, run.u.T, run.theta_true[:T].T)).ravel()
         v = np.maximum(lo - vals, vals - hi)
         if v.max() > BOUND_TOLERANCE:

@@ -59,6 +59,8 @@ PARAMETERS = {
 
 def build(p):
     sc = ScenarioBuilder("bimanual", dt=p["dt"], horizon=p["horizon"])
+    w = {key: sc.constant(key, p[key])        # the cost weights: constants κ (not structure)
+         for key in PARAMETERS if key.endswith("_weight")}
     x1, y1, x2, y2 = sc.state("p1x p1y p2x p2y", unit="m",
                               label=["left arm x", "left arm y", "right arm x", "right arm y"])
     theta, = sc.intent("y_goal", unit="m", label="left arm's handle y")
@@ -70,11 +72,11 @@ def build(p):
     hx = p["handle_x"]
     dist1 = (x1 - hx) ** 2 + (y1 - theta) ** 2          # left arm to (hx, θ)
     dist2 = (x2 - hx) ** 2 + (y2 + theta) ** 2          # right arm to the opposite handle (hx, −θ)
-    coll = p["collision_weight"] * (y1 + y2) ** 2
-    sc.cost("left", stage=p["goal_weight"] * dist1 + coll + p["velocity_weight"] * (vx1 ** 2 + vy1 ** 2),
-            terminal=p["terminal_weight"] * dist1 + coll)
-    sc.cost("right", stage=p["goal_weight"] * dist2 + coll + p["velocity_weight"] * (vx2 ** 2 + vy2 ** 2),
-            terminal=p["terminal_weight"] * dist2 + coll)
+    coll = w["collision_weight"] * (y1 + y2) ** 2
+    sc.cost("left", stage=w["goal_weight"] * dist1 + coll + w["velocity_weight"] * (vx1 ** 2 + vy1 ** 2),
+            terminal=w["terminal_weight"] * dist1 + coll)
+    sc.cost("right", stage=w["goal_weight"] * dist2 + coll + w["velocity_weight"] * (vx2 ** 2 + vy2 ** 2),
+            terminal=w["terminal_weight"] * dist2 + coll)
     return sc.build(x0=p["x0"], theta=p["theta"])
 
 

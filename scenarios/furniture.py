@@ -53,6 +53,8 @@ PARAMETERS = {
 
 def build(p):
     sc = ScenarioBuilder("furniture", dt=p["dt"], horizon=p["horizon"])
+    w = {key: sc.constant(key, p[key])        # the cost weights: constants κ (not structure)
+         for key in PARAMETERS if key.endswith("_weight")}
     prx, pry, psi = sc.state("pR_x pR_y psi", unit=["m", "m", "rad"],
                              label=["robot handle x", "robot handle y", "table angle ψ"])
     angle, = sc.intent("angle", unit="rad", label="desired table angle")
@@ -63,11 +65,11 @@ def build(p):
     cos_sign = -1.0 if p["authors_angle_sign"] else 1.0
     psi_rate = (cos_sign * (uhy - ury) * ca.cos(psi) + (urx - uhx) * ca.sin(psi)) / p["rod_length"]
     sc.continuous_dynamics([urx, ury, psi_rate], method="rk4", substeps=2)
-    angle_cost = p["angle_weight"] * (psi - angle) ** 2
-    robot_state_cost = p["destination_weight"] * (prx ** 2 + pry ** 2) + angle_cost
-    sc.cost("human", stage=angle_cost + p["effort_weight"] * (uhx ** 2 + uhy ** 2),
+    angle_cost = w["angle_weight"] * (psi - angle) ** 2
+    robot_state_cost = w["destination_weight"] * (prx ** 2 + pry ** 2) + angle_cost
+    sc.cost("human", stage=angle_cost + w["effort_weight"] * (uhx ** 2 + uhy ** 2),
             terminal=angle_cost)
-    sc.cost("robot", stage=robot_state_cost + p["effort_weight"] * (urx ** 2 + ury ** 2),
+    sc.cost("robot", stage=robot_state_cost + w["effort_weight"] * (urx ** 2 + ury ** 2),
             terminal=robot_state_cost)
     return sc.build(x0=p["x0"], theta=p["theta"])
 

@@ -46,6 +46,8 @@ PARAMETERS = {
 
 def build(p):
     sc = ScenarioBuilder("lunar_lander", dt=p["dt"], horizon=p["horizon"])
+    w = {key: sc.constant(key, p[key])        # the cost weights: constants κ (not structure)
+         for key in PARAMETERS if key.endswith("_weight")}
     px, py, vx, vy = sc.state("px py vx vy", unit=["m", "m", "m/s", "m/s"],
                               label=["horizontal position", "altitude", "horizontal velocity",
                                      "vertical velocity"])
@@ -56,12 +58,12 @@ def build(p):
                          estimator=GradientMLE(step=p["mle_step"], initial=p["theta_hat0"]))
     sc.continuous_dynamics([vx, vy, a_h + a_x, a_y - p["gravity"]], method="rk4")
     sc.cost("human",
-            stage=p["human_goal_weight"] * (px - goal) ** 2 + p["human_effort_weight"] * a_h ** 2,
-            terminal=p["human_terminal_weight"] * ((px - goal) ** 2 + vx ** 2))
+            stage=w["human_goal_weight"] * (px - goal) ** 2 + w["human_effort_weight"] * a_h ** 2,
+            terminal=w["human_terminal_weight"] * ((px - goal) ** 2 + vx ** 2))
     sc.cost("autopilot",
-            stage=p["pilot_goal_weight"] * (px - goal) ** 2 + p["pilot_altitude_weight"] * py ** 2
-            + p["pilot_descent_weight"] * vy ** 2 + p["pilot_effort_weight"] * (a_x ** 2 + a_y ** 2),
-            terminal=p["pilot_terminal_weight"] * ((px - goal) ** 2 + vx ** 2 + py ** 2 + vy ** 2))
+            stage=w["pilot_goal_weight"] * (px - goal) ** 2 + w["pilot_altitude_weight"] * py ** 2
+            + w["pilot_descent_weight"] * vy ** 2 + w["pilot_effort_weight"] * (a_x ** 2 + a_y ** 2),
+            terminal=w["pilot_terminal_weight"] * ((px - goal) ** 2 + vx ** 2 + py ** 2 + vy ** 2))
     return sc.build(x0=p["x0"], theta=p["theta"])
 
 

@@ -77,6 +77,8 @@ def build(p):
         raise ScenarioError("scenario 'platooning': parameter 'collision_radius' must be > 0")
     x0, mu0 = random_start(p)
     sc = ScenarioBuilder("platooning", dt=p["dt"], horizon=p["horizon"])
+    w = {key: sc.constant(key, p[key])        # the cost weights: constants κ (not structure)
+         for key in PARAMETERS if key.endswith("_weight")}
     cars = [sc.state(f"px{i} py{i} psi{i} v{i}", unit=["m", "m", "rad", "m/s"],
                      label=[f"{car} lateral px", f"{car} along-road py", f"{car} heading ψ",
                             f"{car} speed v"])
@@ -94,19 +96,19 @@ def build(p):
 
     def own(i):  # heading and effort terms of car i: (state part, control part)
         omega, a = controls[i]
-        return (p["heading_weight"] * (cars[i][2] - np.pi / 2) ** 2,
-                p["effort_weight"] * (omega ** 2 + a ** 2))
+        return (w["heading_weight"] * (cars[i][2] - np.pi / 2) ** 2,
+                w["effort_weight"] * (omega ** 2 + a ** 2))
 
     heading, effort = own(0)
-    human = p["guidance_weight"] * sum((cars[j][0] - lane) ** 2 for j in (1, 2)) + heading
+    human = w["guidance_weight"] * sum((cars[j][0] - lane) ** 2 for j in (1, 2)) + heading
     sc.cost("human", stage=human + effort, terminal=human)
     leader = {1: 0, 2: 0 if p["av3_follows"] == "human" else 1}
     for j in (1, 2):
         heading, effort = own(j)
         collision = sum(ca.exp(-((cars[j][0] - cars[k][0]) ** 2 + (cars[j][1] - cars[k][1]) ** 2)
                                / p["collision_radius"] ** 2) for k in range(3) if k != j)
-        av = (p["follow_weight"] * (cars[j][0] - cars[leader[j]][0]) ** 2 + heading
-              + p["collision_weight"] * collision)
+        av = (w["follow_weight"] * (cars[j][0] - cars[leader[j]][0]) ** 2 + heading
+              + w["collision_weight"] * collision)
         sc.cost(CARS[j], stage=av + effort, terminal=av)
     return sc.build(x0=x0, theta=p["theta"])
 

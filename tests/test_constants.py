@@ -155,3 +155,89 @@ def test_belief_systems_differing_in_rho_share_the_demonstration_maps():
         g, gr = pr.feedback_nash(res.X, res.U, params), baked.feedback_nash(res.X, res.U, params)
         assert close(g.P, gr.P) and close(g.alpha, gr.alpha)
     assert not close(a.costs(res.X, res.U, params), b.costs(res.X, res.U, params), 1e-3)
+
+
+# -- scenario constants (ScenarioBuilder.constant) ----------------------------------------------
+def baked(sc):
+    """The scenario with its constants' values written into the expressions (no constants)."""
+    import dataclasses
+    fix = sc.fix_constants
+    players = [dataclasses.replace(p, stage_cost=fix(p.stage_cost), terminal_cost=fix(p.terminal_cost))
+               for p in sc.players]
+    return dataclasses.replace(sc, name=f"{sc.name}_baked", players=players, x_next=fix(sc.x_next),
+                               constants=ca.SX(0, 1), constant_values=np.zeros(0))
+
+
+def test_scenario_weights_are_constants_shared_by_the_game_and_the_demonstration():
+    """Platooning at two guidance weights: one game structure and one demonstration structure,
+    and each solve equals that of the scenario with the weights baked in."""
+    from intentdemo import load_scenario
+    from intentdemo.belief_system import BeliefSystem
+    from intentdemo.game import GameOptions, game_problem, solve_game
+    from intentdemo.solvers.ilqr import solve_ilqr
+
+    scenarios = [load_scenario("platooning", {"guidance_weight": w}) for w in (5.0, 20.0)]
+    assert [float(v) for v in scenarios[1].constant_values[:1]] == [20.0]
+    games = [game_problem(sc) for sc in scenarios]
+    assert games[0]._backward_eval is games[1]._backward_eval
+    demos = [BeliefSystem(sc, 1.0, 0.5).problem for sc in scenarios]
+    assert demos[0]._backward_eval is demos[1]._backward_eval
+    options = GameOptions(initial_step=0.5, max_iterations=1000)
+    for sc in scenarios:
+        ref = baked(sc)
+        assert not ca.depends_on(ref.players[0].stage_cost, sc.constants)
+        a, b = (solve_game(s, options=options) for s in (sc, ref))
+        assert a.result.converged and a.result.iterations == b.result.iterations
+        assert close(a.result.X, b.result.X, 1e-10) and close(a.policy.P, b.policy.P, 1e-9)
+        systems = [BeliefSystem(s, 1.0, 0.5) for s in (sc, ref)]
+        demo = [solve_ilqr(s.problem, s.z0(), params=s.parameters(a.policy)) for s in systems]
+        assert demo[0].iterations == demo[1].iterations
+        assert close(demo[0].X, demo[1].X, 1e-10) and close(demo[0].cost, demo[1].cost, 1e-10)
+    costs = [solve_game(sc, options=options).result.cost for sc in scenarios]
+    assert not close(costs[0], costs[1], 1e-3)            # the values reach the Functions
+
+
+def test_a_run_after_a_run_with_other_constants_builds_nothing():
+    """The second of two runs that differ only in a scenario weight and ρ2 spends no time building
+    Functions (the sweep's build_time_s of every later point of a worker)."""
+    from intentdemo.config import ExperimentConfig
+    from intentdemo.experiment import run_experiment
+    first = run_experiment(ExperimentConfig(scenario="bimanual", rho2=1.0, plots=False,
+                                            parameters={"goal_weight": 1.5}))
+    second = run_experiment(ExperimentConfig(scenario="bimanual", rho2=4.0, plots=False,
+                                             parameters={"goal_weight": 3.0}))
+    assert second.timing["build_s"] == 0.0
+    assert first.metrics["active"]["total_cost"] != second.metrics["active"]["total_cost"]
+
+
+def test_scenario_functions_at_the_values_and_with_constants():
+    from intentdemo.errors import ScenarioError
+    from intentdemo.scenario import ScenarioBuilder
+    sc = ScenarioBuilder("toy", dt=0.1, horizon=5)
+    x, = sc.state("x")
+    th, = sc.intent("goal")
+    w = sc.constant("weight", 3.0)
+    k = sc.constant("gain", 0.5)
+    a, = sc.player("a", "u")
+    b, = sc.player("b", "u")
+    sc.discrete_dynamics([x + k * (a + b)])
+    sc.cost("a", stage=w * (x - th) ** 2 + a ** 2, terminal=w * x ** 2)
+    sc.cost("b", stage=(x - th) ** 2 + b ** 2)
+    sc.path_constraint("cap", w * x, upper=10.0)
+    for name, value, message in (("weight", 1.0, "constant 'weight': the name is already declared"),
+                                 ("x", 1.0, "constant 'x': the name is already declared"),
+                                 ("w2", np.nan, "constant 'w2': the value must be a finite number"),
+                                 ("w3", True, "constant 'w3': the value must be a finite number"),
+                                 ("2w", 1.0, "a constant's name must be an identifier")):
+        with pytest.raises(ScenarioError, match=message):
+            sc.constant(name, value)
+    scenario = sc.build(x0=[1.0], theta=[0.0])
+    assert scenario.constant_values.tolist() == [3.0, 0.5]
+    f, fk = scenario.dynamics_function(), scenario.dynamics_function(with_constants=True)
+    assert float(f(2.0, [1.0, 1.0])) == 3.0 and float(fk(2.0, [1.0, 1.0], [3.0, 0.25])) == 2.5
+    (c, cT), (ck, cTk) = scenario.cost_functions(), scenario.cost_functions(with_constants=True)
+    assert np.asarray(c(2.0, [1.0, 0.0], 1.0)).ravel().tolist() == [4.0, 1.0]
+    assert np.asarray(ck(2.0, [1.0, 0.0], 1.0, [1.0, 0.5])).ravel().tolist() == [2.0, 1.0]
+    assert float(cT(2.0, 0.0)[0]) == 12.0 and float(cTk(2.0, 0.0, [2.0, 0.5])[0]) == 8.0
+    (_, h, _, _), = scenario.path_constraints
+    assert float(ca.Function("h", [scenario.x], [scenario.fix_constants(h)])(2.0)) == 6.0
