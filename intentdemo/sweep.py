@@ -269,9 +269,10 @@ def _dask_executor(address: str, timeout: float):
     return client, client.get_executor(), slots, _DaskHealth(client, address, timeout)
 
 
-def _worker_init(parent: int) -> None:
+def _worker_init(parent: int, plots: bool = False) -> None:
     """A pool worker: Ctrl-C is the main process's to handle, and the worker ends within half a
-    second when the main process is gone (even SIGKILLed)."""
+    second when the main process is gone (even SIGKILLed). It loads the modules a point (and,
+    with ``plots``, a figure) needs now, while the main process plans the sweep."""
     import signal
     import threading
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -283,6 +284,24 @@ def _worker_init(parent: int) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True).start()
+    from . import experiment  # noqa: F401
+    if plots:
+        from . import sweep_plots  # noqa: F401
+
+
+@contextlib.contextmanager
+def _local_pool(slots: int, plots: bool):
+    """The local process pool, its workers started at once (loading modules while the sweep is
+    planned, :func:`_worker_init`); stopped on any error or interrupt, else shut down at the end."""
+    pool = cf.ProcessPoolExecutor(max_workers=slots, initializer=_worker_init,
+                                  initargs=(os.getpid(), plots))
+    try:
+        pool.submit(int)                    # starts the worker processes
+        yield pool
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _stop_pool(executor: cf.ProcessPoolExecutor) -> None:
@@ -423,49 +442,43 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
                           f"(got {workers}{' with --scheduler' if scheduler else ''})")
     if not 0 < scheduler_timeout < math.inf:
         raise ConfigError(f"--scheduler-timeout must be a positive number of seconds, got {scheduler_timeout}")
-    points = plan(cfg, where)
-    out = Path(out)
-    folder = out / "points"
-    with locked(out):
-        folder.mkdir(parents=True, exist_ok=True)
-        write_config(cfg, out)
-        pending = [p for p in points if not _finished(folder, p, progress_stream)]
-        for p in pending:
-            (folder / f"{p.id}.error.json").unlink(missing_ok=True)
-        progress = _Progress(len(points), len(points) - len(pending), progress_stream)
-        try:
-            if pending and scheduler:
-                client, executor, slots, health = _dask_executor(scheduler, scheduler_timeout)
-                try:
-                    _execute(pending, folder, executor, slots, progress, health)
-                finally:
-                    with contextlib.suppress(Exception):        # the cluster may be gone
-                        executor.shutdown(wait=False)            # cancels what is still queued
-                        client.close(timeout=scheduler_timeout)
-            elif pending:
-                slots = workers or default_workers()
-                executor = cf.ProcessPoolExecutor(max_workers=slots, initializer=_worker_init,
-                                                  initargs=(os.getpid(),))
-                try:
-                    _execute(pending, folder, executor, slots, progress,
+    slots = workers or default_workers()
+    with (contextlib.nullcontext() if scheduler else _local_pool(slots, cfg.plots)) as pool:
+        points = plan(cfg, where)
+        out = Path(out)
+        folder = out / "points"
+        with locked(out):
+            folder.mkdir(parents=True, exist_ok=True)
+            write_config(cfg, out)
+            pending = [p for p in points if not _finished(folder, p, progress_stream)]
+            for p in pending:
+                (folder / f"{p.id}.error.json").unlink(missing_ok=True)
+            progress = _Progress(len(points), len(points) - len(pending), progress_stream)
+            try:
+                if pending and scheduler:
+                    client, executor, dask_slots, health = _dask_executor(scheduler, scheduler_timeout)
+                    try:
+                        _execute(pending, folder, executor, dask_slots, progress, health)
+                    finally:
+                        with contextlib.suppress(Exception):        # the cluster may be gone
+                            executor.shutdown(wait=False)            # cancels what is still queued
+                            client.close(timeout=scheduler_timeout)
+                elif pending:
+                    _execute(pending, folder, pool, slots, progress,
                              compile_first=cfg.solver.jit is None and compiler_available())
-                except BaseException:
-                    _stop_pool(executor)
-                    raise
-                executor.shutdown(wait=True)
-        except IntentDemoError as exc:
-            done = sum(_finished(folder, p) for p in points)
-            raise IntentDemoError(f"{exc}; the sweep stopped: {done} of {len(points)} points are "
-                                  f"finished in {folder}; run the same command again to compute "
-                                  "the others") from None
-        rows, series = collect(points, folder, cfg.sweep.path_states)
-        table = out / "sweep.csv"
-        write_table(rows, table)
-        summary = summarize(rows, cfg.sweep, len(points), len(pending),
-                            time.perf_counter() - t0)
-        write_text(out / "summary.txt", summary + "\n")
-        if cfg.plots:
-            _plot(rows, series, cfg.sweep, out)
+            except IntentDemoError as exc:
+                done = sum(_finished(folder, p) for p in points)
+                raise IntentDemoError(f"{exc}; the sweep stopped: {done} of {len(points)} points "
+                                      f"are finished in {folder}; run the same command again to "
+                                      "compute the others") from None
+            rows, series = collect(points, folder, cfg.sweep.path_states)
+            table = out / "sweep.csv"
+            write_table(rows, table)
+            summary = summarize(rows, cfg.sweep, len(points), len(pending),
+                                time.perf_counter() - t0)
+            write_text(out / "summary.txt", summary + "\n")
+            if cfg.plots:
+                _plot(rows, series, cfg.sweep, out, pool=pool, parts=slots)
     failed = [(r["point"], r["error"]) for r in rows if r["status"] == "failed"]
     ok = [r for r in rows if r["status"] == "ok"]
     invalid = sorted({r["point"] for r in ok if r.get("valid") is False})
@@ -474,9 +487,19 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
                        summary, time.perf_counter() - t0, invalid, warned)
 
 
-def _plot(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str = "png") -> list[Path]:
+def _plot(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str = "png", *,
+          pool=None, parts: int = 1) -> list[Path]:
+    """Draw the sweep's figures; with a ``pool``, in ``parts`` tasks at once (its workers have
+    matplotlib loaded already, :func:`_worker_init`), so this process never loads it."""
+    if pool is None:
+        return _plot_part(rows, series, sweep, out, fmt)
+    tasks = [pool.submit(_plot_part, rows, series, sweep, out, fmt, k, parts) for k in range(parts)]
+    return [path for task in tasks for path in task.result()]
+
+
+def _plot_part(*args) -> list[Path]:
     from .sweep_plots import plot_sweep  # matplotlib is loaded only when a sweep is drawn
-    return plot_sweep(rows, series, sweep, out, fmt)
+    return plot_sweep(*args)
 
 
 def saved_sweep(out: Path):

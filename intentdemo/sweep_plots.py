@@ -213,13 +213,18 @@ def figure_metrics(rows: list[dict], sweep: SweepConfig, symbols: dict):
     return fig
 
 
-def sweep_figures(rows: list[dict], series, sweep: SweepConfig, symbols: dict) -> dict:
-    figures = {"sweep_estimate_error": figure_estimate_error(series, sweep, symbols),
-               "sweep_metrics": figure_metrics(rows, sweep, symbols)}
+def sweep_figures(rows: list[dict], series, sweep: SweepConfig, symbols: dict, part: int = 0,
+                  parts: int = 1) -> dict:
+    """The figures with something to show, by name: of all of them, ``part``, ``part + parts``, …
+    (``parts`` processes drawing one part each make them all at once)."""
+    makers = {"sweep_estimate_error": lambda: figure_estimate_error(series, sweep, symbols),
+              "sweep_metrics": lambda: figure_metrics(rows, sweep, symbols)}
+    figures = {name: make() for name, make in list(makers.items())[part::parts]}
     return {name: fig for name, fig in figures.items() if fig is not None}
 
 
-def plot_sweep(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str = "png") -> list[Path]:
-    """Write the sweep's figures into ``out`` as ``<name>.<fmt>``."""
-    figures = sweep_figures(rows, series, sweep, recorded_symbols(out))
+def plot_sweep(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str = "png",
+               part: int = 0, parts: int = 1) -> list[Path]:
+    """Write the sweep's figures (those of ``part`` of ``parts``) into ``out`` as ``<name>.<fmt>``."""
+    figures = sweep_figures(rows, series, sweep, recorded_symbols(out), part, parts)
     return [save(fig, Path(out) / f"{name}.{fmt}") for name, fig in figures.items()]
