@@ -155,22 +155,26 @@ def test_compiled_benchmark_solve_reproduces_default(euler):
 
 
 @needs_cc
-def test_propagate_kernel_rounds_like_its_sx():
-    """The hand-written C of Zᵢ⁻ = Cᵢ + FᵀZᵢF, ζᵢ⁻ = cᵢ + Fᵀ(ζᵢ + Zᵢβ) equals the SX of
-    ``riccati.propagate`` bit for bit, for an A with free entries, constants (1, −0.3, an
-    explicit 0) and an empty column."""
-    n, m = 5, 3
+@pytest.mark.parametrize("n, N", [(5, 2), (8, 3)])
+def test_propagate_kernel_rounds_like_its_sx(n, N):
+    """The hand-written C of Zᵢ⁻ = Cᵢ + FᵀZᵢF, ζᵢ⁻ = cᵢ + Fᵀ(ζᵢ + Zᵢβ) for all players equals
+    the SX of ``riccati.propagate`` bit for bit, for an A with free entries, constants (1, −0.3,
+    an explicit 0) and an empty column (n = 5: padded blocks; n = 8: whole blocks)."""
+    m = 3
     a = ca.SX.sym("a", 4)
     A = ca.SX(n, n)
-    A[0, 0], A[1, 1], A[2, 2], A[3, 3] = 1, a[0], 1, -0.3
-    A[0, 1], A[2, 1], A[4, 3], A[1, 0] = a[1], a[2], a[3], 0
+    for i in range(n - 1):
+        A[i, i] = 1 if i % 2 == 0 else a[0]
+    A[3, 3], A[0, 1], A[2, 1], A[4, 3], A[1, 0] = -0.3, a[1], a[2], a[3], 0
     A, free, _ = structured_symbol("d", A)
-    syms = [ca.SX.sym(k, *shape) for k, shape in (("Z", (n, n)), ("ZB", (n, m)), ("zeta", (n, 1)))]
-    rest = [ca.SX.sym(k, *shape) for k, shape in (("F", (n, n)), ("beta", (n, 1)), ("P", (m, n)),
-                                                   ("C", (n, n)), ("c", (n, 1)))]
-    args = [*syms, free, *rest]
-    sx = ca.Function("prop_sx", args, [ca.densify(v) for v in propagate(*syms, A, *rest)])
-    kernel = compiled.compile_parts([propagate_kernel("prop_kernel_test", A, m)])[0].function
+    Z, ZB, zeta = ca.SX.sym("Z", n, N * n), ca.SX.sym("ZB", n, N * m), ca.SX.sym("zeta", n, N)
+    Ft, beta, Pt = ca.SX.sym("Ft", n, n), ca.SX.sym("beta", n), ca.SX.sym("Pt", n, m)
+    C, c = ca.SX.sym("C", n, N * n), ca.SX.sym("c", n, N)
+    out = [propagate(Z[:, i * n:(i + 1) * n], ZB[:, i * m:(i + 1) * m], zeta[:, i], A, Ft.T, beta,
+                     Pt.T, C[:, i * n:(i + 1) * n], c[:, i]) for i in range(N)]
+    sx = ca.Function("prop_sx", [Z, ZB, zeta, free, Ft, beta, Pt, C, c],
+                     [ca.horzcat(*(ca.densify(o[k]) for o in out)) for k in range(2)])
+    kernel = compiled.compile_parts([propagate_kernel(f"prop_kernel_{n}", A, m, N)])[0].function
     rng = np.random.default_rng(7)
     for _ in range(3):
         values = [rng.normal(size=sx.size_in(i)) for i in range(sx.n_in())]

@@ -69,6 +69,8 @@ class _Factor(NamedTuple):
     prefix: str
     n_free: int
     declarations: str
+    colind: tuple
+    row: tuple
 
     def load(self, values: str) -> str:
         """C filling the nonzeros {prefix}_nz of M from the free values ``values``."""
@@ -78,19 +80,19 @@ class _Factor(NamedTuple):
 
     def right_product(self, out: str, X: str, rows: int) -> str:
         """C for out = X M (X rows × M.rows, dense, column-major; out dense), each entry
-        Σₖ X_ik M_kj over M's nonzeros in ascending k from the first product, as SX does."""
-        p = self.prefix
-        return f"""  for (j = 0; j < {p}_ncol; ++j) {{
-    kk = {p}_colind[j];
-    if (kk == {p}_colind[j + 1]) {{
-      for (i = 0; i < {rows}; ++i) {out}[i + {rows} * j] = 0;
-    }} else {{
-      for (i = 0; i < {rows}; ++i) {out}[i + {rows} * j] = {X}[i + {rows} * {p}_row[kk]] * {p}_nz[kk];
-      for (++kk; kk < {p}_colind[j + 1]; ++kk)
-        for (i = 0; i < {rows}; ++i) {out}[i + {rows} * j] += {X}[i + {rows} * {p}_row[kk]] * {p}_nz[kk];
-    }}
-  }}
-"""
+        Σₖ X_ik M_kj over M's nonzeros in ascending k from the first product, as SX does
+        (one loop over the rows per nonzero of M, M's pattern written out)."""
+        p, lines = self.prefix, []
+        for j in range(len(self.colind) - 1):
+            col = f"{out}[i + {rows * j}]"
+            nz = range(self.colind[j], self.colind[j + 1])
+            if not nz:
+                lines.append(f"for (i = 0; i < {rows}; ++i) {col} = 0;")
+            for t, kk in enumerate(nz):
+                op = "=" if t == 0 else "+="
+                lines.append(f"for (i = 0; i < {rows}; ++i) {col} {op} "
+                             f"{X}[i + {rows * self.row[kk]}] * {p}_nz[{kk}];")
+        return "".join(f"    {line}\n" for line in lines)
 
 
 def _factor(prefix: str, M: ca.SX) -> _Factor:
@@ -110,7 +112,7 @@ static const casadi_int {prefix}_colind[{sp.size2() + 1}] = {_ints(sp.colind())}
 static const casadi_int {prefix}_row[{size}] = {_ints(sp.row())};
 static const casadi_int {prefix}_free[{size}] = {_ints(free)};
 static const casadi_real {prefix}_const[{size}] = {_reals(const)};
-""")
+""", tuple(sp.colind()), tuple(sp.row()))
 
 
 def _inputs(count: int, size: int) -> tuple[str, str]:
@@ -120,51 +122,70 @@ def _inputs(count: int, size: int) -> tuple[str, str]:
             f"  for (k = 0; k < {count}; ++k) in[k] = arg[k] ? arg[k] : k_zeros;\n")
 
 
-def propagate_kernel(name: str, A: ca.SX, m: int) -> Kernel:
-    """Kernel of ``propagate(Z, ZB, ζ, a, F, β, P, C, c) → (C + gram(F, ZA − (ZB)P), c + Fᵀ(ζ + Zβ))``
-    where A (n × n, SX) has constant entries and free symbols ``a``
-    (:func:`~.riccati.propagate`)."""
+def propagate_kernel(name: str, A: ca.SX, m: int, N: int) -> Kernel:
+    """Kernel of :func:`~.riccati.propagate` for every player i = 1..N at once:
+    ``(Z, ZB, ζ, a, Fᵀ, β, Pᵀ, C, c) → (Z⁻, ζ⁻)`` with Zᵢ⁻ = Cᵢ + gram(F, ZᵢA − (ZᵢB)P) and
+    ζᵢ⁻ = cᵢ + Fᵀ(ζᵢ + Zᵢβ); Z, ZB, C are the players' blocks side by side (n × N·n, n × N·m,
+    n × N·n), ζ and c their columns. A (n × n, SX) has constant entries and free symbols ``a``."""
     n = A.shape[0]
     fa = _factor("a", A)
-    decl, read = _inputs(9, max(n * n, n * m, fa.n_free))
+    decl, read = _inputs(9, max(N * n * n, N * n * m, fa.n_free))
     body = f"""
-  casadi_int i, j, k, kk;
-  casadi_real a_nz[a_nnz > 0 ? a_nnz : 1], ZF[KN * KN], Ft[KN * KN], g[KN], v[KN];
-  casadi_real Zo[KN * KN], zo[KN];  /* written to res at the end: res may alias an input */
-  const casadi_real *Z, *ZB, *zeta, *F, *beta, *P, *C, *c;
-{read}  Z = in[0]; ZB = in[1]; zeta = in[2]; F = in[4]; beta = in[5]; P = in[6]; C = in[7]; c = in[8];
-{fa.load("in[3]")}  /* ZF = Z A - (ZB) P (sums in ascending k, from the first product) */
-{fa.right_product("ZF", "Z", n)}  for (j = 0; j < KN; ++j) {{
-    casadi_real zbp[KN];
-    for (i = 0; i < KN; ++i) zbp[i] = ZB[i] * P[KM * j];
-    for (k = 1; k < KM; ++k)
-      for (i = 0; i < KN; ++i) zbp[i] += ZB[i + KN * k] * P[k + KM * j];
-    for (i = 0; i < KN; ++i) ZF[i + KN * j] = ZF[i + KN * j] - zbp[i];
+  casadi_int i, j, k, kk, p, q, jb, kb, c2;
+  casadi_real a_nz[a_nnz > 0 ? a_nnz : 1], ZF[KN * KP], Fp[KP * KN], g[KP], v[KN];
+  casadi_real Zo[KN * KN * KPL], zo[KN * KPL];  /* copied to res at the end: res may alias an input */
+  const casadi_real *Ft, *beta, *Pt;
+{read}  Ft = in[4]; beta = in[5]; Pt = in[6];
+{fa.load("in[3]")}  /* F's rows padded to KP (a multiple of 4): Fp[j + KP i] = F_ij */
+  for (i = 0; i < KN; ++i) {{
+    for (j = 0; j < KN; ++j) Fp[j + KP * i] = Ft[j + KN * i];
+    for (j = KN; j < KP; ++j) Fp[j + KP * i] = 0;
   }}
-  for (i = 0; i < KN; ++i)
-    for (j = 0; j < KN; ++j) Ft[j + KN * i] = F[i + KN * j];
-  /* Z- = C + gram(F, ZF): (F' ZF)_jk = sum_i F_ij ZF_ik for j <= k, mirrored */
-  for (k = 0; k < KN; ++k) {{
-    for (j = 0; j < KN; ++j) g[j] = Ft[j] * ZF[KN * k];
-    for (i = 1; i < KN; ++i)
-      for (j = 0; j < KN; ++j) g[j] += Ft[j + KN * i] * ZF[i + KN * k];
-    for (j = 0; j <= k; ++j) {{
-      Zo[j + KN * k] = C[j + KN * k] + g[j];
-      Zo[k + KN * j] = C[k + KN * j] + g[j];
+  for (k = KN * KN; k < KN * KP; ++k) ZF[k] = 0;  /* ZF's columns padded to KP */
+  for (p = 0; p < KPL; ++p) {{
+    const casadi_real *Z = in[0] + KN * KN * p, *ZB = in[1] + KN * KM * p, *zeta = in[2] + KN * p;
+    const casadi_real *C = in[7] + KN * KN * p, *c = in[8] + KN * p;
+    casadi_real *Zp = Zo + KN * KN * p, *zp = zo + KN * p;
+    /* ZF = Z A - (ZB) P (sums in ascending k, from the first product) */
+{fa.right_product("ZF", "Z", n)}    for (j = 0; j < KN; ++j) {{
+      casadi_real zbp[KN];
+      for (i = 0; i < KN; ++i) zbp[i] = ZB[i] * Pt[j];
+      for (k = 1; k < KM; ++k)
+        for (i = 0; i < KN; ++i) zbp[i] += ZB[i + KN * k] * Pt[j + KN * k];
+      for (i = 0; i < KN; ++i) ZF[i + KN * j] = ZF[i + KN * j] - zbp[i];
     }}
+    /* Z- = C + gram(F, ZF): (F' ZF)_jk = sum_i F_ij ZF_ik for j <= k, in 4 x 4 blocks
+       (16 independent sums, which the compiler keeps in vector registers) */
+    for (jb = 0; jb < KN; jb += 4)
+      for (kb = jb; kb < KN; kb += 4) {{
+        casadi_real acc[4][4];
+        for (c2 = 0; c2 < 4; ++c2)
+          for (q = 0; q < 4; ++q) acc[c2][q] = Fp[jb + q] * ZF[KN * (kb + c2)];
+        for (i = 1; i < KN; ++i)
+          for (c2 = 0; c2 < 4; ++c2)
+            for (q = 0; q < 4; ++q) acc[c2][q] += Fp[jb + q + KP * i] * ZF[i + KN * (kb + c2)];
+        for (c2 = 0; c2 < 4 && kb + c2 < KN; ++c2)
+          for (q = 0; q < 4 && jb + q <= kb + c2; ++q) {{
+            k = kb + c2;
+            j = jb + q;
+            Zp[j + KN * k] = C[j + KN * k] + acc[c2][q];
+            Zp[k + KN * j] = C[k + KN * j] + acc[c2][q];
+          }}
+      }}
+    /* zeta- = c + F' (zeta + Z beta) */
+    for (i = 0; i < KN; ++i) v[i] = Z[i] * beta[0];
+    for (k = 1; k < KN; ++k)
+      for (i = 0; i < KN; ++i) v[i] += Z[i + KN * k] * beta[k];
+    for (i = 0; i < KN; ++i) v[i] = zeta[i] + v[i];
+    for (j = 0; j < KP; ++j) g[j] = Fp[j] * v[0];
+    for (i = 1; i < KN; ++i)
+      for (j = 0; j < KP; ++j) g[j] += Fp[j + KP * i] * v[i];
+    for (j = 0; j < KN; ++j) zp[j] = c[j] + g[j];
   }}
-  /* zeta- = c + F' (zeta + Z beta) */
-  for (i = 0; i < KN; ++i) v[i] = Z[i] * beta[0];
-  for (k = 1; k < KN; ++k)
-    for (i = 0; i < KN; ++i) v[i] += Z[i + KN * k] * beta[k];
-  for (i = 0; i < KN; ++i) v[i] = zeta[i] + v[i];
-  for (j = 0; j < KN; ++j) g[j] = Ft[j] * v[0];
-  for (i = 1; i < KN; ++i)
-    for (j = 0; j < KN; ++j) g[j] += Ft[j + KN * i] * v[i];
-  for (j = 0; j < KN; ++j) zo[j] = c[j] + g[j];
-  if (res[0]) for (k = 0; k < KN * KN; ++k) res[0][k] = Zo[k];
-  if (res[1]) for (k = 0; k < KN; ++k) res[1][k] = zo[k];"""
-    sparsity_in = [_dense(n, n), _dense(n, m), _dense(n), _dense(fa.n_free), _dense(n, n),
-                   _dense(n), _dense(m, n), _dense(n, n), _dense(n)]
-    return Kernel(name, sparsity_in, [_dense(n, n), _dense(n)],
-                  f"#define KN {n}\n#define KM {m}\n" + fa.declarations + decl, body)
+  if (res[0]) for (k = 0; k < KN * KN * KPL; ++k) res[0][k] = Zo[k];
+  if (res[1]) for (k = 0; k < KN * KPL; ++k) res[1][k] = zo[k];"""
+    sparsity_in = [_dense(n, N * n), _dense(n, N * m), _dense(n, N), _dense(fa.n_free),
+                   _dense(n, n), _dense(n), _dense(n, m), _dense(n, N * n), _dense(n, N)]
+    return Kernel(name, sparsity_in, [_dense(n, N * n), _dense(n, N)],
+                  f"#define KN {n}\n#define KM {m}\n#define KPL {N}\n#define KP {(n + 3) // 4 * 4}\n"
+                  + fa.declarations + decl, body)

@@ -263,20 +263,18 @@ class ILQProblem:
         F, beta = closed_loop(A, B, P, alpha)
         terms = [stage_terms(P, alpha, Q[i], l[i], R[i], r[i], S[i]) for i in range(N)]
         gains = ca.Function(f"{self.name}_gains_step", [Z, zeta, *(free for _, free, _ in data)],
-                            [ca.densify(v) for v in (P, alpha, F, beta, *ZB, *(C for C, _ in terms),
-                                                     *(c for _, c in terms))])
-        prop = propagate_kernel(f"{self.name}_propagate", A, m)
+                            [ca.densify(v) for v in (P.T, alpha, F.T, beta, ca.horzcat(*ZB),
+                                                     ca.horzcat(*(C for C, _ in terms)),
+                                                     ca.horzcat(*(c for _, c in terms)))])
+        prop = propagate_kernel(f"{self.name}_propagate", A, m, N)
         parts = compile_parts([lq, gains, prop, term], self.fast_math)
         lq, gains, prop, term = (part.function for part in parts)
         mx = [ca.MX.sym(k, v.sparsity()) for k, v in zip(("x", "u", "p", "kappa", "eps"), inputs[2:])]
         Zm, zm = ca.MX.sym("Z", n, N * n), ca.MX.sym("zeta", n, N)
         values = lq(*mx)
-        Pm, am, Fm, bm, *rest = gains(Zm, zm, *values)
-        ZBm, Cm, cm = rest[:N], rest[N:2 * N], rest[2 * N:]
-        out = [prop(Zm[:, i * n:(i + 1) * n], ZBm[i], zm[:, i], values[0], Fm, bm, Pm, Cm[i],
-                    cm[i]) for i in range(N)]
-        return ca.Function("backward_step", [Zm, zm, *mx], [
-            ca.horzcat(*(o[0] for o in out)), ca.horzcat(*(o[1] for o in out)), Pm.T, am]), term, parts
+        Pt, am, Ft, bm, ZBm, Cm, cm = gains(Zm, zm, *values)
+        Zn, zn = prop(Zm, ZBm, zm, values[0], Ft, bm, Pt, Cm, cm)
+        return ca.Function("backward_step", [Zm, zm, *mx], [Zn, zn, Pt, am]), term, parts
 
     @shared_map
     def _backward_eval(self) -> Evaluator:
