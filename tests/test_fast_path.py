@@ -174,7 +174,7 @@ def test_propagate_kernel_rounds_like_its_sx(n, N):
                      Pt.T, C[:, i * n:(i + 1) * n], c[:, i]) for i in range(N)]
     sx = ca.Function("prop_sx", [Z, ZB, zeta, free, Ft, beta, Pt, C, c],
                      [ca.horzcat(*(ca.densify(o[k]) for o in out)) for k in range(2)])
-    kernel = compiled.compile_parts([propagate_kernel(f"prop_kernel_{n}", A, m, N)])[0].function
+    kernel = compiled.compile_library([propagate_kernel(f"prop_kernel_{n}", A, m, N)])
     rng = np.random.default_rng(7)
     for _ in range(3):
         values = [rng.normal(size=sx.size_in(i)) for i in range(sx.n_in())]

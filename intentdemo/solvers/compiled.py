@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SolverError
-from .kernels import Kernel
+from .kernels import Kernel, c_name
 
 #: -O2 with the host's vector units: 1.2× faster than -O1 on the unicycle backward pass and as
 #: fast as -O3, which compiles slower. No fused multiply-adds (-ffp-contract=off) and no
@@ -54,48 +54,40 @@ def cache_dir() -> Path:
     return Path(os.environ.get("INTENTDEMO_CACHE", Path.home() / ".cache" / "intentdemo"))
 
 
-class Part(NamedTuple):
-    """A Function compiled on its own (:func:`compile_parts`): the loaded external, to call
-    from the Function being built, and its object file, linked into that Function's library."""
-
-    function: ca.Function
-    obj: Path
-
-
-def compile_function(f: ca.Function, fast_math: bool = False, parts: Sequence[Part] = ()
-                     ) -> ca.Function:
-    """``f`` as compiled C code (a CasADi external), built once and cached on disk; the object
-    files of the ``parts`` it calls are linked into its library."""
+def compile_function(f: ca.Function, fast_math: bool = False) -> ca.Function:
+    """``f`` as compiled C code (a CasADi external), built once and cached on disk."""
     f, source = _source(f)
     flags = _flags(fast_math)
-    key = _key(source, flags, *(p.obj.name for p in parts))
-    so = cache_dir() / f"{f.name()}_{key}.so"
+    so = cache_dir() / f"{f.name()}_{_key(source, flags)}.so"
     if not so.is_file():
-        _run_compiler([(f.name(), source, so, [*flags, "-shared", "-Wl,-Bsymbolic"],
-                        [str(p.obj) for p in parts])])
+        _run_compiler([(f.name(), source, so, [*flags, "-shared", "-Wl,-Bsymbolic"], [])])
     return ca.external(f.name(), str(so))
 
 
-def compile_parts(functions: Sequence[ca.Function | Kernel], fast_math: bool = False) -> list[Part]:
-    """Each Function (or hand-written :class:`~.kernels.Kernel`) compiled into its own object
-    file, all at once (one compiler process each: the C compiler's time grows faster than
-    linearly with a function's size, so pieces compile faster than the whole, and in
-    parallel), cached on disk, and loaded as externals."""
+def compile_library(functions: Sequence[ca.Function | Kernel], fast_math: bool = False
+                    ) -> ca.Function:
+    """The last of ``functions`` as compiled C code (a CasADi external) in one library with
+    the others, which it calls. Each Function (or hand-written :class:`~.kernels.Kernel`) is
+    compiled into its own object file, all at once (one compiler process each: the C
+    compiler's time grows faster than linearly with a function's size, so pieces compile
+    faster than the whole, and in parallel), then linked; objects and library are cached on
+    disk under hashes of their sources and flags."""
     flags = _flags(fast_math)
-    jobs, parts = [], []
+    jobs, objects = [], []
     for f in functions:
         f, source = _source(f)
-        name = f.name if isinstance(f, Kernel) else f.name()
-        pflags = _kernel_flags(flags) if isinstance(f, Kernel) else flags
-        stem = cache_dir() / f"{name}_{_key(source, pflags)}"
-        obj, so = stem.with_suffix(".o"), stem.with_suffix(".so")
-        if not (obj.is_file() and so.is_file()):
-            jobs.append((name, source, obj, [*pflags, "-c"], []))
-        parts.append((name, obj, so))
-    _run_compiler(jobs)
-    _run_compiler([(name, None, so, [*flags, "-shared"], [str(obj)])
-                   for name, obj, so in parts if not so.is_file()])
-    return [Part(ca.external(name, str(so)), obj) for name, obj, so in parts]
+        name = c_name(f)
+        own = _kernel_flags(flags) if isinstance(f, Kernel) else flags
+        obj = cache_dir() / f"{name}_{_key(source, own)}.o"
+        if not obj.is_file():
+            jobs.append((name, source, obj, [*own, "-c"], []))
+        objects.append(obj)
+    so = cache_dir() / f"{name}_{_key('', flags, *(obj.name for obj in objects))}.so"
+    if not so.is_file():
+        _run_compiler(jobs)
+        _run_compiler([(name, None, so, [*flags, "-shared", "-Wl,-Bsymbolic"],
+                        [str(obj) for obj in objects])])
+    return ca.external(name, str(so))
 
 
 def _source(f: ca.Function | Kernel) -> tuple[ca.Function | Kernel, str]:

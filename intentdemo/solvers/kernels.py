@@ -11,8 +11,13 @@ Function's (tested). Products with structural zeros of a sparse factor are skipp
 skips them; a constant entry is multiplied as SX multiplies it (x·1 = x and 0 + x = x are
 exact in IEEE arithmetic, so SX's simplifications do not change a value).
 
-:func:`propagate_kernel` is :func:`~.riccati.propagate` (Zᵢ⁻ = Cᵢ + FᵀZᵢF, ζᵢ⁻ = cᵢ + Fᵀ(ζᵢ + Zᵢβ)),
-the largest piece of the unicycle games' step: N of the step's n³-sized products.
+:func:`propagate_kernel` is :func:`~.riccati.propagate` (Zᵢ⁻ = Cᵢ + FᵀZᵢF, ζᵢ⁻ = cᵢ + Fᵀ(ζᵢ + Zᵢβ))
+for every player, the largest piece of the unicycle games' step (N of its n³-sized products).
+:func:`backward_loop_kernel` is the backward pass's loop over the knots, calling the compiled
+pieces of the step (it does no arithmetic). Only a piece whose SX inputs are plain symbols can
+be replaced exactly: SX folds constants across expressions ((0.1x)·0.1 becomes 0.01x), so a
+kernel that took over, say, ZᵢB from ``gains_step`` would round differently with Euler
+Jacobians, whose B is constant.
 """
 
 from __future__ import annotations
@@ -33,6 +38,9 @@ class Kernel(NamedTuple):
     sparsity_out: Sequence[ca.Sparsity]
     declarations: str
     body: str
+    #: the work it needs: (sz_arg, sz_res, sz_iw, sz_w) as CasADi counts them (None: its own
+    #: inputs and outputs, no work vectors)
+    work: tuple[int, int, int, int] | None = None
 
     def source(self) -> str:
         """The C source: CasADi's generated interface of a Function with these inputs and
@@ -45,8 +53,12 @@ class Kernel(NamedTuple):
         head = re.search(r"static int casadi_f0\(const casadi_real\*\* arg, casadi_real\*\* res, "
                          r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n", code)
         end = code.index("\n}\n", head.end())
-        return (code[:head.start()] + self.declarations + "\n" + code[head.start():head.end()]
+        code = (code[:head.start()] + self.declarations + "\n" + code[head.start():head.end()]
                 + self.body + "\n  return 0;" + code[end:])
+        if self.work is not None:
+            for what, size in zip(("arg", "res", "iw", "w"), self.work):
+                code = re.sub(rf"(\*sz_{what} = )\d+", rf"\g<1>{size}", code)
+        return code
 
 
 def _ints(values) -> str:
@@ -189,3 +201,78 @@ def propagate_kernel(name: str, A: ca.SX, m: int, N: int) -> Kernel:
     return Kernel(name, sparsity_in, [_dense(n, N * n), _dense(n, N)],
                   f"#define KN {n}\n#define KM {m}\n#define KPL {N}\n#define KP {(n + 3) // 4 * 4}\n"
                   + fa.declarations + decl, body)
+
+
+def _work(f) -> tuple[int, int, int, int]:
+    """(sz_arg, sz_res, sz_iw, sz_w) of a Function or Kernel."""
+    if isinstance(f, Kernel):
+        return f.work or (len(f.sparsity_in), len(f.sparsity_out), 0, 0)
+    return f.sz_arg(), f.sz_res(), f.sz_iw(), f.sz_w()
+
+
+def c_name(f) -> str:
+    """The C name of a Function or Kernel."""
+    return f.name if isinstance(f, Kernel) else f.name()
+
+
+def _nnz_out(f) -> list[int]:
+    if isinstance(f, Kernel):
+        return [sp.nnz() for sp in f.sparsity_out]
+    return [f.nnz_out(i) for i in range(f.n_out())]
+
+
+def backward_loop_kernel(name: str, sizes: tuple[int, int, int, int, int], lq, gains, propagate,
+                         terminal) -> Kernel:
+    """The backward pass ``(X, U, Pm, κ, ε) → (Pᵀ, α)`` as a C loop over the knots
+    t = T−1, …, 0 calling the step's compiled pieces (linked into the same library): ``terminal``
+    (x_T, κ, ε) → (Z_T, ζ_T); then per knot ``lq`` (x_t, u_t, p_t, κ, ε) → the LQ data,
+    ``gains`` (Z, ζ, data) → (Pₜᵀ, αₜ, Fᵀ, β, ZB, C, c) written into the outputs, and
+    ``propagate`` → (Z, ζ) of the knot before. It is what ``mapaccum`` of the step computes,
+    call for call, without copying the value matrices between the calls. ``sizes`` =
+    (n, m, T, n_p, n_κ), with N·n value columns."""
+    n, m, T, n_p, n_k = sizes
+    lq_out, gains_out = _nnz_out(lq), _nnz_out(gains)
+    nZ, nz = _nnz_out(propagate)
+    parts = (lq, gains, propagate, terminal)
+    works = [_work(f) for f in parts]
+    lq_offsets = [sum(lq_out[:k]) for k in range(len(lq_out) + 1)]
+    g_offsets = [sum(gains_out[:k]) for k in range(len(gains_out) + 1)]
+    # w: Z[2], ζ[2], the LQ data, gains' outputs (Pᵀ, α only when the caller drops them), callee w
+    w_Z, w_z, w_lq = 0, 2 * nZ, 2 * nZ + 2 * nz
+    w_g = w_lq + lq_offsets[-1]
+    w_callee = w_g + g_offsets[-1]
+    work = (5 + max(w[0] for w in works), 2 + max(w[1] for w in works),
+            max(w[2] for w in works), w_callee + max(w[3] for w in works))
+    decl = "".join(f"int {c_name(f)}(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
+                   f"casadi_real* w, int mem);\n" for f in parts)
+    decl += f"static const casadi_real k_zeros[{max(n * (T + 1), m * T, n_p * T, n_k, 2, 1)}] = {{0}};\n"
+    lq_res = "".join(f"    r[{k}] = lqv + {lq_offsets[k]};\n" for k in range(len(lq_out)))
+    g_arg = "".join(f"    a[{2 + k}] = lqv + {lq_offsets[k]};\n" for k in range(len(lq_out)))
+    g_res = "".join(f"    r[{k}] = g + {g_offsets[k]};\n" for k in range(2, len(gains_out)))
+    body = f"""
+  casadi_int t, k, cur = 0;
+  const casadi_real *in[5], **a = arg + 5;
+  casadi_real **r = res + 2, *Z[2], *z[2], *lqv = w + {w_lq}, *g = w + {w_g}, *wc = w + {w_callee};
+  for (k = 0; k < 5; ++k) in[k] = arg[k] ? arg[k] : k_zeros;
+  Z[0] = w + {w_Z}; Z[1] = w + {w_Z + nZ}; z[0] = w + {w_z}; z[1] = w + {w_z + nz};
+  a[0] = in[0] + {n * T}; a[1] = in[3]; a[2] = in[4];
+  r[0] = Z[0]; r[1] = z[0];
+  if ({c_name(terminal)}(a, r, iw, wc, 0)) return 1;
+  for (t = {T - 1}; t >= 0; --t) {{
+    casadi_real *Pt = res[0] ? res[0] + {n * m} * t : g + {g_offsets[0]};
+    casadi_real *alpha = res[1] ? res[1] + {m} * t : g + {g_offsets[1]};
+    a[0] = in[0] + {n} * t; a[1] = in[1] + {m} * t; a[2] = in[2] + {n_p} * t; a[3] = in[3];
+    a[4] = in[4];
+{lq_res}    if ({c_name(lq)}(a, r, iw, wc, 0)) return 1;
+    a[0] = Z[cur]; a[1] = z[cur];
+{g_arg}    r[0] = Pt; r[1] = alpha;
+{g_res}    if ({c_name(gains)}(a, r, iw, wc, 0)) return 1;
+    a[0] = Z[cur]; a[1] = g + {g_offsets[4]}; a[2] = z[cur]; a[3] = lqv; a[4] = g + {g_offsets[2]};
+    a[5] = g + {g_offsets[3]}; a[6] = Pt; a[7] = g + {g_offsets[5]}; a[8] = g + {g_offsets[6]};
+    r[0] = Z[1 - cur]; r[1] = z[1 - cur];
+    if ({c_name(propagate)}(a, r, iw, wc, 0)) return 1;
+    cur = 1 - cur;
+  }}"""
+    dense = _dense
+    return Kernel(name, [dense(n, T + 1), dense(m, T), dense(n_p, T), dense(n_k), dense(2)],
+                  [dense(n, T * m), dense(m, T)], decl, body, work)

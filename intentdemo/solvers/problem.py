@@ -15,7 +15,7 @@ loop over time steps in Python. :meth:`ILQProblem.feedback_nash` fuses the LQ ap
 the Riccati recursion into one per-step SX Function (structural zeros of the Jacobians and
 Hessians are then never multiplied) mapped backwards over the horizon: only (X̄, Ū) go in and
 (P, α) come out. ``jit=True`` runs the same Functions as compiled C (cached on disk, see
-:mod:`.compiled`; the backward step then in three pieces, :meth:`ILQProblem._backward_step`);
+:mod:`.compiled`; the backward step then in pieces called from a C loop, :meth:`ILQProblem._backward_eval`);
 the default needs no compiler. :meth:`ILQProblem.workspace` binds a solve's buffers to the maps
 once.
 """
@@ -34,8 +34,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .compiled import Evaluator, compile_function, compile_parts, contiguous, jit_default
-from .kernels import propagate_kernel
+from .compiled import Evaluator, compile_function, compile_library, contiguous, jit_default
+from .kernels import backward_loop_kernel, propagate_kernel
 from .riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, reverse_columns,
                       riccati_step, stage_terms, value_symbols)
 
@@ -224,39 +224,35 @@ class ILQProblem:
                         [A_, B_, ca.horzcat(Q_, QT_), ca.horzcat(l_, lT_), R_, r_, S_])
         return finalize(f, self.jit, self.fast_math)
 
-    def _backward_step(self) -> tuple[ca.Function, ca.Function, tuple]:
-        """One backward step (Z, ζ, x, u, p, κ, ε) → (Z⁻, ζ⁻, Pᵀ, α), the terminal value
-        (x_T, κ, ε) → (Z_T, ζ_T) and the compiled :class:`~.compiled.Part` s they call: the LQ
-        approximation (+ε₀I on every Q, +ε₁I on each player's own R block) and the Riccati step
-        at one knot.
-
-        Interpreted, the step is one SX Function (fewest virtual-machine nodes). Compiled, it is
-        an MX Function of three pieces with the same arithmetic: ``lq_step`` (the LQ data's
-        non-constant entries: constant ones, such as A's unit diagonal, stay constants in the
-        pieces that use them), ``gains_step`` (coupled gains, closed loop, every player's stage
-        terms) and ``propagate`` (one player's value through the closed loop, called for each
-        player: a hand-written C kernel that rounds exactly like its SX, :mod:`.kernels`). The
-        C compiler's time grows faster than linearly with a function's size: the pieces and the
-        terminal value are compiled in parallel, each into its own object file.
-        """
-        n, N, m = self.n, self.n_costs, self.m
-        sizes = tuple(self.control_sizes)
+    def _backward_data(self):
+        """The value's symbols (Z, ζ and their per-player lists), ε, the LQ data (A, B and per
+        player Q + ε₀I, l, R + ε₁I on the player's own block, r, S) and the terminal value
+        (x_T, κ, ε) → (Z_T = Q_T + ε₀I, ζ_T)."""
+        n, N, sizes = self.n, self.n_costs, tuple(self.control_sizes)
         Z, zeta, Zl, zl = value_symbols(n, N)
         eps = ca.SX.sym("eps", 2)
         A, B, Q, l, R, r, S = self._lq_expressions()
         Q = [q + eps[0] * ca.SX.eye(n) for q in Q]
         R = [Ri + eps[1] * own_block(sizes, i) for i, Ri in enumerate(R)]
-        inputs = [Z, zeta, self.x, self.u, self.p, self.constants, eps]
         QT, lT = self._terminal_expressions()
         term = ca.Function(f"{self.name}_value_terminal", [self.x, self.constants, eps],
                            [ca.horzcat(*[ca.densify(q + eps[0] * ca.SX.eye(n)) for q in QT]),
                             _cols(lT)])
-        if not self.jit:
-            Zn, zn, P, alpha = riccati_step(Zl, zl, A, B, Q, l, R, r, S, sizes)
-            return ca.Function("backward_step", inputs, [ca.horzcat(*Zn), ca.horzcat(*zn),
-                                                         ca.densify(P.T), ca.densify(alpha)]), term, ()
-        data = [structured_symbol(f"d{k}", M) for k, M in enumerate([A, B, *Q, *l, *R, *r, *S])]
-        lq = ca.Function(f"{self.name}_lq_step", inputs[2:], [values for _, _, values in data])
+        return (Z, zeta, Zl, zl), eps, (A, B, Q, l, R, r, S), term
+
+    def _backward_pieces(self) -> list:
+        """The compiled backward step's pieces, with the same arithmetic as the fused SX step of
+        :meth:`_backward_eval`: ``lq_step`` (x, u, p, κ, ε) → the LQ data's non-constant entries
+        (constant ones, such as A's unit diagonal, stay constants in the pieces that use them),
+        ``gains_step`` (Z, ζ, data) → (Pᵀ, α, Fᵀ, β, [ZᵢB], [Cᵢ], [cᵢ]) (coupled gains, closed
+        loop, every player's stage terms), ``propagate`` (every player's value through the
+        closed loop: a hand-written C kernel that rounds exactly like its SX, :mod:`.kernels`)
+        and the terminal value."""
+        n, N, m, sizes = self.n, self.n_costs, self.m, tuple(self.control_sizes)
+        (Z, zeta, Zl, zl), eps, lq_data, term = self._backward_data()
+        data = [structured_symbol(f"d{k}", M) for k, M in enumerate(_flatten(lq_data))]
+        lq = ca.Function(f"{self.name}_lq_step", [self.x, self.u, self.p, self.constants, eps],
+                         [values for _, _, values in data])
         A, B, Q, l, R, r, S = _split([M for M, _, _ in data], N)
         ZB = [z @ B for z in Zl]
         P, alpha = coupled_gains(ZB, zl, A, B, R, r, S, sizes)
@@ -266,22 +262,28 @@ class ILQProblem:
                             [ca.densify(v) for v in (P.T, alpha, F.T, beta, ca.horzcat(*ZB),
                                                      ca.horzcat(*(C for C, _ in terms)),
                                                      ca.horzcat(*(c for _, c in terms)))])
-        prop = propagate_kernel(f"{self.name}_propagate", A, m, N)
-        parts = compile_parts([lq, gains, prop, term], self.fast_math)
-        lq, gains, prop, term = (part.function for part in parts)
-        mx = [ca.MX.sym(k, v.sparsity()) for k, v in zip(("x", "u", "p", "kappa", "eps"), inputs[2:])]
-        Zm, zm = ca.MX.sym("Z", n, N * n), ca.MX.sym("zeta", n, N)
-        values = lq(*mx)
-        Pt, am, Ft, bm, ZBm, Cm, cm = gains(Zm, zm, *values)
-        Zn, zn = prop(Zm, ZBm, zm, values[0], Ft, bm, Pt, Cm, cm)
-        return ca.Function("backward_step", [Zm, zm, *mx], [Zn, zn, Pt, am]), term, parts
+        return [lq, gains, propagate_kernel(f"{self.name}_propagate", A, m, N), term]
 
     @shared_map
     def _backward_eval(self) -> Evaluator:
-        """(X, U, Pm, κ, ε) → (P, α): :meth:`_backward_step` mapped backwards over the horizon
-        from the terminal value."""
-        T, m = self.horizon, self.m
-        step, term, parts = self._backward_step()
+        """(X, U, Pm, κ, ε) → (P, α): the backward step mapped backwards over the horizon from
+        the terminal value: the LQ approximation and the Riccati step at each knot.
+
+        Interpreted, the step is one SX Function (fewest virtual-machine nodes) ``mapaccum``-ed
+        over the horizon. Compiled, it is the pieces of :meth:`_backward_pieces` called from a
+        C loop over the knots (:func:`~.kernels.backward_loop_kernel`): gcc's time grows faster
+        than linearly with a function's size, so the pieces and the loop compile in parallel,
+        each into its own object file, linked into one library."""
+        T, n, m = self.horizon, self.n, self.m
+        if self.jit:
+            pieces = self._backward_pieces()
+            loop = backward_loop_kernel(f"{self.name}_backward",
+                                        (n, m, T, self.n_p, self.constants.numel()), *pieces)
+            return Evaluator(compile_library([*pieces, loop], self.fast_math))
+        (Z, zeta, Zl, zl), eps, lq_data, term = self._backward_data()
+        Zn, zn, P, alpha = riccati_step(Zl, zl, *lq_data, tuple(self.control_sizes))
+        step = ca.Function("backward_step", [Z, zeta, self.x, self.u, self.p, self.constants, eps],
+                           [ca.horzcat(*Zn), ca.horzcat(*zn), ca.densify(P.T), ca.densify(alpha)])
         X, U, Pm, K = self._symbols()
         e = ca.MX.sym("eps", 2)
         ZT, zT = (ca.densify(v) for v in term(X[:, T], K, e))
@@ -290,7 +292,7 @@ class ILQProblem:
             ca.repmat(K, 1, T), ca.repmat(e, 1, T))
         f = ca.Function(f"{self.name}_backward", [X, U, Pm, K, e],
                         [reverse_columns(Ps, m), reverse_columns(alphas, 1)])
-        return finalize(f, self.jit, self.fast_math, parts)
+        return Evaluator(f)
 
     @shared_map
     def _rollout_eval(self) -> Evaluator:
@@ -489,6 +491,12 @@ def _flat(Ms) -> ca.SX:
 def _cols(vs) -> ca.SX:
     """Vectors vᵢ → columns: the numpy layout of a stack (N, len(v))."""
     return ca.densify(ca.horzcat(*vs)) if vs else ca.SX(0, 0)
+
+
+def _flatten(lq_data) -> list:
+    """(A, B, [Q], [l], [R], [r], [S]) → [A, B, Q₁..Q_N, l₁.., R₁.., r₁.., S₁..] (see :func:`_split`)."""
+    A, B, *per_player = lq_data
+    return [A, B, *(M for Ms in per_player for M in Ms)]
 
 
 def _split(data: list, N: int):

@@ -122,10 +122,9 @@ def reverse_columns(M: ca.MX, width: int) -> ca.MX:
     return M[:, idx]
 
 
-def finalize(f: ca.Function, jit: bool, fast_math: bool = False, parts=()) -> Evaluator:
-    """The in-place evaluator of ``f`` (compiled to C first when ``jit``, with the
-    :class:`~.compiled.Part` s it calls linked in)."""
-    return Evaluator(compile_function(f, fast_math, parts) if jit else f)
+def finalize(f: ca.Function, jit: bool, fast_math: bool = False) -> Evaluator:
+    """The in-place evaluator of ``f`` (compiled to C first when ``jit``)."""
+    return Evaluator(compile_function(f, fast_math) if jit else f)
 
 
 @lru_cache(maxsize=64)
