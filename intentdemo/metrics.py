@@ -9,8 +9,9 @@ from .simulate import Run
 
 def schedule_segments(theta_true: np.ndarray) -> list[tuple[int, int]]:
     """[start, end) step ranges on which θ*_t is constant."""
-    changes = [0] + [t for t in range(1, len(theta_true))
-                     if not np.array_equal(theta_true[t], theta_true[t - 1])] + [len(theta_true)]
+    theta = np.asarray(theta_true).reshape(len(theta_true), -1)
+    changes = [0] + (np.flatnonzero(np.any(theta[1:] != theta[:-1], axis=1)) + 1).tolist() \
+        + [len(theta_true)]
     return list(zip(changes[:-1], changes[1:]))
 
 
@@ -24,13 +25,12 @@ def steps_to_reach(error: np.ndarray, fraction: float) -> int | None:
 
 def estimate_metrics(run: Run, names: list[str], fraction: float) -> dict:
     """Per uncertain player: steps to reach θ* in every schedule segment, errors."""
-    out = {}
+    out, segments = {}, schedule_segments(run.theta_true)
     for k, name in enumerate(names):
         err = np.linalg.norm(run.means[:, k, :] - run.theta_true, axis=1)
         out[name] = {
-            "steps_to_reach": [steps_to_reach(err[a:b], fraction)
-                               for a, b in schedule_segments(run.theta_true)],
-            "segment_starts": [a for a, _ in schedule_segments(run.theta_true)],
+            "steps_to_reach": [steps_to_reach(err[a:b], fraction) for a, b in segments],
+            "segment_starts": [a for a, _ in segments],
             "cumulative_squared_error": float(np.sum(err ** 2)),
             "final_error": float(err[-1]),
         }

@@ -28,7 +28,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse.linalg import LinearOperator, gmres
 
 from .errors import SolverError
 from .solvers.ilqgames import ILQGamesResult, solve_ilqgames
@@ -96,6 +95,7 @@ def _implicit(problem: ILQProblem, result: ILQGamesResult, n: int):
         count[0] += 1
         return jvp(np.zeros(nt), step(y).T)[0].ravel()
 
+    from scipy.sparse.linalg import LinearOperator, gmres   # (0.2 s to import: only when used)
     op = LinearOperator((T * m, T * m), matvec=matvec, dtype=float)
     K = np.empty((T, m, d))
     for k in range(d):

@@ -284,6 +284,8 @@ def _worker_init(parent: int, plots: bool = False) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True).start()
+    import scipy.linalg  # noqa: F401 — (the box-DDP solver's LAPACK, imported at its first solve)
+
     from . import experiment  # noqa: F401
     if plots:
         from . import sweep_plots  # noqa: F401

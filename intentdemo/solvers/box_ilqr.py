@@ -33,7 +33,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
 
 from ..errors import SolverError
 from ..log import summary
@@ -122,6 +121,7 @@ def backward_pass(lq: dict, U: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     """(K, k, Vx, ΔV) of one control-limited backward pass, or None if some Quu_ff is not positive
     definite (see the module docstring); ΔV = Σ_t kᵀQu + ½kᵀQuu k is the LQ model's cost change of
     the full step (≤ 0)."""
+    from scipy.linalg import lapack   # (scipy.linalg takes 0.3 s to import: not before a solve)
     A, B, Q, l, R, r, S = (lq[key] for key in ("A", "B", "Q", "l", "R", "r", "S"))
     T, n, m = B.shape
     K, k, Vx_all = np.zeros((T, m, n)), np.zeros((T, m)), np.zeros((T + 1, n))
