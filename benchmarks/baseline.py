@@ -7,6 +7,8 @@
   A = I + ΔT ∂f/∂x, B = ΔT ∂f/∂u, hand-written cost gradients and Hessians, +5I regularisation,
   α ← 0.75α then halving until the rollout stays within the L∞ trust region, and convergence
   when the accepted step moved no state by 0.1 or more. Nothing of CasADi is used.
+* :class:`DMStepCalls` — the closed loop's per-step Functions called on numpy arguments through
+  DM conversion, as the simulator did before :class:`intentdemo.simulate.StepCalls`.
 """
 
 from __future__ import annotations
@@ -198,3 +200,20 @@ class UnicycleGameNumpy:
             if change < tolerance:
                 return X, U, self.costs(X, U), it, True
         return X, U, self.costs(X, U), max_iterations, False
+
+
+class DMStepCalls:
+    """:class:`intentdemo.simulate.StepCalls`'s interface, every call a plain CasADi call on numpy
+    arguments (converted to and from DM)."""
+
+    def __init__(self, system):
+        self.system = system
+
+    def estimates(self, z):
+        return np.asarray(self.system.estimates(z)[0]).reshape(self.system.scenario.d, -1)
+
+    def learner_actions(self, x, theta_hat, p):
+        return [np.asarray(a).ravel() for a in self.system.learner_actions.call([x, theta_hat, p])]
+
+    def observe(self, z, u, p):
+        return np.asarray(self.system.observe(z, u, p)).ravel()

@@ -35,7 +35,7 @@ from intentdemo.solvers.nash_check import unilateral_gains
 from intentdemo.solvers.problem import ILQProblem, clear_shared_maps
 from intentdemo.solvers.riccati import lq_feedback_nash
 
-from .baseline import UnicycleGameNumpy, lq_feedback_nash_numpy, regularize
+from .baseline import DMStepCalls, UnicycleGameNumpy, lq_feedback_nash_numpy, regularize
 
 
 
@@ -473,6 +473,59 @@ def belief_model_rows(runs: int) -> list[Row]:
     return rows
 
 
+SWEEP_CONFIG = "h3_platooning_regret"
+
+
+def sweep_rows(runs: int) -> list[Row]:
+    """The 100-point H3 regret sweep (configs/h3_platooning_regret.yaml): one point in this
+    process compiled (what a local sweep runs by default) against uncompiled; the closed-loop
+    simulations of a point (3 models), the buffer-bound step calls against DM calls; and the
+    whole ``intentdemo sweep … --workers 2`` (fresh processes, the compile cache warm) against
+    ``--set solver.jit=false``, interleaved (few runs: seconds each)."""
+    import importlib
+    import subprocess
+
+    from intentdemo import simulate as sim
+    from intentdemo.config import ExperimentConfig, from_dict, load_config
+    from intentdemo.experiment import demonstrate, prepare, simulate_model, teaching_law
+    sweep = importlib.import_module("intentdemo.sweep")
+    points = sweep.plan(load_config(SWEEP_CONFIG), SWEEP_CONFIG)
+    cycle = iter(points * (4 * runs))
+    point = lambda jit: sweep.run_point(next(cycle).config, SWEEP_CONFIG, jit)  # noqa: E731
+    rows = [measure("sweep point H3 regret [jit]", lambda: point(True), lambda: point(False), runs,
+                    info="baseline: the point uncompiled; a different point each run")]
+    cfg = from_dict(ExperimentConfig, points[7].config, SWEEP_CONFIG)
+    setup = prepare(cfg, SWEEP_CONFIG)
+    law = teaching_law(setup, cfg, demonstrate(setup, cfg, SWEEP_CONFIG), SWEEP_CONFIG)
+    loops = lambda: [simulate_model(m, setup, None, law, 0.0, cfg, SWEEP_CONFIG)  # noqa: E731
+                     for m in cfg.models]
+    bound = sim.StepCalls
+
+    def dm_loops():
+        sim.StepCalls = DMStepCalls
+        try:
+            return loops()
+        finally:
+            sim.StepCalls = bound
+    same = all(np.array_equal(a.x, b.x) and np.array_equal(a.means, b.means)
+               for (a, _), (b, _) in zip(loops(), dm_loops()))
+    rows.append(measure("closed_loop H3 regret point, 3 models (buffer-bound calls)", loops,
+                        dm_loops, runs, info=f"baseline: DM calls; runs identical: {same}"))
+    root = str(Path(__file__).resolve().parent.parent)
+
+    def command(*extra):
+        with tempfile.TemporaryDirectory() as out:   # (exit 1: the sweep has 2 invalid points)
+            done = subprocess.run([sys.executable, "-m", "intentdemo.cli", "sweep", SWEEP_CONFIG,
+                                   "--workers", "2", "--out", out, *extra], cwd=root,
+                                  capture_output=True, text=True, env=dict(os.environ, MPLBACKEND="Agg"))
+            if not (Path(out) / "sweep_metrics.png").is_file():
+                raise IntentDemoError(f"the benchmark sweep failed: {done.stderr[-2000:]}")
+    rows.append(measure(f"sweep {SWEEP_CONFIG}, {len(points)} points end to end [default flags]",
+                        command, lambda: command("--set", "solver.jit=false"), max(2, runs // 5),
+                        info="baseline: --set solver.jit=false; wall time of the command"))
+    return rows
+
+
 def print_table(rows: list[Row]) -> None:
     if not rows:
         print("no benchmark selected")
@@ -495,7 +548,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--json", help="also write the rows as JSON to this file")
     ap.add_argument("--quick", action="store_true", help="fewer runs (rough numbers)")
     ap.add_argument("--only", help="run only the groups whose name contains this "
-                                   "(lq, unicycle, build, demonstration, verification, scaling, belief)")
+                                   "(lq, unicycle, build, demonstration, verification, scaling, belief, sweep)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -505,7 +558,7 @@ def run(args: argparse.Namespace) -> int:
               "build": lambda: build_rows(uni), "demonstration": lambda: demonstration_rows(runs),
               "verification": lambda: verification_rows(runs),
               "scaling": lambda: scaling_rows(runs, uni, range(2, 6 if args.quick else 7)),
-              "belief": lambda: belief_model_rows(runs)}
+              "belief": lambda: belief_model_rows(runs), "sweep": lambda: sweep_rows(runs)}
     rows, load = [], os.getloadavg()
     for name, group in groups.items():
         if args.only and args.only not in name:

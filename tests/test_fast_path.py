@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from intentdemo.benchmarks.baseline import lq_feedback_nash_numpy, regularize
+from intentdemo.benchmarks.baseline import DMStepCalls, lq_feedback_nash_numpy, regularize
 from intentdemo.benchmarks.suite import main, measure, point_mass_lq
 from intentdemo import SolverError, load_scenario
 from intentdemo.scenario import scenario_module
@@ -286,23 +286,6 @@ def test_shared_maps_are_safe_across_threads():
     finally:
         sys.setswitchinterval(interval)
     assert not wrong
-
-
-class DMStepCalls:
-    """The closed loop's per-step calls as the simulator made them before StepCalls: every
-    Function called on numpy arguments through DM conversion."""
-
-    def __init__(self, system):
-        self.system = system
-
-    def estimates(self, z):
-        return np.asarray(self.system.estimates(z)[0]).reshape(self.system.scenario.d, -1)
-
-    def learner_actions(self, x, theta_hat, p):
-        return [np.asarray(a).ravel() for a in self.system.learner_actions.call([x, theta_hat, p])]
-
-    def observe(self, z, u, p):
-        return np.asarray(self.system.observe(z, u, p)).ravel()
 
 
 def test_bound_step_calls_reproduce_the_dm_calls_bit_for_bit(monkeypatch):
