@@ -1,13 +1,16 @@
 """Continuous-time rates ẋ = r(x, u) turned into discrete maps x⁺ = f(x, u) (u held over dt)."""
 
+from typing import Callable
+
 import casadi as ca
 
 from .errors import ScenarioError
 
 
-def discretize(rate: ca.Function, x: ca.SX, u: ca.SX, dt: float, method: str = "rk4",
+def discretize(rate: Callable, x: ca.SX, u: ca.SX, dt: float, method: str = "rk4",
                substeps: int = 1) -> ca.SX:
-    """Symbolic x⁺ after ``substeps`` steps of ``method`` ('euler' or classical 'rk4') over dt."""
+    """Symbolic x⁺ after ``substeps`` steps of ``method`` ('euler' or classical 'rk4') over dt;
+    ``rate(x, u)`` returns ẋ (a Function, or a call of one with further inputs fixed)."""
     if method not in ("euler", "rk4"):
         raise ScenarioError(f"unknown discretisation '{method}' (use 'euler' or 'rk4')")
     if int(substeps) != substeps or substeps < 1:

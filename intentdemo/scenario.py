@@ -19,7 +19,7 @@ may carry a unit and a display label, which every figure and results.json use::
     a1, = sc.player("leader", "a", unit="m/s²")
     a2, = sc.player("follower", "a", unit="m/s²", estimator=GradientMLE(step=0.1, initial=[0.0]))
     sc.continuous_dynamics([vx, a1 + a2], method="rk4")
-    w = sc.constant("effort_weight", p["effort_weight"])
+    w = sc.constant("effort_weight", 1.0)      # a number the Functions take as an input
     sc.cost("leader", stage=(px - goal) ** 2 + w * a1 ** 2)
     ...
     return sc.build(x0=[0, 0], theta=[1.0])
@@ -321,10 +321,11 @@ class ScenarioBuilder:
     # -- dynamics and costs ----------------------------------------------------------------------
     def continuous_dynamics(self, rate, *, method: str = "rk4", substeps: int = 1) -> None:
         """ẋ = rate(x, u), discretised with ``method`` ('euler' | 'rk4') and ``substeps`` per dt."""
-        x, u = ca.vertcat(*self._x), self._u()
+        x, u, k = ca.vertcat(*self._x), self._u(), ca.vertcat(ca.SX(0, 1), *self._constants)
         rate = ca.vertcat(*rate) if isinstance(rate, (list, tuple)) else rate
         self._check_expr(rate, "dynamics rate", (x.numel(), 1), allow_theta=False)
-        self._x_next = discretize(ca.Function("rate", [x, u], [rate]), x, u, self.dt, method, substeps)
+        f = ca.Function("rate", [x, u, k], [rate])
+        self._x_next = discretize(lambda xs, us: f(xs, us, k), x, u, self.dt, method, substeps)
 
     def discrete_dynamics(self, x_next) -> None:
         """x⁺ = x_next(x, u) given directly."""

@@ -210,6 +210,21 @@ def test_a_run_after_a_run_with_other_constants_builds_nothing():
     assert first.metrics["active"]["total_cost"] != second.metrics["active"]["total_cost"]
 
 
+def drag_scenario(constant: bool):
+    """A continuous-time scenario whose drag coefficient is a constant or a number."""
+    from intentdemo.scenario import ScenarioBuilder
+    sc = ScenarioBuilder("drag", dt=0.1, horizon=5)
+    y, = sc.state("y")
+    c = sc.constant("drag", 0.7) if constant else 0.7
+    sc.intent("goal")
+    a, = sc.player("a", "u")
+    b, = sc.player("b", "u")
+    sc.continuous_dynamics([a + b - c * ca.sin(y)], method="rk4", substeps=2)
+    sc.cost("a", stage=y ** 2 + a ** 2)
+    sc.cost("b", stage=y ** 2 + b ** 2)
+    return sc.build(x0=[0.3], theta=[0.0])
+
+
 def test_scenario_functions_at_the_values_and_with_constants():
     from intentdemo.errors import ScenarioError
     from intentdemo.scenario import ScenarioBuilder
@@ -241,3 +256,7 @@ def test_scenario_functions_at_the_values_and_with_constants():
     assert float(cT(2.0, 0.0)[0]) == 12.0 and float(cTk(2.0, 0.0, [2.0, 0.5])[0]) == 8.0
     (_, h, _, _), = scenario.path_constraints
     assert float(ca.Function("h", [scenario.x], [scenario.fix_constants(h)])(2.0)) == 6.0
+    drag, numbers = drag_scenario(True), drag_scenario(False)     # a constant in a continuous rate
+    assert ca.depends_on(drag.x_next, drag.constants) and numbers.constants.numel() == 0
+    f1, f2 = drag.dynamics_function(), numbers.dynamics_function()
+    assert abs(float(f1(0.3, [0.2, 0.1])) - float(f2(0.3, [0.2, 0.1]))) <= 1e-15
