@@ -523,6 +523,38 @@ def sweep_rows(runs: int) -> list[Row]:
     rows.append(measure(f"sweep {SWEEP_CONFIG}, {len(points)} points end to end [default flags]",
                         command, lambda: command("--set", "solver.jit=false"), max(2, runs // 5),
                         info="baseline: --set solver.jit=false; wall time of the command"))
+
+
+def constant_rows(runs: int) -> list[Row]:
+    """Building a sweep's Functions when only numbers change: platooning at four guidance weights
+    and ρ2 values, each point's game and demonstration maps (the ones the solvers call), with
+    the numbers as constants κ (one structure for all points) against the same numbers written
+    into the expressions (``inlined``: one structure per point, what a sweep built before
+    constants); default, and compiled into an empty cache (wall and compiler CPU)."""
+    from intentdemo.belief_system import BeliefSystem
+    from intentdemo.game import game_problem
+    maps = ("_rollout_eval", "_backward_eval", "_costs_eval"), ("_lq_eval", "_rollout_eval", "_costs_eval")
+    points = [load_scenario("platooning", {"guidance_weight": w}) for w in (5.0, 10.0, 15.0, 20.0)]
+
+    def build(inlined: bool, jit: bool):
+        clear_shared_maps()
+        for sc, rho2 in zip(points, (0.5, 1.0, 2.0, 4.0)):
+            for pr, names in zip((game_problem(sc, jit=jit), BeliefSystem(sc, 1.0, rho2, jit=jit).problem), maps):
+                pr = pr.inlined() if inlined else pr
+                for name in names:
+                    getattr(pr, name)
+    what = f"{len(points)} points' game + demonstration maps"
+    rows = [measure(f"sweep build, constants [default] ({what})", lambda: build(False, False),
+                    lambda: build(True, False), max(3, runs // 3),
+                    info="baseline: the numbers inlined (a structure per point)")]
+    timed = {}
+    for inlined in (False, True):
+        with empty_cache():
+            timed[inlined] = timed_compile(lambda i=inlined: build(i, True))
+    (wall, cpu), (wall_in, cpu_in) = timed[False], timed[True]
+    rows.append(Row(f"sweep build, constants [jit, cold compile] ({what})", wall, wall_in, 1,
+                    f"compiler CPU {cpu:.1f} s vs {cpu_in:.1f} s inlined (baseline: the numbers "
+                    "inlined, compiled per point)"))
     return rows
 
 
@@ -548,7 +580,8 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--json", help="also write the rows as JSON to this file")
     ap.add_argument("--quick", action="store_true", help="fewer runs (rough numbers)")
     ap.add_argument("--only", help="run only the groups whose name contains this "
-                                   "(lq, unicycle, build, demonstration, verification, scaling, belief, sweep)")
+                                   "(lq, unicycle, build, demonstration, verification, scaling, belief, "
+                                   "sweep, constants)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -558,7 +591,8 @@ def run(args: argparse.Namespace) -> int:
               "build": lambda: build_rows(uni), "demonstration": lambda: demonstration_rows(runs),
               "verification": lambda: verification_rows(runs),
               "scaling": lambda: scaling_rows(runs, uni, range(2, 6 if args.quick else 7)),
-              "belief": lambda: belief_model_rows(runs), "sweep": lambda: sweep_rows(runs)}
+              "belief": lambda: belief_model_rows(runs), "sweep": lambda: sweep_rows(runs),
+              "constants": lambda: constant_rows(runs)}
     rows, load = [], os.getloadavg()
     for name, group in groups.items():
         if args.only and args.only not in name:

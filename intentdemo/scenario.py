@@ -38,7 +38,7 @@ from __future__ import annotations
 import importlib.util
 import sys
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -183,6 +183,16 @@ class Scenario:
     def fix_constants(self, expr: ca.SX) -> ca.SX:
         """``expr`` (any of the scenario's expressions) with every constant κ at its value."""
         return ca.substitute(expr, self.constants, ca.DM(self.constant_values))
+
+    def inlined(self) -> "Scenario":
+        """This scenario with its constants' values written into the expressions and no
+        constants (what a scenario declaring plain numbers builds)."""
+        fix = self.fix_constants
+        players = [replace(p, stage_cost=fix(p.stage_cost), terminal_cost=fix(p.terminal_cost))
+                   for p in self.players]
+        return replace(self, players=players, x_next=fix(self.x_next),
+                       path_constraints=[(n, fix(h), lo, hi) for n, h, lo, hi in self.path_constraints],
+                       constants=ca.SX(0, 1), constant_values=np.zeros(0))
 
     def _function(self, name, inputs, names, output, out_name, with_constants):
         """Function of ``inputs`` and κ (``with_constants``), else of ``inputs`` at κ's values."""

@@ -56,6 +56,7 @@ def test_problems_differing_in_constants_share_maps_and_equal_baked_numbers():
         g, gr = pr.feedback_nash(X, U, Pm, 0.1, 0.2), baked.feedback_nash(X, U, Pm, 0.1, 0.2)
         assert close(g.P, gr.P) and close(g.alpha, gr.alpha)
         assert close(pr.costs(X, U, Pm), baked.costs(X, U, Pm))
+        assert close(pr.inlined().costs(X, U, Pm), baked.costs(X, U, Pm))
         rollout = [q.rollout(X[0], U, X, g.P, g.alpha, Pm, lower=-0.5, upper=0.5) for q in (pr, baked)]
         assert close(rollout[0][0], rollout[1][0]) and close(rollout[0][1], rollout[1][1])
         z, v = X[4], U[4]
@@ -144,10 +145,8 @@ def test_belief_systems_differing_in_rho_share_the_demonstration_maps():
     system = BeliefSystem(sc, 1.0, 8.0)
     params = system.parameters(game.policy)
     for pr in (a, b):
-        bake = lambda e: ca.substitute(e, pr.constants, ca.DM(pr.constant_values))  # noqa: E731
-        baked = ILQProblem(pr.x, pr.u, pr.p, pr.x_next, [bake(pr.stage_costs[0])],
-                           [bake(pr.terminal_costs[0])], pr.control_sizes, pr.horizon,
-                           name="baked_demo")
+        baked = pr.inlined()
+        assert baked.constants.numel() == 0 and baked.fingerprint != pr.fingerprint
         z0 = system.z0()
         res, ref = (solve_ilqr(q, z0, params=params) for q in (pr, baked))
         assert res.converged and ref.converged and res.iterations == ref.iterations > 1
@@ -158,16 +157,6 @@ def test_belief_systems_differing_in_rho_share_the_demonstration_maps():
 
 
 # -- scenario constants (ScenarioBuilder.constant) ----------------------------------------------
-def baked(sc):
-    """The scenario with its constants' values written into the expressions (no constants)."""
-    import dataclasses
-    fix = sc.fix_constants
-    players = [dataclasses.replace(p, stage_cost=fix(p.stage_cost), terminal_cost=fix(p.terminal_cost))
-               for p in sc.players]
-    return dataclasses.replace(sc, name=f"{sc.name}_baked", players=players, x_next=fix(sc.x_next),
-                               constants=ca.SX(0, 1), constant_values=np.zeros(0))
-
-
 def test_scenario_weights_are_constants_shared_by_the_game_and_the_demonstration():
     """Platooning at two guidance weights: one game structure and one demonstration structure,
     and each solve equals that of the scenario with the weights baked in."""
@@ -184,7 +173,7 @@ def test_scenario_weights_are_constants_shared_by_the_game_and_the_demonstration
     assert demos[0]._backward_eval is demos[1]._backward_eval
     options = GameOptions(initial_step=0.5, max_iterations=1000)
     for sc in scenarios:
-        ref = baked(sc)
+        ref = sc.inlined()
         assert not ca.depends_on(ref.players[0].stage_cost, sc.constants)
         a, b = (solve_game(s, options=options) for s in (sc, ref))
         assert a.result.converged and a.result.iterations == b.result.iterations

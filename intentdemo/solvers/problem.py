@@ -450,6 +450,17 @@ class ILQProblem:
     def zero_parameters(self) -> np.ndarray:
         return np.zeros((self.horizon, self.n_p))
 
+    def inlined(self) -> ILQProblem:
+        """This problem with κ's values written into its expressions and no constants: the same
+        results, but a structure of its own per value set (the reference the constants are
+        checked and benchmarked against)."""
+        def fix(e):
+            return ca.substitute(e, self.constants, ca.DM(self.constant_values))
+        return dataclasses.replace(self, x_next=fix(self.x_next),
+                                   stage_costs=[fix(c) for c in self.stage_costs],
+                                   terminal_costs=[fix(c) for c in self.terminal_costs],
+                                   constants=ca.SX(0, 1), constant_values=np.zeros(0))
+
 
 @dataclass
 class Workspace:
