@@ -78,10 +78,12 @@ def compile_library(functions: Sequence[ca.Function | Kernel], fast_math: bool =
         f, source = _source(f)
         name = c_name(f)
         own = _kernel_flags(flags) if isinstance(f, Kernel) else flags
-        obj = cache_dir() / f"{name}_{_key(source, own)}.o"
-        if not obj.is_file():
-            jobs.append((name, source, obj, [*own, "-c"], []))
-        objects.append(obj)
+        source, chunks = (source, []) if isinstance(f, Kernel) else _chunked(name, source)
+        for unit, text in [(name, source), *chunks]:
+            obj = cache_dir() / f"{unit}_{_key(text, own)}.o"
+            if not obj.is_file():
+                jobs.append((unit, text, obj, [*own, "-c"], []))
+            objects.append(obj)
     so = cache_dir() / f"{name}_{_key('', flags, *(obj.name for obj in objects))}.so"
     if not so.is_file():
         _run_compiler(jobs)
@@ -124,6 +126,84 @@ def _unchecked(code: str) -> str:
                 f"  int k_;\n  for (k_=0; k_<{n_in}; ++k_) in_[k_] = arg[k_] ? arg[k_] : zeros_;\n")
         return match.group(1) + head + _READ.sub(r"in_[\1][\2]", text) + match.group(3)
     return _BODY.sub(body, code)
+
+
+#: An SX Function's body longer than twice this many statements is compiled as several C
+#: functions of this many statements, each in its own file: gcc's time per function grows
+#: faster than linearly with its length, and the files compile in parallel (N = 5 unicycle
+#: game: 11 → 8 s of compiler CPU for the backward pass, the same run time; the three-player
+#: game's pieces stay whole).
+CHUNK_STATEMENTS = 4000
+
+_VAR = re.compile(r"\ba(\d+)\b")
+_ASSIGN = re.compile(r"^  a(\d+)=")
+_DECLARE = re.compile(r"^  casadi_real a\d+(, a\d+)*;$")
+_CHUNK_ARGS = ("(const casadi_real** arg, const casadi_real** in_, casadi_real** res, "
+               "casadi_real* restrict v_)")
+_BODY_ID = re.compile(r"static int casadi_(f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
+                      r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n(.*?\n)\}\n", re.S)
+
+
+def _chunked(name: str, code: str) -> tuple[str, list[tuple[str, str]]]:
+    """``code`` with each long SX body cut into chunks of :data:`CHUNK_STATEMENTS` statements
+    and the chunks' sources ``(C name, source)``. A chunk reads the variables it needs from
+    earlier chunks from an array and stores those later chunks need: the same statements, so
+    the same results."""
+    preamble = code[:code.index("/* Configuration this file was compiled with */")]
+    chunks = []
+
+    def body(match: re.Match) -> str:
+        lines = match.group(2).split("\n")[:-1]
+        head, statements, tail = [], [], []
+        for line in lines:
+            if _DECLARE.match(line):
+                continue
+            if _ASSIGN.match(line) or line.startswith("  if (res["):
+                statements.append(line)
+            else:
+                (tail if statements else head).append(line)
+        if len(statements) <= 2 * CHUNK_STATEMENTS or tail != ["  return 0;"]:
+            return match.group(0)
+        parts = [statements[i:i + CHUNK_STATEMENTS]
+                 for i in range(0, len(statements), CHUNK_STATEMENTS)]
+        written, needed = [], []          # per chunk: variables assigned; read before assigned
+        for part in parts:
+            assigned, live_in = set(), set()
+            for line in part:
+                lhs = _ASSIGN.match(line)
+                live_in.update(v for v in _VAR.findall(line[lhs.end():] if lhs else line)
+                               if v not in assigned)
+                if lhs:
+                    assigned.add(lhs.group(1))
+            written.append(assigned), needed.append(live_in)
+        inputs = "in_" if "in_[" in match.group(2) else "arg"
+        calls = []
+        for c, part in enumerate(parts):
+            live_out = set()
+            for v in written[c]:
+                for d in range(c + 1, len(parts)):
+                    if v in needed[d]:
+                        live_out.add(v)
+                    if v in needed[d] or v in written[d]:
+                        break
+            used = sorted({v for line in part for v in _VAR.findall(line)}, key=int)
+            fn = f"{name}_{match.group(1)}_{c}"
+            source = (preamble.replace(f"#define CASADI_PREFIX(ID) {name}_ ## ID",
+                                       f"#define CASADI_PREFIX(ID) {fn}_ ## ID")
+                      + f"void {fn}{_CHUNK_ARGS} {{\n"
+                      + f"  casadi_real {', '.join('a' + v for v in used)};\n"
+                      + "".join(f"  a{v}=v_[{int(v)}];\n" for v in sorted(needed[c], key=int))
+                      + "".join(line + "\n" for line in part)
+                      + "".join(f"  v_[{int(v)}]=a{v};\n" for v in sorted(live_out, key=int))
+                      + "}\n")
+            chunks.append((fn, source))
+            calls.append((fn, f"  {fn}(arg, {inputs}, res, v_);\n"))
+        size = 1 + max(int(v) for line in statements for v in _VAR.findall(line))
+        header = match.group(0)[:match.start(2) - match.start(0)]
+        return ("".join(f"void {fn}{_CHUNK_ARGS};\n" for fn, _ in calls) + header
+                + "".join(line + "\n" for line in head) + f"  casadi_real v_[{size}];\n"
+                + "".join(call for _, call in calls) + "  return 0;\n}\n")
+    return _BODY_ID.sub(body, code), chunks
 
 
 def _flags(fast_math: bool) -> tuple[str, ...]:
