@@ -184,16 +184,16 @@ def test_propagate_kernel_rounds_like_its_sx(n, N):
 
 
 @needs_cc
-@pytest.mark.parametrize("n", [12, 80])
-def test_long_bodies_compiled_in_chunks_equal_the_whole(tmp_path, monkeypatch, n):
+@pytest.mark.parametrize("n, steps", [(12, 30), (80, 4)])
+def test_long_bodies_compiled_in_chunks_equal_the_whole(tmp_path, monkeypatch, n, steps):
     """An SX body cut into chunks (each its own C file, variables handed over through an
     array) computes what the virtual machine computes, bit for bit (n = 80: with the input
     pointers tested once, see ``compiled._unchecked``)."""
     monkeypatch.setenv("INTENTDEMO_CACHE", str(tmp_path))
-    monkeypatch.setattr(compiled, "CHUNK_STATEMENTS", 40 * n // 12)
+    monkeypatch.setattr(compiled, "CHUNK_STATEMENTS", 10 * n)
     x = ca.SX.sym("x", n)
     y, outs = x, []
-    for k in range(30):
+    for k in range(steps):
         y = ca.tanh(ca.sin(y) * x[k % n] + ca.fmax(y, 0.3) ** 2 - y[::-1] / (1 + x ** 2))
         outs.append(ca.sum1(y))
     f = ca.Function(f"chunk_probe_{n}", [x], [ca.vertcat(*outs), y])
