@@ -227,9 +227,10 @@ class ExperimentConfig:
         """Check the settings exactly as a YAML file's (types, then values), naming the key:
         ``ExperimentConfig(rho2=-1)`` raises like ``rho2: -1`` in a file does."""
         where = _SOURCE.get()
-        hints = type_hints(type(self))
-        for f in dataclasses.fields(self):
-            setattr(self, f.name, _convert(getattr(self, f.name), hints[f.name], where, f.name))
+        if not _CONVERTED.get():             # (from_dict has converted every field already)
+            hints = type_hints(type(self))
+            for f in dataclasses.fields(self):
+                setattr(self, f.name, _convert(getattr(self, f.name), hints[f.name], where, f.name))
         validate(self, where)
 
     def to_dict(self) -> dict:
@@ -239,6 +240,8 @@ class ExperimentConfig:
 #: what a config being built is named in errors: the file (and override) while
 #: :func:`from_dict` builds it, else the class (a config constructed in Python)
 _SOURCE: ContextVar[str] = ContextVar("config_source", default="ExperimentConfig")
+#: whether the dataclass being built gets its fields from :func:`from_dict` (converted already)
+_CONVERTED: ContextVar[bool] = ContextVar("config_converted", default=False)
 
 
 @functools.cache
@@ -329,11 +332,12 @@ def from_dict(cls, data: dict, file: str, prefix: str = "", ref: str | None = No
         raise ConfigError(f"{file}: unknown key '{prefix}{unknown[0]}' "
                           f"(known keys{' of ' + prefix[:-1] if prefix else ''}: {', '.join(names)})")
     values = {k: _convert(v, hints[k], file, prefix + str(k), ref + str(k)) for k, v in data.items()}
-    token = _SOURCE.set(file)
+    token, converted = _SOURCE.set(file), _CONVERTED.set(True)
     try:
         return cls(**values)
     finally:
         _SOURCE.reset(token)
+        _CONVERTED.reset(converted)
 
 
 def compiles(cfg: ExperimentConfig, unset: bool | None = None) -> bool:

@@ -46,6 +46,7 @@ import numpy as np
 
 from .models import MODELS
 from .scenario import Scenario
+from .solvers.compiled import Evaluator, contiguous
 
 LEVELS = ("info", "warning", "error")
 NASH_TOLERANCE = 1e-6        #: largest relative unilateral gain (Jⁱ_eq − Jⁱ_br)/max(1, |Jⁱ_eq|)
@@ -97,8 +98,12 @@ def cost_convexity(scenario: Scenario, game_problem, theta: np.ndarray) -> list[
     X = np.empty((T + 1, game_problem.n))
     X[0] = np.concatenate([scenario.x0, theta])
     f = game_problem.dynamics          # step by step: the compiled rollout is the game solve's
+    f = ca.Function(f.name(), f.sx_in(), [ca.densify(e) for e in f.call(f.sx_in())])
+    x, x_next = X[0].copy(), np.empty(game_problem.n)
+    step = Evaluator(f).bind([x, U[0], contiguous(zero[0])], [x_next])   # in place, no DM
     for t in range(T):
-        X[t + 1] = np.asarray(f(X[t], U[t], zero[t])).ravel()
+        step()
+        X[t + 1] = x[:] = x_next
     if not np.all(np.isfinite(X)):
         return []          # the game solve reports a non-finite rollout itself
     R = game_problem.lq_approximation(X, U, zero)["R"]
