@@ -201,6 +201,7 @@ def json_safe(v):
     return v
 
 
-def write_json(data: dict, path: Path) -> None:
-    """Write JSON atomically (a half-written file never looks like a result)."""
-    write_text(path, json.dumps(data, indent=1, allow_nan=False))
+def write_json(data: dict, path: Path, indent: int | None = 1) -> None:
+    """Write JSON atomically (a half-written file never looks like a result); ``indent=None``
+    writes it on one line (3× faster to encode: a sweep's point files)."""
+    write_text(path, json.dumps(data, indent=indent, allow_nan=False))

@@ -6,9 +6,9 @@ draws. Every point is the base config with those dotted keys set, validated like
 and run by :func:`intentdemo.experiment.run_experiment`. The output folder holds
 
 * ``points/<index>-<hash>.json`` — the point's results.json content plus a ``sweep`` section
-  (index, id, swept values), written atomically by the main process as each point finishes, so
-  memory does not grow with the number of points; the hash covers the point's whole config, so
-  a changed config never reuses a stale result;
+  (index, id, swept values), on one line, written atomically by the main process as each point
+  finishes, so memory does not grow with the number of points; the hash covers the point's
+  whole config, so a changed config never reuses a stale result;
 * ``points/<index>-<hash>.error.json`` — a failed point's error (and traceback); the other
   points go on, and a failed point is retried by the next run;
 * ``sweep.csv`` — one row per point and interaction model: the swept values and the metrics
@@ -407,7 +407,7 @@ def _execute(points: list[Point], folder: Path, executor, slots: int, progress: 
                     submit_next()
             meta, ok = {"sweep": {"index": p.index, "id": p.id, "values": p.values}}, out["ok"]
             if ok:
-                write_json(meta | out["result"], folder / f"{p.id}.json")
+                write_json(meta | out["result"], folder / f"{p.id}.json", indent=None)
             else:
                 write_json(meta | {"error": out["error"], "traceback": out["traceback"]},
                            folder / f"{p.id}.error.json")
