@@ -134,6 +134,7 @@ def backward_pass(lq: dict, U: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     Vx_all[T] = Vx
     eye = mu * np.eye(m)             # μ enters the QP and the gains, not the value update
     bounded = bool(np.isfinite(lower).any() or np.isfinite(upper).any())
+    rhs = np.empty((m, 1 + n))                        # [Qu Qux], the right-hand sides of the gains
     dV = 0.0
     for t in range(T - 1, -1, -1):
         M = AB[t]
@@ -143,7 +144,8 @@ def backward_pass(lq: dict, U: np.ndarray, lower: np.ndarray, upper: np.ndarray,
         chol, info = lapack.dpotrf(H, lower=1)   # Cholesky: info > 0 unless positive definite
         inside = info == 0
         if inside:                   # the unconstrained step and gains, if it lies in the box
-            sol = lapack.dpotrs(chol, np.hstack([Qu[:, None], Qux]), lower=1)[0]
+            rhs[:, 0], rhs[:, 1:] = Qu, Qux
+            sol = lapack.dpotrs(chol, rhs, lower=1)[0]
             inside = not bounded or bool(np.all((U[t] - sol[:, 0] > lower)
                                                 & (U[t] - sol[:, 0] < upper)))
         if inside:
