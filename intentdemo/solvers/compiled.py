@@ -70,16 +70,21 @@ def compile_library(functions: Sequence[ca.Function | Kernel], fast_math: bool =
     the others, which it calls. Each Function (or hand-written :class:`~.kernels.Kernel`) is
     compiled into its own object file, all at once (one compiler process each: the C
     compiler's time grows faster than linearly with a function's size, so pieces compile
-    faster than the whole, and in parallel), then linked; objects and library are cached on
-    disk under hashes of their sources and flags."""
+    faster than the whole, and in parallel; long SX bodies are compiled in chunks, each its
+    own file), then linked; objects and library are cached on disk under hashes of their
+    sources and flags."""
     flags = _flags(fast_math)
     jobs, objects = [], []
     for f in functions:
         f, source = _source(f)
         name = c_name(f)
-        own = _kernel_flags(flags) if isinstance(f, Kernel) else flags
-        source, chunks = (source, []) if isinstance(f, Kernel) else _chunked(name, source)
-        for unit, text in [(name, source), *chunks]:
+        own, units = flags, [(name, source)]
+        if isinstance(f, Kernel):
+            own = _kernel_flags(flags)
+        else:
+            source, chunks = _chunked(name, _unchecked(source))
+            units = [(name, source), *chunks]
+        for unit, text in units:
             obj = cache_dir() / f"{unit}_{_key(text, own)}.o"
             if not obj.is_file():
                 jobs.append((unit, text, obj, [*own, "-c"], []))
@@ -101,7 +106,7 @@ def _source(f: ca.Function | Kernel) -> tuple[ca.Function | Kernel, str]:
         f = ca.Function(name, f.mx_in(), f.call(f.mx_in()), f.name_in(), f.name_out())
     cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     cg.add(f)
-    return f, _unchecked(cg.dump())
+    return f, cg.dump()
 
 
 _READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
@@ -113,8 +118,10 @@ def _unchecked(code: str) -> str:
     """CasADi's C for an SX Function tests an input's pointer at every read
     (``arg[i]? arg[i][k] : 0``); on a backward step's hundreds of reads those branches nearly
     double gcc's time (its partial-redundancy elimination). Here each body tests each input
-    pointer once (a null input reads zeros): the same results, half the compile time, the same
-    run time. (Testing the output pointers once as well compiles no faster and runs 4 % slower.)"""
+    pointer once (a null input reads zeros): the same results. Applied to the backward pass's
+    pieces (:func:`compile_library`): ``gains_step`` compiles in half the time and runs as fast
+    (testing the output pointers once as well compiles no faster and runs 4 % slower); not to
+    single Functions, where the Riccati recursion's fused step ran 5 % slower with it."""
     def body(match: re.Match) -> str:
         text = match.group(2)
         reads = _READ.findall(text)

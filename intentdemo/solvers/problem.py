@@ -15,7 +15,8 @@ loop over time steps in Python. :meth:`ILQProblem.feedback_nash` fuses the LQ ap
 the Riccati recursion into one per-step SX Function (structural zeros of the Jacobians and
 Hessians are then never multiplied) mapped backwards over the horizon: only (X̄, Ū) go in and
 (P, α) come out. ``jit=True`` runs the same Functions as compiled C (cached on disk, see
-:mod:`.compiled`; the backward step then in pieces called from a C loop, :meth:`ILQProblem._backward_eval`);
+:mod:`.compiled`; the backward step then in pieces called from a C loop,
+:meth:`ILQProblem._backward_eval`);
 the default needs no compiler. :meth:`ILQProblem.workspace` binds a solve's buffers to the maps
 once.
 """
@@ -505,7 +506,7 @@ def _cols(vs) -> ca.SX:
 
 
 def _flatten(lq_data) -> list:
-    """(A, B, [Q], [l], [R], [r], [S]) → [A, B, Q₁..Q_N, l₁.., R₁.., r₁.., S₁..] (see :func:`_split`)."""
+    """(A, B, [Q], [l], [R], [r], [S]) → [A, B, Q₁..Q_N, l₁.., R₁.., r₁.., S₁..] (:func:`_split`)."""
     A, B, *per_player = lq_data
     return [A, B, *(M for Ms in per_player for M in Ms)]
 
