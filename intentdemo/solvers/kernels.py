@@ -90,20 +90,21 @@ class _Factor(NamedTuple):
         return (f"  for (k = 0; k < {p}_nnz; ++k) {p}_nz[k] = {p}_free[k] >= 0 ? "
                 f"{values}[{p}_free[k]] : {p}_const[k];\n")
 
-    def right_product(self, out: str, X: str, rows: int) -> str:
-        """C for out = X M (X rows × M.rows, dense, column-major; out dense), each entry
-        Σₖ X_ik M_kj over M's nonzeros in ascending k from the first product, as SX does
-        (one loop over the rows per nonzero of M, M's pattern written out)."""
+    def right_product(self, out: str, X: str, rows: str, zero: str = "0") -> str:
+        """C for out = X M (X: ``rows`` (a C expression) entries per column, dense,
+        column-major; out dense), each entry Σₖ X_ik M_kj over M's nonzeros in ascending k from
+        the first product, as SX does (one loop over the rows per nonzero, M's pattern written
+        out)."""
         p, lines = self.prefix, []
         for j in range(len(self.colind) - 1):
-            col = f"{out}[i + {rows * j}]"
+            col = f"{out}[i + {rows} * {j}]"
             nz = range(self.colind[j], self.colind[j + 1])
             if not nz:
-                lines.append(f"for (i = 0; i < {rows}; ++i) {col} = 0;")
+                lines.append(f"for (i = 0; i < {rows}; ++i) {col} = {zero};")
             for t, kk in enumerate(nz):
                 op = "=" if t == 0 else "+="
                 lines.append(f"for (i = 0; i < {rows}; ++i) {col} {op} "
-                             f"{X}[i + {rows * self.row[kk]}] * {p}_nz[{kk}];")
+                             f"{X}[i + {rows} * {self.row[kk]}] * {p}_nz[{kk}];")
         return "".join(f"    {line}\n" for line in lines)
 
 
@@ -134,6 +135,9 @@ def _inputs(count: int, size: int) -> tuple[str, str]:
             f"  for (k = 0; k < {count}; ++k) in[k] = arg[k] ? arg[k] : k_zeros;\n")
 
 
+_ZERO4 = "(kv4) {0, 0, 0, 0}"
+
+
 def propagate_kernel(name: str, A: ca.SX, m: int, N: int) -> Kernel:
     """Kernel of :func:`~.riccati.propagate` for every player i = 1..N at once:
     ``(Z, ZB, ζ, a, Fᵀ, β, Pᵀ, C, c) → (Z⁻, ζ⁻)`` with Zᵢ⁻ = Cᵢ + gram(F, ZᵢA − (ZᵢB)P) and
@@ -143,39 +147,43 @@ def propagate_kernel(name: str, A: ca.SX, m: int, N: int) -> Kernel:
     fa = _factor("a", A)
     decl, read = _inputs(9, max(N * n * n, N * n * m, fa.n_free))
     body = f"""
-  casadi_int i, j, k, kk, p, q, jb, kb, c2;
-  casadi_real a_nz[a_nnz > 0 ? a_nnz : 1], ZF[KN * KP], Fp[KP * KN], g[KP], v[KN];
+  casadi_int i, j, k, kk, p, q, jb, kb, c2, rb;
+  casadi_real a_nz[a_nnz > 0 ? a_nnz : 1];
+  /* local copies with every column padded to KP rows (zeros), so columns are whole vectors */
+  casadi_real Fp[KP * KN] KALIGN, Zl[KP * KN] KALIGN, ZBl[KP * KM] KALIGN, ZF[KP * KP] KALIGN;
+  casadi_real v[KP] KALIGN, g[KP] KALIGN;
   casadi_real Zo[KN * KN * KPL], zo[KN * KPL];  /* copied to res at the end: res may alias an input */
+  kv4 *ZFv = (kv4 *) ZF, *vv = (kv4 *) v, *gv = (kv4 *) g;
+  const kv4 *Fv = (const kv4 *) Fp, *Zv = (const kv4 *) Zl, *ZBv = (const kv4 *) ZBl;
   const casadi_real *Ft, *beta, *Pt;
 {read}  Ft = in[4]; beta = in[5]; Pt = in[6];
-{fa.load("in[3]")}  /* F's rows padded to KP (a multiple of 4): Fp[j + KP i] = F_ij */
-  for (i = 0; i < KN; ++i) {{
-    for (j = 0; j < KN; ++j) Fp[j + KP * i] = Ft[j + KN * i];
-    for (j = KN; j < KP; ++j) Fp[j + KP * i] = 0;
-  }}
-  for (k = KN * KN; k < KN * KP; ++k) ZF[k] = 0;  /* ZF's columns padded to KP */
+{fa.load("in[3]")}  for (k = 0; k < KP * KN; ++k) Fp[k] = Zl[k] = 0;
+  for (k = 0; k < KP * KM; ++k) ZBl[k] = 0;
+  for (k = 0; k < KP * KP; ++k) ZF[k] = 0;
+  for (i = 0; i < KN; ++i)
+    for (j = 0; j < KN; ++j) Fp[j + KP * i] = Ft[j + KN * i];  /* Fp[j + KP i] = F_ij */
   for (p = 0; p < KPL; ++p) {{
     const casadi_real *Z = in[0] + KN * KN * p, *ZB = in[1] + KN * KM * p, *zeta = in[2] + KN * p;
     const casadi_real *C = in[7] + KN * KN * p, *c = in[8] + KN * p;
     casadi_real *Zp = Zo + KN * KN * p, *zp = zo + KN * p;
-    /* ZF = Z A - (ZB) P (sums in ascending k, from the first product) */
-{fa.right_product("ZF", "Z", n)}    for (j = 0; j < KN; ++j) {{
-      casadi_real zbp[KN];
-      for (i = 0; i < KN; ++i) zbp[i] = ZB[i] * Pt[j];
-      for (k = 1; k < KM; ++k)
-        for (i = 0; i < KN; ++i) zbp[i] += ZB[i + KN * k] * Pt[j + KN * k];
-      for (i = 0; i < KN; ++i) ZF[i + KN * j] = ZF[i + KN * j] - zbp[i];
-    }}
-    /* Z- = C + gram(F, ZF): (F' ZF)_jk = sum_i F_ij ZF_ik for j <= k, in 4 x 4 blocks
-       (16 independent sums, which the compiler keeps in vector registers) */
+    for (k = 0; k < KN; ++k)
+      for (i = 0; i < KN; ++i) Zl[i + KP * k] = Z[i + KN * k];
+    for (k = 0; k < KM; ++k)
+      for (i = 0; i < KN; ++i) ZBl[i + KP * k] = ZB[i + KN * k];
+    /* ZF = Z A - (ZB) P, 4 rows at a time (sums in ascending k, from the first product) */
+{fa.right_product("ZFv", "Zv", "KB", _ZERO4)}    for (j = 0; j < KN; ++j)
+      for (rb = 0; rb < KB; ++rb) {{
+        kv4 s = ZBv[rb] * Pt[j];
+        for (k = 1; k < KM; ++k) s += ZBv[rb + KB * k] * Pt[j + KN * k];
+        ZFv[rb + KB * j] = ZFv[rb + KB * j] - s;
+      }}
+    /* Z- = C + gram(F, ZF): (F' ZF)_jk = sum_i F_ij ZF_ik for j <= k, in 4 x 4 blocks */
     for (jb = 0; jb < KN; jb += 4)
       for (kb = jb; kb < KN; kb += 4) {{
-        casadi_real acc[4][4];
-        for (c2 = 0; c2 < 4; ++c2)
-          for (q = 0; q < 4; ++q) acc[c2][q] = Fp[jb + q] * ZF[KN * (kb + c2)];
+        kv4 acc[4];
+        for (c2 = 0; c2 < 4; ++c2) acc[c2] = Fv[jb / 4] * ZF[KP * (kb + c2)];
         for (i = 1; i < KN; ++i)
-          for (c2 = 0; c2 < 4; ++c2)
-            for (q = 0; q < 4; ++q) acc[c2][q] += Fp[jb + q + KP * i] * ZF[i + KN * (kb + c2)];
+          for (c2 = 0; c2 < 4; ++c2) acc[c2] += Fv[jb / 4 + KB * i] * ZF[i + KP * (kb + c2)];
         for (c2 = 0; c2 < 4 && kb + c2 < KN; ++c2)
           for (q = 0; q < 4 && jb + q <= kb + c2; ++q) {{
             k = kb + c2;
@@ -185,13 +193,17 @@ def propagate_kernel(name: str, A: ca.SX, m: int, N: int) -> Kernel:
           }}
       }}
     /* zeta- = c + F' (zeta + Z beta) */
-    for (i = 0; i < KN; ++i) v[i] = Z[i] * beta[0];
-    for (k = 1; k < KN; ++k)
-      for (i = 0; i < KN; ++i) v[i] += Z[i + KN * k] * beta[k];
+    for (rb = 0; rb < KB; ++rb) {{
+      kv4 s = Zv[rb] * beta[0];
+      for (k = 1; k < KN; ++k) s += Zv[rb + KB * k] * beta[k];
+      vv[rb] = s;
+    }}
     for (i = 0; i < KN; ++i) v[i] = zeta[i] + v[i];
-    for (j = 0; j < KP; ++j) g[j] = Fp[j] * v[0];
-    for (i = 1; i < KN; ++i)
-      for (j = 0; j < KP; ++j) g[j] += Fp[j + KP * i] * v[i];
+    for (rb = 0; rb < KB; ++rb) {{
+      kv4 s = Fv[rb] * v[0];
+      for (i = 1; i < KN; ++i) s += Fv[rb + KB * i] * v[i];
+      gv[rb] = s;
+    }}
     for (j = 0; j < KN; ++j) zp[j] = c[j] + g[j];
   }}
   if (res[0]) for (k = 0; k < KN * KN * KPL; ++k) res[0][k] = Zo[k];
@@ -200,6 +212,8 @@ def propagate_kernel(name: str, A: ca.SX, m: int, N: int) -> Kernel:
                    _dense(n, n), _dense(n), _dense(n, m), _dense(n, N * n), _dense(n, N)]
     return Kernel(name, sparsity_in, [_dense(n, N * n), _dense(n, N)],
                   f"#define KN {n}\n#define KM {m}\n#define KPL {N}\n#define KP {(n + 3) // 4 * 4}\n"
+                  "#define KB (KP / 4)\n#define KALIGN __attribute__((aligned(32)))\n"
+                  "typedef casadi_real kv4 __attribute__((vector_size(32)));  /* 4 lanes */\n"
                   + fa.declarations + decl, body)
 
 
