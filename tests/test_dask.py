@@ -65,3 +65,6 @@ def test_dask_sweep_gives_the_same_table_as_the_local_pool(tmp_path, cluster):
     assert strip(remote) == strip(local)                       # identical numbers, as text
     assert {r["noise.seed"] for r in remote} == {"0", "1", "2"}
     assert len({r["cost.left"] for r in remote if r["model"] == "active"}) == 6   # points differ
+    # the worker builds the Functions at its first point only: ρ is a constant of the demonstration
+    built = [float(r["build_time_s"]) for r in remote if r["model"] == "active"]
+    assert sum(b > 0 for b in built) == 1, built
