@@ -309,6 +309,36 @@ def test_shared_maps_are_safe_across_threads():
     assert not wrong
 
 
+def test_threads_wanting_one_map_build_it_once(monkeypatch):
+    """Threads that want the same map of one structure at once (a Dask worker's points) wait for
+    one build of it instead of each building (compiling) their own."""
+    import threading
+    import time
+    from intentdemo.solvers import problem as problem_module
+    built, finalize = [], problem_module.finalize
+
+    def slow_finalize(f, *args, **kwargs):
+        built.append(f.name())
+        time.sleep(0.2)                   # a long build: the other thread arrives meanwhile
+        return finalize(f, *args, **kwargs)
+    monkeypatch.setattr(problem_module, "finalize", slow_finalize)
+    problem_module.clear_shared_maps()
+    problems, start, got = [cross_term_problem(), cross_term_problem()], threading.Barrier(2), []
+
+    get = type(problems[0])._costs_eval.func  # the shared lookup itself (Python 3.11's
+                                              # cached_property also serialises its computations)
+
+    def work(pr):
+        start.wait()
+        got.append(get(pr))
+    threads = [threading.Thread(target=work, args=(pr,)) for pr in problems]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert built == ["cross_costs"] and got[0] is got[1]
+
+
 def test_bound_step_calls_reproduce_the_dm_calls_bit_for_bit(monkeypatch):
     """The simulator's buffer-bound calls give the DM calls' runs exactly, on furniture (Gaussian
     beliefs) with actuation noise on both players and learners whose true prior and noise differ

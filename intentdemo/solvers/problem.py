@@ -46,7 +46,7 @@ from .riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, 
 #: numbers outside the Functions (x₀, θ*, initial beliefs, seeds) or in the constants κ build them
 #: once per worker.
 SHARED_STRUCTURES = 8
-_shared: OrderedDict[str, dict] = OrderedDict()
+_shared: OrderedDict[str, tuple] = OrderedDict()     # fingerprint → (its build lock, its maps)
 _shared_lock = threading.Lock()
 _build_seconds = [0.0]
 _build_depth = threading.local()     # nesting of builds in this thread
@@ -65,24 +65,27 @@ def build_seconds() -> float:
 def shared_map(build):
     """A cached property whose value is shared by every problem with the same
     :attr:`ILQProblem.fingerprint` in this process (its build time counted in
-    :func:`build_seconds`)."""
+    :func:`build_seconds`). Threads (a Dask worker's) wanting a map of a structure that is being
+    built wait for that build instead of building (and compiling) it again."""
     @functools.wraps(build)
     def get(self):
         with _shared_lock:
-            maps = _shared.setdefault(self.fingerprint, {})
+            lock, maps = _shared.setdefault(self.fingerprint, (threading.RLock(), {}))
             _shared.move_to_end(self.fingerprint)
             while len(_shared) > SHARED_STRUCTURES:
                 _shared.popitem(last=False)
         if build.__name__ not in maps:
-            t0, depth = time.perf_counter(), getattr(_build_depth, "n", 0)
-            _build_depth.n = depth + 1
-            try:
-                maps[build.__name__] = build(self)
-            finally:
-                _build_depth.n = depth
-            if depth == 0:                # a nested build is in its caller's time
-                with _shared_lock:
-                    _build_seconds[0] += time.perf_counter() - t0
+            with lock:
+                if build.__name__ not in maps:
+                    t0, depth = time.perf_counter(), getattr(_build_depth, "n", 0)
+                    _build_depth.n = depth + 1
+                    try:
+                        maps[build.__name__] = build(self)
+                    finally:
+                        _build_depth.n = depth
+                    if depth == 0:                # a nested build is in its caller's time
+                        with _shared_lock:
+                            _build_seconds[0] += time.perf_counter() - t0
         return maps[build.__name__]
     return cached_property(get)
 
