@@ -39,9 +39,10 @@ from .kernels import Kernel, c_name
 #: path reproduces the default bit for bit even on path-sensitive solves.
 FLAGS = ("-O2", "-march=native", "-ffp-contract=off", "-fPIC")
 #: ``fast_math=True`` (opt-in): fused multiply-adds and no errno from the math functions. Faster
-#: (1.2× on the backward pass) but the last digits differ from the default's, and on a loosely
-#: converged, path-sensitive solve those differences grow (1e-3 in the unicycle benchmark's costs
-#: at tolerance 0.1; tight fixed points agree to solver tolerance).
+#: on CasADi's scalar code (1.2× on the backward pass before its kernel; within noise of the
+#: default now on the unicycle game), but the last digits differ from the default's, and on a
+#: loosely converged, path-sensitive solve those differences grow (1e-3 in the unicycle
+#: benchmark's costs at tolerance 0.1; tight fixed points agree to solver tolerance).
 FAST_FLAGS = ("-O2", "-march=native", "-ffp-contract=fast", "-fno-math-errno", "-fPIC")
 
 
