@@ -46,6 +46,13 @@ FLAGS = ("-O2", "-march=native", "-ffp-contract=off", "-fPIC")
 FAST_FLAGS = ("-O2", "-march=native", "-ffp-contract=fast", "-fno-math-errno", "-fPIC")
 
 
+#: Added for the backward pass's pieces (:func:`compile_library`): gcc's priority-based register
+#: allocation and no second scheduling pass. They do not change the arithmetic; on the unicycle
+#: game they cut the pieces' compiler CPU by 15–20 % (2.4 → 1.9 s) and the pass by 5 %
+#: (0.219 → 0.206 ms; Euler Jacobians 0.183 → 0.173 ms).
+PIECE_FLAGS = ("-fira-algorithm=priority", "-fno-schedule-insns2")
+
+
 def jit_default() -> bool:
     """Whether problems compile by default: ``$INTENTDEMO_JIT`` set to anything but '' or '0'."""
     return os.environ.get("INTENTDEMO_JIT", "0") not in ("", "0")
@@ -74,7 +81,7 @@ def compile_library(functions: Sequence[ca.Function | Kernel], fast_math: bool =
     faster than the whole, and in parallel; long SX bodies are compiled in chunks, each its
     own file), then linked; objects and library are cached on disk under hashes of their
     sources and flags."""
-    flags = _flags(fast_math)
+    flags = (*_flags(fast_math), *PIECE_FLAGS)
     jobs, objects = [], []
     for f in functions:
         f, source = _source(f)
