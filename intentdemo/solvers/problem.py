@@ -252,7 +252,7 @@ class ILQProblem:
         loop, every player's stage terms), ``propagate`` (every player's value through the
         closed loop: a hand-written C kernel that rounds exactly like its SX, :mod:`.kernels`)
         and the terminal value."""
-        n, N, m, sizes = self.n, self.n_costs, self.m, tuple(self.control_sizes)
+        N, m, sizes = self.n_costs, self.m, tuple(self.control_sizes)
         (Z, zeta, Zl, zl), eps, lq_data, term = self._backward_data()
         data = [structured_symbol(f"d{k}", M) for k, M in enumerate(_flatten(lq_data))]
         lq = ca.Function(f"{self.name}_lq_step", [self.x, self.u, self.p, self.constants, eps],
