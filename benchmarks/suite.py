@@ -523,6 +523,7 @@ def sweep_rows(runs: int) -> list[Row]:
     rows.append(measure(f"sweep {SWEEP_CONFIG}, {len(points)} points end to end [default flags]",
                         command, lambda: command("--set", "solver.jit=false"), max(2, runs // 5),
                         info="baseline: --set solver.jit=false; wall time of the command"))
+    return rows
 
 
 def constant_rows(runs: int) -> list[Row]:
