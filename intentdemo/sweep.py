@@ -284,7 +284,7 @@ def _worker_init(parent: int, plots: bool = False) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True).start()
-    import scipy.linalg  # noqa: F401 — (the box-DDP solver's LAPACK, imported at its first solve)
+    import scipy.linalg  # noqa: F401 — box-DDP's LAPACK (else loaded by the first point's solve)
 
     from . import experiment  # noqa: F401
     if plots:
