@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SolverError
-from .compiled import Evaluator, compile_function, contiguous, jit_default
+from .compiled import Evaluator, compile_function, compile_library, contiguous, jit_default
 
 
 @dataclass
@@ -131,7 +131,14 @@ def finalize(f: ca.Function, jit: bool, fast_math: bool = False) -> Evaluator:
 def riccati_recursion(n: int, sizes: tuple[int, ...], horizon: int, jit: bool = False,
                       fast_math: bool = False) -> Evaluator:
     """The recursion as one Function on the numpy layout of ``lq_approximation``'s arrays:
-    (A, B, Q, l, R, r, S) → (P, α, Z_{0..T−1}, ζ_{0..T−1})."""
+    (A, B, Q, l, R, r, S) → (P, α, Z_{0..T−1}, ζ_{0..T−1}).
+
+    Compiled (``jit``), it is one library of :func:`~.compiled.compile_library`: its dense step
+    is tens of thousands of statements (942 kB of C for platooning's 17-state demonstration),
+    compiled in chunks in parallel. Measured: that LQR compiles in 3.6 instead of 11.7 s and
+    runs as fast (0.28–0.30 vs 0.30–0.32 ms); the three-player unicycle-size game (n = 12,
+    T = 99) in 11.5 instead of 31 s, but runs 15 % slower (1.50 vs 1.31 ms), the price of the
+    chunks handing their variables over through memory."""
     N, m, T = len(sizes), sum(sizes), horizon
     Z, zeta, Zl, zl = value_symbols(n, N)
     At, Bt = ca.SX.sym("A", n, n), ca.SX.sym("B", m, n)
@@ -153,7 +160,7 @@ def riccati_recursion(n: int, sizes: tuple[int, ...], horizon: int, jit: bool = 
     f = ca.Function(f"riccati_{n}_{'_'.join(map(str, sizes))}_{T}", [A, B, Q, lq, R, rq, S],
                     [reverse_columns(Ps, m), reverse_columns(alphas, 1), reverse_columns(Zs, N * n),
                      reverse_columns(zs, N)])
-    return finalize(f, jit, fast_math)
+    return Evaluator(compile_library([f], fast_math) if jit else f)
 
 
 def check_gains(P: np.ndarray, alpha: np.ndarray, where: str = "") -> None:
