@@ -386,3 +386,39 @@ def test_bound_step_calls_lay_out_several_players_and_intents_like_casadi():
                             slow.learner_actions(z[:2], theta_hat, p), strict=True):
         assert mine.shape == theirs.shape and np.array_equal(mine, theirs)
     assert np.array_equal(fast.observe(z, u, p), slow.observe(z, u, p))
+
+
+@needs_cc
+def test_compiled_platooning_maps_round_like_the_virtual_machine():
+    """Platooning's game and demonstration problems (sin/cos in the RK4 dynamics, constants κ,
+    Gaussian beliefs) compiled equal CasADi's virtual machine bit for bit at a non-trivial
+    nominal: rollout, costs, LQ approximation, the backward pass (pieces and kernels) and the
+    demonstration's chunked LQR recursion. A compiler option that changes the rounding (e.g. of
+    the math functions under -march=native) fails here, on the scenario where it was once seen."""
+    from intentdemo.belief_system import BeliefSystem
+    from intentdemo.game import game_problem
+    sc = load_scenario("platooning")
+    rng = np.random.default_rng(3)
+    system = {jit: BeliefSystem(sc, 1.0, 0.5, jit=jit) for jit in (False, True)}
+    for name, vm, cc, x0 in [
+            ("game", game_problem(sc, jit=False), game_problem(sc, jit=True),
+             np.concatenate([sc.x0, sc.theta_true])),
+            ("demonstration", system[False].problem, system[True].problem,
+             system[False].z0(sc.x0, sc.theta_true))]:
+        T, n, m = vm.horizon, vm.n, vm.m
+        Pm = 0.1 * rng.standard_normal((T, vm.n_p))
+        U = 0.3 * rng.standard_normal((T, m))
+        no_feedback = (np.zeros((T + 1, n)), np.zeros((T, m, n)), np.zeros((T, m)))
+        X, U_vm = vm.rollout(x0, U, *no_feedback, Pm)
+        X_cc, U_cc = cc.rollout(x0, U, *no_feedback, Pm)
+        assert np.array_equal(X, X_cc) and np.array_equal(U_vm, U_cc), name
+        assert np.all(np.isfinite(X)), name
+        assert np.array_equal(vm.costs(X, U, Pm), cc.costs(X, U, Pm)), name
+        lq_vm, lq_cc = vm.lq_approximation(X, U, Pm), cc.lq_approximation(X, U, Pm)
+        for key in lq_vm:
+            assert np.array_equal(lq_vm[key], lq_cc[key]), (name, key)
+        g_vm, g_cc = vm.feedback_nash(X, U, Pm, 1.0, 1.0), cc.feedback_nash(X, U, Pm, 1.0, 1.0)
+        assert np.array_equal(g_vm.P, g_cc.P) and np.array_equal(g_vm.alpha, g_cc.alpha), name
+    sizes = [vm.m]
+    r_vm, r_cc = (lq_feedback_nash(lq_vm, sizes, jit=jit) for jit in (False, True))
+    assert np.array_equal(r_vm.P, r_cc.P) and np.array_equal(r_vm.zeta, r_cc.zeta)
