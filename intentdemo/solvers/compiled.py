@@ -46,10 +46,10 @@ FLAGS = ("-O2", "-march=native", "-ffp-contract=off", "-fPIC")
 FAST_FLAGS = ("-O2", "-march=native", "-ffp-contract=fast", "-fno-math-errno", "-fPIC")
 
 
-#: Added for the backward pass's pieces (:func:`compile_library`): gcc's priority-based register
-#: allocation and no second scheduling pass. They do not change the arithmetic; on the unicycle
-#: game they cut the pieces' compiler CPU by 15–20 % (2.4 → 1.9 s) and the pass by 5 %
-#: (0.219 → 0.206 ms; Euler Jacobians 0.183 → 0.173 ms).
+#: Added by :func:`compile_library` (the backward pass's pieces, the Riccati recursion): gcc's
+#: priority-based register allocation and no second scheduling pass. They do not change the
+#: arithmetic; on the unicycle game they cut the pieces' compiler CPU by 15–20 % (2.4 → 1.9 s)
+#: and the pass by 5 % (0.219 → 0.206 ms; Euler Jacobians 0.183 → 0.173 ms).
 PIECE_FLAGS = ("-fira-algorithm=priority", "-fno-schedule-insns2")
 
 
@@ -126,10 +126,11 @@ def _unchecked(code: str) -> str:
     """CasADi's C for an SX Function tests an input's pointer at every read
     (``arg[i]? arg[i][k] : 0``); on a backward step's hundreds of reads those branches nearly
     double gcc's time (its partial-redundancy elimination). Here each body tests each input
-    pointer once (a null input reads zeros): the same results. Applied to the backward pass's
-    pieces (:func:`compile_library`): ``gains_step`` compiles in half the time and runs as fast
-    (testing the output pointers once as well compiles no faster and runs 4 % slower); not to
-    single Functions, where the Riccati recursion's fused step ran 5 % slower with it."""
+    pointer once (a null input reads zeros): the same results. Applied by
+    :func:`compile_library` (the backward pass's pieces, where ``gains_step`` compiles in half
+    the time and runs as fast; testing the output pointers once as well compiles no faster and
+    runs 4 % slower; and :func:`~.riccati.riccati_recursion`, whose cost and gain with chunks
+    its docstring gives), not by :func:`compile_function`."""
     def body(match: re.Match) -> str:
         text = match.group(2)
         reads = _READ.findall(text)

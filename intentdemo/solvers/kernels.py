@@ -287,6 +287,5 @@ def backward_loop_kernel(name: str, sizes: tuple[int, int, int, int, int], lq, g
     if ({c_name(propagate)}(a, r, iw, wc, 0)) return 1;
     cur = 1 - cur;
   }}"""
-    dense = _dense
-    return Kernel(name, [dense(n, T + 1), dense(m, T), dense(n_p, T), dense(n_k), dense(2)],
-                  [dense(n, T * m), dense(m, T)], decl, body, work)
+    return Kernel(name, [_dense(n, T + 1), _dense(m, T), _dense(n_p, T), _dense(n_k), _dense(2)],
+                  [_dense(n, T * m), _dense(m, T)], decl, body, work)
