@@ -85,6 +85,14 @@ class Setup:
         return self.system.parameters(self.game.policy, self.families)
 
 
+def belief_system(cfg: ExperimentConfig, scenario: Scenario, jit: bool) -> BeliefSystem:
+    """The config's belief system of ``scenario``: (ρ1, ρ2), the learners' family size of
+    ``solver.game.expansion`` and the compile flags."""
+    nodes = {"truth": None, "prior": 1, "grid": cfg.solver.game.grid_nodes}[cfg.solver.game.expansion]
+    return BeliefSystem(scenario, cfg.rho1, cfg.rho2, jit=jit, family_nodes=nodes,
+                        fast_math=cfg.solver.fast_math)
+
+
 def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool | None = None) -> Setup:
     """Validate the config (again: it may have changed since it was built) and against the
     scenario (no solve before that), then solve the game at θ* (player 1's laws) and the
@@ -102,9 +110,7 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     opt = cfg.solver.game
     if opt.expansion == "grid" and any(p.uncertain for p in scenario.players):
         grid_thetas(scenario, [j for j, p in enumerate(scenario.players) if p.uncertain], opt, where)
-    system = BeliefSystem(scenario, cfg.rho1, cfg.rho2, jit=jit, family_nodes={
-        "truth": None, "prior": 1, "grid": opt.grid_nodes}[opt.expansion],
-        fast_math=cfg.solver.fast_math)
+    system = belief_system(cfg, scenario, jit)
     problem = game_problem(scenario, jit=jit, fast_math=cfg.solver.fast_math)
     t0 = time.perf_counter()
     diagnostics = verify.cost_convexity(scenario, problem, schedule[0])

@@ -25,9 +25,9 @@ from typing import Callable
 import numpy as np
 
 from .catalog import config_folder, shipped_configs
-from .config import load_config
+from .config import compiles, load_config
 from .errors import SolverError
-from .experiment import ExperimentResult, prepare, run_experiment
+from .experiment import ExperimentResult, belief_system, run_experiment
 from .provenance import config_sha256, provenance
 from .reproduce_plots import RUNS, draw
 from .results import json_safe
@@ -145,11 +145,11 @@ def demonstration_cost_of(res: ExperimentResult, model: str) -> float:
     """Player 1's demonstration objective J_demo evaluated at ``model``'s executed controls u¹
     (open loop from z₀, the experiment's own belief system): with ρ2 = 0 and the passive run it
     equals the passive task cost, so the passive controls are a feasible point of the problem."""
-    setup = prepare(res.config, "reproduce")
-    prob, params = setup.system.problem, setup.params
+    system = belief_system(res.config, res.scenario, compiles(res.config))
+    prob, params = system.problem, system.parameters(res.game.policy, res.families)
     T = prob.horizon
     U = res.runs[model].u[:, res.scenario.control_slices()[0]]
-    X, U = prob.rollout(setup.z0, U, np.zeros((T + 1, prob.n)), np.zeros((T, prob.m, prob.n)),
+    X, U = prob.rollout(system.z0(theta_star=res.runs[model].theta_true[0]), U, np.zeros((T + 1, prob.n)), np.zeros((T, prob.m, prob.n)),
                         np.zeros((T, prob.m)), params)
     return float(prob.costs(X, U, params)[0])
 
@@ -237,14 +237,14 @@ def check_h1_action_time(out: Path, quick: bool) -> Claim:
     cfg.rho2 = cfg.rho1 * 1.0
     res = run_experiment(cfg, where="h1_bimanual_ratio_sweep.yaml (ratio 1)")
     run, sc = res.runs["active"], res.scenario
-    setup, gp = prepare(cfg, "h1 re-plan"), game_problem(sc)
+    system, gp = belief_system(cfg, sc, compiles(cfg)), game_problem(sc)
     replans = []
     steps = (0, sc.horizon // 3, 2 * sc.horizon // 3) * (1 if quick else 3)
     for k, t in enumerate((0,) + steps):          # the first re-plan (lazy set-up) is not timed
-        z = setup.system.z0(run.x[t], run.theta_true[t], list(run.means[t]))
+        z = system.z0(run.x[t], run.theta_true[t], list(run.means[t]))
         t0 = time.perf_counter()
         game = solve_game(sc, theta=run.theta_true[t], x0=run.x[t], options=cfg.solver.game, problem=gp)
-        solve_ilqr(setup.system.problem, z, params=setup.system.parameters(game.policy, setup.families),
+        solve_ilqr(system.problem, z, params=system.parameters(game.policy, res.families),
                    options=cfg.solver.demonstration)
         if k:
             replans.append(time.perf_counter() - t0)
