@@ -20,7 +20,8 @@ from __future__ import annotations
 from .errors import ConfigError
 
 GIB = 2 ** 30
-_ILQ, _NLP, _VERIFY, _JSON_NUMBER = 16, 60, 4, 24   # measured factors (module docstring)
+_ILQ, _NLP, _VERIFY = 16, 60, 4                   # measured factors (module docstring)
+JSON_NUMBER_BYTES = 24          # a number as JSON text, about (measured; module docstring)
 
 
 def sizes(scenario) -> dict:
@@ -36,7 +37,7 @@ def json_bytes(scenario, models: int) -> int:
     θ*, the stage costs and an action time, about 24 characters a number."""
     s = sizes(scenario)
     per_step = s["n"] + s["m"] + s["beliefs"] + s["d"] + s["N"] + 2
-    return models * (scenario.horizon + 1) * per_step * _JSON_NUMBER
+    return models * (scenario.horizon + 1) * per_step * JSON_NUMBER_BYTES
 
 
 def estimate_bytes(scenario, *, models: int, nlp: bool, game_solves: int = 1) -> int:

@@ -18,6 +18,7 @@ from .errors import IntentDemoError
 from .experiment import ExperimentResult
 from .output import write_file, write_text
 from .provenance import FORMAT_VERSION, provenance
+from .resources import JSON_NUMBER_BYTES
 from .simulate import Labels, Run
 
 
@@ -146,7 +147,6 @@ def save_data(res: ExperimentResult, out: Path) -> Results:
 
 
 NPZ = "results.npz"
-JSON_NUMBER_BYTES = 24                       # a number as JSON text, about (resources.json_bytes)
 
 
 def _to_arrays(tree, path: str, arrays: dict):
