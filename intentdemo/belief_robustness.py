@@ -22,7 +22,7 @@ import numpy as np
 
 from .config import ExperimentConfig, from_dict
 from .experiment import run_experiment
-from .plots import model_style, save
+from .plots import line_kw, save
 from .reproduce import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, Claim, _by, _config, _sweep,
                         exclusion, exclusion_note)
 from .sweep import plan
@@ -86,9 +86,8 @@ def check_belief_models(out: Path, quick: bool) -> Claim:
     for (tg, ex), e in h3.items():
         ax = axes[THETA_GAINS.index(tg), EXPANSIONS.index(ex)]
         for model in ("active", "passive"):
-            color, ls, label = model_style(model)
-            ax.errorbar(e["theta"], e[model], e[f"{model}_std"], color=color, ls=ls, marker="o",
-                        capsize=2, label=label)
+            ax.errorbar(e["theta"], e[model], e[f"{model}_std"], marker="o", capsize=2,
+                        **line_kw(model))
         ax.axhline(0.0, color="k", lw=0.5)
         ax.set_title(f"theta_gain {tg}, expansion {ex}", fontsize=9)
     for ax in axes[-1]:
