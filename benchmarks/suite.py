@@ -27,9 +27,9 @@ from typing import Callable
 
 import numpy as np
 
-from intentdemo.catalog import config_folder
-from intentdemo.errors import IntentDemoError
-from intentdemo.scenario import load_scenario, scenario_module
+from intentdemo.io.catalog import config_folder
+from intentdemo.io.errors import IntentDemoError
+from intentdemo.model.scenario import load_scenario, scenario_module
 from intentdemo.solvers.ilqgames import ILQGamesResult, solve_ilqgames
 from intentdemo.solvers.nash_check import unilateral_gains
 from intentdemo.solvers.problem import ILQProblem, clear_shared_maps
@@ -326,10 +326,10 @@ def demonstration_rows(runs: int) -> list[Row]:
     """iLQR and NLP (cold, warm) on the demonstration problems of platooning and furniture,
     the per-action feedback evaluation and a full re-plan. Skipped if those pieces are absent."""
     try:
-        from intentdemo.belief_system import BeliefSystem
-        from intentdemo.config import load_config
-        from intentdemo.experiment import build_scenario
-        from intentdemo.game import solve_game
+        from intentdemo.games.belief_system import BeliefSystem
+        from intentdemo.experiment.config import load_config
+        from intentdemo.experiment.pipeline import build_scenario
+        from intentdemo.games.equilibrium import solve_game
         from intentdemo.solvers.ilqr import solve_ilqr
         from intentdemo.solvers.nlp import DemonstrationNLP, solve_nlp
     except ImportError as exc:
@@ -404,8 +404,8 @@ def _verified_run(config: str, changes: dict) -> dict:
     """The timing block of one run of a paper config (without its sweep block)."""
     import dataclasses as dc
 
-    from intentdemo.config import load_config
-    from intentdemo.experiment import run_experiment
+    from intentdemo.experiment.config import load_config
+    from intentdemo.experiment.pipeline import run_experiment
     cfg = dc.replace(load_config(config_folder() / config), **changes)
     cfg.sweep = type(cfg.sweep)()
     return run_experiment(cfg, config).timing
@@ -440,10 +440,10 @@ def verification_rows(runs: int) -> list[Row]:
 def belief_model_rows(runs: int) -> list[Row]:
     """The θ-gain methods and the grid family (K = 9) on furniture and platooning, each against
     the game solve with the paper's −P_θ (targets: implicit adds ≤ 2× the solve, grid ≤ 5×)."""
-    from intentdemo.config import load_config
-    from intentdemo.experiment import build_scenario
-    from intentdemo.family import learner_families
-    from intentdemo.game import game_problem, solve_game
+    from intentdemo.experiment.config import load_config
+    from intentdemo.experiment.pipeline import build_scenario
+    from intentdemo.games.family import learner_families
+    from intentdemo.games.equilibrium import game_problem, solve_game
     rows = []
     for name, config in (("furniture", "h4_furniture_theta_0.3.yaml"), ("platooning", "h3_platooning.yaml")):
         cfg = load_config(config_folder() / config)
@@ -485,10 +485,10 @@ def sweep_rows(runs: int) -> list[Row]:
     import importlib
     import subprocess
 
-    from intentdemo import simulate as sim
-    from intentdemo.config import ExperimentConfig, from_dict, load_config
-    from intentdemo.experiment import demonstrate, prepare, simulate_model, teaching_law
-    sweep = importlib.import_module("intentdemo.sweep")
+    from intentdemo.experiment import simulate as sim
+    from intentdemo.experiment.config import ExperimentConfig, from_dict, load_config
+    from intentdemo.experiment.pipeline import demonstrate, prepare, simulate_model, teaching_law
+    sweep = importlib.import_module("intentdemo.studies.sweep")
     points = sweep.plan(load_config(SWEEP_CONFIG), SWEEP_CONFIG)
     cycle = iter(points * (4 * runs))
     point = lambda jit: sweep.run_point(next(cycle).config, SWEEP_CONFIG, jit)  # noqa: E731
@@ -532,8 +532,8 @@ def constant_rows(runs: int) -> list[Row]:
     the numbers as constants κ (one structure for all points) against the same numbers written
     into the expressions (``inlined``: one structure per point, what a sweep built before
     constants); default, and compiled into an empty cache (wall and compiler CPU)."""
-    from intentdemo.belief_system import BeliefSystem
-    from intentdemo.game import game_problem
+    from intentdemo.games.belief_system import BeliefSystem
+    from intentdemo.games.equilibrium import game_problem
     maps = ("_rollout_eval", "_backward_eval", "_costs_eval"), ("_lq_eval", "_rollout_eval", "_costs_eval")
     points = [load_scenario("platooning", {"guidance_weight": w}) for w in (5.0, 10.0, 15.0, 20.0)]
 

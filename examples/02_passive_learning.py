@@ -16,8 +16,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from intentdemo.config import ExperimentConfig
-from intentdemo.experiment import run_experiment
+from intentdemo.experiment.config import ExperimentConfig
+from intentdemo.experiment.pipeline import run_experiment
 
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.2))
 for alpha in (0.05, 0.15, 0.3, 0.6):

@@ -13,8 +13,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from intentdemo.config import ExperimentConfig
-from intentdemo.experiment import run_experiment
+from intentdemo.experiment.config import ExperimentConfig
+from intentdemo.experiment.pipeline import run_experiment
 
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.2))
 for rho2 in (0.0, 0.5, 2.0, 8.0):

@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from intentdemo import load_scenario
-from intentdemo.game import game_problem, solve_game
+from intentdemo.games.equilibrium import game_problem, solve_game
 from intentdemo.solvers.ilqgames import ILQGamesOptions
 from intentdemo.solvers.nash_check import unilateral_gains
 

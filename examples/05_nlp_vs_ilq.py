@@ -14,8 +14,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from intentdemo.compare import run_comparison
-from intentdemo.config import load_config
+from intentdemo.studies.compare import run_comparison
+from intentdemo.experiment.config import load_config
 
 cfg = load_config("h4_furniture_theta_1.1")                 # a shipped config, by name
 cfg.compare.closed_loop = []

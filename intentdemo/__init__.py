@@ -10,12 +10,12 @@ One call: ``intentdemo.run(config, **overrides)`` (and ``compare``, ``sweep``; s
 # intentdemo.compare and intentdemo.sweep are the functions; import the modules' contents with
 # ``from intentdemo.sweep import …``
 from .api import compare, run, sweep
-from .config import ExperimentConfig
-from .errors import ConfigError, IntentDemoError, ScenarioError, SolverError
-from .estimators import GaussianBelief, GradientMLE
-from .inference import fit
-from .results import Results, load_results
-from .scenario import Quantity, Scenario, ScenarioBuilder, load_scenario
+from .experiment.config import ExperimentConfig
+from .io.errors import ConfigError, IntentDemoError, ScenarioError, SolverError
+from .model.estimators import GaussianBelief, GradientMLE
+from .inference.learner_fit import fit
+from .io.results import Results, load_results
+from .model.scenario import Quantity, Scenario, ScenarioBuilder, load_scenario
 
 __version__ = "0.2.0"
 

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .compare import Comparison, run_comparison
-from .config import ExperimentConfig, make_config
-from .errors import ConfigError
-from .experiment import ExperimentResult, run_experiment
-from .sweep import SweepReport, run_sweep
+from .studies.compare import Comparison, run_comparison
+from .experiment.config import ExperimentConfig, make_config
+from .io.errors import ConfigError
+from .experiment.pipeline import ExperimentResult, run_experiment
+from .studies.sweep import SweepReport, run_sweep
 
 
 def _config(config, overrides: dict) -> tuple[ExperimentConfig, str]:

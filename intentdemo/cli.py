@@ -41,8 +41,8 @@ import threading
 import traceback
 from pathlib import Path
 
-from .errors import ConfigError, IntentDemoError, ScenarioError, SolverError
-from .log import configure as configure_logging
+from .io.errors import ConfigError, IntentDemoError, ScenarioError, SolverError
+from .io.log import configure as configure_logging
 
 #: -q / -v / -vv anywhere on the command line: errors only, one line per solve, iteration tables
 VERBOSITY = {"-q": -1, "--quiet": -1, "-v": 1, "--verbose": 1, "-vv": 2}
@@ -70,7 +70,7 @@ def _summary(res) -> str:
 
 def _verdict(diagnostics, strict: bool) -> tuple[int, str, str]:
     """(exit code, text before the summary, text after it) of a result's diagnostics."""
-    from .verify import report_lines, valid
+    from .experiment.verify import report_lines, valid
     errors, warnings = report_lines(diagnostics, "error"), report_lines(diagnostics, "warning")
     before = "\n".join(["INVALID RESULT (valid: false):"] + errors) if errors else ""
     after = "\n".join(warnings) if warnings else \
@@ -96,8 +96,8 @@ def _output(args, cfg, solve, save, plot):
     A SolverError is recorded: the folder then holds config.yaml and error.txt, no results
     (exit 1). Plots that fail after the results are written are recorded the same way, the
     results kept (exit 1)."""
-    from .output import atomic_folder, write_text
-    from .results import write_config
+    from .io.output import atomic_folder, write_text
+    from .io.results import write_config
     out = Path(args.out or Path("runs") / Path(args.config).stem)
     failure = result = None
     with atomic_folder(out) as folder:
@@ -128,14 +128,14 @@ def _output(args, cfg, solve, save, plot):
 
 def _load(args):
     """The config named by ``args.config`` with the ``--set`` overrides applied and checked."""
-    from .config import load_config, parse_assignment
+    from .experiment.config import load_config, parse_assignment
     overrides = dict(parse_assignment(text) for text in args.set or [])
     return load_config(args.config, overrides, origin="--set")
 
 
 def cmd_run(args) -> int:
-    from .experiment import run_experiment
-    from .results import save_data, save_figures
+    from .experiment.pipeline import run_experiment
+    from .io.results import save_data, save_figures
 
     cfg = _load(args)
     if cfg.sweep.active:
@@ -150,7 +150,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from .reproduce import reproduce
+    from .studies.reproduce import reproduce
     out = Path(args.out)
     claims = reproduce(out, quick=args.quick)
     print(f"{sum(c.holds for c in claims)} of {len(claims)} claims hold; report: {out / 'report.md'}")
@@ -158,7 +158,7 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import DEFAULT_SCHEDULER_TIMEOUT, run_sweep
+    from .studies.sweep import DEFAULT_SCHEDULER_TIMEOUT, run_sweep
 
     if args.scheduler_timeout is not None and not args.scheduler:
         raise ConfigError("--scheduler-timeout applies to a Dask cluster (--scheduler) only")
@@ -190,15 +190,15 @@ def plot_folder(folder: Path, fmt: str = "png") -> list[Path]:
 
 def _plot_tree(folder: Path, fmt: str) -> list[Path]:
     if (folder / "results.json").is_file():
-        from .plots import plot_run
-        from .results import load_results
+        from .figures.run import plot_run
+        from .io.results import load_results
         return plot_run(load_results(folder), folder, fmt)
     if (folder / "points").is_dir() and (folder / "config.yaml").is_file():
-        from .sweep import replot_sweep
+        from .studies.sweep import replot_sweep
         return replot_sweep(folder, fmt)
     written = []
     if (folder / "claims.json").is_file():
-        from .reproduce_plots import replot
+        from .figures.reproduce import replot
         written += replot(folder, fmt)
     for sub in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
         written += _plot_tree(sub, fmt)
@@ -212,8 +212,8 @@ def cmd_plot(args) -> int:
 
 
 def cmd_scenarios(args) -> int:
-    from .catalog import description, shipped_scenarios
-    from .scenario import scenario_module
+    from .io.catalog import description, shipped_scenarios
+    from .model.scenario import scenario_module
     for name, path in shipped_scenarios().items():
         print(f"{name:<24} {description(path)}")
     for path in args.paths:
@@ -223,14 +223,14 @@ def cmd_scenarios(args) -> int:
 
 
 def cmd_configs(args) -> int:
-    from .catalog import description, shipped_configs
+    from .io.catalog import description, shipped_configs
     for name, path in shipped_configs().items():
         print(f"{name:<28} {description(path)}")
     return 0
 
 
 def cmd_reference(args) -> int:
-    from .config import reference_markdown
+    from .experiment.config import reference_markdown
     print(reference_markdown(), end="")
     return 0
 
@@ -239,8 +239,8 @@ def cmd_init(args) -> int:
     """Copy a shipped config (and with --with-scenario its scenario file) into a folder."""
     import re
 
-    from .catalog import shipped_configs, shipped_scenarios
-    from .config import load_config
+    from .io.catalog import shipped_configs, shipped_scenarios
+    from .experiment.config import load_config
     configs = shipped_configs()
     if args.name not in configs:
         raise ConfigError(f"intentdemo init: no shipped config '{args.name}' "
@@ -269,8 +269,8 @@ def cmd_init(args) -> int:
 
 def cmd_compare(args) -> int:
     """iLQR vs the exact NLP: comparison.json (+ comparison.png) in the output folder."""
-    from .compare import comparison_dict, plot_comparison, run_comparison, summary
-    from .results import write_json
+    from .studies.compare import comparison_dict, plot_comparison, run_comparison, summary
+    from .io.results import write_json
 
     cfg = _load(args)
 
@@ -314,9 +314,9 @@ def fit_summary(fit) -> str:
 
 def cmd_fit(args) -> int:
     """Learner inference: fit.json (+ fit.png) in the output folder."""
-    from .inference import fit as fit_learners
-    from .provenance import provenance
-    from .results import json_safe, write_json
+    from .inference.learner_fit import fit as fit_learners
+    from .io.provenance import provenance
+    from .io.results import json_safe, write_json
 
     cfg = _load(args)
     where = str(args.config)
@@ -335,7 +335,7 @@ def cmd_fit(args) -> int:
 
     def plot(fit, folder):
         if cfg.plots:
-            from .inference_plots import plot_fit
+            from .figures.fit import plot_fit
             plot_fit(fit, fit.scenario, folder / "fit.png")
 
     out, fit = _output(args, cfg, solve, save, plot)

@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 
 from intentdemo import ScenarioBuilder
-from intentdemo.discretize import discretize
+from intentdemo.model.discretize import discretize
 from intentdemo.solvers.ilqgames import ILQGamesOptions
 from intentdemo.solvers.problem import ILQProblem
 

@@ -37,7 +37,7 @@ def _scale_gains(cls, factor: float) -> None:
 
 
 def game_gains():
-    from intentdemo.game import GameSolution
+    from intentdemo.games.equilibrium import GameSolution
     _scale_gains(GameSolution, 0.9)
 
 
@@ -49,7 +49,7 @@ def teaching_gains():
 def estimator_step():
     import casadi as ca
 
-    from intentdemo.estimators import GradientMLE
+    from intentdemo.model.estimators import GradientMLE
 
     def update(self, b, u1, predict, d):
         return b - 1.1 * self.step * ca.gradient(ca.sumsqr(u1 - predict(b)), b)
@@ -57,7 +57,7 @@ def estimator_step():
 
 
 def terminal_demo():
-    from intentdemo.belief_system import BeliefSystem
+    from intentdemo.games.belief_system import BeliefSystem
     init = BeliefSystem.__init__
 
     def mutated(self, *args, **kwargs):

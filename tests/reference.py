@@ -19,9 +19,9 @@ import numpy as np
 from scipy.optimize import lsq_linear
 
 from intentdemo import GaussianBelief, ScenarioBuilder
-from intentdemo.belief_system import BeliefSystem
-from intentdemo.game import solve_game
-from intentdemo.scenario import load_scenario
+from intentdemo.games.belief_system import BeliefSystem
+from intentdemo.games.equilibrium import solve_game
+from intentdemo.model.scenario import load_scenario
 
 
 def best_response(lq, sizes, P, alpha, i):

@@ -16,19 +16,19 @@ import pytest
 import intentdemo
 from intentdemo import ConfigError, ExperimentConfig, IntentDemoError, SolverError, load_results
 from intentdemo.cli import main
-from intentdemo.config import SolverConfig, load_config
-from intentdemo.experiment import (DEMONSTRATION_METHODS, DemonstrationMethod, register_method,
+from intentdemo.experiment.config import SolverConfig, load_config
+from intentdemo.experiment.pipeline import (DEMONSTRATION_METHODS, DemonstrationMethod, register_method,
                                    run_experiment)
-from intentdemo.game import game_problem
-from intentdemo.models import MODELS, InteractionModel, register_model
-from intentdemo.results import write_json
-from intentdemo.scenario import load_scenario
+from intentdemo.games.equilibrium import game_problem
+from intentdemo.model.interaction import MODELS, InteractionModel, register_model
+from intentdemo.io.results import write_json
+from intentdemo.model.scenario import load_scenario
 from intentdemo.solvers.box_ilqr import solve_box_ilqr
 from intentdemo.solvers.ilqgames import ILQGamesResult, solve_ilqgames
 from intentdemo.solvers.ilqr import ILQROptions, ILQRResult, solve_ilqr
 from intentdemo.solvers.nlp import NLPResult, solve_nlp
 from intentdemo.solvers.result import SolverResult
-from intentdemo.sweep import plan, run_point
+from intentdemo.studies.sweep import plan, run_point
 
 from conftest import REPO
 
@@ -255,7 +255,7 @@ def test_a_fourth_interaction_model_runs_through_run_and_results(tmp_path, froze
 ESTIMATOR_SCENARIO = '''
 import casadi as ca
 from intentdemo import ScenarioBuilder
-from intentdemo.estimators import GradientMLE
+from intentdemo.model.estimators import GradientMLE
 
 PARAMETERS = {"step": 0.2}
 
@@ -340,9 +340,9 @@ def test_solvers_log_a_fixed_width_iteration_table(caplog):
 
 
 VERBOSE = """
-from intentdemo.belief_system import BeliefSystem
-from intentdemo.game import solve_game
-from intentdemo.scenario import load_scenario
+from intentdemo.games.belief_system import BeliefSystem
+from intentdemo.games.equilibrium import solve_game
+from intentdemo.model.scenario import load_scenario
 from intentdemo.solvers.ilqr import ILQROptions, solve_ilqr
 sc = load_scenario("lunar_lander")
 system, game = BeliefSystem(sc, 1.0, 4.0), solve_game(sc)

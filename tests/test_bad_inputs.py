@@ -10,7 +10,7 @@ import re
 import pytest
 
 from intentdemo.cli import main
-from intentdemo.config import RANGES, load_config, reference_rows
+from intentdemo.experiment.config import RANGES, load_config, reference_rows
 
 from conftest import TINY_GAME
 

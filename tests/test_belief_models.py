@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from intentdemo import ConfigError, load_scenario
-from intentdemo.config import load_config
-from intentdemo.experiment import prepare, run_experiment
-from intentdemo.family import learner_families
-from intentdemo.game import GameOptions, solve_game
+from intentdemo.experiment.config import load_config
+from intentdemo.experiment.pipeline import prepare, run_experiment
+from intentdemo.games.family import learner_families
+from intentdemo.games.equilibrium import GameOptions, solve_game
 
 from reference import toy_game
 

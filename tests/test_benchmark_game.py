@@ -7,7 +7,7 @@ import pytest
 
 from intentdemo.benchmarks.baseline import UnicycleGameNumpy, lq_feedback_nash_numpy
 from intentdemo import load_scenario
-from intentdemo.scenario import scenario_module
+from intentdemo.model.scenario import scenario_module
 from intentdemo.solvers.ilqgames import solve_ilqgames
 from intentdemo.solvers.nash_check import unilateral_gains
 

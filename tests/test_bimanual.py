@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from intentdemo.belief_system import BeliefSystem
-from intentdemo.config import load_config
-from intentdemo.game import game_problem, solve_game
-from intentdemo.scenario import load_scenario
-from intentdemo.simulate import simulate
+from intentdemo.games.belief_system import BeliefSystem
+from intentdemo.experiment.config import load_config
+from intentdemo.games.equilibrium import game_problem, solve_game
+from intentdemo.model.scenario import load_scenario
+from intentdemo.experiment.simulate import simulate
 from intentdemo.solvers.ilqr import solve_ilqr
 from intentdemo.solvers.nash_check import unilateral_gains
 

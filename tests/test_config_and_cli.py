@@ -10,7 +10,7 @@ import pytest
 
 from intentdemo import ConfigError, ScenarioBuilder, ScenarioError
 from intentdemo.cli import main
-from intentdemo.config import load_config
+from intentdemo.experiment.config import load_config
 
 from conftest import REPO
 

@@ -134,8 +134,8 @@ def test_belief_systems_differing_in_rho_share_the_demonstration_maps():
     """ρ1, ρ2 are constants of the demonstration problem: systems at two ratios share its maps,
     and each gives the costs, gains and iLQR solve of the problem with ρ baked in."""
     from intentdemo import load_scenario
-    from intentdemo.belief_system import BeliefSystem
-    from intentdemo.game import solve_game
+    from intentdemo.games.belief_system import BeliefSystem
+    from intentdemo.games.equilibrium import solve_game
     from intentdemo.solvers.ilqr import solve_ilqr
 
     sc = load_scenario("furniture")
@@ -161,8 +161,8 @@ def test_scenario_weights_are_constants_shared_by_the_game_and_the_demonstration
     """Platooning at two guidance weights: one game structure and one demonstration structure,
     and each solve equals that of the scenario with the weights baked in."""
     from intentdemo import load_scenario
-    from intentdemo.belief_system import BeliefSystem
-    from intentdemo.game import GameOptions, game_problem, solve_game
+    from intentdemo.games.belief_system import BeliefSystem
+    from intentdemo.games.equilibrium import GameOptions, game_problem, solve_game
     from intentdemo.solvers.ilqr import solve_ilqr
 
     scenarios = [load_scenario("platooning", {"guidance_weight": w}) for w in (5.0, 20.0)]
@@ -189,8 +189,8 @@ def test_scenario_weights_are_constants_shared_by_the_game_and_the_demonstration
 def test_a_run_after_a_run_with_other_constants_builds_nothing():
     """The second of two runs that differ only in a scenario weight and ρ2 spends no time building
     Functions (the sweep's build_time_s of every later point of a worker)."""
-    from intentdemo.config import ExperimentConfig
-    from intentdemo.experiment import run_experiment
+    from intentdemo.experiment.config import ExperimentConfig
+    from intentdemo.experiment.pipeline import run_experiment
     first = run_experiment(ExperimentConfig(scenario="bimanual", rho2=1.0, plots=False,
                                             parameters={"goal_weight": 1.5}))
     second = run_experiment(ExperimentConfig(scenario="bimanual", rho2=4.0, plots=False,
@@ -201,7 +201,7 @@ def test_a_run_after_a_run_with_other_constants_builds_nothing():
 
 def drag_scenario(constant: bool):
     """A continuous-time scenario whose drag coefficient is a constant or a number."""
-    from intentdemo.scenario import ScenarioBuilder
+    from intentdemo.model.scenario import ScenarioBuilder
     sc = ScenarioBuilder("drag", dt=0.1, horizon=5)
     y, = sc.state("y")
     c = sc.constant("drag", 0.7) if constant else 0.7
@@ -215,8 +215,8 @@ def drag_scenario(constant: bool):
 
 
 def test_scenario_functions_at_the_values_and_with_constants():
-    from intentdemo.errors import ScenarioError
-    from intentdemo.scenario import ScenarioBuilder
+    from intentdemo.io.errors import ScenarioError
+    from intentdemo.model.scenario import ScenarioBuilder
     sc = ScenarioBuilder("toy", dt=0.1, horizon=5)
     x, = sc.state("x")
     th, = sc.intent("goal")

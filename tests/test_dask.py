@@ -8,7 +8,7 @@ import time
 import pytest
 
 from intentdemo.cli import main
-from intentdemo.sweep import TIMING_COLUMNS, read_table
+from intentdemo.studies.sweep import TIMING_COLUMNS, read_table
 
 pytest.importorskip("distributed")
 

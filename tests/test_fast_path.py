@@ -11,7 +11,7 @@ import pytest
 from intentdemo.benchmarks.baseline import DMStepCalls, lq_feedback_nash_numpy, regularize
 from intentdemo.benchmarks.suite import main, measure, point_mass_lq
 from intentdemo import SolverError, load_scenario
-from intentdemo.scenario import scenario_module
+from intentdemo.model.scenario import scenario_module
 from intentdemo.solvers import compiled
 from intentdemo.solvers.compiled import compile_function
 from intentdemo.solvers.ilqgames import solve_ilqgames
@@ -132,7 +132,7 @@ def test_fast_math_fixed_point_agrees_with_the_default():
 
 def test_fast_math_needs_compiled_functions(monkeypatch):
     from intentdemo import ConfigError
-    from intentdemo.config import load_config
+    from intentdemo.experiment.config import load_config
     monkeypatch.delenv("INTENTDEMO_JIT", raising=False)
     with pytest.raises(ConfigError, match="'solver.fast_math' needs compiled Functions"):
         load_config("h4_furniture_theta_1.1", overrides={"solver.fast_math": True})
@@ -240,8 +240,8 @@ def test_suite_rows_and_json(tmp_path):
 def test_solver_jit_key_runs_compiled_with_the_default_results(tmp_path, monkeypatch):
     """``solver.jit: true`` compiles the game, demonstration and closed-loop Functions; every run
     of the furniture experiment (iLQGames + iLQR, Gaussian beliefs) equals the default path."""
-    from intentdemo.config import load_config
-    from intentdemo.experiment import run_experiment
+    from intentdemo.experiment.config import load_config
+    from intentdemo.experiment.pipeline import run_experiment
     from conftest import REPO
     monkeypatch.setenv("INTENTDEMO_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv("INTENTDEMO_JIT", raising=False)
@@ -259,9 +259,9 @@ def test_solver_jit_key_runs_compiled_with_the_default_results(tmp_path, monkeyp
 def test_problems_of_one_structure_share_their_maps():
     """Two builds of a scenario that differ only in x₀ and θ* (a sweep's points) share the built
     Functions; a number inside the expressions (a cost weight) makes another structure."""
-    from intentdemo.config import load_config
-    from intentdemo.experiment import build_scenario
-    from intentdemo.game import game_problem
+    from intentdemo.experiment.config import load_config
+    from intentdemo.experiment.pipeline import build_scenario
+    from intentdemo.games.equilibrium import game_problem
 
     def problem(**overrides):
         cfg = load_config("h3_platooning_regret", overrides={"plots": False, **overrides})
@@ -343,9 +343,9 @@ def test_bound_step_calls_reproduce_the_dm_calls_bit_for_bit(monkeypatch):
     """The simulator's buffer-bound calls give the DM calls' runs exactly, on furniture (Gaussian
     beliefs) with actuation noise on both players and learners whose true prior and noise differ
     from the demonstrator's model (two belief systems stepped per step), for every model."""
-    from intentdemo import simulate as sim
-    from intentdemo.config import load_config
-    from intentdemo.experiment import run_experiment
+    from intentdemo.experiment import simulate as sim
+    from intentdemo.experiment.config import load_config
+    from intentdemo.experiment.pipeline import run_experiment
     cfg = load_config("h4_furniture_theta_1.1", overrides={
         "noise.sigma.human": 0.05, "noise.sigma.robot": 0.1, "noise.seed": 4,
         "learners": {"robot": {"prior_mean": [0.4], "noise_cov": 0.3}},
@@ -362,10 +362,10 @@ def test_bound_step_calls_reproduce_the_dm_calls_bit_for_bit(monkeypatch):
 def test_bound_step_calls_lay_out_several_players_and_intents_like_casadi():
     """Two uncertain players (a Gaussian belief, a gradient MLE) over a 2-d θ: the buffers' layout
     (θ̂ is d × N_u, one column per player) gives the DM calls' numbers at random arguments."""
-    from intentdemo.belief_system import BeliefSystem
-    from intentdemo.estimators import GaussianBelief, GradientMLE
-    from intentdemo.scenario import ScenarioBuilder
-    from intentdemo.simulate import StepCalls
+    from intentdemo.games.belief_system import BeliefSystem
+    from intentdemo.model.estimators import GaussianBelief, GradientMLE
+    from intentdemo.model.scenario import ScenarioBuilder
+    from intentdemo.experiment.simulate import StepCalls
     sc = ScenarioBuilder("three", dt=0.1, horizon=5)
     x, y = sc.state("x y")
     g, h = sc.intent("g h")
@@ -395,8 +395,8 @@ def test_compiled_platooning_maps_round_like_the_virtual_machine():
     nominal: rollout, costs, LQ approximation, the backward pass (pieces and kernels) and the
     demonstration's chunked LQR recursion. A compiler option that changes the rounding (e.g. of
     the math functions under -march=native) fails here, on the scenario where it was once seen."""
-    from intentdemo.belief_system import BeliefSystem
-    from intentdemo.game import game_problem
+    from intentdemo.games.belief_system import BeliefSystem
+    from intentdemo.games.equilibrium import game_problem
     sc = load_scenario("platooning")
     rng = np.random.default_rng(3)
     system = {jit: BeliefSystem(sc, 1.0, 0.5, jit=jit) for jit in (False, True)}

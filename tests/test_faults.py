@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from intentdemo.cli import main
-from intentdemo.sweep import read_table
+from intentdemo.studies.sweep import read_table
 
 from conftest import TINY_GAME
 

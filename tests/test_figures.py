@@ -11,12 +11,12 @@ import pytest
 
 from intentdemo import ScenarioBuilder, ScenarioError
 from intentdemo.cli import main
-from intentdemo.config import SweepConfig, load_config
-from intentdemo.experiment import run_experiment
-from intentdemo.plots import PlotData, model_style, run_figures
-from intentdemo.results import Results, load_results
-from intentdemo.sweep import _mean_std, run_sweep
-from intentdemo.sweep_plots import figure_metrics, sweep_figures
+from intentdemo.experiment.config import SweepConfig, load_config
+from intentdemo.experiment.pipeline import run_experiment
+from intentdemo.figures.run import PlotData, model_style, run_figures
+from intentdemo.io.results import Results, load_results
+from intentdemo.studies.sweep import _mean_std, run_sweep
+from intentdemo.figures.sweep import figure_metrics, sweep_figures
 
 from conftest import REPO
 
@@ -133,8 +133,8 @@ def test_every_sweep_figure_is_labelled_in_words(cfg_path, tmp_path):
     cfg.sweep.grid = {k: SMALL_GRID[k] for k in cfg.sweep.grid}
     cfg.plots = False
     run_sweep(cfg, tmp_path, where=cfg_path.name, workers=1, progress_stream=open("/dev/null", "w"))
-    from intentdemo.sweep import collect, plan
-    from intentdemo.sweep_plots import recorded_symbols
+    from intentdemo.studies.sweep import collect, plan
+    from intentdemo.figures.sweep import recorded_symbols
     rows, series = collect(plan(cfg, "t"), tmp_path / "points", cfg.sweep.path_states)
     figures = sweep_figures(rows, series, cfg.sweep, recorded_symbols(tmp_path))
     try:
@@ -178,8 +178,8 @@ def test_plot_redraws_a_run_from_results_json_alone(tmp_path, monkeypatch):
     moved = tmp_path / "elsewhere"
     moved.mkdir()
     shutil.copy(out / "results.json", moved)                     # results.json alone
-    import intentdemo.experiment
-    monkeypatch.setattr(intentdemo.experiment, "run_experiment",
+    import intentdemo.experiment.pipeline
+    monkeypatch.setattr(intentdemo.experiment.pipeline, "run_experiment",
                         lambda *a, **k: pytest.fail("plot must not solve"))
     assert main(["plot", str(moved), "--format", "pdf"]) == 0
     assert {p.name for p in moved.glob("*.pdf")} == {n.replace(".png", ".pdf") for n in first}
@@ -199,7 +199,7 @@ def test_plot_redraws_a_sweep_and_a_folder_of_folders(tmp_path):
     assert main(["plot", str(tmp_path / "report"), "--format", "svg"]) == 0
     assert {p.name for p in (tmp_path / "report" / "h1").glob("*.svg")} == \
         {"sweep_estimate_error.svg", "sweep_metrics.svg"}
-    from intentdemo.sweep import saved_sweep
+    from intentdemo.studies.sweep import saved_sweep
     rows, series, _ = saved_sweep(tmp_path / "report" / "h1")
     assert {r["status"] for r in rows} == {"ok"} and len(rows) == 2 * 3 and len(series) == 2 * 2
 
@@ -228,7 +228,7 @@ def test_animation_title_shows_every_theta_component(tmp_path):
 
 
 def test_comparison_figure_labels_every_panel_with_its_unit(tmp_path, monkeypatch):
-    from intentdemo.compare import plot_comparison, run_comparison
+    from intentdemo.studies.compare import plot_comparison, run_comparison
     cfg = load_config(REPO / "configs" / "h4_furniture_theta_1.1.yaml")
     comp = run_comparison(cfg)
     close = plt.close
@@ -270,16 +270,16 @@ def test_a_scenario_without_scene_hooks_gets_a_default_scene_and_animation(tmp_p
 
 
 def test_reproduce_figures_are_redrawn_from_the_report_folder_alone(tmp_path, monkeypatch):
-    from intentdemo import reproduce as rep
-    from intentdemo.reproduce_plots import FIGURES
+    from intentdemo.studies import reproduce as rep
+    from intentdemo.figures.reproduce import FIGURES
     out = tmp_path / "report"
     rep.reproduce(out, quick=True, checks=[rep.check_h2, rep.check_prop1, rep.check_prop2])
     claims = json.loads((out / "claims.json").read_text())["claims"]
     assert [c["figure"] for c in claims] == ["h2_lunar_lander.png", "prop1.png", "prop2.png"]
     for png in out.rglob("*.png"):
         png.unlink()
-    import intentdemo.experiment
-    monkeypatch.setattr(intentdemo.experiment, "run_experiment",
+    import intentdemo.experiment.pipeline
+    monkeypatch.setattr(intentdemo.experiment.pipeline, "run_experiment",
                         lambda *a, **k: pytest.fail("plot must not solve"))
     assert main(["plot", str(out)]) == 0
     assert {p.name for p in out.glob("*.png")} == {"h2_lunar_lander.png", "prop1.png", "prop2.png"}
@@ -302,11 +302,11 @@ def test_reproduce_figures_are_redrawn_from_the_report_folder_alone(tmp_path, mo
 def _imports(module: str, top_level: bool) -> set[str]:
     """The intentdemo modules ``intentdemo.<module>`` imports (only at module level, or anywhere)."""
     import ast
-    tree = ast.parse((REPO / "intentdemo" / f"{module}.py").read_text())
+    tree = ast.parse((REPO / "intentdemo" / f"{module.replace('.', '/')}.py").read_text())
     nodes = tree.body if top_level else list(ast.walk(tree))
     names = set()
     for node in nodes:
-        if isinstance(node, ast.ImportFrom) and node.level == 1:
+        if isinstance(node, ast.ImportFrom) and node.level == 2:
             names.add(node.module or "")
         elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("intentdemo."):
             names.add(node.module.removeprefix("intentdemo."))
@@ -318,7 +318,7 @@ def _imports(module: str, top_level: bool) -> set[str]:
 def test_sweep_and_its_plots_import_each_other_in_one_direction_only():
     """sweep_plots draws what sweep collects and never imports it; sweep loads the plots (and
     matplotlib) only inside the call that draws."""
-    assert "sweep" not in _imports("sweep_plots", top_level=False)
-    assert "sweep_plots" not in _imports("sweep", top_level=True)
-    assert "sweep_plots" in _imports("sweep", top_level=False)      # the check sees imports at all
-    assert "config" in _imports("sweep_plots", top_level=True)
+    assert "studies.sweep" not in _imports("figures.sweep", top_level=False)
+    assert "figures" not in _imports("studies.sweep", top_level=True)
+    assert "figures" in _imports("studies.sweep", top_level=False)      # the check sees imports at all
+    assert "experiment.config" in _imports("figures.sweep", top_level=True)

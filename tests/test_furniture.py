@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from intentdemo import load_scenario
-from intentdemo.config import load_config
-from intentdemo.experiment import run_experiment
+from intentdemo.experiment.config import load_config
+from intentdemo.experiment.pipeline import run_experiment
 
 from conftest import REPO
 

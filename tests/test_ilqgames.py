@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from intentdemo import load_scenario
-from intentdemo.game import game_problem, solve_game
+from intentdemo.games.equilibrium import game_problem, solve_game
 from intentdemo.solvers.ilqgames import ILQGamesOptions, solve_ilqgames
 from intentdemo.solvers.riccati import lq_feedback_nash
 

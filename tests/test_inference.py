@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from intentdemo import ConfigError
-from intentdemo.config import ExperimentConfig
-from intentdemo.experiment import prepare, run_experiment
-from intentdemo.inference import LearnerFit, Observations, fit, load_observations
-from intentdemo.results import to_dict
-from intentdemo.scenario import load_scenario
+from intentdemo.experiment.config import ExperimentConfig
+from intentdemo.experiment.pipeline import prepare, run_experiment
+from intentdemo.inference.learner_fit import LearnerFit, Observations, fit, load_observations
+from intentdemo.io.results import to_dict
+from intentdemo.model.scenario import load_scenario
 
 TRUE = {"mle_step": 0.45, "theta_hat0": [3.0]}      # the simulated autopilot; the model has 0.3, 0
 

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from intentdemo import ConfigError, ScenarioError
-from intentdemo.config import ExperimentConfig, load_config
-from intentdemo.experiment import demonstrate, prepare, run_experiment, teaching_law
-from intentdemo.sweep import plan
+from intentdemo.experiment.config import ExperimentConfig, load_config
+from intentdemo.experiment.pipeline import demonstrate, prepare, run_experiment, teaching_law
+from intentdemo.studies.sweep import plan
 
 MODELS = ["active", "active_oracle", "active_inferred", "passive"]
 

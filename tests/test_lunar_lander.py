@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from intentdemo.belief_system import BeliefSystem
-from intentdemo.config import ExperimentConfig, ScheduleEntry, load_config
-from intentdemo.experiment import run_experiment
-from intentdemo.game import solve_game
-from intentdemo.scenario import load_scenario
-from intentdemo.simulate import simulate
+from intentdemo.games.belief_system import BeliefSystem
+from intentdemo.experiment.config import ExperimentConfig, ScheduleEntry, load_config
+from intentdemo.experiment.pipeline import run_experiment
+from intentdemo.games.equilibrium import solve_game
+from intentdemo.model.scenario import load_scenario
+from intentdemo.experiment.simulate import simulate
 from intentdemo.solvers.ilqr import solve_ilqr
 
 from conftest import REPO

@@ -10,14 +10,14 @@ import pytest
 import yaml
 
 from intentdemo import GradientMLE, ScenarioBuilder, SolverError
-from intentdemo.belief_system import BeliefSystem
+from intentdemo.games.belief_system import BeliefSystem
 from intentdemo.cli import main
-from intentdemo.compare import comparison_dict, run_comparison
-from intentdemo.config import ConfigError, load_config
-from intentdemo.experiment import run_experiment
-from intentdemo.game import solve_game
-from intentdemo.provenance import config_sha256
-from intentdemo.simulate import simulate
+from intentdemo.studies.compare import comparison_dict, run_comparison
+from intentdemo.experiment.config import ConfigError, load_config
+from intentdemo.experiment.pipeline import run_experiment
+from intentdemo.games.equilibrium import solve_game
+from intentdemo.io.provenance import config_sha256
+from intentdemo.experiment.simulate import simulate
 from intentdemo.solvers.ilqr import solve_ilqr
 from intentdemo.solvers.nlp import (DemonstrationNLP, NLPOptions, RecedingHorizon, feedback_policy,
                                    solve_nlp)
@@ -211,8 +211,8 @@ def test_multi_start_reports_the_best_objective_and_whether_ilqr_found_it():
     says whether iLQR's optimum is it (a verdict that can be false)."""
     import dataclasses
 
-    from intentdemo.compare import best_found, initial_guesses
-    from intentdemo.experiment import demonstrate, prepare
+    from intentdemo.studies.compare import best_found, initial_guesses
+    from intentdemo.experiment.pipeline import demonstrate, prepare
     cfg = load_config(REPO / "configs" / "h4_furniture_theta_1.1.yaml")
     cfg.compare.closed_loop = []
     setup = prepare(cfg, "test")
@@ -277,7 +277,7 @@ def test_receding_horizon_under_noise_equals_the_exact_lqr_law():
 
 BOUNDED = """
 import numpy as np
-from intentdemo.scenario import Bounds, scenario_module
+from intentdemo.model.scenario import Bounds, scenario_module
 base = scenario_module("lunar_lander")
 PARAMETERS = dict(base.PARAMETERS)
 def build(p):

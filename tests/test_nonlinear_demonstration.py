@@ -8,9 +8,9 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from intentdemo.belief_system import BeliefSystem
-from intentdemo.config import load_config
-from intentdemo.experiment import run_experiment
+from intentdemo.games.belief_system import BeliefSystem
+from intentdemo.experiment.config import load_config
+from intentdemo.experiment.pipeline import run_experiment
 
 from conftest import REPO
 

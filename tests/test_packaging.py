@@ -13,11 +13,11 @@ import pytest
 import yaml
 
 from intentdemo import __version__
-from intentdemo.catalog import resolve_config, shipped_configs, shipped_scenarios
+from intentdemo.io.catalog import resolve_config, shipped_configs, shipped_scenarios
 from intentdemo.cli import main
-from intentdemo.config import load_config
-from intentdemo.errors import ConfigError
-from intentdemo.provenance import config_sha256
+from intentdemo.experiment.config import load_config
+from intentdemo.io.errors import ConfigError
+from intentdemo.io.provenance import config_sha256
 
 REPO = Path(__file__).resolve().parent.parent
 

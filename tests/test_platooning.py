@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from intentdemo import ScenarioError, load_scenario
-from intentdemo.config import load_config
-from intentdemo.experiment import run_experiment
-from intentdemo.game import game_problem, solve_game
-from intentdemo.policy import AffinePolicy
+from intentdemo.experiment.config import load_config
+from intentdemo.experiment.pipeline import run_experiment
+from intentdemo.games.equilibrium import game_problem, solve_game
+from intentdemo.solvers.policy import AffinePolicy
 from intentdemo.solvers.ilqr import ILQROptions, solve_ilqr
 from intentdemo.solvers.nash_check import unilateral_gains, unilateral_problem
 

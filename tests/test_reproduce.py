@@ -65,7 +65,7 @@ def test_reproduce_quick_writes_report_with_computed_verdicts(tmp_path):
         assert f"| {c['id']} |" in report and c["paper_statement"] in report
     # every hypothesis figure, re-drawn from the report folder: titled, labelled axes, models named
     import matplotlib.pyplot as plt
-    from intentdemo.reproduce_plots import FIGURES
+    from intentdemo.figures.reproduce import FIGURES
     for name, make in FIGURES.items():
         fig = make(out, by)
         for ax in fig.axes:
@@ -79,8 +79,8 @@ def test_invalid_sweep_points_are_excluded_from_a_claim_and_counted(monkeypatch,
     """A point whose result is not valid (here: not a local Nash equilibrium) enters no claim's
     statistics, and the claim says how many points it left out and why; with it averaged in, the
     verdict would flip."""
-    from intentdemo import reproduce
-    from intentdemo.sweep import valid_rows
+    from intentdemo.studies import reproduce
+    from intentdemo.studies.sweep import valid_rows
 
     def row(point, theta, model, regret, valid="True", codes=""):
         return {"point": point, "model": model, "parameters.theta": theta, "regret.human": regret,

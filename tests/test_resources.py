@@ -10,16 +10,16 @@ import numpy as np
 import pytest
 
 from intentdemo.cli import main
-from intentdemo.errors import IntentDemoError
-from intentdemo.resources import estimate_bytes
-from intentdemo.results import load_results
-from intentdemo.scenario import load_scenario
+from intentdemo.io.errors import IntentDemoError
+from intentdemo.io.resources import estimate_bytes
+from intentdemo.io.results import load_results
+from intentdemo.model.scenario import load_scenario
 
 PEAK = """
 import json, sys
-from intentdemo.config import ExperimentConfig
-from intentdemo.experiment import run_experiment
-from intentdemo.results import to_dict
+from intentdemo.experiment.config import ExperimentConfig
+from intentdemo.experiment.pipeline import run_experiment
+from intentdemo.io.results import to_dict
 def peak():      # this process's peak resident memory (VmHWM: unlike ru_maxrss, not inherited)
     line = next(l for l in open("/proc/self/status") if l.startswith("VmHWM:"))
     return 1024 * int(line.split()[1])

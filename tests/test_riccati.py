@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from intentdemo import load_scenario
-from intentdemo.game import game_problem, solve_game
+from intentdemo.games.equilibrium import game_problem, solve_game
 from intentdemo.solvers.riccati import lq_feedback_nash
 
 from reference import best_response
@@ -81,7 +81,7 @@ def test_theta_gain_is_exact_for_lq_games():
 
 
 def test_unilateral_gains_vanish_at_equilibrium_and_not_elsewhere():
-    from intentdemo.policy import AffinePolicy
+    from intentdemo.solvers.policy import AffinePolicy
     from intentdemo.solvers.nash_check import unilateral_gains
     sc = load_scenario("lunar_lander")
     game, problem = solve_game(sc), game_problem(sc)

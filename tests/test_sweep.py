@@ -14,10 +14,10 @@ import pytest
 import yaml
 
 from intentdemo.cli import main
-from intentdemo.config import ExperimentConfig, SweepConfig, from_dict, load_config
-from intentdemo.errors import ConfigError, IntentDemoError, ScenarioError
-from intentdemo.experiment import run_experiment
-from intentdemo.sweep import TIMING_COLUMNS, plan, read_table, run_sweep
+from intentdemo.experiment.config import ExperimentConfig, SweepConfig, from_dict, load_config
+from intentdemo.io.errors import ConfigError, IntentDemoError, ScenarioError
+from intentdemo.experiment.pipeline import run_experiment
+from intentdemo.studies.sweep import TIMING_COLUMNS, plan, read_table, run_sweep
 
 from conftest import REPO
 
@@ -192,7 +192,7 @@ def test_compile_first_protocol_first_point_compiles_the_others_wait_for_it(monk
     import concurrent.futures as cf
     import importlib
     import threading
-    sw = importlib.import_module("intentdemo.sweep")    # (intentdemo.sweep is also the API call)
+    sw = importlib.import_module("intentdemo.studies.sweep")    # (intentdemo.sweep is also the API call)
     points = plan(bimanual(grid={"ratio": [0.5, 1, 2, 4, 8, 16]}), "t")
 
     def run(compile_fails=False, point_fails=False):

@@ -8,24 +8,24 @@ import numpy as np
 import pytest
 
 from intentdemo.cli import main
-from intentdemo.config import ExperimentConfig, from_dict, load_config
-from intentdemo.experiment import run_experiment
-from intentdemo.game import game_problem, solve_game
-from intentdemo.results import load_results
-from intentdemo.scenario import load_scenario
-from intentdemo.simulate import Labels, Run
+from intentdemo.experiment.config import ExperimentConfig, from_dict, load_config
+from intentdemo.experiment.pipeline import run_experiment
+from intentdemo.games.equilibrium import game_problem, solve_game
+from intentdemo.io.results import load_results
+from intentdemo.model.scenario import load_scenario
+from intentdemo.experiment.simulate import Labels, Run
 from intentdemo.solvers.box_ilqr import box_qp, solve_box_ilqr
 from intentdemo.solvers.nash_check import policy_evaluation
 from intentdemo.solvers.nlp import DemonstrationNLP, NLPOptions, solve_nlp
-from intentdemo.sweep import plan, read_table, run_sweep
-from intentdemo.verify import Diagnostic, divergence, valid
+from intentdemo.studies.sweep import plan, read_table, run_sweep
+from intentdemo.experiment.verify import Diagnostic, divergence, valid
 
 from conftest import REPO
 from reference import dense_qp, lunar
 
 BOUNDED = """
 import numpy as np
-from intentdemo.scenario import Bounds, scenario_module
+from intentdemo.model.scenario import Bounds, scenario_module
 base = scenario_module("lunar_lander")
 PARAMETERS = dict(base.PARAMETERS, speed_limit=0.0)
 def build(p):
@@ -209,8 +209,8 @@ def test_closed_form_error_maps_equal_the_belief_updates_jacobian(config):
     """I − 2αKᵀK (gradient MLE) and Σ_{t+1}Σ_t⁻¹ (Gaussian) = the CasADi Jacobian of the belief
     update along the replayed run, also under actuation noise; the Gaussian factor is the
     covariance ratio."""
-    from intentdemo.experiment import prepare
-    from intentdemo.verify import _replay_jacobians, contraction_factors, error_maps
+    from intentdemo.experiment.pipeline import prepare
+    from intentdemo.experiment.verify import _replay_jacobians, contraction_factors, error_maps
     cfg = load_config(REPO / "configs" / config)
     cfg.models = ["passive"]
     setup = prepare(cfg, config)
@@ -269,7 +269,7 @@ def test_sweep_table_and_summary_carry_the_diagnostics(tmp_path):
 def test_the_best_response_view_is_the_built_unilateral_problem():
     """UnilateralView (the game's maps composed with the others' laws by the chain rule) equals
     the separately built unilateral_problem on platooning: rollouts, costs, LQ approximation."""
-    from intentdemo.experiment import prepare
+    from intentdemo.experiment.pipeline import prepare
     from intentdemo.solvers.nash_check import UnilateralView, unilateral_problem
     setup = prepare(load_config(REPO / "configs" / "h3_platooning.yaml"), "h3")
     problem, policy, eq = game_problem(setup.scenario), setup.game.policy, setup.game.result

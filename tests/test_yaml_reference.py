@@ -6,7 +6,7 @@ import re
 import yaml
 
 from intentdemo.cli import main
-from intentdemo.config import ExperimentConfig, from_dict, reference_markdown, reference_rows
+from intentdemo.experiment.config import ExperimentConfig, from_dict, reference_markdown, reference_rows
 
 from conftest import REPO
 

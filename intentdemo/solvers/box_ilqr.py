@@ -34,9 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SolverError
-from ..log import summary
-from ..policy import AffinePolicy
+from ..io.errors import SolverError
+from ..io.log import summary
+from .policy import AffinePolicy
 from .ilqr import Direction, ILQROptions, ILQRResult, descend, start
 from .problem import ILQProblem
 

@@ -30,7 +30,7 @@ from typing import Callable, NamedTuple, Sequence
 import casadi as ca
 import numpy as np
 
-from ..errors import SolverError
+from ..io.errors import SolverError
 from .kernels import Kernel, c_name
 
 #: -O2 with the host's vector units: 1.2× faster than -O1 on the unicycle backward pass and as

@@ -29,9 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SolverError
-from ..log import IterationTable, solver_logger, summary
-from ..policy import AffinePolicy
+from ..io.errors import SolverError
+from ..io.log import IterationTable, solver_logger, summary
+from .policy import AffinePolicy
 from .problem import ILQProblem
 from .result import SolverResult, initial_controls
 from .riccati import check_gains

@@ -24,9 +24,9 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import SolverError
-from ..log import IterationTable, solver_logger, summary
-from ..policy import AffinePolicy
+from ..io.errors import SolverError
+from ..io.log import IterationTable, solver_logger, summary
+from .policy import AffinePolicy
 from .problem import ILQProblem
 from .result import SolverResult, initial_controls
 from .riccati import lq_feedback_nash

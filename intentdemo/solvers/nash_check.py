@@ -21,8 +21,8 @@ from dataclasses import dataclass, replace
 import casadi as ca
 import numpy as np
 
-from ..errors import SolverError
-from ..policy import AffinePolicy
+from ..io.errors import SolverError
+from .policy import AffinePolicy
 from .box_ilqr import solve_box_ilqr
 from .ilqr import ILQROptions
 from .problem import ILQProblem

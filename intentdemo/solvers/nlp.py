@@ -43,9 +43,9 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from ..errors import ConfigError, SolverError
-from ..log import IterationTable, summary
-from ..policy import AffinePolicy
+from ..io.errors import ConfigError, SolverError
+from ..io.log import IterationTable, summary
+from .policy import AffinePolicy
 from .problem import ILQProblem
 from .result import SolverResult
 from .riccati import lq_feedback_nash

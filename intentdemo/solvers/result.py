@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import SolverError
+from ..io.errors import SolverError
 
 
 @dataclass(kw_only=True)

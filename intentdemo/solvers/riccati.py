@@ -26,7 +26,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from ..errors import SolverError
+from ..io.errors import SolverError
 from .compiled import Evaluator, compile_function, compile_library, contiguous, jit_default
 
 

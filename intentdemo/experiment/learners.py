@@ -22,10 +22,10 @@ import dataclasses
 
 import numpy as np
 
-from .belief_system import BeliefSystem
-from .errors import ConfigError, SolverError
-from .estimators import Estimator
-from .models import informed
+from ..games.belief_system import BeliefSystem
+from ..io.errors import ConfigError, SolverError
+from ..model.estimators import Estimator
+from ..model.interaction import informed
 
 def learner_estimators(scenario, overrides: dict, where: str) -> dict[str, Estimator]:
     """The uncertain players' true estimators from the ``learners:`` block (validated)."""
@@ -91,7 +91,7 @@ def learner_setup(setup, cfg, where: str):
 def learner_fits(cfg, setup, truth, runs: dict, laws: dict, where: str) -> dict:
     """The learner fits of an experiment, each with the learners' true values: every run of
     ``fit.models`` fitted as a whole, and active_inferred's re-plan fit (``active_inferred.replan``)."""
-    from .inference import fit
+    from ..inference.learner_fit import fit
     true_scenario = (truth or setup).scenario
     out = {}
     for model in cfg.fit.models:
@@ -113,7 +113,7 @@ def with_estimators(scenario, estimators: dict[str, Estimator]):
 def model_setup(setup, estimators: dict[str, Estimator], cfg, where: str):
     """The experiment :class:`~intentdemo.experiment.Setup` with another learner model: its belief
     system and its policy families (re-solved only where the expansion depends on the prior)."""
-    from .family import learner_families
+    from ..games.family import learner_families
     sc = with_estimators(setup.scenario, estimators)
     system = BeliefSystem(sc, cfg.rho1, cfg.rho2, jit=setup.system.jit,
                           family_nodes=setup.system.family_nodes)
@@ -157,8 +157,8 @@ class InferThenDemonstrate:
             self._replan()
 
     def _replan(self) -> None:
-        from .experiment import demonstrate, teaching_law
-        from .inference import Observations, fit
+        from .pipeline import demonstrate, teaching_law
+        from ..inference.learner_fit import Observations, fit
         obs = Observations(np.array(self.X), np.array(self.U), None, "the play before the re-plan")
         self.fit = fit(self.cfg, obs, setup=self.setup, where=f"{self.where}: active_inferred")
         if not self.fit.converged:

@@ -9,22 +9,22 @@ from typing import Callable
 
 import numpy as np
 
-from .belief_system import BeliefSystem
+from ..games.belief_system import BeliefSystem
 from .config import ExperimentConfig, compiles, noise_sigma, theta_schedule, validate
-from .errors import SolverError
-from .family import PolicyFamily, grid_thetas, learner_families
-from .game import GameSolution, game_problem, solve_game
+from ..io.errors import SolverError
+from ..games.family import PolicyFamily, grid_thetas, learner_families
+from ..games.equilibrium import GameSolution, game_problem, solve_game
 from .learners import InferThenDemonstrate, check_learner_models, learner_fits, learner_setup
 from .metrics import run_metrics
-from .models import MODELS
-from .resources import check_memory
-from .scenario import Scenario, load_scenario
+from ..model.interaction import MODELS
+from ..io.resources import check_memory
+from ..model.scenario import Scenario, load_scenario
 from .simulate import Run, simulate
 from . import verify
-from .solvers.box_ilqr import ClippedPolicy, solve_box_ilqr
-from .solvers.problem import build_seconds
-from .solvers.ilqr import ILQRResult, solve_ilqr
-from .solvers.nlp import DemonstrationNLP, RecedingHorizon, feedback_policy, solve_nlp
+from ..solvers.box_ilqr import ClippedPolicy, solve_box_ilqr
+from ..solvers.problem import build_seconds
+from ..solvers.ilqr import ILQRResult, solve_ilqr
+from ..solvers.nlp import DemonstrationNLP, RecedingHorizon, feedback_policy, solve_nlp
 from .verify import Diagnostic
 
 
@@ -47,12 +47,12 @@ class ExperimentResult:
 
     def to_dict(self) -> dict:
         """The content of results.json (docs/results.md)."""
-        from .results import to_dict
+        from ..io.results import to_dict
         return to_dict(self)
 
     def save(self, out, *, animate: bool = False):
         """Write what ``intentdemo run CONFIG --out DIR`` writes (see :func:`.results.save`)."""
-        from .results import save
+        from ..io.results import save
         return save(self, out, animate=animate)
 
 

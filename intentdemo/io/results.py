@@ -15,11 +15,11 @@ import numpy as np
 import yaml
 
 from .errors import IntentDemoError
-from .experiment import ExperimentResult
+from ..experiment.pipeline import ExperimentResult
 from .output import write_file, write_text
 from .provenance import FORMAT_VERSION, provenance
 from .resources import JSON_NUMBER_BYTES
-from .simulate import Labels, Run
+from ..experiment.simulate import Labels, Run
 
 
 def to_dict(res: ExperimentResult) -> dict:
@@ -177,10 +177,10 @@ def _from_arrays(tree, arrays):
 def save_figures(results: Results, out: Path, *, plots: bool, animate: bool) -> None:
     """The plots (``plots``) and animation.gif (``animate``) of saved results."""
     if plots:
-        from .plots import plot_run
+        from ..figures.run import plot_run
         plot_run(results, out)
     if animate:
-        from .animate import animate as write_animation
+        from ..figures.animation import animate as write_animation
         write_animation(results, out / "animation.gif")
 
 

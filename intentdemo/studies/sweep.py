@@ -52,15 +52,15 @@ from typing import Any
 
 import numpy as np
 
-from .config import (RATIO, ExperimentConfig, SweepConfig, from_dict, load_config, noise_sigma, set_dotted,
+from ..experiment.config import (RATIO, ExperimentConfig, SweepConfig, from_dict, load_config, noise_sigma, set_dotted,
                      theta_schedule, type_hints, validate)
-from .errors import ConfigError, IntentDemoError
-from .models import informed
-from .output import locked, write_text
-from .results import write_config, write_json
-from .resources import check_memory
-from .scenario import scenario_module
-from .solvers.compiled import compiler_available
+from ..io.errors import ConfigError, IntentDemoError
+from ..model.interaction import informed
+from ..io.output import locked, write_text
+from ..io.results import write_config, write_json
+from ..io.resources import check_memory
+from ..model.scenario import scenario_module
+from ..solvers.compiled import compiler_available
 
 TIMING_COLUMNS = ("action_time_median_ms", "action_time_p99_ms", "solve_time_s", "point_time_s",
                   "build_time_s")
@@ -141,7 +141,7 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
     swept = list(sw.grid) + list(sw.uniform)
     if RATIO in swept and "rho2" in swept:
         raise ConfigError(f"{where}: sweep both 'ratio' and 'rho2': ρ2 = ratio·ρ1 would be set twice")
-    from .experiment import build_scenario
+    from ..experiment.pipeline import build_scenario
     scenario = build_scenario(cfg, where)              # player and state names for the checks
     unknown = set(sw.path_states) - set(scenario.state_names)
     if unknown:
@@ -185,7 +185,7 @@ def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> None:
     validate(cfg, where)
     key = json.dumps(cfg.parameters, sort_keys=True, default=str)
     if key not in scenarios:
-        from .experiment import build_scenario
+        from ..experiment.pipeline import build_scenario
         scenarios[key] = build_scenario(cfg, where)
     theta_schedule(cfg, scenarios[key], where)
     noise_sigma(cfg, scenarios[key], where)
@@ -205,8 +205,8 @@ def _label(values: dict) -> str:
 def run_point(config: dict, where: str, jit: bool | None = None) -> dict:
     """Run one point; never raises (a failure is returned, so the sweep goes on). ``jit``: whether
     to compile where the point leaves ``solver.jit`` unset (the results are the same)."""
-    from .experiment import run_experiment
-    from .results import to_dict
+    from ..experiment.pipeline import run_experiment
+    from ..io.results import to_dict
     try:
         cfg = from_dict(ExperimentConfig, config, where)
         validate(cfg, where)
@@ -286,9 +286,9 @@ def _worker_init(parent: int, plots: bool = False) -> None:
     threading.Thread(target=watch, daemon=True).start()
     import scipy.linalg  # noqa: F401 — box-DDP's LAPACK (else loaded by the first point's solve)
 
-    from . import experiment  # noqa: F401
+    from ..experiment import pipeline  # noqa: F401
     if plots:
-        from . import sweep_plots  # noqa: F401
+        from ..figures import sweep as sweep_figures  # noqa: F401
 
 
 @contextlib.contextmanager
@@ -500,7 +500,7 @@ def _plot(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str = "p
 
 
 def _plot_part(*args) -> list[Path]:
-    from .sweep_plots import plot_sweep  # matplotlib is loaded only when a sweep is drawn
+    from ..figures.sweep import plot_sweep  # matplotlib is loaded only when a sweep is drawn
     return plot_sweep(*args)
 
 

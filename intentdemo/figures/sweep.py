@@ -24,9 +24,9 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
-from .config import RATIO, SweepConfig
-from .plots import model_style, save
-from .scenario import Quantity
+from ..experiment.config import RATIO, SweepConfig
+from .run import model_style, save
+from ..model.scenario import Quantity
 
 
 def recorded_symbols(out: Path) -> dict:

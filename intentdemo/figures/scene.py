@@ -20,8 +20,8 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import ScenarioError
-from .scenario import Quantity, scenario_module
+from ..io.errors import ScenarioError
+from ..model.scenario import Quantity, scenario_module
 
 
 @dataclass

@@ -47,7 +47,7 @@ def ipopt_version() -> str | None:
 @functools.lru_cache(maxsize=1)
 def git_state() -> tuple[str | None, bool | None]:
     """(commit, dirty) of the source checkout intentdemo is imported from, or (None, None)."""
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     if not (root / ".git").exists() or not (root / "pyproject.toml").is_file():
         return None, None
     try:
@@ -62,7 +62,7 @@ def git_state() -> tuple[str | None, bool | None]:
 
 def provenance(config: dict | None) -> dict:
     """Versions, commit, platform and the resolved config's hash (``config``: its ``to_dict()``)."""
-    from . import __version__
+    from .. import __version__
     commit, dirty = git_state()
     return {"format": FORMAT_VERSION, "intentdemo": __version__, "git_commit": commit,
             "git_dirty": dirty,

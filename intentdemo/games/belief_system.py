@@ -26,9 +26,9 @@ import casadi as ca
 import numpy as np
 
 from .family import family_expression, node_width
-from .scenario import Scenario
-from .solvers.compiled import jit_default
-from .solvers.problem import ILQProblem
+from ..model.scenario import Scenario
+from ..solvers.compiled import jit_default
+from ..solvers.problem import ILQProblem
 
 
 class BeliefSystem:
@@ -149,7 +149,7 @@ class BeliefSystem:
     def nlp_constraints(self) -> dict:
         """Keyword arguments of :class:`DemonstrationNLP`: player 1's control bounds, the
         scenario's path constraints h(x, u; θ*) in z-space (u = (u¹, π²_t(z), …)), and labels."""
-        from .solvers.nlp import PathConstraint
+        from ..solvers.nlp import PathConstraint
         sc = self.scenario
         p1 = sc.players[0]
         bounds = sc.control_bounds.get(p1.name)

@@ -24,7 +24,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from .errors import ScenarioError
+from ..io.errors import ScenarioError
 
 Prediction = Callable[[ca.SX], ca.SX]  # θ ↦ π¹(x; θ) (x and the policy data already bound)
 

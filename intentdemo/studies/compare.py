@@ -18,18 +18,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .belief_system import BeliefSystem
-from .config import ExperimentConfig
-from .errors import SolverError
-from .experiment import demonstrate, ilqr_law, prepare
-from .provenance import provenance
-from .results import json_safe
-from .game import GameSolution
-from .scenario import Scenario
-from .simulate import Run, simulate
-from .solvers.ilqr import ILQRResult
-from .solvers.nlp import DemonstrationNLP, NLPResult, RecedingHorizon, feedback_policy, solve_nlp
-from .verify import Diagnostic, bound_violations, constraint_violations, divergence, valid
+from ..games.belief_system import BeliefSystem
+from ..experiment.config import ExperimentConfig
+from ..io.errors import SolverError
+from ..experiment.pipeline import demonstrate, ilqr_law, prepare
+from ..io.provenance import provenance
+from ..io.results import json_safe
+from ..games.equilibrium import GameSolution
+from ..model.scenario import Scenario
+from ..experiment.simulate import Run, simulate
+from ..solvers.ilqr import ILQRResult
+from ..solvers.nlp import DemonstrationNLP, NLPResult, RecedingHorizon, feedback_policy, solve_nlp
+from ..experiment.verify import Diagnostic, bound_violations, constraint_violations, divergence, valid
 
 
 @dataclass

@@ -29,12 +29,12 @@ from typing import Callable
 
 import numpy as np
 
-from .belief_system import BeliefSystem
-from .errors import SolverError
-from .models import interaction_model
-from .named import Named
-from .policy import AffinePolicy
-from .solvers.compiled import Evaluator
+from ..games.belief_system import BeliefSystem
+from ..io.errors import SolverError
+from ..model.interaction import interaction_model
+from ..io.named import Named
+from ..solvers.policy import AffinePolicy
+from ..solvers.compiled import Evaluator
 
 
 @dataclass(frozen=True)

@@ -29,9 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SolverError
-from .solvers.ilqgames import ILQGamesResult, solve_ilqgames
-from .solvers.problem import ILQProblem
+from ..io.errors import SolverError
+from ..solvers.ilqgames import ILQGamesResult, solve_ilqgames
+from ..solvers.problem import ILQProblem
 
 THETA_GAINS = ("lq", "implicit", "fd")
 FD_STEP = 1e-4          #: relative central-difference step of ``fd``

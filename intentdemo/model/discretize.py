@@ -4,7 +4,7 @@ from typing import Callable
 
 import casadi as ca
 
-from .errors import ScenarioError
+from ..io.errors import ScenarioError
 
 
 def discretize(rate: Callable, x: ca.SX, u: ca.SX, dt: float, method: str = "rk4",

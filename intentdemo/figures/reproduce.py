@@ -27,11 +27,11 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
-from .plots import (PlotData, control_panel, cost_panels, estimate_panel, line_kw, model_style,
+from .run import (PlotData, control_panel, cost_panels, estimate_panel, line_kw, model_style,
                     save, scene_panel, state_panel, unique_legend)
-from .results import load_results
-from .sweep import saved_sweep, valid_rows
-from .sweep_plots import counts_text, metric_panel, recorded_symbols
+from ..io.results import load_results
+from ..studies.sweep import saved_sweep, valid_rows
+from .sweep import counts_text, metric_panel, recorded_symbols
 
 RUNS = "runs"      # report sub-folder holding the single runs' results folders
 

@@ -20,9 +20,9 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .config import ExperimentConfig, from_dict
-from .experiment import run_experiment
-from .plots import line_kw, save
+from ..experiment.config import ExperimentConfig, from_dict
+from ..experiment.pipeline import run_experiment
+from ..figures.run import line_kw, save
 from .reproduce import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, Claim, _by, _config, _sweep,
                         exclusion, exclusion_note)
 from .sweep import plan

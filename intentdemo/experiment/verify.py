@@ -44,9 +44,9 @@ from dataclasses import asdict, dataclass
 import casadi as ca
 import numpy as np
 
-from .models import MODELS
-from .scenario import Scenario
-from .solvers.compiled import Evaluator, contiguous
+from ..model.interaction import MODELS
+from ..model.scenario import Scenario
+from ..solvers.compiled import Evaluator, contiguous
 
 LEVELS = ("info", "warning", "error")
 NASH_TOLERANCE = 1e-6        #: largest relative unilateral gain (Jⁱ_eq − Jⁱ_br)/max(1, |Jⁱ_eq|)
@@ -128,7 +128,7 @@ def _parameters_of(scenario: Scenario, i: int, x, u, theta, H) -> str:
     """The scalar scenario parameters that player i's own-control Hessian depends on (each
     perturbed in turn; the scenario is rebuilt, so this runs only when the check fails), the
     negative ones first and marked."""
-    from .scenario import load_scenario
+    from ..model.scenario import load_scenario
     if not scenario.source:
         return ""
     found = []
@@ -151,7 +151,7 @@ def _parameters_of(scenario: Scenario, i: int, x, u, theta, H) -> str:
 def nash(scenario: Scenario, game_problem, game) -> list[Diagnostic]:
     """The second-order local feedback-Nash test of the game solution (one solve serves the
     passive and complete models, which play its policies): ``not_local_nash`` or ``local_nash``."""
-    from .solvers.nash_check import verify_equilibrium
+    from ..solvers.nash_check import verify_equilibrium
     res = game.result
     v = verify_equilibrium(game_problem, game.policy, res.X[0], res.X, res.U)
     names = [p.name for p in scenario.players]

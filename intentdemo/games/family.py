@@ -31,8 +31,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .errors import ConfigError, SolverError
-from .policy import AffinePolicy
+from ..io.errors import ConfigError, SolverError
+from ..solvers.policy import AffinePolicy
 
 
 def node_width(n: int, d: int, m: int) -> int:
@@ -131,7 +131,7 @@ def learner_families(scenario, options, problem=None, where: str = "config"):
     """Each uncertain player's family for ``options.expansion`` (a list in the order of the
     uncertain players; None for ``truth``: the learners use the game solved at θ*). Every node is
     solved from the scenario's x₀ with ``options`` (iLQGames settings and θ-gain)."""
-    from .game import game_problem, solve_game
+    from .equilibrium import game_problem, solve_game
     if options.expansion == "truth":
         return None
     uncertain = [j for j, p in enumerate(scenario.players) if p.uncertain]

@@ -35,13 +35,13 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
-from .errors import ConfigError
-from .policy import AffinePolicy
-from .scenario import Scenario
+from ..io.errors import ConfigError
+from ..solvers.policy import AffinePolicy
+from ..model.scenario import Scenario
 from .sensitivity import THETA_GAINS, ThetaGain, theta_gain
-from .solvers.ilqgames import ILQGamesOptions, ILQGamesResult, solve_ilqgames
-from .solvers.compiled import jit_default
-from .solvers.problem import ILQProblem
+from ..solvers.ilqgames import ILQGamesOptions, ILQGamesResult, solve_ilqgames
+from ..solvers.compiled import jit_default
+from ..solvers.problem import ILQProblem
 
 
 EXPANSIONS = ("truth", "prior", "grid")

@@ -24,12 +24,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .catalog import resolve_config
-from .errors import ConfigError
-from .game import GameOptions
-from .inference import FitOptions
-from .solvers.ilqr import ILQROptions
-from .solvers.nlp import NLPOptions
+from ..io.catalog import resolve_config
+from ..io.errors import ConfigError
+from ..games.equilibrium import GameOptions
+from ..inference.learner_fit import FitOptions
+from ..solvers.ilqr import ILQROptions
+from ..solvers.nlp import NLPOptions
 
 
 #: The allowed values of every numeric key (list items and mapping values included), as an
@@ -343,7 +343,7 @@ def from_dict(cls, data: dict, file: str, prefix: str = "", ref: str | None = No
 def compiles(cfg: ExperimentConfig, unset: bool | None = None) -> bool:
     """Whether a run of ``cfg`` compiles its Functions: ``solver.jit`` where set, else ``unset``
     (what the caller, e.g. a sweep, decided for an unset key), else ``$INTENTDEMO_JIT``."""
-    from .solvers.compiled import jit_default
+    from ..solvers.compiled import jit_default
     if cfg.solver.jit is not None:
         return cfg.solver.jit
     return jit_default() if unset is None else unset
@@ -423,7 +423,7 @@ def parse_assignment(text: str, where: str = "--set") -> tuple[str, Any]:
 
 def validate(cfg: ExperimentConfig, where: str) -> None:
     """Checks across keys that need no scenario (those that do are in :func:`theta_schedule`)."""
-    from .models import MODELS
+    from ..model.interaction import MODELS
     for m in cfg.models:
         if m not in MODELS:
             raise ConfigError(f"{where}: key 'models': unknown model '{m}' (use {', '.join(MODELS)})")
@@ -437,7 +437,7 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
             raise ConfigError(f"{where}: key 'theta_schedule[{k}].t': t = {t} does not follow the "
                               f"previous entry's t = {t_prev} (list the entries in increasing t, "
                               "each t once)")
-    from .solvers.nlp import CLOSED_LOOP, STARTS
+    from ..solvers.nlp import CLOSED_LOOP, STARTS
     for key, values, known in (("starts", cfg.compare.starts, STARTS),
                                ("closed_loop", cfg.compare.closed_loop, CLOSED_LOOP)):
         for v in values:
@@ -453,9 +453,9 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
     if cfg.solver.fast_math and not compiles(cfg):
         raise ConfigError(f"{where}: key 'solver.fast_math' needs compiled Functions "
                           "('solver.jit: true' or INTENTDEMO_JIT=1)")
-    from .solvers.nlp import check_options
+    from ..solvers.nlp import check_options
     check_options(cfg.solver.nlp, where)
-    from .experiment import DEMONSTRATION_METHODS
+    from .pipeline import DEMONSTRATION_METHODS
     if cfg.solver.demonstration_method not in DEMONSTRATION_METHODS:
         raise ConfigError(f"{where}: key 'solver.demonstration_method': unknown method "
                           f"'{cfg.solver.demonstration_method}' (use {', '.join(DEMONSTRATION_METHODS)})")

@@ -23,10 +23,10 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from .metrics import schedule_segments
-from .models import informed
-from .results import Results
-from .scenario import Quantity
+from ..experiment.metrics import schedule_segments
+from ..model.interaction import informed
+from ..io.results import Results
+from ..model.scenario import Quantity
 from .scene import Scene, scene_of
 
 MODEL_STYLE = {"active": ("#ff910a", "-", "active (Algorithm 1)"),

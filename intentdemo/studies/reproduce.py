@@ -24,14 +24,14 @@ from typing import Callable
 
 import numpy as np
 
-from .catalog import config_folder, shipped_configs
-from .config import compiles, load_config
-from .errors import SolverError
-from .experiment import ExperimentResult, belief_system, run_experiment
-from .provenance import config_sha256, provenance
-from .reproduce_plots import RUNS, draw
-from .results import json_safe
-from .scenario import load_scenario
+from ..io.catalog import config_folder, shipped_configs
+from ..experiment.config import compiles, load_config
+from ..io.errors import SolverError
+from ..experiment.pipeline import ExperimentResult, belief_system, run_experiment
+from ..io.provenance import config_sha256, provenance
+from ..figures.reproduce import RUNS, draw
+from ..io.results import json_safe
+from ..model.scenario import load_scenario
 
 # Actuation noise σ of the companion checks (per control component and step, every player),
 # chosen once as about 10 % of the scenario's RMS passive control (platooning 0.03–0.6,
@@ -231,8 +231,8 @@ def check_h1_noise(out: Path, quick: bool) -> Claim:
 def check_h1_action_time(out: Path, quick: bool) -> Claim:
     """The executed feedback law's per-action time and, separately, a full re-plan's time (the
     game and the demonstration problem re-solved from a state reached along the run)."""
-    from .game import game_problem, solve_game
-    from .solvers.ilqr import solve_ilqr
+    from ..games.equilibrium import game_problem, solve_game
+    from ..solvers.ilqr import solve_ilqr
     cfg = _config("h1_bimanual_ratio_sweep.yaml")
     cfg.rho2 = cfg.rho1 * 1.0
     res = run_experiment(cfg, where="h1_bimanual_ratio_sweep.yaml (ratio 1)")
@@ -545,7 +545,7 @@ def check_prop2(out: Path, quick: bool) -> Claim:
 
 def check_belief_models(out: Path, quick: bool) -> Claim:
     """H3 and H4 under every belief model (:mod:`.belief_robustness`)."""
-    from .belief_robustness import check_belief_models as check
+    from .belief_models import check_belief_models as check
     return check(out, quick)
 
 

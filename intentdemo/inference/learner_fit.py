@@ -50,9 +50,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .belief_system import BeliefSystem
-from .errors import ConfigError, SolverError
-from .models import informed
+from ..games.belief_system import BeliefSystem
+from ..io.errors import ConfigError, SolverError
+from ..model.interaction import informed
 
 #: free parameters when ``fit.parameters`` is empty, per estimator kind (Σ₀ and R together are not
 #: identifiable: scaling both by c leaves every belief mean unchanged)
@@ -223,7 +223,7 @@ def load_observations(path, scenario, model: str | None = None) -> Observations:
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise _bad(str(path), f"not valid JSON ({exc}); give a results.json, a RUN block or a .csv") from None
     if isinstance(data, dict) and data.get("arrays"):     # compact storage: runs in results.npz
-        from .results import load_results
+        from ..io.results import load_results
         data = load_results(path).to_dict()
     if isinstance(data, dict) and "models" in data:
         runs = data["models"]
@@ -534,7 +534,7 @@ class LearnerFit:
 
     def _moments(self, beliefs: np.ndarray):
         """Belief means (K+1, N_u, d) and covariances (or None) through the system's estimates map."""
-        from .simulate import belief_moments
+        from ..experiment.simulate import belief_moments
         n, d = self.system.scenario.n, self.system.scenario.d
         Z = np.hstack([np.zeros((len(beliefs), n)), beliefs, np.zeros((len(beliefs), d))])
         return belief_moments(self.system, Z)
@@ -637,10 +637,10 @@ def fit(config, observations, *, model: str | None = None, where: str | None = N
     the family no longer changes (``diagnostics.family_rounds``)."""
     import dataclasses
 
-    from .config import ExperimentConfig, make_config
-    from .experiment import prepare
-    from .learners import model_setup
-    from .simulate import Run
+    from ..experiment.config import ExperimentConfig, make_config
+    from ..experiment.pipeline import prepare
+    from ..experiment.learners import model_setup
+    from ..experiment.simulate import Run
 
     if not isinstance(config, ExperimentConfig):
         where = where or (str(config) if isinstance(config, (str, Path)) else "config")

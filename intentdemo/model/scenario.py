@@ -45,9 +45,9 @@ from typing import Any, Callable, Sequence
 import casadi as ca
 import numpy as np
 
-from .catalog import shipped_scenarios
+from ..io.catalog import shipped_scenarios
 from .discretize import discretize
-from .errors import IntentDemoError, ScenarioError
+from ..io.errors import IntentDemoError, ScenarioError
 from .estimators import Estimator, finite_vector
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .inference import FitResult
+from ..inference.learner_fit import FitResult
 
 
 def plot_fit(fit: FitResult, scenario, path: Path) -> Path:

@@ -14,8 +14,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
 
-from .plots import PlotData, model_style
-from .results import Results
+from .run import PlotData, model_style
+from ..io.results import Results
 
 
 def _estimate_text(run: PlotData, estimates: dict) -> str:
