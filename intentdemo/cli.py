@@ -22,10 +22,10 @@ Exit codes: 0 success, 2 invalid config or scenario (nothing solved), 1 a solver
 (no results.json is written; the error goes to ``error.txt`` in the output folder) or the result
 failed its own verification (results.json is written with ``"valid": false``; the errors are
 printed before the summary), 3 with ``--strict`` when the verification gave warnings (printed
-after the summary). See :mod:`intentdemo.verify`.
+after the summary). See :mod:`~intentdemo.experiment.verify`.
 130 interrupted; any other failure 1. The output folder is replaced atomically (docs/errors.md).
 
-Logging (:mod:`intentdemo.log`, on stderr): ``-v`` one line per solve, ``-vv`` every solver's
+Logging (:mod:`~intentdemo.io.log`, on stderr): ``-v`` one line per solve, ``-vv`` every solver's
 iteration table, ``-q`` errors only (and no summary on stdout); anywhere on the command line.
 """
 
@@ -92,7 +92,7 @@ def _print_verdict(diagnostics, strict: bool, summary: str) -> int:
 def _output(args, cfg, solve, save, plot):
     """``solve()``, then ``save(result, folder)`` and ``plot(saved, folder)`` into a temporary
     folder that replaces ``--out`` (default runs/<config name>) only when complete
-    (:func:`intentdemo.output.atomic_folder`); an error or Ctrl-C leaves ``--out`` as it was.
+    (:func:`~intentdemo.io.output.atomic_folder`); an error or Ctrl-C leaves ``--out`` as it was.
     A SolverError is recorded: the folder then holds config.yaml and error.txt, no results
     (exit 1). Plots that fail after the results are written are recorded the same way, the
     results kept (exit 1)."""
@@ -135,13 +135,14 @@ def _load(args):
 
 def cmd_run(args) -> int:
     from .experiment.pipeline import run_experiment
-    from .io.results import save_data, save_figures
+    from .experiment.result import save_figures
 
     cfg = _load(args)
     if cfg.sweep.active:
         raise ConfigError(f"{args.config}: the config has a 'sweep' block: run it with "
                           f"'intentdemo sweep {args.config}'")
-    out, res = _output(args, cfg, lambda: run_experiment(cfg, where=str(args.config)), save_data,
+    out, res = _output(args, cfg, lambda: run_experiment(cfg, where=str(args.config)),
+                       lambda res, folder: res.save_data(folder),
                        lambda saved, folder: save_figures(saved, folder, plots=cfg.plots,
                                                           animate=args.animate))
     code = _print_verdict(res.diagnostics, args.strict, _summary(res))
@@ -269,8 +270,9 @@ def cmd_init(args) -> int:
 
 def cmd_compare(args) -> int:
     """iLQR vs the exact NLP: comparison.json (+ comparison.png) in the output folder."""
-    from .studies.compare import comparison_dict, plot_comparison, run_comparison, summary
+    from .figures.comparison import plot_comparison
     from .io.results import write_json
+    from .studies.compare import comparison_dict, run_comparison, summary
 
     cfg = _load(args)
 
@@ -314,7 +316,7 @@ def fit_summary(fit) -> str:
 
 def cmd_fit(args) -> int:
     """Learner inference: fit.json (+ fit.png) in the output folder."""
-    from .inference.learner_fit import fit as fit_learners
+    from .api import fit as fit_learners
     from .io.provenance import provenance
     from .io.results import json_safe, write_json
 

@@ -34,7 +34,7 @@ w_vel = 0.1 (m², m², m², (m/s)²·s² scale: velocities of ~1 m/s cost as muc
 and the MLE step α = 0.015. With these weights ∂π¹_t/∂θ = (0, K_t), K_t ≈ 2.70 for t < 20
 rising to 5.0 at t = T−1, so the passive error contracts by 1 − 2αK_t² ≈ 0.78 per step
 (10 steps to 10 % of the initial error), and 2αK_t² ≤ 0.75 < 1 satisfies Proposition 1's
-condition at every t (the paper's α is 2α here, see intentdemo.estimators).
+condition at every t (the paper's α is 2α here, see intentdemo.model.estimators).
 """
 
 import matplotlib.patches

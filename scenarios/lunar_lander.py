@@ -15,7 +15,7 @@ here** (not from the paper or its code): g = 1.62 m/s² (the Moon's), ΔT = 0.2 
 (12 s), x₀ = (px, py, vx, vy) = (0, 30, 0, 0), θ̂₀ = 0 (the autopilot first assumes a vertical
 landing), the cost weights in PARAMETERS, and the MLE step α = 0.3, chosen so that
 2α max_t (∂π¹_t/∂θ)² ≈ 0.66 < 2: the step satisfies Proposition 1's condition at every t
-(for the paper's α, which is 2α here, see intentdemo.estimators), and passive learning
+(for the paper's α, which is 2α here, see intentdemo.model.estimators), and passive learning
 reaches θ* within 5 % in about 10 steps, inside the 20 steps before the switch.
 The paper fixes only the structure, ρ1 = 1, ρ2 = 4 and the θ* schedule 25 → 50 at t = 20 (the
 H2 config).

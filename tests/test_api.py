@@ -17,8 +17,8 @@ import intentdemo
 from intentdemo import ConfigError, ExperimentConfig, IntentDemoError, SolverError, load_results
 from intentdemo.cli import main
 from intentdemo.experiment.config import SolverConfig, load_config
-from intentdemo.experiment.pipeline import (DEMONSTRATION_METHODS, DemonstrationMethod, register_method,
-                                   run_experiment)
+from intentdemo.experiment.demonstration import DEMONSTRATION_METHODS, DemonstrationMethod, register_method
+from intentdemo.experiment.pipeline import run_experiment
 from intentdemo.games.equilibrium import game_problem
 from intentdemo.model.interaction import MODELS, InteractionModel, register_model
 from intentdemo.io.results import write_json

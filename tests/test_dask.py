@@ -8,7 +8,8 @@ import time
 import pytest
 
 from intentdemo.cli import main
-from intentdemo.studies.sweep import TIMING_COLUMNS, read_table
+from intentdemo.io.sweep_table import read_table
+from intentdemo.studies.sweep import TIMING_COLUMNS
 
 pytest.importorskip("distributed")
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from intentdemo.cli import main
-from intentdemo.studies.sweep import read_table
+from intentdemo.io.sweep_table import read_table
 
 from conftest import TINY_GAME
 

@@ -201,7 +201,8 @@ def test_plot_redraws_a_sweep_and_a_folder_of_folders(tmp_path):
         {"sweep_estimate_error.svg", "sweep_metrics.svg"}
     from intentdemo.studies.sweep import saved_sweep
     rows, series, _ = saved_sweep(tmp_path / "report" / "h1")
-    assert {r["status"] for r in rows} == {"ok"} and len(rows) == 2 * 3 and len(series) == 2 * 2
+    assert {r["status"] for r in rows} == {"ok"} and len(rows) == 2 * 3 and len(series) == 2 * 3
+    assert len([s for s in series if s[1] != "complete"]) == 2 * 2  # what the error figure draws
 
 
 def test_plot_of_a_folder_without_results_is_a_clear_error(tmp_path, capsys):
@@ -228,7 +229,8 @@ def test_animation_title_shows_every_theta_component(tmp_path):
 
 
 def test_comparison_figure_labels_every_panel_with_its_unit(tmp_path, monkeypatch):
-    from intentdemo.studies.compare import plot_comparison, run_comparison
+    from intentdemo.figures.comparison import plot_comparison
+    from intentdemo.studies.compare import run_comparison
     cfg = load_config(REPO / "configs" / "h4_furniture_theta_1.1.yaml")
     comp = run_comparison(cfg)
     close = plt.close
@@ -297,28 +299,3 @@ def test_reproduce_figures_are_redrawn_from_the_report_folder_alone(tmp_path, mo
     diff = next(line for line in p2.axes[0].lines if line.get_label().startswith("active − complete"))
     assert diff.get_ydata()[-1] == pytest.approx(values["P2"]["active"] - values["P2"]["complete"])
     plt.close("all")
-
-
-def _imports(module: str, top_level: bool) -> set[str]:
-    """The intentdemo modules ``intentdemo.<module>`` imports (only at module level, or anywhere)."""
-    import ast
-    tree = ast.parse((REPO / "intentdemo" / f"{module.replace('.', '/')}.py").read_text())
-    nodes = tree.body if top_level else list(ast.walk(tree))
-    names = set()
-    for node in nodes:
-        if isinstance(node, ast.ImportFrom) and node.level == 2:
-            names.add(node.module or "")
-        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("intentdemo."):
-            names.add(node.module.removeprefix("intentdemo."))
-        elif isinstance(node, ast.Import):
-            names |= {a.name.removeprefix("intentdemo.") for a in node.names if a.name.startswith("intentdemo.")}
-    return names
-
-
-def test_sweep_and_its_plots_import_each_other_in_one_direction_only():
-    """sweep_plots draws what sweep collects and never imports it; sweep loads the plots (and
-    matplotlib) only inside the call that draws."""
-    assert "studies.sweep" not in _imports("figures.sweep", top_level=False)
-    assert "figures" not in _imports("studies.sweep", top_level=True)
-    assert "figures" in _imports("studies.sweep", top_level=False)      # the check sees imports at all
-    assert "experiment.config" in _imports("figures.sweep", top_level=True)

@@ -10,8 +10,9 @@ import pytest
 from intentdemo import ConfigError
 from intentdemo.experiment.config import ExperimentConfig
 from intentdemo.experiment.pipeline import prepare, run_experiment
-from intentdemo.inference.learner_fit import LearnerFit, Observations, fit, load_observations
-from intentdemo.io.results import to_dict
+from intentdemo.api import fit
+from intentdemo.inference.learner_fit import LearnerFit
+from intentdemo.inference.observations import Observations, load_observations
 from intentdemo.model.scenario import load_scenario
 
 TRUE = {"mle_step": 0.45, "theta_hat0": [3.0]}      # the simulated autopilot; the model has 0.3, 0
@@ -130,7 +131,7 @@ def test_gaussian_belief_fit_and_covariance_scale_invariance():
 def results_json(tmp_path_factory):
     res = lander_run(models=("active", "passive", "complete"))
     path = tmp_path_factory.mktemp("obs") / "results.json"
-    path.write_text(json.dumps(to_dict(res)))
+    path.write_text(json.dumps(res.to_dict()))
     return path
 
 

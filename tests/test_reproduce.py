@@ -80,7 +80,7 @@ def test_invalid_sweep_points_are_excluded_from_a_claim_and_counted(monkeypatch,
     statistics, and the claim says how many points it left out and why; with it averaged in, the
     verdict would flip."""
     from intentdemo.studies import reproduce
-    from intentdemo.studies.sweep import valid_rows
+    from intentdemo.io.sweep_table import valid_rows
 
     def row(point, theta, model, regret, valid="True", codes=""):
         return {"point": point, "model": model, "parameters.theta": theta, "regret.human": regret,

@@ -19,13 +19,12 @@ PEAK = """
 import json, sys
 from intentdemo.experiment.config import ExperimentConfig
 from intentdemo.experiment.pipeline import run_experiment
-from intentdemo.io.results import to_dict
 def peak():      # this process's peak resident memory (VmHWM: unlike ru_maxrss, not inherited)
     line = next(l for l in open("/proc/self/status") if l.startswith("VmHWM:"))
     return 1024 * int(line.split()[1])
 before = peak()
-text = json.dumps(to_dict(run_experiment(ExperimentConfig(scenario="lunar_lander", rho2=1.0, plots=False,
-                                                          parameters={"horizon": int(sys.argv[1])}))))
+text = json.dumps(run_experiment(ExperimentConfig(scenario="lunar_lander", rho2=1.0, plots=False,
+                                                  parameters={"horizon": int(sys.argv[1])})).to_dict())
 print(peak() - before)
 """
 

@@ -17,7 +17,8 @@ from intentdemo.cli import main
 from intentdemo.experiment.config import ExperimentConfig, SweepConfig, from_dict, load_config
 from intentdemo.io.errors import ConfigError, IntentDemoError, ScenarioError
 from intentdemo.experiment.pipeline import run_experiment
-from intentdemo.studies.sweep import TIMING_COLUMNS, plan, read_table, run_sweep
+from intentdemo.io.sweep_table import read_table
+from intentdemo.studies.sweep import TIMING_COLUMNS, plan, run_sweep
 
 from conftest import REPO
 

@@ -17,7 +17,8 @@ from intentdemo.experiment.simulate import Labels, Run
 from intentdemo.solvers.box_ilqr import box_qp, solve_box_ilqr
 from intentdemo.solvers.nash_check import policy_evaluation
 from intentdemo.solvers.nlp import DemonstrationNLP, NLPOptions, solve_nlp
-from intentdemo.studies.sweep import plan, read_table, run_sweep
+from intentdemo.io.sweep_table import read_table
+from intentdemo.studies.sweep import plan, run_sweep
 from intentdemo.experiment.verify import Diagnostic, divergence, valid
 
 from conftest import REPO

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from intentdemo.studies.sweep import read_table
+from intentdemo.io.sweep_table import read_table
 
 
 def _num(v):

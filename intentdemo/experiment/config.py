@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
+import inspect
 import json
 import re
 import types
@@ -24,12 +25,15 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ..io.catalog import resolve_config
-from ..io.errors import ConfigError
 from ..games.equilibrium import GameOptions
 from ..inference.learner_fit import FitOptions
+from ..io.catalog import resolve_config
+from ..io.errors import ConfigError
+from ..model.interaction import MODELS
+from ..solvers.compiled import jit_default
 from ..solvers.ilqr import ILQROptions
-from ..solvers.nlp import NLPOptions
+from ..solvers.nlp import CLOSED_LOOP, STARTS, NLPOptions, check_options
+from .demonstration import DEMONSTRATION_METHODS
 
 
 #: The allowed values of every numeric key (list items and mapping values included), as an
@@ -154,9 +158,6 @@ class MetricsConfig:
     convergence_fraction: float = 0.05  #: estimate "reached" θ* when |θ̂ − θ*| ≤ this × initial error
 
 
-RATIO = "ratio"  # sweep pseudo-key: ρ2 = ratio·ρ1
-
-
 @dataclass
 class SweepConfig:
     """A parameter sweep (``intentdemo sweep``): each point is this config with dotted keys set.
@@ -199,7 +200,7 @@ class CompareConfig:
 class ResourcesConfig:
     """Limits checked before anything is built, and the storage of large runs (docs/errors.md)."""
 
-    max_memory_gib: float = 4.0      #: refuse a run whose estimated memory (intentdemo.resources) exceeds this many GiB (.inf: no limit)
+    max_memory_gib: float = 4.0      #: refuse a run whose estimated memory (intentdemo.io.resources) exceeds this many GiB (.inf: no limit)
     compact_above_mib: float = 64.0  #: above this many MiB of per-step numbers (as JSON text), results.json refers to arrays in results.npz (.inf: always JSON)
 
 
@@ -211,7 +212,7 @@ class ExperimentConfig:
     parameters: dict[str, Any] = field(default_factory=dict)  #: overrides of the scenario's PARAMETERS
     rho1: float = 1.0                #: ρ1, weight of player 1's task cost
     rho2: float = 0.0                #: ρ2, weight of the demonstration cost Σⱼ‖θ̂ʲ − θ*‖²
-    models: list[str] = field(default_factory=lambda: ["active", "passive", "complete"])  #: interaction models registered in intentdemo.models: active, passive, complete; with a learner model to compare also active_oracle (the demonstrator knows the learners' true model) and active_inferred (fits it after fit.replan_at steps, then re-plans); docs/inference.md
+    models: list[str] = field(default_factory=lambda: ["active", "passive", "complete"])  #: interaction models registered in intentdemo.model.interaction: active, passive, complete; with a learner model to compare also active_oracle (the demonstrator knows the learners' true model) and active_inferred (fits it after fit.replan_at steps, then re-plans); docs/inference.md
     learners: dict[str, dict[str, Any]] = field(default_factory=dict)  #: the simulated learners' true estimator parameters where they differ from the demonstrator's model: player -> {step, initial} (gradient MLE) or {prior_mean, prior_cov, noise_cov} (Gaussian)
     theta_schedule: list[ScheduleEntry] = field(default_factory=list)  #: θ* over time (default: constant scenario θ*)
     noise: NoiseConfig = field(default_factory=NoiseConfig)  #: actuation noise
@@ -343,7 +344,6 @@ def from_dict(cls, data: dict, file: str, prefix: str = "", ref: str | None = No
 def compiles(cfg: ExperimentConfig, unset: bool | None = None) -> bool:
     """Whether a run of ``cfg`` compiles its Functions: ``solver.jit`` where set, else ``unset``
     (what the caller, e.g. a sweep, decided for an unset key), else ``$INTENTDEMO_JIT``."""
-    from ..solvers.compiled import jit_default
     if cfg.solver.jit is not None:
         return cfg.solver.jit
     return jit_default() if unset is None else unset
@@ -352,7 +352,7 @@ def compiles(cfg: ExperimentConfig, unset: bool | None = None) -> bool:
 def load_config(source: str | Path, overrides: dict[str, Any] | None = None, *,
                 origin: str = "override") -> ExperimentConfig:
     """Read and validate a YAML config: a path, or the name of a shipped config
-    (:func:`.catalog.resolve_config`). ``overrides`` maps dotted keys to values
+    (:func:`~intentdemo.io.catalog.resolve_config`). ``overrides`` maps dotted keys to values
     (``{"rho2": 8, "noise.seed": 3, "solver.game.max_iterations": 50}``); each is checked exactly
     like a key in the file, and an error names it (``origin`` says where it came from, e.g.
     ``--set``). A scenario given as a relative path is resolved beside the file."""
@@ -423,7 +423,6 @@ def parse_assignment(text: str, where: str = "--set") -> tuple[str, Any]:
 
 def validate(cfg: ExperimentConfig, where: str) -> None:
     """Checks across keys that need no scenario (those that do are in :func:`theta_schedule`)."""
-    from ..model.interaction import MODELS
     for m in cfg.models:
         if m not in MODELS:
             raise ConfigError(f"{where}: key 'models': unknown model '{m}' (use {', '.join(MODELS)})")
@@ -437,7 +436,6 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
             raise ConfigError(f"{where}: key 'theta_schedule[{k}].t': t = {t} does not follow the "
                               f"previous entry's t = {t_prev} (list the entries in increasing t, "
                               "each t once)")
-    from ..solvers.nlp import CLOSED_LOOP, STARTS
     for key, values, known in (("starts", cfg.compare.starts, STARTS),
                                ("closed_loop", cfg.compare.closed_loop, CLOSED_LOOP)):
         for v in values:
@@ -453,9 +451,7 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
     if cfg.solver.fast_math and not compiles(cfg):
         raise ConfigError(f"{where}: key 'solver.fast_math' needs compiled Functions "
                           "('solver.jit: true' or INTENTDEMO_JIT=1)")
-    from ..solvers.nlp import check_options
     check_options(cfg.solver.nlp, where)
-    from .pipeline import DEMONSTRATION_METHODS
     if cfg.solver.demonstration_method not in DEMONSTRATION_METHODS:
         raise ConfigError(f"{where}: key 'solver.demonstration_method': unknown method "
                           f"'{cfg.solver.demonstration_method}' (use {', '.join(DEMONSTRATION_METHODS)})")
@@ -486,8 +482,6 @@ def noise_sigma(cfg: ExperimentConfig, scenario, where: str) -> np.ndarray:
 
 def _field_docs(cls) -> dict[str, str]:
     """The ``#:`` comment of every field of a dataclass (its one-line documentation)."""
-    import inspect
-    import re
     docs = {}
     for base in reversed([c for c in cls.__mro__ if dataclasses.is_dataclass(c)]):
         for line in inspect.getsource(base).splitlines():

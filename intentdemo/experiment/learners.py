@@ -11,7 +11,7 @@ tracks the learners' beliefs with that model, and ``passive``):
 
 * ``active_oracle`` — the demonstrator knows the learners' true model (plans and tracks with it);
 * ``active_inferred`` — infer, then demonstrate: the demonstrator starts as ``active``, fits the
-  learner model (:mod:`.inference`) to the first ``fit.replan_at`` steps of the play it has
+  learner model (:mod:`intentdemo.inference`) to the first ``fit.replan_at`` steps of the play it has
   observed, re-plans its teaching law with the fitted model and continues from the fitted belief
   b̂_K, tracking it with the fitted model.
 """
@@ -23,9 +23,16 @@ import dataclasses
 import numpy as np
 
 from ..games.belief_system import BeliefSystem
+from ..games.family import learner_families
+from ..inference.learner_fit import FitOptions, FitResult, LearnerFit
+from ..inference.observations import Observations, as_observations
 from ..io.errors import ConfigError, SolverError
 from ..model.estimators import Estimator
 from ..model.interaction import informed
+from .demonstration import demonstrate, teaching_law
+
+#: at most this many fit / policy-family alternations (``solver.game.expansion: prior | grid``)
+FAMILY_ROUNDS = 10
 
 def learner_estimators(scenario, overrides: dict, where: str) -> dict[str, Estimator]:
     """The uncertain players' true estimators from the ``learners:`` block (validated)."""
@@ -91,16 +98,34 @@ def learner_setup(setup, cfg, where: str):
 def learner_fits(cfg, setup, truth, runs: dict, laws: dict, where: str) -> dict:
     """The learner fits of an experiment, each with the learners' true values: every run of
     ``fit.models`` fitted as a whole, and active_inferred's re-plan fit (``active_inferred.replan``)."""
-    from ..inference.learner_fit import fit
     true_scenario = (truth or setup).scenario
     out = {}
     for model in cfg.fit.models:
-        out[model] = fit(cfg, runs[model], setup=setup, where=f"{where}: fit of {model}") \
+        obs = as_observations(runs[model], setup.scenario)
+        out[model] = fit_learners(setup, cfg, obs, cfg.fit, f"{where}: fit of {model}") \
             .against(true_scenario)
     inferred = laws.get("active_inferred")
     if inferred is not None and inferred.fit is not None:
         out["active_inferred.replan"] = inferred.fit.against(true_scenario)
     return out
+
+
+def fit_learners(setup, cfg, obs: Observations, options: FitOptions, where: str) -> FitResult:
+    """The learner fit (:class:`~intentdemo.inference.learner_fit.LearnerFit`) of the observed play
+    ``obs`` against an experiment's prepared game solve ``setup``. With ``solver.game.expansion:
+    prior | grid`` the learners' policy family is built around their prior, so it depends on the
+    fitted μ₀ (Σ₀): the fit and the family are then alternated until the family no longer changes
+    (``diagnostics.family_rounds``)."""
+    result = LearnerFit(setup.system, setup.params, obs, options, where).solve()
+    rounds = 1
+    while setup.families is not None and rounds < FAMILY_ROUNDS:
+        refreshed = model_setup(setup, result.estimators, cfg, where)
+        if np.allclose(refreshed.params, setup.params, rtol=1e-9, atol=1e-12):
+            break
+        setup, rounds = refreshed, rounds + 1
+        result = LearnerFit(setup.system, setup.params, obs, options, where).solve()
+    result.diagnostics["family_rounds"] = rounds
+    return result
 
 
 def with_estimators(scenario, estimators: dict[str, Estimator]):
@@ -111,9 +136,8 @@ def with_estimators(scenario, estimators: dict[str, Estimator]):
 
 
 def model_setup(setup, estimators: dict[str, Estimator], cfg, where: str):
-    """The experiment :class:`~intentdemo.experiment.Setup` with another learner model: its belief
+    """The experiment :class:`~intentdemo.experiment.pipeline.Setup` with another learner model: its belief
     system and its policy families (re-solved only where the expansion depends on the prior)."""
-    from ..games.family import learner_families
     sc = with_estimators(setup.scenario, estimators)
     system = BeliefSystem(sc, cfg.rho1, cfg.rho2, jit=setup.system.jit,
                           family_nodes=setup.system.family_nodes)
@@ -157,10 +181,9 @@ class InferThenDemonstrate:
             self._replan()
 
     def _replan(self) -> None:
-        from .pipeline import demonstrate, teaching_law
-        from ..inference.learner_fit import Observations, fit
         obs = Observations(np.array(self.X), np.array(self.U), None, "the play before the re-plan")
-        self.fit = fit(self.cfg, obs, setup=self.setup, where=f"{self.where}: active_inferred")
+        self.fit = fit_learners(self.setup, self.cfg, obs, self.cfg.fit,
+                                f"{self.where}: active_inferred")
         if not self.fit.converged:
             raise SolverError(f"{self.where}: active_inferred: the learner fit at t = {self.K} did not "
                               f"converge ({self.fit.diagnostics['status']})")

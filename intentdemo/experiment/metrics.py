@@ -4,15 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .simulate import Run
-
-
-def schedule_segments(theta_true: np.ndarray) -> list[tuple[int, int]]:
-    """[start, end) step ranges on which θ*_t is constant."""
-    theta = np.asarray(theta_true).reshape(len(theta_true), -1)
-    changes = [0] + (np.flatnonzero(np.any(theta[1:] != theta[:-1], axis=1)) + 1).tolist() \
-        + [len(theta_true)]
-    return list(zip(changes[:-1], changes[1:]))
+from ..io.runs import Run, schedule_segments
 
 
 def steps_to_reach(error: np.ndarray, fraction: float) -> int | None:

@@ -5,55 +5,25 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
 from ..games.belief_system import BeliefSystem
-from .config import ExperimentConfig, compiles, noise_sigma, theta_schedule, validate
-from ..io.errors import SolverError
-from ..games.family import PolicyFamily, grid_thetas, learner_families
 from ..games.equilibrium import GameSolution, game_problem, solve_game
+from ..games.family import PolicyFamily, grid_thetas, learner_families
+from ..io.errors import SolverError
+from ..io.resources import check_memory
+from ..model.interaction import MODELS
+from ..model.scenario import Scenario, load_scenario
+from ..solvers.problem import build_seconds
+from . import verify
+from .config import ExperimentConfig, compiles, noise_sigma, theta_schedule, validate
+from .demonstration import demonstrate, teaching_law
 from .learners import InferThenDemonstrate, check_learner_models, learner_fits, learner_setup
 from .metrics import run_metrics
-from ..model.interaction import MODELS
-from ..io.resources import check_memory
-from ..model.scenario import Scenario, load_scenario
-from .simulate import Run, simulate
-from . import verify
-from ..solvers.box_ilqr import ClippedPolicy, solve_box_ilqr
-from ..solvers.problem import build_seconds
-from ..solvers.ilqr import ILQRResult, solve_ilqr
-from ..solvers.nlp import DemonstrationNLP, RecedingHorizon, feedback_policy, solve_nlp
+from .result import ExperimentResult
+from .simulate import simulate
 from .verify import Diagnostic
-
-
-@dataclass
-class ExperimentResult:
-    config: ExperimentConfig
-    scenario: Scenario
-    game: GameSolution
-    demonstration: ILQRResult | None
-    runs: dict[str, Run]
-    metrics: dict
-    timing: dict = field(default_factory=dict)
-    families: list[PolicyFamily] | None = None  # the uncertain players' policy families
-    diagnostics: list[Diagnostic] = field(default_factory=list)  # :mod:`.verify`
-    fits: dict = field(default_factory=dict)  # learner fits (fit.models, active_inferred's re-plan)
-
-    @property
-    def valid(self) -> bool:
-        return verify.valid(self.diagnostics)
-
-    def to_dict(self) -> dict:
-        """The content of results.json (docs/results.md)."""
-        from ..io.results import to_dict
-        return to_dict(self)
-
-    def save(self, out, *, animate: bool = False):
-        """Write what ``intentdemo run CONFIG --out DIR`` writes (see :func:`.results.save`)."""
-        from ..io.results import save
-        return save(self, out, animate=animate)
 
 
 def build_scenario(cfg: ExperimentConfig, where: str) -> Scenario:
@@ -97,7 +67,7 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     """Validate the config (again: it may have changed since it was built) and against the
     scenario (no solve before that), then solve the game at θ* (player 1's laws) and the
     learners' policy families (``solver.game.expansion``). The run's memory estimate
-    (:func:`intentdemo.resources.check_memory`; ``nlp``: an NLP is solved whatever the
+    (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is solved whatever the
     demonstration method) is checked before anything is built. ``jit``: whether to compile
     where ``solver.jit`` is unset (:func:`.config.compiles`)."""
     validate(cfg, where)
@@ -128,100 +98,24 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
                  verify_time_s=t_verify + time.perf_counter() - t0)
 
 
-def demonstrate(setup: Setup, cfg: ExperimentConfig, where: str) -> ILQRResult:
-    """Step 2 by iLQR (the exact LQR for LQ games), control-limited (box-DDP) when player 1 has
-    declared control bounds; raises SolverError unless it converged."""
-    bounds = player1_bounds(setup.scenario)
-    kw = dict(params=setup.params, options=cfg.solver.demonstration)
-    demo = solve_ilqr(setup.system.problem, setup.z0, **kw) if bounds is None else \
-        solve_box_ilqr(setup.system.problem, setup.z0, **kw, lower=bounds.lower, upper=bounds.upper)
-    if not demo.converged:
-        raise SolverError(f"{where}: player 1's demonstration problem did not converge ({demo.reason})")
-    return demo
-
-
-@dataclass(frozen=True)
-class DemonstrationMethod:
-    """A ``solver.demonstration_method``: how the teaching law π̄¹_t(z) is made from iLQR's
-    solution of the demonstration problem (``law(setup, cfg, demo, where)`` -> (t, z) ↦ u¹)."""
-
-    name: str
-    law: Callable[[Setup, ExperimentConfig, ILQRResult, str], Callable]
-    description: str = ""
-
-
-DEMONSTRATION_METHODS: dict[str, DemonstrationMethod] = {}
-
-
-def register_method(method: DemonstrationMethod) -> DemonstrationMethod:
-    """Make ``method`` available as a value of ``solver.demonstration_method``."""
-    DEMONSTRATION_METHODS[method.name] = method
-    return method
-
-
-def nlp_plan(setup: Setup, cfg: ExperimentConfig, demo: ILQRResult, where: str):
-    """The NLP (options ``solver.nlp``) and its plan, warm-started from iLQR (primal + dual)."""
-    problem, params = setup.system.problem, setup.params
-    nlp = DemonstrationNLP(problem, options=cfg.solver.nlp, **setup.system.nlp_constraints())
-    plan = solve_nlp(nlp, setup.z0, params=params,
-                     init=nlp.start_from("warm_primal_dual", setup.z0, params, demo))
-    if not plan.converged:
-        raise SolverError(f"{where}: {plan.reason}")
-    return nlp, plan
-
-
-def _tvlqr_about_nlp_plan(setup, cfg, demo, where):
-    _, plan = nlp_plan(setup, cfg, demo, where)
-    return feedback_policy(setup.system.problem, plan.X, plan.U, setup.params)
-
-
-def _receding_nlp(setup, cfg, demo, where):
-    nlp, plan = nlp_plan(setup, cfg, demo, where)
-    return RecedingHorizon(nlp, setup.params, plan)
-
-
-register_method(DemonstrationMethod("ilqr", lambda setup, cfg, demo, where: ilqr_law(setup, demo),
-                                    "iLQR's feedback law (clipped to player 1's control bounds)"))
-register_method(DemonstrationMethod("nlp", _tvlqr_about_nlp_plan,
-                                    "Ipopt warm-started from iLQR, TV-LQR about its plan"))
-register_method(DemonstrationMethod("nlp_receding", _receding_nlp,
-                                    "the NLP re-solved from every step"))
-
-
-def teaching_law(setup: Setup, cfg: ExperimentConfig, demo: ILQRResult, where: str):
-    """The teaching law π̄¹_t(z) of ``solver.demonstration_method`` (a registered method)."""
-    return DEMONSTRATION_METHODS[cfg.solver.demonstration_method].law(setup, cfg, demo, where)
-
-
-def ilqr_law(setup: Setup, demo: ILQRResult):
-    """iLQR's feedback law u¹ = ū − K(z − z̄), clipped to player 1's control bounds if declared."""
-    bounds = player1_bounds(setup.scenario)
-    return demo.policy if bounds is None else ClippedPolicy(demo.policy, bounds.lower, bounds.upper)
-
-
-def player1_bounds(scenario: Scenario):
-    """Player 1's declared control bounds (or None)."""
-    return scenario.control_bounds.get(scenario.players[0].name)
-
-
 def simulate_model(model: str, setup: Setup, truth: Setup | None, law, t_demo: float,
                    cfg: ExperimentConfig, where: str):
     """One interaction model's closed-loop run (and its teaching law). ``truth``: the learners'
     true model (the ``learners:`` key), None when it is the demonstrator's."""
+    how = MODELS[model]
     learners = None if truth is None else (truth.system, truth.families)
-    kind, system, families, teaching, t_solve = model, setup.system, setup.families, law, t_demo
-    if model == "active_oracle":
+    system, families, teaching, t_solve = setup.system, setup.families, law, t_demo
+    if how.learner_model == "true":          # planned and tracked with the learners' true model
         t0, known = time.perf_counter(), truth or setup
         teaching = teaching_law(known, cfg, demonstrate(known, cfg, where), where)
-        kind, system, families, learners = "active", known.system, known.families, None
+        system, families, learners = known.system, known.families, None
         t_solve = time.perf_counter() - t0
-    elif model == "active_inferred":
-        teaching, kind = InferThenDemonstrate(setup, law, cfg, where), "active"
-    run = simulate(kind, system, setup.game.policy, setup.schedule, teaching=teaching,
+    elif how.learner_model == "inferred":
+        teaching = InferThenDemonstrate(setup, law, cfg, where)
+    run = simulate(model, system, setup.game.policy, setup.schedule, teaching=teaching,
                    noise_sigma=setup.sigma, families=families, learners=learners,
                    rng=np.random.default_rng(cfg.noise.seed),
-                   solve_time_s=setup.game_time_s + (t_solve if MODELS[kind].teaches else 0.0))
-    run.model = model
+                   solve_time_s=setup.game_time_s + (t_solve if how.teaches else 0.0))
     return run, teaching
 
 
@@ -234,8 +128,8 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
     setup = prepare(cfg, where, jit=jit)
     truth = learner_setup(setup, cfg, where)
     demo, law, t_demo = None, None, 0.0
-    # the models that teach with the config's law (active_oracle plans with the learners' model)
-    if any(MODELS[m].teaches for m in cfg.models if m != "active_oracle"):
+    # the models that teach with the config's law (not those planning with the learners' true model)
+    if any(MODELS[m].teaches and MODELS[m].learner_model != "true" for m in cfg.models):
         t0 = time.perf_counter()
         demo = demonstrate(setup, cfg, where)
         law = teaching_law(setup, cfg, demo, where)

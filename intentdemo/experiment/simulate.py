@@ -1,4 +1,4 @@
-"""Closed-loop simulation of an interaction model (:mod:`.models`) on one scenario.
+"""Closed-loop simulation of an interaction model (:mod:`~intentdemo.model.interaction`) on one scenario.
 
 * ``active``   — Algorithm 1: player 1 plays the teaching law π̄¹_t(z) with z = (x, b, θ*_t);
 * ``passive``  — player 1 plays its complete-information FNE policy π¹_t(x; θ*_t);
@@ -7,24 +7,21 @@
 
 Uncertain players that are not informed play πʲ_t(x; mean(bʲ)) and, if they learn, update bʲ
 from player 1's *executed* action; informed ones play πʲ_t(x; θ*_t). πʲ is player j's
-policy family (``families``, see :mod:`.family`; default the game policy, expanded at θ*), the
+policy family (``families``, see :mod:`~intentdemo.games.family`; default the game policy, expanded at θ*), the
 same one the demonstration problem plans against. θ*_t may follow a piecewise-constant schedule: it enters
 player 1's laws (π̄¹ through the θ* slot of z) and every player's evaluated cost, without any
 re-solve. Optional Gaussian actuation noise is added to each player's executed controls.
 
 The teaching law is any callable (t, z) -> u¹: iLQR's affine law, a TV-LQR about the NLP's
-plan (:func:`.solvers.nlp.feedback_policy`) or receding-horizon NLP re-solves
-(:class:`.solvers.nlp.RecedingHorizon`); ``action_time_s`` records each call's wall time.
+plan (:func:`~intentdemo.solvers.nlp.feedback_policy`) or receding-horizon NLP re-solves
+(:class:`~intentdemo.solvers.nlp.RecedingHorizon`); ``action_time_s`` records each call's wall time.
 
-A :class:`Run` answers to the scenario's names: ``run.x["px"]`` (T+1,), ``run.u["human"]``
-(T, mᵢ), ``run.estimate["autopilot"].mean`` / ``.cov``, ``run.stage_cost["human"]``,
-``run.total_cost["human"]``; ``run.to_dict()`` is its block of results.json.
+The result is a :class:`~intentdemo.io.runs.Run` (named arrays, its block of results.json).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -32,118 +29,9 @@ import numpy as np
 from ..games.belief_system import BeliefSystem
 from ..io.errors import SolverError
 from ..model.interaction import interaction_model
-from ..io.named import Named
+from ..io.runs import Labels, Run
 from ..solvers.policy import AffinePolicy
 from ..solvers.compiled import Evaluator
-
-
-@dataclass(frozen=True)
-class Labels:
-    """The names a run's arrays answer to (from the scenario or from results.json's scenario block)."""
-
-    states: list[str]                #: x's components
-    thetas: list[str]                #: θ's components
-    players: list[str]               #: player 1 first
-    controls: dict[str, list[str]]   #: player -> its control names (u's column blocks, in order)
-    uncertain: list[str]             #: the players with an estimate, in order
-
-    @classmethod
-    def of(cls, scenario) -> "Labels":
-        return cls(list(scenario.state_names), list(scenario.theta_names),
-                   [p.name for p in scenario.players],
-                   {p.name: list(p.control_names) for p in scenario.players},
-                   [p.name for p in scenario.players if p.uncertain])
-
-    @classmethod
-    def from_dict(cls, block: dict) -> "Labels":
-        """From the ``scenario`` block of a results.json."""
-        return cls(block["state_names"], block["theta_names"], block["players"],
-                   block["controls"], block["uncertain_players"])
-
-    def control_slices(self) -> dict[str, slice]:
-        out, start = {}, 0
-        for name in self.players:
-            out[name] = slice(start, start + len(self.controls[name]))
-            start = out[name].stop
-        return out
-
-
-@dataclass
-class Estimate:
-    """One uncertain player's estimate over time: mean (T+1, d) by θ name, covariance or None."""
-
-    mean: Named
-    cov: np.ndarray | None   # (T+1, d, d) for Gaussian beliefs
-
-
-@dataclass
-class Run:
-    """One closed-loop trajectory; arrays indexed by time step, and by name on their last axis."""
-
-    model: str
-    t: np.ndarray            # (T+1,)
-    x: Named                 # (T+1, n), by state name
-    u: Named                 # (T, M), by player name: (T, mᵢ)
-    means: np.ndarray        # (T+1, N_uncertain, d)
-    covs: np.ndarray | None  # (T+1, N_uncertain, d, d) for Gaussian beliefs
-    theta_true: Named        # (T+1, d), by θ name
-    stage_cost: Named        # (T+1, N), by player: stage costs t < T, terminal cost at T
-    action_time_s: np.ndarray  # (T,) wall time to produce player 1's action
-    solve_time_s: float
-    labels: Labels
-
-    def __post_init__(self):
-        lab = self.labels
-        self.x = Named(self.x, lab.states)
-        self.u = Named(self.u, lab.control_slices())
-        self.theta_true = Named(self.theta_true, lab.thetas)
-        self.stage_cost = Named(self.stage_cost, lab.players)
-
-    @property
-    def total_cost(self) -> Named:
-        """Σ_t of every player's stage costs and its terminal cost, (N,) by player (each column
-        summed as one contiguous vector, so the sum does not depend on the memory layout)."""
-        return Named([np.ascontiguousarray(self.stage_cost[name]).sum() for name in
-                      self.labels.players], self.labels.players)
-
-    @property
-    def estimate(self) -> dict[str, Estimate]:
-        """Every uncertain player's estimate (θ* itself, with no covariance, under complete)."""
-        return {name: Estimate(Named(self.means[:, k, :], self.labels.thetas),
-                               None if self.covs is None else self.covs[:, k])
-                for k, name in enumerate(self.labels.uncertain)}
-
-    def to_dict(self) -> dict:
-        """The run's block of results.json (docs/results.md)."""
-        players = self.labels.players
-        return {
-            "t": self.t.tolist(),
-            "x": self.x.tolist(),
-            "u": {name: self.u[name].tolist() for name in players},
-            "estimate": {name: {"mean": e.mean.tolist(),
-                                "cov": None if e.cov is None else e.cov.tolist()}
-                         for name, e in self.estimate.items()},
-            "theta_true": self.theta_true.tolist(),
-            "stage_cost": {name: self.stage_cost[name].tolist() for name in players},
-            "total_cost": {name: float(self.total_cost[name]) for name in players},
-            "solve_time_s": self.solve_time_s,
-            "action_time_s": self.action_time_s.tolist(),
-        }
-
-    @classmethod
-    def from_dict(cls, model: str, data: dict, labels: Labels) -> "Run":
-        """The run of a results.json block (inverse of :meth:`to_dict`)."""
-        T1, d = len(data["t"]), len(labels.thetas)
-        est = [data["estimate"][name] for name in labels.uncertain]
-        means = np.stack([np.asarray(e["mean"], float) for e in est], axis=1) if est \
-            else np.zeros((T1, 0, d))
-        covs = None if all(e["cov"] is None for e in est) else \
-            np.stack([np.asarray(e["cov"], float) for e in est], axis=1)
-        return cls(model, np.asarray(data["t"], float), np.asarray(data["x"], float),
-                   np.hstack([np.asarray(data["u"][p], float) for p in labels.players]),
-                   means, covs, np.asarray(data["theta_true"], float),
-                   np.column_stack([data["stage_cost"][p] for p in labels.players]),
-                   np.asarray(data["action_time_s"], float), data["solve_time_s"], labels)
 
 
 def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
@@ -218,7 +106,7 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
     if how.informed:          # the uncertain players know θ*: the estimate is θ*, no uncertainty
         means, covs = np.repeat(theta_schedule[:, None, :], len(truth.uncertain), axis=1), None
     else:
-        means, covs = belief_moments(truth, Z)
+        means, covs = truth.moments(Z)
     c, c_T = sc.cost_functions()
     stage = np.asarray(c.map(T)(Z[:T, :n].T, U.T, theta_schedule[:T].T)).T
     term = np.asarray(c_T(Z[T, :n], theta_schedule[T])).T
@@ -229,7 +117,7 @@ def simulate(model: str, system: BeliefSystem, game_policy: AffinePolicy,
 
 class StepCalls:
     """A belief system's per-step Functions (``estimates``, ``learner_actions``, ``observe``)
-    evaluated on numpy buffers bound once (:class:`.solvers.compiled.Evaluator`): no numpy ↔ DM
+    evaluated on numpy buffers bound once (:class:`~intentdemo.solvers.compiled.Evaluator`): no numpy ↔ DM
     conversion per call, the same evaluation (bit for bit) as calling the Functions. Each method
     copies its arguments in and returns fresh arrays."""
 
@@ -264,17 +152,3 @@ class StepCalls:
         self.z[:], self.u[:], self.p[:] = z, u, p
         self._observe()
         return self.z_next.copy()
-
-
-def belief_moments(system: BeliefSystem, Z: np.ndarray):
-    """Every uncertain player's estimate mean (T+1, N_u, d) and covariance ((T+1, N_u, d, d), or
-    None without Gaussian beliefs) along the belief-system states Z."""
-    d, Nu = system.scenario.d, len(system.uncertain)
-    M, C = system.estimates.map(Z.shape[0])(Z.T)
-    means = np.asarray(M).reshape(d, Z.shape[0], Nu).transpose(1, 2, 0)
-    gaussian = [system.scenario.players[j].estimator.covariance(system.beliefs[k], d) is not None
-                for k, j in enumerate(system.uncertain)]
-    if not any(gaussian):
-        return means, None
-    covs = np.asarray(C).reshape(d, Z.shape[0], Nu, d).transpose(1, 2, 0, 3)
-    return means, covs

@@ -14,7 +14,7 @@ code                          level    check
                                        a player's own-control Hessian Rᵢᵢ + BᵢᵀZᵢBᵢ of its LQ
                                        subproblem is not positive definite at some step, or the
                                        player lowers its cost by more than ``NASH_TOLERANCE``
-                                       (relative) by re-optimising alone (:mod:`.solvers.nash_check`)
+                                       (relative) by re-optimising alone (:mod:`~intentdemo.solvers.nash_check`)
 ``local_nash``                info     the same numbers when the test passes
 ``not_converged``             warning  a solver inside a check (a best response) did not converge
 ``bound_violation``           warning  an executed closed loop leaves a declared control bound or
@@ -45,8 +45,9 @@ import casadi as ca
 import numpy as np
 
 from ..model.interaction import MODELS
-from ..model.scenario import Scenario
+from ..model.scenario import Scenario, load_scenario
 from ..solvers.compiled import Evaluator, contiguous
+from ..solvers.nash_check import verify_equilibrium
 
 LEVELS = ("info", "warning", "error")
 NASH_TOLERANCE = 1e-6        #: largest relative unilateral gain (Jⁱ_eq − Jⁱ_br)/max(1, |Jⁱ_eq|)
@@ -93,7 +94,7 @@ def report_lines(diagnostics: list[Diagnostic], level: str) -> list[str]:
 def cost_convexity(scenario: Scenario, game_problem, theta: np.ndarray) -> list[Diagnostic]:
     """Each player's stage-cost Hessian in its own controls along the zero-control rollout of the
     game problem from (x₀, θ̄): a negative eigenvalue is ``nonconvex_cost`` (an error)."""
-    T, m = game_problem.horizon, game_problem.m
+    T = game_problem.horizon
     zero, U = game_problem.zero_parameters(), np.zeros((T, game_problem.m))
     X = np.empty((T + 1, game_problem.n))
     X[0] = np.concatenate([scenario.x0, theta])
@@ -128,7 +129,6 @@ def _parameters_of(scenario: Scenario, i: int, x, u, theta, H) -> str:
     """The scalar scenario parameters that player i's own-control Hessian depends on (each
     perturbed in turn; the scenario is rebuilt, so this runs only when the check fails), the
     negative ones first and marked."""
-    from ..model.scenario import load_scenario
     if not scenario.source:
         return ""
     found = []
@@ -151,7 +151,6 @@ def _parameters_of(scenario: Scenario, i: int, x, u, theta, H) -> str:
 def nash(scenario: Scenario, game_problem, game) -> list[Diagnostic]:
     """The second-order local feedback-Nash test of the game solution (one solve serves the
     passive and complete models, which play its policies): ``not_local_nash`` or ``local_nash``."""
-    from ..solvers.nash_check import verify_equilibrium
     res = game.result
     v = verify_equilibrium(game_problem, game.policy, res.X[0], res.X, res.U)
     names = [p.name for p in scenario.players]

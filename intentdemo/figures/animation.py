@@ -1,6 +1,7 @@
 """``intentdemo run … --animate``: a GIF of the physical motion, one panel per interaction model.
 
-Drawn from the run's results alone (:class:`.results.Results`), through the scenario's scene hooks (:mod:`.scene`):
+Drawn from the run's results alone (:class:`~intentdemo.io.results.Results`), through the
+scenario's scene hooks (:mod:`.scene`):
 every frame draws the static scene for θ*_t, each body's path so far (a trail in the model's
 colour) and the bodies at t (``draw``). Each panel's title names the model, t, every component
 of θ*_t with its unit and the uncertain players' estimates; one legend below the panels.
@@ -10,12 +11,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.animation import FuncAnimation, PillowWriter
 
-from .run import PlotData, model_style
 from ..io.results import Results
+from .canvas import pyplot
+from .run import PlotData
+from .style import model_style
 
 
 def _estimate_text(run: PlotData, estimates: dict) -> str:
@@ -33,7 +34,7 @@ def animate(results: Results, path: Path, fps: int = 10) -> Path:
     models = list(run.models)
     paths = {m: {b: (np.broadcast_to(X, run.theta.shape[:1]), np.broadcast_to(Y, run.theta.shape[:1]))
                  for b, (X, Y) in scene.bodies(run.x(m)).items()} for m in models}
-    fig, axes = plt.subplots(1, len(models), figsize=(5.2 * len(models), 5.6), squeeze=False)
+    fig, axes = pyplot().subplots(1, len(models), figsize=(5.2 * len(models), 5.6), squeeze=False)
 
     def frame(t):
         for ax, model in zip(axes[0], models):
@@ -60,7 +61,8 @@ def animate(results: Results, path: Path, fps: int = 10) -> Path:
                                 wspace=0.25)
         return []
 
+    from matplotlib.animation import FuncAnimation, PillowWriter   # (matplotlib: loaded lazily)
     anim = FuncAnimation(fig, frame, frames=len(run.theta), blit=False)
     anim.save(path, writer=PillowWriter(fps=fps), dpi=80)
-    plt.close(fig)
+    pyplot().close(fig)
     return path

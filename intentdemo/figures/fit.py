@@ -4,21 +4,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
 
-from ..inference.learner_fit import FitResult
+from .canvas import pyplot
 
 
-def plot_fit(fit: FitResult, scenario, path: Path) -> Path:
-    """Top rows: every uncertain player's observed controls uʲ_t and the fitted model's
+def plot_fit(fit, scenario, path: Path) -> Path:
+    """The figure of ``fit`` (a :class:`~intentdemo.inference.learner_fit.FitResult`). Top rows: every uncertain player's observed controls uʲ_t and the fitted model's
     πʲ_t(x_t; mean(b̂ʲ_t)); bottom row: the fitted belief means (± std for Gaussian beliefs) and,
     when the observations recorded them, the learners' own estimates."""
     sc = scenario
     uncertain = [sc.players[j] for j in range(len(sc.players)) if sc.players[j].uncertain]
     n_u = max(p.m for p in uncertain)
-    fig, axes = plt.subplots(len(uncertain) + 1, max(n_u, sc.d), squeeze=False,
-                             figsize=(4.5 * max(n_u, sc.d), 2.6 * (len(uncertain) + 1)))
+    fig, axes = pyplot().subplots(len(uncertain) + 1, max(n_u, sc.d), squeeze=False,
+                                  figsize=(4.5 * max(n_u, sc.d), 2.6 * (len(uncertain) + 1)))
     K = fit.observed.shape[0]
     t = np.arange(K) * sc.dt
     col = 0
@@ -56,5 +55,5 @@ def plot_fit(fit: FitResult, scenario, path: Path) -> Path:
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    pyplot().close(fig)
     return path

@@ -21,17 +21,19 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.figure import Figure
-from matplotlib.ticker import NullFormatter
 
-from .run import (PlotData, control_panel, cost_panels, estimate_panel, line_kw, model_style,
-                    save, scene_panel, state_panel, unique_legend)
 from ..io.results import load_results
-from ..studies.sweep import saved_sweep, valid_rows
+from ..io.sweep_table import read_table, valid_rows
+from .canvas import null_formatter, pyplot, save, unique_legend
+from .run import PlotData, cost_panels, estimate_panel, scene_panel, state_panel
+from .style import line_kw, model_style
 from .sweep import counts_text, metric_panel, recorded_symbols
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 RUNS = "runs"      # report sub-folder holding the single runs' results folders
 
@@ -50,13 +52,13 @@ def _points(folder: Path, key: str) -> list[tuple[float, PlotData]]:
     return sorted(found, key=lambda p: p[0])
 
 
-def figure_h1(out: Path, claims: dict) -> Figure:
+def figure_h1(out: Path, claims: dict) -> "Figure":
     points = _points(out / "h1_bimanual_ratio_sweep", "ratio")
     ratios = [r for r, _ in points]
-    colors = plt.get_cmap("viridis")(np.linspace(0, 0.9, len(points)))
+    colors = pyplot().get_cmap("viridis")(np.linspace(0, 0.9, len(points)))
     first = points[0][1]
     uncertain, p1 = first.uncertain[0], first.players[0]
-    fig, (ax_e, ax_s, ax_u) = plt.subplots(1, 3, figsize=(17, 4.6))
+    fig, (ax_e, ax_s, ax_u) = pyplot().subplots(1, 3, figsize=(17, 4.6))
     passive = first.models["passive"]
     for (ratio, run), color in zip(points, colors):
         ax_e.plot(run.t, np.asarray(run.models["active"].estimate[uncertain].mean)[:, 0], color=color,
@@ -91,9 +93,9 @@ def figure_h1(out: Path, claims: dict) -> Figure:
     return fig
 
 
-def figure_h1_noise(out: Path, claims: dict) -> Figure:
+def figure_h1_noise(out: Path, claims: dict) -> "Figure":
     v = claims["H1-noise"]
-    fig, ax = plt.subplots(figsize=(6.5, 4.0))
+    fig, ax = pyplot().subplots(figsize=(6.5, 4.0))
     for m in ("active", "passive"):
         ax.errorbar(v["ratio"], v[f"{m}_mean"], yerr=v[f"{m}_std"], fmt="o", capsize=3,
                     **line_kw(m))
@@ -101,34 +103,34 @@ def figure_h1_noise(out: Path, claims: dict) -> Figure:
            title="H1 under actuation noise: mean ± std over the seeds\nruns that never reached "
                  f"θ* (counted as T + 1 steps): {v['never_reached']}")
     ax.set_xticks(v["ratio"], [f"{r:g}" for r in v["ratio"]])
-    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.xaxis.set_minor_formatter(null_formatter())
     ax.legend(fontsize=8)
     return fig
 
 
-def figure_h2(out: Path, claims: dict) -> Figure:
+def figure_h2(out: Path, claims: dict) -> "Figure":
     run = _run(out, "h2_lunar_lander")
-    fig, (ax_e, ax_s) = plt.subplots(1, 2, figsize=(14, 4.8))
+    fig, (ax_e, ax_s) = pyplot().subplots(1, 2, figsize=(14, 4.8))
     estimate_panel(ax_e, run, run.uncertain[0], 0, complete=True)
     ax_e.set_title(f"{ax_e.get_title()}\n{run.schedule_text()}", fontsize=10)
     scene_panel(ax_s, run)
     return fig
 
 
-def _h3(out: Path, noise: bool) -> Figure:
+def _h3(out: Path, noise: bool) -> "Figure":
     folders = sorted(p for p in out.glob("h3_*_regret" + ("_noise" if noise else "")) if p.is_dir())
-    sweeps = [(f, *saved_sweep(f)) for f in folders]
+    sweeps = [(f, read_table(f / "sweep.csv", numbers=True)) for f in folders]
     players = [[c.removeprefix("regret.") for c in dict.fromkeys(k for r in rows for k in r)
-                if c.startswith("regret.")] for _, rows, _, _ in sweeps]
+                if c.startswith("regret.")] for _, rows in sweeps]
     cols = max(len(p) for p in players)
-    fig, axes = plt.subplots(len(sweeps), cols, figsize=(5.2 * cols, 3.9 * len(sweeps)), squeeze=False)
-    for row, ((folder, rows, _, cfg), names) in enumerate(zip(sweeps, players)):
+    fig, axes = pyplot().subplots(len(sweeps), cols, figsize=(5.2 * cols, 3.9 * len(sweeps)), squeeze=False)
+    for row, ((folder, rows), names) in enumerate(zip(sweeps, players)):
         ok = valid_rows([r for r in rows if r["status"] == "ok"])[0]   # the claim's points
         env = folder.name.removeprefix("h3_").split("_regret")[0]
         for k, player in enumerate(names):
             ax = axes[row, k]
             metric_panel(ax, ok, f"regret.{player}", "parameters.theta", recorded_symbols(folder),
-                         cfg.sweep.path_states, models=("active", "passive"))
+                         [], models=("active", "passive"))
             ax.axhline(0, color="0.5", lw=0.8)
             ax.set_title(f"{env}: {ax.get_title()}\n{counts_text(ok, 'parameters.theta', False)}",
                          fontsize=9)
@@ -138,17 +140,17 @@ def _h3(out: Path, noise: bool) -> Figure:
     return fig
 
 
-def figure_h3(out: Path, claims: dict) -> Figure:
+def figure_h3(out: Path, claims: dict) -> "Figure":
     return _h3(out, noise=False)
 
 
-def figure_h3_noise(out: Path, claims: dict) -> Figure:
+def figure_h3_noise(out: Path, claims: dict) -> "Figure":
     return _h3(out, noise=True)
 
 
-def figure_h4(out: Path, claims: dict) -> Figure:
+def figure_h4(out: Path, claims: dict) -> "Figure":
     thetas = ("0.3", "1.1")
-    fig, axes = plt.subplots(3, len(thetas), figsize=(6.2 * len(thetas), 9.0), squeeze=False)
+    fig, axes = pyplot().subplots(3, len(thetas), figsize=(6.2 * len(thetas), 9.0), squeeze=False)
     for col, th in enumerate(thetas):
         run = _run(out, f"h4_furniture_theta_{th}")
         player, p1 = run.uncertain[0], run.players[0]
@@ -164,10 +166,10 @@ def figure_h4(out: Path, claims: dict) -> Figure:
     return fig
 
 
-def figure_h4_geometry(out: Path, claims: dict) -> Figure:
+def figure_h4_geometry(out: Path, claims: dict) -> "Figure":
     v = claims["H4-belief"]
     s, x0 = v["sensitivity"], v["robot start p^R_0"]
-    fig, ax = plt.subplots(figsize=(6.0, 3.8))
+    fig, ax = pyplot().subplots(figsize=(6.0, 3.8))
     for th, color in (("0.3", "#1f77b4"), ("1.1", "#d62728")):
         ax.plot(s["p^R_y0"], s[f"active/passive θ*={th}"], "o-", color=color, label=f"θ* = {th} rad")
     ax.axhline(1, color="k", lw=0.8)
@@ -183,9 +185,9 @@ def _errors(run: PlotData, model: str) -> np.ndarray:
     return np.linalg.norm(np.asarray(r.estimate[run.uncertain[0]].mean) - run.theta, axis=1)
 
 
-def figure_prop1(out: Path, claims: dict) -> Figure:
+def figure_prop1(out: Path, claims: dict) -> "Figure":
     run, c = _run(out, "prop1_lunar_lander"), np.asarray(claims["P1"]["c_t"], float)
-    fig, (ax_e, ax_r) = plt.subplots(1, 2, figsize=(12.5, 4.0))
+    fig, (ax_e, ax_r) = pyplot().subplots(1, 2, figsize=(12.5, 4.0))
     passive = _errors(run, "passive")
     floor = 1e-16 * passive[0]          # errors below this are rounding: drawn at the floor
     ax_e.semilogy(run.t, passive[0] * np.concatenate([[1], np.cumprod(c)]), color="k", lw=5,
@@ -208,13 +210,13 @@ def figure_prop1(out: Path, claims: dict) -> Figure:
     return fig
 
 
-def figure_prop2(out: Path, claims: dict) -> Figure:
+def figure_prop2(out: Path, claims: dict) -> "Figure":
     run = _run(out, "prop2_lunar_lander")
     p1 = run.players[0]
     cost = {m: np.asarray(r.stage_cost[p1]) for m, r in run.models.items()}
     diff = np.cumsum(cost["active"] - cost["complete"])
     total = cost["complete"].sum()
-    fig, (ax_d, ax_c) = plt.subplots(1, 2, figsize=(12.5, 4.0))
+    fig, (ax_d, ax_c) = pyplot().subplots(1, 2, figsize=(12.5, 4.0))
     ax_d.plot(run.t, diff, color=model_style("active")[0], lw=1.8,
               label=f"active − complete: {diff[-1]:.4g} ({100 * diff[-1] / abs(total):+.2f} % of {total:.5g})")
     ax_d.axhline(0, color=model_style("complete")[0], ls=":", label="complete information (0)")

@@ -1,5 +1,5 @@
-"""The figures of one run, drawn from its results alone (:class:`.results.Results`, as
-:func:`.results.load_results` reads a results.json back; no solve):
+"""The figures of one run, drawn from its results alone (:class:`~intentdemo.io.results.Results`,
+as :func:`~intentdemo.io.results.load_results` reads a results.json back; no solve):
 
 * ``scene``      — the x–y scene (:mod:`.scene`) with every model's paths, markers every k steps
   and at the θ* switches;
@@ -17,41 +17,24 @@ one colour and line style in every figure (:func:`model_style`), sweeps and anim
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
 
-from ..experiment.metrics import schedule_segments
-from ..model.interaction import informed
 from ..io.results import Results
+from ..io.runs import schedule_segments
+from ..model.interaction import informed
 from ..model.scenario import Quantity
+from .canvas import legend_line, pyplot, save, unique_legend
 from .scene import Scene, scene_of
+from .style import TIME, line_kw, model_style
 
-MODEL_STYLE = {"active": ("#ff910a", "-", "active (Algorithm 1)"),
-               "passive": ("#828282", "--", "passive"),
-               "complete": ("#1f77b4", ":", "complete information"),
-               "active_oracle": ("#2ca02c", "-.", "active, learners' true model known"),
-               "active_inferred": ("#9467bd", (0, (6, 2, 1, 2)), "active, learners' model inferred")}
-_OTHER = ("#8c564b", "#e377c2", "#17becf", "#bcbd22")
-TIME = "time [s]"
-
-
-def model_style(model: str) -> tuple[str, str, str]:
-    """(colour, line style, legend label) of an interaction model, the same in every figure."""
-    if model in MODEL_STYLE:
-        return MODEL_STYLE[model]
-    return _OTHER[sum(map(ord, model)) % len(_OTHER)], "-.", model
-
-
-def line_kw(model: str) -> dict:
-    color, ls, label = model_style(model)
-    return {"color": color, "ls": ls, "label": label}
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 class PlotData:
-    """A run's results (:class:`.results.Results`: typed runs and the file's blocks) with the
+    """A run's results (:class:`~intentdemo.io.results.Results`: typed runs and the file's blocks) with the
     units and labels of its symbols (``scenario.symbols``; the names for files without them)."""
 
     def __init__(self, results: Results):
@@ -99,16 +82,8 @@ class PlotData:
                                   for a, _ in segs)
 
 
-def unique_legend(ax, **kw):
-    """A legend of the labelled artists, each label once."""
-    handles, labels = ax.get_legend_handles_labels()
-    unique = dict(zip(labels, handles))
-    if unique:
-        ax.legend(unique.values(), unique.keys(), fontsize=8, **kw)
-
-
 def _grid(rows: int, cols: int, w: float, h: float):
-    fig, axes = plt.subplots(rows, cols, figsize=(w * cols, h * rows), squeeze=False)
+    fig, axes = pyplot().subplots(rows, cols, figsize=(w * cols, h * rows), squeeze=False)
     return fig, axes
 
 
@@ -138,12 +113,12 @@ def scene_panel(ax, run: PlotData, markers: int = 10, legend_outside: bool = Tru
             if body and model == next(iter(run.models)):
                 ax.annotate(body, (X[0], Y[0]), textcoords="offset points", xytext=(6, -12),
                             fontsize=8)
-    handles = [Line2D([], [], color=model_style(m)[0], ls=model_style(m)[1], lw=1.8,
+    handles = [legend_line(color=model_style(m)[0], ls=model_style(m)[1], lw=1.8,
                       label=model_style(m)[2]) for m in run.models]
-    handles += [Line2D([], [], ls="", marker="s", color="0.3", label="start (t = 0)"),
-                Line2D([], [], ls="", marker="o", ms=3.5, color="0.3",
+    handles += [legend_line(ls="", marker="s", color="0.3", label="start (t = 0)"),
+                legend_line(ls="", marker="o", ms=3.5, color="0.3",
                        label=f"every {k} steps ({k * run.dt:.3g} s)")]
-    handles += [Line2D([], [], ls="", marker="*", ms=12, color="0.5", mec="k",
+    handles += [legend_line(ls="", marker="*", ms=12, color="0.5", mec="k",
                        label="θ* switch at t = " + ", ".join(f"{s * run.dt:.3g} s" for s in switches))
                 ] if switches else []
     scene_handles, scene_labels = ax.get_legend_handles_labels()
@@ -213,14 +188,14 @@ def cost_panels(ax_stage, ax_cumulative, run: PlotData, player: str) -> None:
 
 
 # -- the figures -------------------------------------------------------------------------------
-def figure_scene(run: PlotData) -> Figure:
+def figure_scene(run: PlotData) -> "Figure":
     """The x–y scene with every model's paths (:func:`scene_panel`)."""
-    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    fig, ax = pyplot().subplots(figsize=(7.5, 5.5))
     scene_panel(ax, run)
     return fig
 
 
-def figure_trajectory(run: PlotData) -> Figure:
+def figure_trajectory(run: PlotData) -> "Figure":
     """Every state component over time, one panel each, one line per model."""
     n = len(run.states)
     cols = min(4, n)
@@ -233,7 +208,7 @@ def figure_trajectory(run: PlotData) -> Figure:
     return fig
 
 
-def figure_controls(run: PlotData) -> Figure:
+def figure_controls(run: PlotData) -> "Figure":
     """Every player's controls over time, one row per player."""
     cols = max(len(c) for c in run.controls.values())
     fig, axes = _grid(len(run.players), cols, 4.6, 2.6)
@@ -247,7 +222,7 @@ def figure_controls(run: PlotData) -> Figure:
     return fig
 
 
-def figure_estimates(run: PlotData) -> Figure | None:
+def figure_estimates(run: PlotData) -> "Figure | None":
     """Each uncertain player's estimate of every θ component against θ*_t (:func:`estimate_panel`)."""
     if not run.uncertain:
         return None
@@ -258,7 +233,7 @@ def figure_estimates(run: PlotData) -> Figure | None:
     return fig
 
 
-def figure_costs(run: PlotData) -> Figure:
+def figure_costs(run: PlotData) -> "Figure":
     """Stage and cumulative cost of every player (:func:`cost_panels`)."""
     fig, axes = _grid(2, len(run.players), 4.8, 2.9)
     for i, player in enumerate(run.players):
@@ -270,7 +245,7 @@ RUN_FIGURES = {"scene": figure_scene, "trajectory": figure_trajectory, "controls
                "estimates": figure_estimates, "costs": figure_costs}
 
 
-def run_figures(results: Results) -> dict[str, Figure]:
+def run_figures(results: Results) -> dict[str, "Figure"]:
     """Every figure of one run; a figure with nothing to show is left out."""
     run = PlotData(results)
     figures = {name: make(run) for name, make in RUN_FIGURES.items()}
@@ -280,11 +255,3 @@ def run_figures(results: Results) -> dict[str, Figure]:
 def plot_run(results: Results, out: Path, fmt: str = "png") -> list[Path]:
     """Write every figure of one run into ``out`` as ``<name>.<fmt>``."""
     return [save(fig, Path(out) / f"{name}.{fmt}") for name, fig in run_figures(results).items()]
-
-
-def save(fig: Figure, path: Path) -> Path:
-    """Write ``fig`` (format from the suffix) and close it."""
-    fig.tight_layout()
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    return path

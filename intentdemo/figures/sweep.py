@@ -10,8 +10,9 @@ undefined for some points of a group (θ* never reached), the point is annotated
 n points have a value, the mean is over those k), and a group where none has one is drawn as an
 open marker on the x axis labelled "0/n", so a curve never silently ends.
 
-The figures draw the rows and series that :func:`intentdemo.sweep.collect` reads (this module
-never imports :mod:`intentdemo.sweep`; :func:`intentdemo.sweep.replot_sweep` re-draws a folder).
+The figures draw the rows and series of :func:`intentdemo.io.sweep_table.collect` (a sweep's
+``sweep`` block: its group key and path states); :func:`intentdemo.studies.sweep.replot_sweep`
+re-draws a folder.
 """
 
 from __future__ import annotations
@@ -19,14 +20,16 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.lines import Line2D
-from matplotlib.ticker import NullFormatter
 
-from ..experiment.config import RATIO, SweepConfig
-from .run import model_style, save
+from ..io.sweep_table import RATIO
+from ..model.interaction import informed
 from ..model.scenario import Quantity
+from .canvas import legend_line, null_formatter, pyplot, save
+from .style import model_style
+
+#: the figures of a sweep, by file name
+SWEEP_FIGURES = ("sweep_estimate_error", "sweep_metrics")
 
 
 def recorded_symbols(out: Path) -> dict:
@@ -91,16 +94,17 @@ def _group_values(values: list) -> tuple[list, dict, bool]:
     return distinct, {v: (float(v) if numeric else float(k)) for k, v in enumerate(distinct)}, numeric
 
 
-def figure_estimate_error(series, sweep: SweepConfig, symbols: dict):
+def figure_estimate_error(series, sweep, symbols: dict):
     key = sweep.group_key
+    series = [s for s in series if not informed(s[1])]   # an informed model's estimate is θ*
     players = list(dict.fromkeys(s[2] for s in series))
     if not players:
         return None
     groups = list(dict.fromkeys(s[0].get(key) if key else "" for s in series))
-    cmap = plt.get_cmap("viridis", max(2, len(groups)))
+    cmap = pyplot().get_cmap("viridis", max(2, len(groups)))
     intents = [Quantity.from_dict(q) for q in symbols.get("intent", [])]
     unit = _unit(intents)
-    fig, axes = plt.subplots(1, len(players), figsize=(6.5 * len(players), 4.0), squeeze=False)
+    fig, axes = pyplot().subplots(1, len(players), figsize=(6.5 * len(players), 4.0), squeeze=False)
     for a, player in enumerate(players):
         ax = axes[0, a]
         models = list(dict.fromkeys(s[1] for s in series))
@@ -118,10 +122,10 @@ def figure_estimate_error(series, sweep: SweepConfig, symbols: dict):
                 ax.plot(t, mean, ls=model_style(model)[1], color=cmap(g_idx))
                 if len(errs) > 1:
                     ax.fill_between(t, mean - std, mean + std, color=cmap(g_idx), alpha=0.12, lw=0)
-        handles = [Line2D([], [], color="0.3", ls=model_style(m)[1], label=model_style(m)[2])
+        handles = [legend_line(color="0.3", ls=model_style(m)[1], label=model_style(m)[2])
                    for m in models]
         if key:
-            handles += [Line2D([], [], color=cmap(k), lw=3, label=f"{key_label(key, symbols)} = {g}")
+            handles += [legend_line(color=cmap(k), lw=3, label=f"{key_label(key, symbols)} = {g}")
                         for k, g in enumerate(groups)]
         ax.legend(handles=handles, fontsize=7, ncol=2)
         n = "/".join(str(c) for c in sorted(counts))
@@ -172,7 +176,7 @@ def metric_panel(ax, ok: list[dict], col: str, key: str | None, symbols: dict,
     ax.set(xlabel=key_label(key, symbols), ylabel=ylabel)
     if log:
         ax.set_xscale("log")
-        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.xaxis.set_minor_formatter(null_formatter())
     if log or not numeric:
         ax.set_xticks([xpos[g] for g in distinct], [str(g) for g in distinct],
                       rotation=0 if numeric else 30)
@@ -191,7 +195,7 @@ def counts_text(ok: list[dict], key: str | None, incomplete: bool) -> str:
                "open circle at the top: none reached" if incomplete else ""))
 
 
-def figure_metrics(rows: list[dict], sweep: SweepConfig, symbols: dict):
+def figure_metrics(rows: list[dict], sweep, symbols: dict):
     key = sweep.group_key
     ok = [r for r in rows if r["status"] == "ok"]
     if not ok:
@@ -203,7 +207,7 @@ def figure_metrics(rows: list[dict], sweep: SweepConfig, symbols: dict):
         (["path_deviation"] if "path_deviation" in cols else [])
     ncols = min(3, len(panels))
     nrows = -(-len(panels) // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(5.0 * ncols, 3.8 * nrows), squeeze=False)
+    fig, axes = pyplot().subplots(nrows, ncols, figsize=(5.0 * ncols, 3.8 * nrows), squeeze=False)
     for ax in axes.flat[len(panels):]:
         ax.remove()
     incomplete = False
@@ -213,17 +217,18 @@ def figure_metrics(rows: list[dict], sweep: SweepConfig, symbols: dict):
     return fig
 
 
-def sweep_figures(rows: list[dict], series, sweep: SweepConfig, symbols: dict, part: int = 0,
+def sweep_figures(rows: list[dict], series, sweep, symbols: dict, part: int = 0,
                   parts: int = 1) -> dict:
-    """The figures with something to show, by name: of all of them, ``part``, ``part + parts``, …
-    (``parts`` processes drawing one part each make them all at once)."""
+    """The figures with something to show, by name: of all of them (:data:`SWEEP_FIGURES`),
+    ``part``, ``part + parts``, … (``parts`` processes drawing one part each make them all at
+    once). ``sweep``: the sweep's ``sweep`` block (its ``group_key`` and ``path_states``)."""
     makers = {"sweep_estimate_error": lambda: figure_estimate_error(series, sweep, symbols),
               "sweep_metrics": lambda: figure_metrics(rows, sweep, symbols)}
-    figures = {name: make() for name, make in list(makers.items())[part::parts]}
+    figures = {name: makers[name]() for name in SWEEP_FIGURES[part::parts]}
     return {name: fig for name, fig in figures.items() if fig is not None}
 
 
-def plot_sweep(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str = "png",
+def plot_sweep(rows: list[dict], series, sweep, out: Path, fmt: str = "png",
                part: int = 0, parts: int = 1) -> list[Path]:
     """Write the sweep's figures (those of ``part`` of ``parts``) into ``out`` as ``<name>.<fmt>``."""
     figures = sweep_figures(rows, series, sweep, recorded_symbols(out), part, parts)

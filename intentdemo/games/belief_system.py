@@ -14,7 +14,7 @@ it the learners' family is the game policy itself (one node at θ*, the paper's)
 
 For an LQ game with the gradient-MLE estimator this system is linear and c̄ quadratic, so the
 demonstration problem is an exact LQR. ρ1, ρ2 and the scenario's constants are the constants κ
-of the demonstration problem (:class:`~.solvers.problem.ILQProblem`): systems differing only in
+of the demonstration problem (:class:`~intentdemo.solvers.problem.ILQProblem`): systems differing only in
 them share its maps.
 """
 
@@ -28,6 +28,7 @@ import numpy as np
 from .family import family_expression, node_width
 from ..model.scenario import Scenario
 from ..solvers.compiled import jit_default
+from ..solvers.nlp import PathConstraint
 from ..solvers.problem import ILQProblem
 
 
@@ -149,7 +150,6 @@ class BeliefSystem:
     def nlp_constraints(self) -> dict:
         """Keyword arguments of :class:`DemonstrationNLP`: player 1's control bounds, the
         scenario's path constraints h(x, u; θ*) in z-space (u = (u¹, π²_t(z), …)), and labels."""
-        from ..solvers.nlp import PathConstraint
         sc = self.scenario
         p1 = sc.players[0]
         bounds = sc.control_bounds.get(p1.name)
@@ -195,3 +195,16 @@ class BeliefSystem:
             covs.append(ca.SX.zeros(d, d) if cov is None else cov)
         return ca.Function("estimates", [self.z], [ca.densify(ca.horzcat(*means)),
                                                    ca.densify(ca.horzcat(*covs))])
+
+    def moments(self, Z: np.ndarray):
+        """Every uncertain player's estimate mean (T+1, N_u, d) and covariance ((T+1, N_u, d, d),
+        or None without Gaussian beliefs) along the belief-system states Z (T+1, nz)."""
+        d = self.scenario.d
+        M, C = self.estimates.map(Z.shape[0])(Z.T)
+        means = np.asarray(M).reshape(d, Z.shape[0], len(self.uncertain)).transpose(1, 2, 0)
+        gaussian = [self.scenario.players[j].estimator.covariance(self.beliefs[k], d) is not None
+                    for k, j in enumerate(self.uncertain)]
+        if not any(gaussian):
+            return means, None
+        covs = np.asarray(C).reshape(d, Z.shape[0], len(self.uncertain), d).transpose(1, 2, 0, 3)
+        return means, covs

@@ -33,6 +33,7 @@ import numpy as np
 
 from ..io.errors import ConfigError, SolverError
 from ..solvers.policy import AffinePolicy
+from .equilibrium import game_problem, solve_game
 
 
 def node_width(n: int, d: int, m: int) -> int:
@@ -131,7 +132,6 @@ def learner_families(scenario, options, problem=None, where: str = "config"):
     """Each uncertain player's family for ``options.expansion`` (a list in the order of the
     uncertain players; None for ``truth``: the learners use the game solved at θ*). Every node is
     solved from the scenario's x₀ with ``options`` (iLQGames settings and θ-gain)."""
-    from .equilibrium import game_problem, solve_game
     if options.expansion == "truth":
         return None
     uncertain = [j for j, p in enumerate(scenario.players) if p.uncertain]

@@ -9,7 +9,7 @@
 
 A solver's ``verbose: true`` option shows its own table (its logger at DEBUG, and a stderr
 handler if nothing else would print it). The CLI's ``-v`` shows the INFO lines, ``-vv`` every
-table, ``-q`` only errors; from Python, ``intentdemo.log.configure(logging.DEBUG)`` (or any
+table, ``-q`` only errors; from Python, ``intentdemo.io.log.configure(logging.DEBUG)`` (or any
 ``logging`` configuration of the ``intentdemo`` logger) does the same.
 """
 

@@ -21,6 +21,7 @@ from pathlib import Path
 import casadi
 import numpy as np
 
+__version__ = "0.3.0"  #: intentdemo's version (``intentdemo.__version__``, the package metadata's)
 FORMAT_VERSION = 2  # 2: "provenance" replaces format 1's "versions"
 
 
@@ -62,7 +63,6 @@ def git_state() -> tuple[str | None, bool | None]:
 
 def provenance(config: dict | None) -> dict:
     """Versions, commit, platform and the resolved config's hash (``config``: its ``to_dict()``)."""
-    from .. import __version__
     commit, dirty = git_state()
     return {"format": FORMAT_VERSION, "intentdemo": __version__, "git_commit": commit,
             "git_dirty": dirty,

@@ -10,7 +10,7 @@ kept (``solver.game.grid_nodes`` for the grid expansion, else 1), n_z = n + Σ�
 demonstration state (x, beliefs, θ*) and m¹ player 1's control size; the factors 16 (iLQ
 solvers: linearisations, quadratisations, policies, value functions, trial copies) and 60
 (Ipopt's KKT system) were measured on the shipped scenarios (docs/errors.md), 4 is the
-self-verification's Nash test (:mod:`.verify`: the game's LQ approximations at the equilibrium
+self-verification's Nash test (:mod:`~intentdemo.experiment.verify`: the game's LQ approximations at the equilibrium
 and of a best response held at once; measured 3.3 on the lunar lander at T = 6000), and JSON is
 the results of every model (:func:`json_bytes`) held as text once.
 """

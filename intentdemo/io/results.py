@@ -1,8 +1,10 @@
 """results.json: every run of an experiment in one documented, tool-neutral format (docs/results.md).
 
-:func:`save` writes what ``intentdemo run CONFIG --out DIR`` writes; :func:`load_results` reads a
-results.json back as a :class:`Results` whose runs are the same typed :class:`Run` objects
-(``res.runs["active"].x["px"]``), and ``Results.to_dict()`` is the file's content again.
+:func:`save_data` writes config.yaml and results.json (with the figures,
+:meth:`~intentdemo.experiment.result.ExperimentResult.save` writes what ``intentdemo run CONFIG
+--out DIR`` writes); :func:`load_results` reads a results.json back as a :class:`Results` whose
+runs are the same typed :class:`~.runs.Run` objects (``res.runs["active"].x["px"]``), and
+``Results.to_dict()`` is the file's content again.
 """
 
 from __future__ import annotations
@@ -15,37 +17,10 @@ import numpy as np
 import yaml
 
 from .errors import IntentDemoError
-from ..experiment.pipeline import ExperimentResult
 from .output import write_file, write_text
-from .provenance import FORMAT_VERSION, provenance
+from .provenance import FORMAT_VERSION
 from .resources import JSON_NUMBER_BYTES
-from ..experiment.simulate import Labels, Run
-
-
-def to_dict(res: ExperimentResult) -> dict:
-    sc = res.scenario
-    names = [p.name for p in sc.players]
-    uncertain = [p.name for p in sc.players if p.uncertain]
-    return {
-        "scenario": {"name": sc.name, "source": sc.source, "description": sc.description,
-                     "state_names": list(sc.state_names), "theta_names": list(sc.theta_names),
-                     "players": names, "uncertain_players": uncertain,
-                     "controls": {p.name: list(p.control_names) for p in sc.players},
-                     "symbols": sc.symbols(), "dt": sc.dt, "horizon": sc.horizon, "parameters": sc.parameters},
-        "config": json_safe(res.config.to_dict()),
-        "provenance": provenance(res.config.to_dict()),
-        "models": {m: r.to_dict() for m, r in res.runs.items()},
-        "metrics": res.metrics,
-        "solver": {"game": {"status": res.game.result.status, "iterations": res.game.result.iterations,
-                            "reason": res.game.result.reason},
-                   "demonstration": None if res.demonstration is None else
-                   {"status": res.demonstration.status, "iterations": res.demonstration.iterations,
-                    "cost": res.demonstration.cost, "reason": res.demonstration.reason}},
-        "timing": res.timing,
-        "valid": res.valid,
-        "diagnostics": [d.to_dict() for d in res.diagnostics],
-        **({"fits": json_safe(res.fits)} if res.fits else {}),
-    }
+from .runs import Labels, Run
 
 
 @dataclass
@@ -121,29 +96,19 @@ def write_config(cfg, out: Path) -> None:
     write_text(Path(out) / "config.yaml", yaml.safe_dump(cfg.to_dict(), sort_keys=False))
 
 
-def save(res: ExperimentResult, out: str | Path, *, animate: bool = False) -> Path:
-    """Write what ``intentdemo run CONFIG --out DIR`` writes into ``out``: config.yaml,
-    results.json, the plots (unless the config says ``plots: false``) and, with ``animate``,
-    animation.gif."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    save_figures(save_data(res, out), out, plots=res.config.plots, animate=animate)
-    return out
-
-
-def save_data(res: ExperimentResult, out: Path) -> Results:
-    """config.yaml and results.json of ``res`` in ``out``; returns what load_results(out) gives.
-    Above ``resources.compact_above_mib`` of per-step numbers, the runs' arrays go to
-    results.npz and results.json refers to them (docs/results.md)."""
-    write_config(res.config, out)
-    data = to_dict(res)
+def save_data(data: dict, runs: dict, config, out: Path) -> Results:
+    """config.yaml and results.json (content ``data``, its ``models`` block the runs ``runs``) in
+    ``out``; returns what load_results(out) gives. Above ``resources.compact_above_mib`` of
+    per-step numbers, the runs' arrays go to results.npz and results.json refers to them
+    (docs/results.md)."""
+    write_config(config, out)
     arrays: dict[str, np.ndarray] = {}
     models = _to_arrays(data["models"], "models", arrays)
-    if sum(a.size for a in arrays.values()) * JSON_NUMBER_BYTES > res.config.resources.compact_above_mib * 2 ** 20:
+    if sum(a.size for a in arrays.values()) * JSON_NUMBER_BYTES > config.resources.compact_above_mib * 2 ** 20:
         data = data | {"models": models, "arrays": NPZ}
         write_file(out / NPZ, lambda handle: np.savez(handle, **arrays), binary=True)
     write_json(data, out / "results.json")
-    return Results(res.runs, data)           # the figures need no more
+    return Results(runs, data)           # the figures need no more
 
 
 NPZ = "results.npz"
@@ -172,16 +137,6 @@ def _from_arrays(tree, arrays):
             return arrays[tree["npz"]].tolist()
         return {k: _from_arrays(v, arrays) for k, v in tree.items()}
     return tree
-
-
-def save_figures(results: Results, out: Path, *, plots: bool, animate: bool) -> None:
-    """The plots (``plots``) and animation.gif (``animate``) of saved results."""
-    if plots:
-        from ..figures.run import plot_run
-        plot_run(results, out)
-    if animate:
-        from ..figures.animation import animate as write_animation
-        write_animation(results, out / "animation.gif")
 
 
 def json_safe(v):

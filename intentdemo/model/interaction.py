@@ -33,6 +33,11 @@ class InteractionModel:
     informed: bool   #: the uncertain players act on θ*_t (complete information), else on their estimates
     learns: bool     #: the uncertain players' beliefs follow player 1's executed actions, else stay at b₀
     description: str = ""
+    #: the learner model player 1's teaching law is planned with (teaching models): ``assumed``
+    #: (the scenario's estimators: the config's demonstration solve), ``true`` (the simulated
+    #: learners' true model of the ``learners:`` key) or ``inferred`` (fitted to the first
+    #: ``fit.replan_at`` steps of the play, then re-planned); see :mod:`intentdemo.experiment.learners`
+    learner_model: str = "assumed"
 
     def player1(self, t: int, z: np.ndarray, x: np.ndarray, theta: np.ndarray,
                 teaching: Callable | None, fne: Callable) -> np.ndarray:
@@ -48,8 +53,14 @@ class InteractionModel:
 MODELS: dict[str, InteractionModel] = {}
 
 
+LEARNER_MODELS = ("assumed", "true", "inferred")
+
+
 def register_model(model: InteractionModel) -> InteractionModel:
-    """Make ``model`` available by its name (in configs, :func:`.simulate.simulate`, results)."""
+    """Make ``model`` available by its name (in configs, the simulator, results)."""
+    if model.learner_model not in LEARNER_MODELS:
+        raise ValueError(f"interaction model '{model.name}': learner_model must be one of "
+                         f"{', '.join(LEARNER_MODELS)}, got '{model.learner_model}'")
     MODELS[model.name] = model
     return model
 
@@ -73,10 +84,12 @@ register_model(InteractionModel("passive", teaches=False, informed=False, learns
                                 description="player 1 plays its FNE policy, the others learn"))
 register_model(InteractionModel("complete", teaches=False, informed=True, learns=False,
                                 description="everybody knows θ*"))
-# the learner-model comparisons of :mod:`.learners` (the ``learners:`` key): player 1 teaches as in
-# ``active``, with the learners' true model (oracle) or one fitted to the play (inferred); which
-# model and which teaching law is set up in :func:`.experiment.simulate_model`
+# the learner-model comparisons of :mod:`intentdemo.experiment.learners` (the ``learners:`` key):
+# player 1 teaches as in ``active``, with the learners' true model (oracle) or one fitted to the
+# play (inferred)
 register_model(InteractionModel("active_oracle", teaches=True, informed=False, learns=True,
-                                description="player 1 teaches knowing the learners' true model"))
+                                description="player 1 teaches knowing the learners' true model",
+                                learner_model="true"))
 register_model(InteractionModel("active_inferred", teaches=True, informed=False, learns=True,
-                                description="player 1 fits the learners' model, then re-plans"))
+                                description="player 1 fits the learners' model, then re-plans",
+                                learner_model="inferred"))

@@ -10,7 +10,7 @@ player evaluates it at its own estimate, a certain player at θ*.
 A scenario file shipped in ``intentdemo.scenarios`` (the repository's ``scenarios/``; selected by
 name) or anywhere (selected by path) defines ``PARAMETERS`` (the
 default numbers, each overridable from a config), ``build(p) -> Scenario`` and optionally
-the x–y scene hooks ``scene``, ``bodies`` and ``draw`` (:mod:`intentdemo.scene`). Every symbol
+the x–y scene hooks ``scene``, ``bodies`` and ``draw`` (:mod:`~intentdemo.figures.scene`). Every symbol
 may carry a unit and a display label, which every figure and results.json use::
 
     sc = ScenarioBuilder("my_game", dt=0.1, horizon=40)
@@ -26,7 +26,7 @@ may carry a unit and a display label, which every figure and results.json use::
 
 A *constant* (``sc.constant(name, value)``) is a number of the expressions that may change
 without changing their structure, typically a cost weight: it is a symbol κ in the expressions and
-an input of the game's and the demonstration's Functions (:class:`~.solvers.problem.ILQProblem`'s
+an input of the game's and the demonstration's Functions (:class:`~intentdemo.solvers.problem.ILQProblem`'s
 constants), so runs that differ only in constants (a sweep over the weight) build and compile
 those Functions once. A number Python decides with (a comparison, a size, a branch) stays a plain
 number. Everything else sees the expressions at the constants' values

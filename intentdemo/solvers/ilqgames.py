@@ -71,7 +71,7 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
     The loop is lean: the nominals and gains live in the two slots of a
     :class:`~.problem.Workspace` bound to the compiled maps once, so an iteration is one
     backward pass and its rollouts with no argument passing; the costs are evaluated once at
-    the end (per iteration only when the iteration table is logged, :mod:`intentdemo.log`); the LQ game of the converged point is not
+    the end (per iteration only when the iteration table is logged, :mod:`~intentdemo.io.log`); the LQ game of the converged point is not
     solved (as in the reference C++ solver): the returned gains are those that produced the
     converged step, about the previous nominal (within the tolerance of the returned one).
     """

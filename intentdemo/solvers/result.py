@@ -10,7 +10,7 @@ Every solver is called as ``solve_…(problem, x0, *, params=None, init=None, op
 * ``options`` — the solver's options dataclass (default its defaults).
 
 One failure policy: invalid input and numerical breakdown (a non-finite rollout, singular gains,
-a NaN in a scenario expression) raise :class:`~intentdemo.errors.SolverError` naming the problem
+a NaN in a scenario expression) raise :class:`~intentdemo.io.errors.SolverError` naming the problem
 and where; a solve that ran but did not converge returns its result with ``converged = False``
 and a ``reason``.
 """

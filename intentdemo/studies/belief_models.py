@@ -17,14 +17,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
 
 from ..experiment.config import ExperimentConfig, from_dict
 from ..experiment.pipeline import run_experiment
-from ..figures.run import line_kw, save
-from .reproduce import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, Claim, _by, _config, _sweep,
-                        exclusion, exclusion_note)
+from ..figures.belief_models import plot_belief_models_h3
+from .claims import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, Claim,
+                     exclusion, exclusion_note, furniture_measures, mean_std, shipped_config,
+                     sweep_rows)
 from .sweep import plan
 
 THETA_GAINS, EXPANSIONS = ("lq", "implicit"), ("truth", "prior", "grid")
@@ -34,22 +34,18 @@ TG, EX = "solver.game.theta_gain", "solver.game.expansion"
 
 def h3_table(out: Path, quick: bool) -> tuple[dict, dict]:
     """({(θ-gain, expansion): {theta, active/passive mean and std of player 1's regret, n,
-    game_time_s}}, the invalid points left out (:func:`.reproduce.exclusion`)) from the H3 sweep
+    game_time_s}}, the invalid points left out (:func:`.claims.exclusion`)) from the H3 sweep
     (quick: θ* ∈ {0.1, 0.9}, one start)."""
     grid = {"parameters.theta": [0.1, 0.9], "parameters.start_seed": [0]} if quick else None
-    rows, _, excluded = _sweep(H3_CONFIG, out, grid)
+    rows, _, excluded = sweep_rows(H3_CONFIG, out, grid)
     table = {}
     for tg in THETA_GAINS:
         for ex in EXPANSIONS:
             mine = [r for r in rows if r[TG] == tg and r[EX] == ex]
-            entry = {}
-            for model in ("active", "passive"):
-                by = _by(mine, "parameters.theta", model)
-                regrets = [[r["regret.human"] for r in rs] for rs in by.values()]
-                entry["theta"] = list(by)
-                entry[model] = [float(np.mean(v)) for v in regrets]
-                entry[f"{model}_std"] = [float(np.std(v)) for v in regrets]
-                entry["n"] = [len(v) for v in regrets]
+            stats = {m: mean_std(mine, "parameters.theta", "regret.human", m) for m in ("active", "passive")}
+            entry = {"theta": stats["active"]["x"], "n": stats["active"]["n"]}
+            for model, s in stats.items():
+                entry[model], entry[f"{model}_std"] = s["mean"], s["std"]
             entry["game_time_s"] = float(np.mean([r["solve_time_s"] for r in mine if r["model"] == "passive"]))
             entry["holds"] = all(a < p for a, p in zip(entry["active"], entry["passive"]))
             table[tg, ex] = entry
@@ -58,17 +54,14 @@ def h3_table(out: Path, quick: bool) -> tuple[dict, dict]:
 
 def h4_table() -> dict:
     """{(θ-gain, expansion): {θ*: human's cost, Σ(ψ − θ*)², Σ(μ − θ*)² per model}, verdicts}."""
-    cfg = _config(H4_CONFIG)
+    cfg = shipped_config(H4_CONFIG)
     table: dict = {}
     for point in plan(cfg, H4_CONFIG):
         run_cfg = from_dict(ExperimentConfig, point.config, point.where)
         res = run_experiment(run_cfg, point.where)
-        target = float(res.scenario.theta_true[0])
         entry = table.setdefault((point.values[TG], point.values[EX]), {})
-        entry[target] = {m: {"cost": float(r.total_cost[0]),
-                             "angle": float(np.sum((r.x[:, 2] - target) ** 2)),
-                             "belief": res.metrics[m]["estimates"]["robot"]["cumulative_squared_error"]}
-                         for m, r in res.runs.items() if m != "complete"}
+        entry[float(res.scenario.theta_true[0])] = {m: v for m, v in furniture_measures(res).items()
+                                                    if m != "complete"}
         entry.setdefault("game_time_s", []).append(res.timing["game_solve_s"])
     for entry in table.values():
         a, p = ({th: v[m] for th, v in entry.items() if th != "game_time_s"} for m in ("active", "passive"))
@@ -82,20 +75,7 @@ def h4_table() -> dict:
 def check_belief_models(out: Path, quick: bool) -> Claim:
     (h3, left_out), h4 = h3_table(out, quick), h4_table()
     name = lambda key: f"{key[0]}/{key[1]}"  # noqa: E731
-    fig, axes = plt.subplots(len(THETA_GAINS), len(EXPANSIONS), figsize=(11, 5.5), sharex=True, sharey=True)
-    for (tg, ex), e in h3.items():
-        ax = axes[THETA_GAINS.index(tg), EXPANSIONS.index(ex)]
-        for model in ("active", "passive"):
-            ax.errorbar(e["theta"], e[model], e[f"{model}_std"], marker="o", capsize=2,
-                        **line_kw(model))
-        ax.axhline(0.0, color="k", lw=0.5)
-        ax.set_title(f"theta_gain {tg}, expansion {ex}", fontsize=9)
-    for ax in axes[-1]:
-        ax.set_xlabel("θ*: target lane (lateral position) [m]")
-    axes[0, 0].set_ylabel("player 1's regret")
-    axes[0, 0].legend(fontsize=8)
-    fig.suptitle("H3 (platooning): player 1's regret against θ* under each belief model", fontsize=11)
-    fig_path = save(fig, out / "belief_models_h3.png")
+    fig_path = plot_belief_models_h3(h3, out / "belief_models_h3.png")
     holds = all(e["holds"] for e in h3.values()) and all(e["holds"] for e in h4.values())
     values = {"H3 holds": {name(k): e["holds"] for k, e in h3.items()},
               "H4 holds": {name(k): e["holds"] for k, e in h4.items()},

@@ -1,8 +1,8 @@
 """The iLQ approximation against the exact NLP (``intentdemo compare CONFIG``).
 
 Both solve player 1's demonstration problem (paper eq. (1)) over z = (x, beliefs, θ*) from
-z̄_0 = (x₀, priors, θ*_0) with the same game policies p_t: iLQR (:mod:`.solvers.ilqr`) and the
-multiple-shooting NLP (:mod:`.solvers.nlp`) from each selected start. Reported: objectives and
+z̄_0 = (x₀, priors, θ*_0) with the same game policies p_t: iLQR (:mod:`~intentdemo.solvers.ilqr`) and the
+multiple-shooting NLP (:mod:`~intentdemo.solvers.nlp`) from each selected start. Reported: objectives and
 their relative gap (J_iLQ − J_NLP)/|J_NLP| (≥ 0 when the NLP found the better plan), Ipopt
 status, KKT error, iterations and wall time per start, the largest constraint violation, the
 largest trajectory difference, what the NLP enforces that iLQR cannot (player 1's control
@@ -14,22 +14,23 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from ..games.belief_system import BeliefSystem
 from ..experiment.config import ExperimentConfig
+from ..experiment.demonstration import demonstrate, ilqr_law
+from ..experiment.pipeline import prepare
+from ..experiment.simulate import simulate
+from ..experiment.verify import Diagnostic, bound_violations, constraint_violations, divergence, valid
+from ..games.belief_system import BeliefSystem
+from ..games.equilibrium import GameSolution
 from ..io.errors import SolverError
-from ..experiment.pipeline import demonstrate, ilqr_law, prepare
 from ..io.provenance import provenance
 from ..io.results import json_safe
-from ..games.equilibrium import GameSolution
+from ..io.runs import Run
 from ..model.scenario import Scenario
-from ..experiment.simulate import Run, simulate
 from ..solvers.ilqr import ILQRResult
 from ..solvers.nlp import DemonstrationNLP, NLPResult, RecedingHorizon, feedback_policy, solve_nlp
-from ..experiment.verify import Diagnostic, bound_violations, constraint_violations, divergence, valid
 
 
 @dataclass
@@ -45,7 +46,12 @@ class Comparison:
     closed_loop: dict[str, Run] = field(default_factory=dict)
     receding: RecedingHorizon | None = None
     build_time_s: float = 0.0
-    diagnostics: list[Diagnostic] = field(default_factory=list)  # :mod:`.verify`
+    diagnostics: list[Diagnostic] = field(default_factory=list)  # :mod:`~intentdemo.experiment.verify`
+
+    @property
+    def relative_gap(self) -> float:
+        """(J_iLQ − J_NLP)/|J_NLP| at the best NLP start."""
+        return _gap(self.ilq.cost, self.nlp[self.best].cost)
 
 
 def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
@@ -137,7 +143,7 @@ def best_found(c: "Comparison") -> dict:
 
 def run_violation(scenario: Scenario, run: Run) -> tuple[float, str]:
     """Largest violation of any declared control bound or path constraint along an executed run
-    (:func:`.verify.constraint_violations`), and which one."""
+    (:func:`~intentdemo.experiment.verify.constraint_violations`), and which one."""
     worst = max(constraint_violations(scenario, run), key=lambda v: v[2], default=None)
     return (0.0, "none") if worst is None else (worst[2], f"{worst[0]} (first at t = {worst[3]})")
 
@@ -180,7 +186,7 @@ def comparison_dict(c: Comparison) -> dict:
         "ilq": {"objective": c.ilq.cost, "iterations": c.ilq.iterations, "time_s": c.ilq.time_s,
                 "status": c.ilq.status},
         "nlp": nlp, "nlp_build_time_s": c.build_time_s, **best_found(c),
-        "relative_gap": _gap(c.ilq.cost, best.cost),
+        "relative_gap": c.relative_gap,
         "max_trajectory_difference": _max_difference(best, c.ilq),
         "max_state_difference": float(np.max(np.abs(best.X - c.ilq.X))),
         "max_control_difference": float(np.max(np.abs(best.U - c.ilq.U))),
@@ -218,40 +224,3 @@ def summary(c: Comparison, d: dict) -> str:
             + (f", violation {v['max_constraint_violation']:.2g})" if v["max_constraint_violation"] > tol
                else ")") for k, v in d["closed_loop"].items()))
     return "\n".join(lines)
-
-
-def plot_comparison(c: Comparison, path: Path) -> Path:
-    """States, belief means and player 1's controls: iLQR (solid) and every converged NLP start."""
-    import matplotlib.pyplot as plt
-
-    sc, system = c.scenario, c.system
-    t = np.arange(sc.horizon + 1) * sc.dt
-    panels = [(q.text, q.axis_label, lambda r, k=k: r.X[:, k], t) for k, q in enumerate(sc.states)]
-    for j, sl in zip(system.uncertain, system.belief_slices()):
-        for a, q in enumerate(sc.intents):
-            panels.append((f"{sc.players[j].name}: estimate of the {q.text}", q.axis_label,
-                           lambda r, k=sl.start + a: r.X[:, k], t))
-    p1 = sc.players[0]
-    for k, q in enumerate(p1.controls):
-        panels.append((f"{p1.name}: {q.text}", q.axis_label, lambda r, k=k: r.U[:, k], t[:-1]))
-    cols = min(4, len(panels))
-    rows = int(np.ceil(len(panels) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 2.6 * rows), squeeze=False)
-    styles = {"cold": ("#1f77b4", "--"), "warm_primal": ("#2ca02c", ":"),
-              "warm_primal_dual": ("#ff910a", "-."), "passive": ("#7f7f7f", "--")}
-    for ax, (title, ylabel, get, tt) in zip(axes.flat, panels):
-        ax.plot(tt, get(c.ilq), color="k", lw=2.2, alpha=0.6, label=f"iLQR ({c.ilq.cost:.6g})")
-        for s, r in c.nlp.items():
-            if r.converged:
-                color, ls = styles.get(s, ("#9467bd", ":"))
-                ax.plot(tt, get(r), color=color, ls=ls, label=f"NLP {s} ({r.cost:.6g})")
-        ax.set_title(title, fontsize=9)
-        ax.set(xlabel="time [s]", ylabel=ylabel)
-    for ax in list(axes.flat)[len(panels):]:
-        ax.remove()
-    axes.flat[0].legend(fontsize=7)
-    fig.suptitle(f"{sc.name}: iLQR vs NLP (relative gap {_gap(c.ilq.cost, c.nlp[c.best].cost):.2e})")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path

@@ -2,7 +2,7 @@
 (``intentdemo.configs``, the repository's configs/).
 
 Each check runs its experiments, draws one figure laid out like the paper's
-(:mod:`.reproduce_plots`, from the results it keeps in ``runs/`` and its sweep folders, so
+(:mod:`intentdemo.figures.reproduce`, from the results it keeps in ``runs/`` and its sweep folders, so
 ``intentdemo plot REPORT_DIR`` re-draws them without solving), and returns
 :class:`Claim` s whose verdict ``holds`` is computed from the numbers they report. A claim carries
 the paper's own words (``paper_statement``, quoted with its section) and says whether its verdict
@@ -18,20 +18,26 @@ from __future__ import annotations
 import html
 import json
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from ..io.catalog import config_folder, shipped_configs
 from ..experiment.config import compiles, load_config
-from ..io.errors import SolverError
-from ..experiment.pipeline import ExperimentResult, belief_system, run_experiment
-from ..io.provenance import config_sha256, provenance
+from ..experiment.pipeline import belief_system, run_experiment
+from ..experiment.result import ExperimentResult
 from ..figures.reproduce import RUNS, draw
+from ..games.equilibrium import game_problem, solve_game
+from ..io.catalog import shipped_configs
+from ..io.provenance import config_sha256, provenance
 from ..io.results import json_safe
 from ..model.scenario import load_scenario
+from ..solvers.ilqr import solve_ilqr
+from .belief_models import check_belief_models
+from .claims import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, H4_THETAS, Claim, by_value,
+                     exclusion, exclusion_note, furniture_measures, mean_std, run_shipped,
+                     shipped_config, sweep_rows)
 
 # Actuation noise σ of the companion checks (per control component and step, every player),
 # chosen once as about 10 % of the scenario's RMS passive control (platooning 0.03–0.6,
@@ -40,43 +46,10 @@ NOISE_SIGMA = {"platooning": 0.05, "furniture": 0.05, "lunar_lander": 0.5}
 ACTION_TIME_LIMIT_S = 0.1     # the paper's "each action within 0.1 seconds" (H1)
 
 
-@dataclass
-class Claim:
-    id: str
-    claim: str
-    metric: str
-    values: dict
-    holds: bool
-    figure: str | None = None
-    notes: list[str] = field(default_factory=list)
-    paper_statement: str = ""        # the paper's words, quoted, with the section
-    by_construction: bool = False    # the verdict follows from how the method is built
-    by_construction_reason: str = ""
-    companion: str | None = None     # id of the non-trivial check beside a by-construction claim
-
-
-def _config(name: str):
-    """A shipped config (never a same-named file in the working folder)."""
-    return load_config(config_folder() / name)
-
-
-def _run(name: str, parameters: dict | None = None, noise: dict | None = None,
-         seed: int | None = None) -> ExperimentResult:
-    """Run config ``name`` with extra scenario ``parameters`` merged over the config's and, if
-    given, actuation noise σ per player and its seed."""
-    cfg = _config(name)
-    cfg.parameters = {**cfg.parameters, **(parameters or {})}
-    if noise is not None:
-        cfg.noise.sigma = dict(noise)
-    if seed is not None:
-        cfg.noise.seed = seed
-    return run_experiment(cfg, where=name)
-
-
 def _kept(name: str, out: Path) -> ExperimentResult:
     """Run config ``name`` and keep its results in ``out/runs/<name>``, from which the report's
     figures are drawn (its per-run figures on demand: ``intentdemo plot``)."""
-    res = _run(name)
+    res = run_shipped(name)
     res.config.plots = False
     res.save(out / RUNS / Path(name).stem)
     return res
@@ -84,61 +57,6 @@ def _kept(name: str, out: Path) -> ExperimentResult:
 
 def _steps(res: ExperimentResult, model: str, player: str) -> list:
     return res.metrics[model]["estimates"][player]["steps_to_reach"]
-
-
-def _number(v):
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return None if v == "" else v
-
-
-def _sweep(name: str, out: Path, grid: dict | None = None,
-           folder: str | None = None) -> tuple[list[dict], Path, dict]:
-    """Run the sweep of config ``name`` (its grid updated by ``grid``) with the sweep machinery
-    into ``out/folder``; returns the rows of the points whose result is valid (numbers parsed,
-    empty cells None, see :func:`.sweep.valid_rows`), the folder, and the points left out."""
-    from .sweep import read_table, run_sweep, valid_rows
-    cfg = _config(name)
-    if grid:
-        cfg.sweep.grid.update(grid)
-    path = out / (folder or Path(name).stem)
-    report = run_sweep(cfg, path, where=name)
-    if report.failed:
-        raise SolverError(f"{name}: sweep points failed: {report.failed}")
-    rows, excluded = valid_rows([{k: _number(v) for k, v in r.items()} for r in read_table(report.table)])
-    return rows, path, excluded
-
-
-def exclusion(excluded: dict, rows: list[dict]) -> dict:
-    """A claim's record of the sweep points it left out: how many of how many, and why."""
-    points = len({r["point"] for r in rows}) + len(excluded)
-    return {"count": len(excluded), "of": points,
-            "diagnostics": {f"point {p}": codes for p, codes in excluded.items()}}
-
-
-def exclusion_note(name: str, record: dict) -> str:
-    """The claim's note on the points of sweep ``name`` it left out (:func:`exclusion`)."""
-    reasons = "; ".join(f"{p}: {c or 'no code'}" for p, c in record["diagnostics"].items())
-    return (f"{name}: {record['count']} of {record['of']} sweep points excluded from the statistics "
-            f"because their result is not valid (valid: false)" + (f": {reasons}" if reasons else ""))
-
-
-def _by(rows: list[dict], key: str, model: str) -> dict:
-    """{value of ``key``: [rows of ``model`` at that value]} in ascending order of the value."""
-    groups: dict = {}
-    for r in rows:
-        if r["model"] == model:
-            groups.setdefault(r[key], []).append(r)
-    return dict(sorted(groups.items()))
-
-
-def _mean_std(rows: list[dict], key: str, col: str, model: str) -> dict:
-    """{"x": values of key, "mean": […], "std": […], "n": [rows per value]} of column ``col``."""
-    by = _by(rows, key, model)
-    vals = [np.array([r[col] for r in rs], float) for rs in by.values()]
-    return {"x": list(by), "mean": [float(v.mean()) for v in vals], "std": [float(v.std()) for v in vals],
-            "n": [len(rs) for rs in by.values()]}
 
 
 def demonstration_cost_of(res: ExperimentResult, model: str) -> float:
@@ -154,13 +72,6 @@ def demonstration_cost_of(res: ExperimentResult, model: str) -> float:
     return float(prob.costs(X, U, params)[0])
 
 
-BY_CONSTRUCTION_RHO2_0 = (
-    "ρ2 = 0: the passive run's controls u¹ = π¹(x; θ*) are a feasible point of player 1's "
-    "demonstration problem at exactly the passive task cost (measured: J_demo(U_passive) in the "
-    "values), so 'active ≤ passive' only tests that the demonstration solver descends below that "
-    "point (exactly so for an LQ game, whose solve is the global optimum)")
-
-
 # -- H1: bi-manual manipulation ------------------------------------------------------------------
 H1_STATEMENT = ("Sec. VI-A, H1: “Uncertain agents coordinating under Algorithm 1 reduce uncertainty "
                 "faster than passive game-theoretic models that do not account for agent learning.” "
@@ -169,11 +80,11 @@ H1_STATEMENT = ("Sec. VI-A, H1: “Uncertain agents coordinating under Algorithm
 
 
 def check_h1(out: Path, quick: bool) -> list[Claim]:
-    rows, folder, excluded = _sweep("h1_bimanual_ratio_sweep.yaml", out,
+    rows, folder, excluded = sweep_rows("h1_bimanual_ratio_sweep.yaml", out,
                                     {"ratio": [0.5, 2.0, 8.0]} if quick else None)
     left_out = exclusion(excluded, rows)
     col = "steps_to_reach.right"
-    act, pas, com = (_by(rows, "ratio", m) for m in ("active", "passive", "complete"))
+    act, pas, com = (by_value(rows, "ratio", m) for m in ("active", "passive", "complete"))
     ratios = list(act)
     steps_a = [act[r][0][col] for r in ratios]
     steps_p = [pas[r][0][col] for r in ratios]
@@ -199,17 +110,17 @@ def check_h1(out: Path, quick: bool) -> list[Claim]:
 
 def check_h1_noise(out: Path, quick: bool) -> Claim:
     grid = {"ratio": [0.5, 2.0, 8.0], "noise.seed": list(range(5))} if quick else None
-    rows, folder, excluded = _sweep("h1_bimanual_noise.yaml", out, grid)
-    cfg = _config("h1_bimanual_noise.yaml")
+    rows, folder, excluded = sweep_rows("h1_bimanual_noise.yaml", out, grid)
+    cfg = shipped_config("h1_bimanual_noise.yaml")
     col, horizon = "steps_to_reach.right", load_scenario(cfg.scenario).horizon
     never = sum(r[col] is None for r in rows if r["model"] != "complete")
     for r in rows:                      # an estimate that never reached 10 % counts as T + 1 steps
         if r[col] is None:
             r[col] = horizon + 1
-    stats = {m: _mean_std(rows, "ratio", col, m) for m in ("active", "passive")}
+    stats = {m: mean_std(rows, "ratio", col, m) for m in ("active", "passive")}
     ratios = stats["active"]["x"]
     holds = all(a < p for a, p in zip(stats["active"]["mean"], stats["passive"]["mean"]))
-    paired = _by(rows, "ratio", "active"), _by(rows, "ratio", "passive")
+    paired = by_value(rows, "ratio", "active"), by_value(rows, "ratio", "passive")
     wins = [float(np.mean([a[col] < p[col] for a, p in zip(paired[0][r], paired[1][r])])) for r in ratios]
     values = {"ratio": ratios, "active_mean": stats["active"]["mean"], "active_std": stats["active"]["std"],
               "passive_mean": stats["passive"]["mean"], "passive_std": stats["passive"]["std"],
@@ -231,9 +142,7 @@ def check_h1_noise(out: Path, quick: bool) -> Claim:
 def check_h1_action_time(out: Path, quick: bool) -> Claim:
     """The executed feedback law's per-action time and, separately, a full re-plan's time (the
     game and the demonstration problem re-solved from a state reached along the run)."""
-    from ..games.equilibrium import game_problem, solve_game
-    from ..solvers.ilqr import solve_ilqr
-    cfg = _config("h1_bimanual_ratio_sweep.yaml")
+    cfg = shipped_config("h1_bimanual_ratio_sweep.yaml")
     cfg.rho2 = cfg.rho1 * 1.0
     res = run_experiment(cfg, where="h1_bimanual_ratio_sweep.yaml (ratio 1)")
     run, sc = res.runs["active"], res.scenario
@@ -288,10 +197,6 @@ def check_h2(out: Path, quick: bool) -> Claim:
 
 
 # -- H3: regret in both environments ----------------------------------------------------------------
-H3_STATEMENT = ("Sec. VI-A, H3 results: “Figure 5 shows each player's regret (y-axis) across all "
-                "possible true intents of the certain player θ* (x-axis) in both environments. In both "
-                "cases, Algorithm 1 yields lower regret for the certain player (Player 1) compared to "
-                "the passive game baseline.” (setup: ρ1 = 1, ρ2 = 0)")
 H3_ENVIRONMENTS = {   # environment -> (config, player 1, all players)
     "platooning": ("h3_platooning_regret.yaml", "human", ("human", "av2", "av3")),
     "lunar_lander": ("h3_lunar_lander_regret.yaml", "human", ("human", "autopilot")),
@@ -321,7 +226,7 @@ def _regret_sweeps(out: Path, quick: bool, noise: bool) -> dict:
     found = {}
     for env, (name, _, _) in H3_ENVIRONMENTS.items():
         folder = Path(name).stem + ("_noise" if noise else "")
-        found[env] = _sweep(name, out, _h3_grid(env, quick, noise), folder)
+        found[env] = sweep_rows(name, out, _h3_grid(env, quick, noise), folder)
     return found
 
 
@@ -330,7 +235,7 @@ def _regret_claim(out: Path, sweeps: dict, noise: bool) -> tuple[dict, bool, str
     values, holds, notes = {}, True, []
     for env, (rows, folder, excluded) in sweeps.items():
         _, p1, players = H3_ENVIRONMENTS[env]
-        stats = {m: _mean_std(rows, "parameters.theta", f"regret.{p1}", m) for m in ("active", "passive")}
+        stats = {m: mean_std(rows, "parameters.theta", f"regret.{p1}", m) for m in ("active", "passive")}
         ok = all(a < p for a, p in zip(stats["active"]["mean"], stats["passive"]["mean"]))
         holds = holds and ok
         values[env] = {"theta": stats["active"]["x"], "samples_per_theta": stats["active"]["n"],
@@ -346,7 +251,7 @@ def check_h3(out: Path, quick: bool) -> list[Claim]:
     values, holds, fig, excluded_notes = _regret_claim(out, sweeps, noise=False)
     feasible = {}
     for env, (name, p1, _) in H3_ENVIRONMENTS.items():
-        res = _run(name)
+        res = run_shipped(name)
         feasible[env] = {"J_demo(U_passive)": demonstration_cost_of(res, "passive"),
                          "J_passive": res.metrics["passive"]["total_cost"][p1]}
         values[env]["feasible_point"] = feasible[env]
@@ -375,24 +280,14 @@ def check_h3(out: Path, quick: bool) -> list[Claim]:
 
 
 # -- H4: furniture moving, ρ2 = 0 -----------------------------------------------------------------
-H4_STATEMENT = ("Sec. VI-A, H4 results: “Even without explicit intent-demonstration terms in the cost, "
-                "Algorithm 1 enables the certain agent to influence the uncertain agent's belief and "
-                "achieve lower task cost than passive game (Figure 6 (a),(b)).”")
-H4_THETAS = ("0.3", "1.1")
-
-
-def _belief_error(res: ExperimentResult) -> dict:
-    return {m: res.metrics[m]["estimates"]["robot"]["cumulative_squared_error"] for m in ("active", "passive")}
-
-
 def check_h4(out: Path, quick: bool) -> list[Claim]:
     results = {th: _kept(f"h4_furniture_theta_{th}.yaml", out) for th in H4_THETAS}
     cost, angle, belief, feasible = {}, {}, {}, {}
     for th, res in results.items():
-        target = float(th)
-        cost[th] = {m: float(r.total_cost[0]) for m, r in res.runs.items()}
-        angle[th] = {m: float(np.sum((r.x[:, 2] - target) ** 2)) for m, r in res.runs.items()}
-        belief[th] = _belief_error(res)
+        measures = furniture_measures(res)
+        cost[th] = {m: v["cost"] for m, v in measures.items()}
+        angle[th] = {m: v["angle"] for m, v in measures.items()}
+        belief[th] = {m: measures[m]["belief"] for m in ("active", "passive")}
         feasible[th] = demonstration_cost_of(res, "passive")
     fig_path = draw("h4_furniture", out)
     x0 = results["0.3"].scenario.parameters["x0"]
@@ -436,7 +331,7 @@ def _h4_geometry(out: Path, quick: bool, x0: list) -> dict:
     mirror = {"x0": [x0[0], -x0[1], x0[2]], "authors_angle_sign": True}
     worst = 0.0
     for th in H4_THETAS:
-        a, b = _run(f"h4_furniture_theta_{th}.yaml", mirror), _run(f"h4_furniture_theta_{th}.yaml")
+        a, b = run_shipped(f"h4_furniture_theta_{th}.yaml", mirror), run_shipped(f"h4_furniture_theta_{th}.yaml")
         for m in a.runs:
             ra, rb = a.runs[m], b.runs[m]
             diffs = [ra.x - rb.x * [1, -1, 1], ra.u - rb.u * [1, -1, 1, -1], ra.means - rb.means,
@@ -446,8 +341,9 @@ def _h4_geometry(out: Path, quick: bool, x0: list) -> dict:
     ratio = {th: [] for th in H4_THETAS}
     for y in ys:
         for th in H4_THETAS:
-            e = _belief_error(_run(f"h4_furniture_theta_{th}.yaml", {"x0": [x0[0], float(y), x0[2]]}))
-            ratio[th].append(e["active"] / e["passive"])
+            e = furniture_measures(run_shipped(f"h4_furniture_theta_{th}.yaml",
+                                               {"x0": [x0[0], float(y), x0[2]]}))
+            ratio[th].append(e["active"]["belief"] / e["passive"]["belief"])
     slower = [r > 1 for r in ratio["0.3"]]
     faster = [r < 1 for r in ratio["1.1"]]
     holds_where = [f"{y:g}" for y, s, f in zip(ys, slower, faster) if s and f]
@@ -476,7 +372,7 @@ def check_h4_noise(out: Path, quick: bool) -> Claim:
     for th in H4_THETAS:
         costs = {"active": [], "passive": []}
         for seed in seeds:
-            res = _run(f"h4_furniture_theta_{th}.yaml", noise=sigma, seed=seed)
+            res = run_shipped(f"h4_furniture_theta_{th}.yaml", noise=sigma, seed=seed)
             for m in costs:
                 costs[m].append(float(res.runs[m].total_cost[0]))
         a, p = np.array(costs["active"]), np.array(costs["passive"])
@@ -541,12 +437,6 @@ def check_prop2(out: Path, quick: bool) -> Claim:
                      "demonstration problem at the complete-information cost (≤ by construction); "
                      "strictness follows from the Jacobian condition, which "
                      "tests/test_lunar_lander.py checks against an independent dense QP"))
-
-
-def check_belief_models(out: Path, quick: bool) -> Claim:
-    """H3 and H4 under every belief model (:mod:`.belief_robustness`)."""
-    from .belief_models import check_belief_models as check
-    return check(out, quick)
 
 
 CHECKS: list[Callable[[Path, bool], Claim | list[Claim]]] = [

@@ -1,9 +1,9 @@
 """Parameter sweeps: many ordinary runs of one config, in parallel, resumable, one tidy table.
 
-A config's ``sweep:`` block (:class:`intentdemo.config.SweepConfig`) defines the points: the
+A config's ``sweep:`` block (:class:`~intentdemo.experiment.config.SweepConfig`) defines the points: the
 Cartesian product of ``grid`` values, each optionally combined with ``samples`` seeded uniform
 draws. Every point is the base config with those dotted keys set, validated like a config file,
-and run by :func:`intentdemo.experiment.run_experiment`. The output folder holds
+and run by :func:`~intentdemo.experiment.pipeline.run_experiment`. The output folder holds
 
 * ``points/<index>-<hash>.json`` — the point's results.json content plus a ``sweep`` section
   (index, id, swept values), on one line, written atomically by the main process as each point
@@ -15,9 +15,9 @@ and run by :func:`intentdemo.experiment.run_experiment`. The output folder holds
   (costs, regret, steps to reach θ*, estimate errors, path deviation from passive, per-action
   time median and p99), the point's ``valid`` flag and the codes of the warnings and errors of
   its verification that concern the row's model (``diagnostics``, ';'-separated, see
-  :mod:`intentdemo.verify`), and ``summary.txt`` (mean ± std grouped by the first grid key, and
+  :mod:`~intentdemo.experiment.verify`), and ``summary.txt`` (mean ± std grouped by the first grid key, and
   how many points are invalid or have each diagnostic code);
-* ``sweep_estimate_error.png``, ``sweep_metrics.png`` (see :mod:`intentdemo.sweep_plots`).
+* ``sweep_estimate_error.png``, ``sweep_metrics.png`` (see :mod:`~intentdemo.figures.sweep`).
 
 Re-running the same sweep into the same folder computes only the points without a result file.
 Points run on a local process pool (``workers``, default = cores) or, with ``scheduler``, on an
@@ -33,10 +33,7 @@ import asyncio
 import concurrent.futures as cf
 import contextlib
 import copy
-import csv
 import dataclasses
-import hashlib
-import io
 import itertools
 import json
 import logging
@@ -52,35 +49,20 @@ from typing import Any
 
 import numpy as np
 
-from ..experiment.config import (RATIO, ExperimentConfig, SweepConfig, from_dict, load_config, noise_sigma, set_dotted,
-                     theta_schedule, type_hints, validate)
+from ..experiment.config import (ExperimentConfig, SweepConfig, from_dict, load_config, noise_sigma,
+                                 set_dotted, theta_schedule, type_hints, validate)
+from ..experiment.pipeline import build_scenario, run_experiment
+from ..figures.sweep import SWEEP_FIGURES, plot_sweep
 from ..io.errors import ConfigError, IntentDemoError
-from ..model.interaction import informed
 from ..io.output import locked, write_text
-from ..io.results import write_config, write_json
 from ..io.resources import check_memory
+from ..io.results import write_config, write_json
+from ..io.sweep_table import (RATIO, Point, collect, columns, make_point, read_folder, write_table)
 from ..model.scenario import scenario_module
 from ..solvers.compiled import compiler_available
 
 TIMING_COLUMNS = ("action_time_median_ms", "action_time_p99_ms", "solve_time_s", "point_time_s",
                   "build_time_s")
-
-
-@dataclass(frozen=True)
-class Point:
-    """One sweep point: its index, the swept values, its full config mapping and its file id
-    ``<index>-<hash of the config>``."""
-
-    index: int
-    values: dict[str, Any]
-    config: dict
-    where: str
-    id: str
-
-
-def _point(index: int, values: dict, config: dict, where: str) -> Point:
-    blob = json.dumps(config, sort_keys=True, default=str).encode()
-    return Point(index, values, config, where, f"{index:04d}-{hashlib.sha1(blob).hexdigest()[:10]}")
 
 
 # -- planning ------------------------------------------------------------------------------------
@@ -141,7 +123,6 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
     swept = list(sw.grid) + list(sw.uniform)
     if RATIO in swept and "rho2" in swept:
         raise ConfigError(f"{where}: sweep both 'ratio' and 'rho2': ρ2 = ratio·ρ1 would be set twice")
-    from ..experiment.pipeline import build_scenario
     scenario = build_scenario(cfg, where)              # player and state names for the checks
     unknown = set(sw.path_states) - set(scenario.state_names)
     if unknown:
@@ -174,7 +155,7 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
                     raise ConfigError(f"{at}: 'ratio' must be a number, got {ratio!r}")
                 data["rho2"] = float(ratio) * float(data["rho1"])
             check_point(from_dict(ExperimentConfig, data, at), at, scenarios)
-            points.append(_point(index, values, data, at))
+            points.append(make_point(index, values, data, at))
     return points
 
 
@@ -185,7 +166,6 @@ def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> None:
     validate(cfg, where)
     key = json.dumps(cfg.parameters, sort_keys=True, default=str)
     if key not in scenarios:
-        from ..experiment.pipeline import build_scenario
         scenarios[key] = build_scenario(cfg, where)
     theta_schedule(cfg, scenarios[key], where)
     noise_sigma(cfg, scenarios[key], where)
@@ -205,12 +185,10 @@ def _label(values: dict) -> str:
 def run_point(config: dict, where: str, jit: bool | None = None) -> dict:
     """Run one point; never raises (a failure is returned, so the sweep goes on). ``jit``: whether
     to compile where the point leaves ``solver.jit`` unset (the results are the same)."""
-    from ..experiment.pipeline import run_experiment
-    from ..io.results import to_dict
     try:
         cfg = from_dict(ExperimentConfig, config, where)
         validate(cfg, where)
-        return {"ok": True, "result": to_dict(run_experiment(cfg, where, jit=jit))}
+        return {"ok": True, "result": run_experiment(cfg, where, jit=jit).to_dict()}
     except Exception as exc:  # noqa: BLE001 — any failure of one point is reported, not fatal
         return {"ok": False, "error": f"{type(exc).__name__}: {exc}",
                 "traceback": traceback.format_exc()}
@@ -271,8 +249,9 @@ def _dask_executor(address: str, timeout: float):
 
 def _worker_init(parent: int, plots: bool = False) -> None:
     """A pool worker: Ctrl-C is the main process's to handle, and the worker ends within half a
-    second when the main process is gone (even SIGKILLed). It loads the modules a point (and,
-    with ``plots``, a figure) needs now, while the main process plans the sweep."""
+    second when the main process is gone (even SIGKILLed). It loads what a point (and, with
+    ``plots``, a figure) needs now, while the main process plans the sweep: the LAPACK of box-DDP
+    and, with ``plots``, matplotlib (which the main process of a sweep never loads)."""
     import signal
     import threading
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -285,10 +264,8 @@ def _worker_init(parent: int, plots: bool = False) -> None:
 
     threading.Thread(target=watch, daemon=True).start()
     import scipy.linalg  # noqa: F401 — box-DDP's LAPACK (else loaded by the first point's solve)
-
-    from ..experiment import pipeline  # noqa: F401
     if plots:
-        from ..figures import sweep as sweep_figures  # noqa: F401
+        import matplotlib.pyplot  # noqa: F401 — lazily loaded by the figures otherwise
 
 
 @contextlib.contextmanager
@@ -434,7 +411,7 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
               scheduler: str | None = None, scheduler_timeout: float = DEFAULT_SCHEDULER_TIMEOUT,
               progress_stream=None) -> SweepReport:
     """Run (or resume) the sweep of ``cfg`` into ``out``; see the module docstring. ``out`` is
-    locked while the sweep runs (:func:`intentdemo.output.locked`). Interrupted (KeyboardInterrupt)
+    locked while the sweep runs (:func:`~intentdemo.io.output.locked`). Interrupted (KeyboardInterrupt)
     or stopped (IntentDemoError: a lost cluster, a dead pool worker), the finished points stay
     and the next run computes the others."""
     t0 = time.perf_counter()
@@ -491,31 +468,21 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
 
 def _plot(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str = "png", *,
           pool=None, parts: int = 1) -> list[Path]:
-    """Draw the sweep's figures; with a ``pool``, in ``parts`` tasks at once (its workers have
-    matplotlib loaded already, :func:`_worker_init`), so this process never loads it."""
+    """Draw the sweep's figures; with a ``pool``, in up to ``parts`` tasks at once, one per
+    figure at most (its workers have matplotlib loaded already, :func:`_worker_init`), so this
+    process never loads it."""
     if pool is None:
-        return _plot_part(rows, series, sweep, out, fmt)
-    tasks = [pool.submit(_plot_part, rows, series, sweep, out, fmt, k, parts) for k in range(parts)]
+        return plot_sweep(rows, series, sweep, out, fmt)
+    parts = min(parts, len(SWEEP_FIGURES))
+    tasks = [pool.submit(plot_sweep, rows, series, sweep, out, fmt, k, parts) for k in range(parts)]
     return [path for task in tasks for path in task.result()]
 
 
-def _plot_part(*args) -> list[Path]:
-    from ..figures.sweep import plot_sweep  # matplotlib is loaded only when a sweep is drawn
-    return plot_sweep(*args)
-
-
 def saved_sweep(out: Path):
-    """(rows, series, config) of a sweep folder, solving nothing: the points are the files in
-    points/ (each records its index, id and swept values), not a re-plan of config.yaml, so a
-    folder written by an older version still reads."""
+    """(rows, series, config) of a sweep folder, solving nothing (:func:`~intentdemo.io.sweep_table.read_folder`)."""
     out = Path(out)
     cfg = load_config(out / "config.yaml")
-    points = {}
-    for path in sorted((out / "points").glob("*.json")):
-        meta = json.loads(path.read_text())["sweep"]
-        points.setdefault(meta["id"], Point(meta["index"], meta["values"], {}, str(path), meta["id"]))
-    ordered = sorted(points.values(), key=lambda p: p.index)
-    rows, series = collect(ordered, out / "points", cfg.sweep.path_states)
+    rows, series = read_folder(out / "points", cfg.sweep.path_states)
     return rows, series, cfg
 
 
@@ -542,134 +509,6 @@ def _finished(folder: Path, p: Point, warn=None) -> bool:
                        "computing the point again\n")
             path.unlink(missing_ok=True)
         return False
-
-
-# -- table -----------------------------------------------------------------------------------------
-def cell(value):
-    """A swept value as a table cell: a number for scalars and one-element lists, else JSON."""
-    if isinstance(value, list) and len(value) == 1 and not isinstance(value[0], list):
-        value = value[0]
-    return value if isinstance(value, (int, float, str)) else json.dumps(value)
-
-
-def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
-    """The table rows of one finished point (one per interaction model)."""
-    head = {"point": point.index, "id": point.id} | {k: cell(v) for k, v in point.values.items()}
-    if "error" in data:
-        return [head | {"model": "", "status": "failed", "error": data["error"]}]
-    names = data["scenario"]["state_names"]
-    idx = [names.index(s) for s in path_states] if path_states else list(range(len(names)))
-    passive = data["models"].get("passive")
-    rows = []
-    for model, m in data["metrics"].items():
-        row = head | {"model": model, "status": "ok"}
-        for player, v in m["total_cost"].items():
-            row[f"cost.{player}"] = v
-        for player, v in m.get("regret", {}).items():
-            row[f"regret.{player}"] = v
-        for player, e in m["estimates"].items():
-            for start, steps in zip(e["segment_starts"], e["steps_to_reach"]):
-                row[f"steps_to_reach.{player}" + (f"@t{start}" if start else "")] = steps
-            row[f"cumulative_squared_error.{player}"] = e["cumulative_squared_error"]
-            row[f"final_error.{player}"] = e["final_error"]
-        if passive is not None:
-            x, xp = np.asarray(data["models"][model]["x"])[:, idx], np.asarray(passive["x"])[:, idx]
-            row["path_deviation"] = float(np.max(np.linalg.norm(x - xp, axis=1)))
-        row["action_time_median_ms"] = 1e3 * m["action_time_median_s"]
-        row["action_time_p99_ms"] = 1e3 * m["action_time_p99_s"]
-        row["solve_time_s"] = m["solve_time_s"]
-        row["point_time_s"] = data["timing"]["total_s"]
-        row["build_time_s"] = data["timing"].get("build_s")
-        row["valid"] = data.get("valid")
-        row["diagnostics"] = diagnostic_codes(data.get("diagnostics", []), model)
-        rows.append(row | fit_columns(data.get("fits", {}), model))
-    return rows
-
-
-def diagnostic_codes(diagnostics: list[dict], model: str) -> str:
-    """The codes of a point's warnings and errors that concern ``model`` (or no model: the game),
-    each once, ';'-separated (the sweep.csv column ``diagnostics``)."""
-    codes = [d["code"] for d in diagnostics if d["level"] != "info" and d["model"] in (None, model)]
-    return ";".join(dict.fromkeys(codes))
-
-
-def fit_columns(fits: dict, model: str) -> dict:
-    """The learner fit of this model's run (``fit.models``, or active_inferred's re-plan fit):
-    fit.converged and, per parameter, fit.<name>.value/std/error/within_2std (docs/inference.md)."""
-    fit = fits.get(model) or fits.get(f"{model}.replan")
-    if fit is None:
-        return {}
-    row = {"fit.converged": fit["converged"], "fit.sigma": json.dumps(fit["sigma"])}
-    for name, est in fit["parameters"].items():
-        truth = fit["truth"][name]
-        row |= {f"fit.{name}.value": est["value"], f"fit.{name}.std": est["std"],
-                f"fit.{name}.error": truth["error"], f"fit.{name}.within_2std": truth["within_2std"]}
-    return row
-
-
-def collect(points: list[Point], folder: Path, path_states: list[str]):
-    """Rows of every point and the estimate-error series, reading one point file at a time.
-
-    ``series`` holds (the point's swept values as table cells, model, player, t, |θ̂_t − θ*_t|);
-    only the per-point error vectors are kept (T+1 numbers each), never a point's full results.
-    """
-    rows, series = [], []
-    for p in points:
-        cells = {k: cell(v) for k, v in p.values.items()}
-        path = folder / f"{p.id}.json"
-        if not path.is_file():
-            path = folder / f"{p.id}.error.json"
-        data = json.loads(path.read_text()) if path.is_file() else \
-            {"error": "no result (the sweep was interrupted)"}
-        rows += point_rows(p, data, path_states)
-        for model, run in data.get("models", {}).items():
-            if informed(model):
-                continue
-            theta = np.asarray(run["theta_true"])
-            for player, est in run["estimate"].items():
-                err = np.linalg.norm(np.asarray(est["mean"]) - theta, axis=1)
-                series.append((cells, model, player, np.asarray(run["t"]), err))
-        del data
-    return rows, series
-
-
-def columns(rows: list[dict]) -> list[str]:
-    cols: dict[str, None] = {}
-    for r in rows:
-        cols.update(dict.fromkeys(r))
-    if "error" in cols:
-        cols.pop("error")
-        cols["error"] = None
-    return list(cols)
-
-
-def write_table(rows: list[dict], path: Path) -> None:
-    """sweep.csv: every row, the union of the columns (empty where a row has no value)."""
-    text = io.StringIO(newline="")
-    w = csv.DictWriter(text, fieldnames=columns(rows), restval="")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: ("" if v is None else v) for k, v in r.items()})
-    write_text(path, text.getvalue())
-
-
-def read_table(path: Path) -> list[dict]:
-    with Path(path).open(newline="") as fh:
-        return list(csv.DictReader(fh))
-
-
-def valid_rows(rows: list[dict]) -> tuple[list[dict], dict]:
-    """(the rows of the points whose result is valid, the points left out): a point whose
-    self-verification failed (``valid: false``, e.g. not a local Nash equilibrium) enters no
-    claim's statistics; ``excluded`` maps each such point to its diagnostic codes over its models
-    (';'-separated), which the claim reports (:func:`.reproduce.exclusion`)."""
-    invalid = {int(r["point"]) for r in rows if r.get("valid") in (False, "False")}
-    excluded: dict = {p: [] for p in sorted(invalid)}
-    for r in rows:
-        if int(r["point"]) in invalid:
-            excluded[int(r["point"])] += str(r.get("diagnostics") or "").split(";")
-    excluded = {p: ";".join(dict.fromkeys(filter(None, codes))) for p, codes in excluded.items()}
-    return [r for r in rows if int(r["point"]) not in invalid], excluded
 
 
 # -- summary ---------------------------------------------------------------------------------------

@@ -1,0 +1,41 @@
+"""Where the figures meet matplotlib. pyplot is loaded by the first figure drawn, never on import:
+``import intentdemo`` and a sweep's main process do not load matplotlib (the library selects no
+backend; the command line selects Agg)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def pyplot():
+    """matplotlib.pyplot (imported on first use: the documented lazy load of this package)."""
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def legend_line(**kw):
+    """An artist for a legend entry only (a Line2D with no data)."""
+    from matplotlib.lines import Line2D
+    return Line2D([], [], **kw)
+
+
+def null_formatter():
+    """A tick formatter that prints nothing (matplotlib's NullFormatter)."""
+    from matplotlib.ticker import NullFormatter
+    return NullFormatter()
+
+
+def unique_legend(ax, **kw):
+    """A legend of the labelled artists, each label once."""
+    handles, labels = ax.get_legend_handles_labels()
+    unique = dict(zip(labels, handles))
+    if unique:
+        ax.legend(unique.values(), unique.keys(), fontsize=8, **kw)
+
+
+def save(fig, path: Path) -> Path:
+    """Write ``fig`` (format from the suffix) and close it."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    pyplot().close(fig)
+    return path
