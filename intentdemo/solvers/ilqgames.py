@@ -32,6 +32,7 @@ import numpy as np
 from ..errors import SolverError
 from ..log import IterationTable, solver_logger, summary
 from ..policy import AffinePolicy
+from .constraints import refuse_constraints
 from .problem import ILQProblem
 from .result import SolverResult, initial_controls
 from .riccati import check_gains
@@ -75,6 +76,7 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
     solved (as in the reference C++ solver): the returned gains are those that produced the
     converged step, about the previous nominal (within the tolerance of the returned one).
     """
+    refuse_constraints(problem, "solve_ilqgames", "solve_constrained_ilqgames")
     opt = options or ILQGamesOptions()
     log = solver_logger("ilqgames", opt.verbose)
     table = IterationTable(log, f"iLQGames {problem.name}", [

@@ -27,6 +27,7 @@ import numpy as np
 from ..errors import SolverError
 from ..log import IterationTable, solver_logger, summary
 from ..policy import AffinePolicy
+from .constraints import refuse_constraints
 from .problem import ILQProblem
 from .result import SolverResult, initial_controls
 from .riccati import lq_feedback_nash
@@ -190,6 +191,7 @@ def start(problem: ILQProblem, x0, *, params, init, options: ILQROptions | None,
     if problem.n_costs != 1 or len(problem.control_sizes) != 1:
         raise SolverError(f"{problem.name}: {solver} solves single-player problems; use "
                           "solve_ilqgames for games")
+    refuse_constraints(problem, solver, "solve_constrained_ilqr")
     opt = options or ILQROptions()
     log = solver_logger(logger, opt.verbose)
     table = IterationTable(log, f"{title} {problem.name}", ITERATION_COLUMNS)

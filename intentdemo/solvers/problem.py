@@ -36,6 +36,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled import Evaluator, compile_function, compile_library, contiguous, jit_default
+from .constraints import Augmentation, augment, check_constraints
 from .kernels import backward_loop_kernel, propagate_kernel
 from .riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, reverse_columns,
                       riccati_step, stage_terms, value_symbols)
@@ -107,6 +108,10 @@ class ILQProblem:
     values out, and :attr:`dynamics`, :attr:`stage`, :attr:`terminal` and :attr:`feedforward`
     are at the values. So a problem with the numbers baked in and one with them as κ give the
     same results, and problems differing only in the values build (and compile) the maps once.
+
+    ``constraints`` (default none): hard constraints g(x, u, p; κ) ≤ 0 (or = 0) on the players
+    (:class:`~.constraints.Constraint`), solved by the augmented-Lagrangian solvers of
+    :mod:`.augmented_lagrangian` (the unconstrained solvers refuse a problem that has any).
     """
 
     x: ca.SX
@@ -122,6 +127,7 @@ class ILQProblem:
     fast_math: bool = False
     constants: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
     constant_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    constraints: tuple = ()
 
     def __post_init__(self):
         values = np.asarray(self.constant_values, float).ravel()
@@ -135,6 +141,7 @@ class ILQProblem:
             raise ValueError(f"{self.name}: constant {self.constants[int(bad[0])]} has the "
                              f"non-finite value {values[bad[0]]}")
         self.constant_values = contiguous(values)
+        self.constraints = check_constraints(self) if self.constraints else ()
 
     @property
     def n(self) -> int:
@@ -155,13 +162,23 @@ class ILQProblem:
     @cached_property
     def fingerprint(self) -> str:
         """A hash of everything the horizon maps depend on: the serialised dynamics and costs
-        (every number in them, κ as symbols: not their values), the sizes, the name and the
-        compile flags."""
-        f = ca.Function("structure", [self.x, self.u, self.p, self.constants],
-                        [self.x_next, *self.stage_costs, *self.terminal_costs])
-        text = "\0".join([f.serialize(), self.name, str(self.horizon), str(self.control_sizes),
-                           str(self.jit), str(self.fast_math)])
+        (every number in them, κ as symbols: not their values), the sizes, the name, the
+        compile flags and the constraints, if any."""
+        inputs = [self.x, self.u, self.p, self.constants]
+        f = ca.Function("structure", inputs, [self.x_next, *self.stage_costs, *self.terminal_costs])
+        parts = [f.serialize(), self.name, str(self.horizon), str(self.control_sizes),
+                 str(self.jit), str(self.fast_math)]
+        if self.constraints:
+            g = ca.Function("constraints", inputs, [c.g for c in self.constraints])
+            parts += [g.serialize(), *(c.signature() for c in self.constraints)]
+        text = "\0".join(parts)
         return hashlib.sha256(text.encode()).hexdigest()
+
+    @cached_property
+    def augmentation(self) -> Augmentation:
+        """The unconstrained twin the augmented-Lagrangian solvers solve, with the multipliers'
+        layout (:func:`.constraints.augment`; built once per problem)."""
+        return augment(self)
 
     # -- one step as CasADi Functions (SX) ---------------------------------------------------------
     @cached_property
@@ -341,6 +358,21 @@ class ILQProblem:
         return finalize(f, self.jit, self.fast_math)
 
     @shared_map
+    def _constraint_eval(self) -> Evaluator:
+        """(X, U, Pm, κ) → (G, G_T): the stage constraints' g at t = 0..T−1 (their rows stacked
+        in declaration order) and the terminal ones' at x_T."""
+        T, k = self.horizon, self.constants
+        rows = [ca.vertcat(ca.SX(0, 1), *(c.g for c in self.constraints if when(c)))
+                for when in (lambda c: c.stage, lambda c: c.terminal)]
+        step = ca.Function("constraint_step", [self.x, self.u, self.p, k], [ca.densify(rows[0])])
+        end = ca.Function("constraint_terminal", [self.x, k], [ca.densify(rows[1])])
+        X, U, Pm, K = self._symbols()
+        f = ca.Function(f"{self.name}_constraints", [X, U, Pm, K],
+                        [step.map(T)(X[:, :T], U, Pm, ca.repmat(K, 1, T)),
+                         ca.densify(end(X[:, T], K))])
+        return finalize(f, self.jit, self.fast_math)
+
+    @shared_map
     def _feedforward(self) -> ca.Function:
         """(x₀, U, Pm, κ) → (α, X), built from the default (interpreted) maps, whatever ``jit``
         says, so CasADi can differentiate it."""
@@ -451,6 +483,23 @@ class ILQProblem:
         self._costs_eval([*self._check(X, U, Pm), self.constant_values], [out])
         return out
 
+    def constraint_values(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """The constraints' g along (X, U): stage rows (T, Σ sizes of the stage constraints)
+        and terminal ones (Σ sizes of the terminal constraints,), in declaration order."""
+        n_stage = sum(c.size for c in self.constraints if c.stage)
+        G = np.empty((self.horizon, n_stage))
+        GT = np.empty(sum(c.size for c in self.constraints if c.terminal))
+        self._constraint_eval([*self._check(X, U, Pm), self.constant_values], [G, GT])
+        return G, GT
+
+    def with_constant_values(self, values) -> ILQProblem:
+        """This problem at other constant values κ: the same structure, so the same maps (its
+        fingerprint is carried over, not recomputed)."""
+        out = dataclasses.replace(self, constant_values=values)
+        out.__dict__["fingerprint"] = self.fingerprint
+        return out
+
     def zero_parameters(self) -> np.ndarray:
         return np.zeros((self.horizon, self.n_p))
 
@@ -463,7 +512,9 @@ class ILQProblem:
         return dataclasses.replace(self, x_next=fix(self.x_next),
                                    stage_costs=[fix(c) for c in self.stage_costs],
                                    terminal_costs=[fix(c) for c in self.terminal_costs],
-                                   constants=ca.SX(0, 1), constant_values=np.zeros(0))
+                                   constants=ca.SX(0, 1), constant_values=np.zeros(0),
+                                   constraints=tuple(dataclasses.replace(c, g=fix(c.g))
+                                                     for c in self.constraints))
 
 
 @dataclass
