@@ -12,18 +12,28 @@ equilibrium nominal (:func:`policy_evaluation`): for every player i and step t t
 cost-to-go in its own control (zero at a stationary point) and the smallest eigenvalue of its
 own-control Hessian Rᵢᵢ + BᵢᵀZᵢ_{t+1}Bᵢ (Zᵢ its value Hessian under the joint law), which must be
 positive.
+
+Under hard constraints (``game.constraints``, :mod:`.constraints`) the check is
+:func:`constrained_gains`: player i's best response minimises its own cost subject to every
+constraint it is subject to (shared or private to it), the others' laws fixed, by the
+augmented-Lagrangian iLQR (:func:`.augmented_lagrangian.solve_constrained_ilqr`) started at the
+equilibrium controls with zero multipliers; a best response that does not become feasible
+(violation ≤ its ``constraint_tolerance``) gains nothing. It reports, per constraint, the largest
+violation along the equilibrium and the steps where it is active.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
 
 from ..errors import SolverError
 from ..policy import AffinePolicy
+from .augmented_lagrangian import ConstrainedILQROptions, solve_constrained_ilqr
 from .box_ilqr import solve_box_ilqr
+from .constraints import ConstraintReport, refuse_constraints, report
 from .ilqr import ILQROptions
 from .problem import ILQProblem
 
@@ -44,7 +54,8 @@ class UnilateralGain:
 
 def unilateral_problem(game: ILQProblem, player: int) -> ILQProblem:
     """Player ``player``'s optimal control problem against the others' feedback laws, whose data
-    (AffinePolicy.flat() of the joint policy) is the per-step parameter p_t."""
+    (AffinePolicy.flat() of the joint policy) is the per-step parameter p_t, subject to every
+    constraint of the game the player is subject to."""
     n, m = game.n, game.m
     start = sum(game.control_sizes[:player])
     stop = start + game.control_sizes[player]
@@ -55,10 +66,13 @@ def unilateral_problem(game: ILQProblem, player: int) -> ILQProblem:
     v = ca.SX.sym(f"u{player + 1}", stop - start)
     u = ca.vertcat(u_feedback[:start], v, u_feedback[stop:])
     sub = lambda e: ca.substitute(e, game.u, u)  # noqa: E731
+    constraints = tuple(replace(c, g=sub(c.g), players=None) for c in game.constraints
+                        if player in c.subject(game.n_costs))
     return ILQProblem(game.x, v, p, sub(game.x_next), [sub(game.stage_costs[player])],
                       [game.terminal_costs[player]], [stop - start], game.horizon,
                       name=f"{game.name}_best_response_{player + 1}", jit=game.jit,
-                      constants=game.constants, constant_values=game.constant_values)
+                      constants=game.constants, constant_values=game.constant_values,
+                      constraints=constraints)
 
 
 class UnilateralView:
@@ -137,6 +151,7 @@ def unilateral_gains(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray,
     The best response starts at the equilibrium controls; ``directions`` = {player: (t, v)} adds a
     second start with that player's control at step t moved along v (a direction of negative
     curvature, from which a descent method leaves a saddle), and the lower cost counts."""
+    refuse_constraints(game, "unilateral_gains", "constrained_gains")
     X, U = game.rollout(x0, policy.u_ref, policy.x_ref, policy.P, np.zeros_like(policy.u_ref),
                         game.zero_parameters())
     J_eq = game.costs(X, U, game.zero_parameters())
@@ -229,3 +244,46 @@ def verify_equilibrium(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray, X
     residual = max(float(np.max(np.abs(g))) for g in grads)
     return EquilibriumCheck(residual, curvature, pd,
                             unilateral_gains(game, policy, x0, options, directions=directions))
+
+
+@dataclass
+class ConstrainedGain(UnilateralGain):
+    """A player's constrained best response: its gain and its constraints' state along it."""
+
+    feasible: bool = False           #: the best response meets its constraints to tolerance
+    constraints: list[ConstraintReport] = field(default_factory=list)
+
+
+@dataclass
+class ConstrainedCheck:
+    """Each player's constrained best-response gain, and every constraint along the
+    equilibrium (largest violation, where, active steps)."""
+
+    gains: list[ConstrainedGain]
+    constraints: list[ConstraintReport]
+
+    @property
+    def max_violation(self) -> float:
+        return max((c.max_violation for c in self.constraints), default=0.0)
+
+
+def constrained_gains(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray,
+                      options: ConstrainedILQROptions | None = None) -> ConstrainedCheck:
+    """The check of the module docstring for a game with constraints (the equilibrium: the
+    rollout of ``policy`` from x₀)."""
+    opt = options or ConstrainedILQROptions()
+    Pm = game.zero_parameters()
+    X, U = game.rollout(x0, policy.u_ref, policy.x_ref, policy.P, np.zeros_like(policy.u_ref), Pm)
+    J_eq = game.costs(X, U, Pm)
+    at_equilibrium = report(game.constraints, *game.constraint_values(X, U, Pm),
+                            opt.constraint_tolerance, f"{game.name}: the equilibrium")
+    starts, gains = np.cumsum([0] + list(game.control_sizes)), []
+    for i in range(len(game.control_sizes)):
+        problem = unilateral_problem(game, i)
+        br = solve_constrained_ilqr(problem, x0, params=policy.flat(),
+                                    init=U[:, starts[i]:starts[i + 1]], options=opt)
+        J = float(J_eq[i])
+        cost = min(br.cost, J) if br.feasible else J
+        gains.append(ConstrainedGain(i, J, cost, (J - cost) / max(1.0, abs(J)), br.converged,
+                                     br.reason, br.feasible, br.constraints))
+    return ConstrainedCheck(gains, at_equilibrium)
