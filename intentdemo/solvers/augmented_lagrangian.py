@@ -111,10 +111,13 @@ class ConstrainedILQRResult(ILQRResult, ConstraintFields):
 
 def solve_constrained_ilqgames(problem: ILQProblem, x0: np.ndarray, *,
                                params: np.ndarray | None = None, init=None,
-                               options: ConstrainedGameOptions | None = None
+                               options: ConstrainedGameOptions | None = None,
+                               multipliers: dict | None = None, penalties: dict | None = None
                                ) -> ConstrainedGameResult:
     """A constrained (variational, generalized) feedback Nash equilibrium of the game from x₀
-    (module docstring; the convention of :mod:`.result`). Without constraints: exactly
+    (module docstring; the convention of :mod:`.result`; ``multipliers``, ``penalties``: the
+    starting λ and μ, as a result holds them, default 0 and ``initial_penalty``). Without
+    constraints: exactly
     :func:`.ilqgames.solve_ilqgames`'s result."""
     opt = options or ConstrainedGameOptions()
     inner_options = [opt]
@@ -128,15 +131,18 @@ def solve_constrained_ilqgames(problem: ILQProblem, x0: np.ndarray, *,
     return _outer_loop(problem, x0, params, init, opt, "iLQGames", ConstrainedGameResult,
                        lambda pr, Pm, U: solve_ilqgames(pr, x0, params=Pm, init=U,
                                                         options=inner_options[0]),
-                       retry=damp)
+                       retry=damp, start=(multipliers, penalties))
 
 
 def solve_constrained_ilqr(problem: ILQProblem, x0: np.ndarray, *,
                            params: np.ndarray | None = None, init=None,
                            options: ConstrainedILQROptions | None = None, lower=None,
-                           upper=None) -> ConstrainedILQRResult:
+                           upper=None, multipliers: dict | None = None,
+                           penalties: dict | None = None) -> ConstrainedILQRResult:
     """Minimise the single player's cost from x₀ subject to the problem's constraints (and the
-    box lower ≤ u ≤ upper if given, by box iLQR). Without constraints: exactly
+    box lower ≤ u ≤ upper if given, by box iLQR; ``multipliers``, ``penalties``: the starting
+    λ and μ, as a result holds them, default 0 and ``initial_penalty``). Without constraints:
+    exactly
     :func:`.ilqr.solve_ilqr`'s (or :func:`.box_ilqr.solve_box_ilqr`'s) result."""
     opt = options or ConstrainedILQROptions()
     if lower is None and upper is None:
@@ -148,17 +154,18 @@ def solve_constrained_ilqr(problem: ILQProblem, x0: np.ndarray, *,
                                   upper=upper)
     bounds = {} if lower is None and upper is None else dict(lower=lower, upper=upper)
     return _outer_loop(problem, x0, params, init, opt, "iLQR", ConstrainedILQRResult, inner,
-                       bounds)
+                       bounds, start=(multipliers, penalties))
 
 
 def _outer_loop(problem: ILQProblem, x0, params, init, opt: ALSettings, title: str,
                 result_type: type, inner: Callable, bounds: dict | None = None,
-                retry: Callable[[], bool] | None = None) -> SolverResult:
+                retry: Callable[[], bool] | None = None, start: tuple = (None, None)
+                ) -> SolverResult:
     """The outer loop of the module docstring, ``inner(augmented problem, its params, U)``
     being the unconstrained solve (``bounds``: the control bounds it clips rollouts to).
     ``retry``: after an inner solve that did not converge, prepares the retry of the same
     solve (λ, μ and the start kept; False: none left, the solve has failed) instead of
-    continuing from its nominal."""
+    continuing from its nominal. ``start``: the starting (multipliers, penalties) or Nones."""
     T, n, m = problem.horizon, problem.n, problem.m
     Pm = problem.zero_parameters() if params is None else \
         np.asarray(params, float).reshape(T, problem.n_p)
@@ -181,7 +188,7 @@ def _outer_loop(problem: ILQProblem, x0, params, init, opt: ALSettings, title: s
         raise SolverError(f"{problem.name}: the initial rollout is not finite")
     reports = report(problem.constraints, *problem.constraint_values(X, U, Pm),
                      opt.constraint_tolerance, f"{problem.name}: the initial rollout")
-    lam = aug.start(opt.initial_penalty)
+    lam = aug.start(opt.initial_penalty, *start)
     previous = np.full(len(names), np.inf)
     history, inner_results, ever_feasible = [], [], False
     res, status, reason, k = None, "", "", 0

@@ -15,7 +15,9 @@ Powell–Hestenes–Rockafellar term
 whose gradient in (x, u) is λ⁺ᵀ∇g with the multiplier update λ⁺ = max(0, λ + μg) (inequality)
 or λ + μg (equality) of :meth:`Augmentation.update`: at a stationary point of the augmented
 cost with λ⁺ = λ and g feasible, the KKT conditions of the constrained problem hold with λ.
-The stage multipliers are appended to the per-step parameters p_t, the terminal multipliers
+The LQ approximation takes the terms' Gauss–Newton curvature (ALTRO's): ψ'' ∇gᵀ∇g without
+λ⁺ᵀ∇²g (``ILQProblem.gauss_newton``), which would make a collision-avoidance term concave
+(∇²(d² − ‖Δp‖²) = −2I) and the LQ games indefinite. The stage multipliers are appended to the per-step parameters p_t, the terminal multipliers
 and the penalties to the constants κ: all are inputs of the problem's Functions, so the outer
 loop changes numbers, never the maps (built and compiled once).
 """
@@ -121,11 +123,13 @@ def _require_inputs(g: ca.SX, inputs: list, message: str) -> None:
         raise ValueError(f"{message}: {', '.join(str(s) for s in f.free_sx())}")
 
 
-def phr_term(g: ca.SX, lam: ca.SX, mu: ca.SX, equality: bool) -> ca.SX:
-    """ψ(g; λ, μ) of the module docstring."""
+def phr_term(g: ca.SX, lam: ca.SX, mu: ca.SX, equality: bool) -> tuple[ca.SX, ca.SX]:
+    """ψ(g; λ, μ) of the module docstring and its derivative in g, λ⁺ (the multiplier its
+    gradient λ⁺ᵀ∇g carries)."""
     if equality:
-        return ca.dot(lam, g) + 0.5 * mu * ca.sumsqr(g)
-    return (ca.sumsqr(ca.fmax(0, lam + mu * g)) - ca.sumsqr(lam)) / (2 * mu)
+        return ca.dot(lam, g) + 0.5 * mu * ca.sumsqr(g), lam + mu * g
+    plus = ca.fmax(0, lam + mu * g)
+    return (ca.sumsqr(plus) - ca.sumsqr(lam)) / (2 * mu), plus
 
 
 @dataclass(frozen=True)
@@ -164,13 +168,25 @@ class Augmentation:
     problem: object
     terms: list[Term]
 
-    def start(self, penalty: float) -> Multipliers:
-        """λ = 0 and μ = ``penalty`` for every term."""
+    def start(self, penalty: float, multipliers: dict | None = None,
+              penalties: dict | None = None) -> Multipliers:
+        """λ from ``multipliers`` (constraint name → player → {"stage": (T, size), "terminal":
+        (size,)}) and μ from ``penalties`` (name → player → μ), as a constrained result holds
+        them, where they have them; else λ = 0 and μ = ``penalty``."""
         T = self.base.horizon
         n_stage = self.problem.n_p - self.base.n_p
         n_terminal = self.problem.constants.numel() - self.base.constants.numel() - len(self.terms)
-        return Multipliers(np.zeros((T, n_stage)), np.zeros(n_terminal),
-                           np.full(len(self.terms), float(penalty)))
+        lam = Multipliers(np.zeros((T, n_stage)), np.zeros(n_terminal),
+                          np.full(len(self.terms), float(penalty)))
+        for term in self.terms:
+            name = self.base.constraints[term.constraint].name
+            lam.penalty[term.penalty] = (penalties or {}).get(name, {}).get(term.player, penalty)
+            given = (multipliers or {}).get(name, {}).get(term.player, {})
+            if term.stage is not None and "stage" in given:
+                lam.stage[:, term.stage] = given["stage"]
+            if term.terminal is not None and "terminal" in given:
+                lam.terminal[term.terminal] = given["terminal"]
+        return lam
 
     def params(self, base_params: np.ndarray, lam: Multipliers) -> np.ndarray:
         """The augmented problem's per-step parameters (p_t, λ_t)."""
@@ -209,7 +225,7 @@ def augment(problem) -> Augmentation:
     """The :class:`Augmentation` of a problem with constraints (module docstring)."""
     N = problem.n_costs
     stage_costs, terminal_costs = list(problem.stage_costs), list(problem.terminal_costs)
-    stage_lams, terminal_lams, penalties, terms = [], [], [], []
+    stage_lams, terminal_lams, penalties, terms, gauss_newton = [], [], [], [], []
     n_s = n_t = 0
     for k, c in enumerate(problem.constraints):
         d = c.size
@@ -221,12 +237,16 @@ def augment(problem) -> Augmentation:
             if c.stage:
                 lam = ca.SX.sym(f"lambda_c{k}_p{i + 1}", d)
                 stage_lams.append(lam)
-                stage_costs[i] = stage_costs[i] + phr_term(c.g, lam, mu, c.equality)
+                psi, plus = phr_term(c.g, lam, mu, c.equality)
+                stage_costs[i] = stage_costs[i] + psi
+                gauss_newton.append((i, False, c.g, plus))
                 n_s += d
             if c.terminal:
                 lam = ca.SX.sym(f"lambda_T_c{k}_p{i + 1}", d)
                 terminal_lams.append(lam)
-                terminal_costs[i] = terminal_costs[i] + phr_term(c.g, lam, mu, c.equality)
+                psi, plus = phr_term(c.g, lam, mu, c.equality)
+                terminal_costs[i] = terminal_costs[i] + psi
+                gauss_newton.append((i, True, c.g, plus))
                 n_t += d
             terms.append(term)
     constants = ca.vertcat(problem.constants, *terminal_lams, *penalties)
@@ -234,7 +254,7 @@ def augment(problem) -> Augmentation:
     augmented = dataclasses.replace(
         problem, p=ca.vertcat(problem.p, *stage_lams), stage_costs=stage_costs,
         terminal_costs=terminal_costs, constants=constants, constant_values=values,
-        constraints=(), name=f"{problem.name}_al")
+        constraints=(), gauss_newton=tuple(gauss_newton), name=f"{problem.name}_al")
     return Augmentation(problem, augmented, terms)
 
 

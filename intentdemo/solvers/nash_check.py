@@ -17,8 +17,10 @@ Under hard constraints (``game.constraints``, :mod:`.constraints`) the check is
 :func:`constrained_gains`: player i's best response minimises its own cost subject to every
 constraint it is subject to (shared or private to it), the others' laws fixed, by the
 augmented-Lagrangian iLQR (:func:`.augmented_lagrangian.solve_constrained_ilqr`) started at the
-equilibrium controls with zero multipliers; a best response that does not become feasible
-(violation ≤ its ``constraint_tolerance``) gains nothing. It reports, per constraint, the largest
+equilibrium controls (with zero multipliers or, for a local test, the player's own
+equilibrium multipliers); a best response that does not become feasible
+(violation ≤ its ``constraint_tolerance``) or breaks down gains nothing (and is marked not
+converged). It reports, per constraint, the largest
 violation along the equilibrium and the steps where it is active.
 """
 
@@ -268,9 +270,17 @@ class ConstrainedCheck:
 
 
 def constrained_gains(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray,
-                      options: ConstrainedILQROptions | None = None) -> ConstrainedCheck:
+                      options: ConstrainedILQROptions | None = None,
+                      multipliers: dict | None = None, penalties: dict | None = None
+                      ) -> ConstrainedCheck:
     """The check of the module docstring for a game with constraints (the equilibrium: the
-    rollout of ``policy`` from x₀)."""
+    rollout of ``policy`` from x₀). ``multipliers`` and ``penalties`` (a constrained result's)
+    start each best response at the player's own equilibrium multipliers and penalties: a
+    local test, like the unconstrained one (the AL iLQR stays at a KKT point that is a local
+    minimum of the player's problem, at a penalty above the threshold at which the augmented
+    Lagrangian is locally convex there). From zero multipliers and ``initial_penalty``
+    (default) the first inner solves leave the equilibrium and the best response may end at
+    another local minimum (a non-local deviation against the others' affine laws)."""
     opt = options or ConstrainedILQROptions()
     Pm = game.zero_parameters()
     X, U = game.rollout(x0, policy.u_ref, policy.x_ref, policy.P, np.zeros_like(policy.u_ref), Pm)
@@ -279,10 +289,16 @@ def constrained_gains(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray,
                             opt.constraint_tolerance, f"{game.name}: the equilibrium")
     starts, gains = np.cumsum([0] + list(game.control_sizes)), []
     for i in range(len(game.control_sizes)):
-        problem = unilateral_problem(game, i)
-        br = solve_constrained_ilqr(problem, x0, params=policy.flat(),
-                                    init=U[:, starts[i]:starts[i + 1]], options=opt)
         J = float(J_eq[i])
+        try:
+            mine = [{name: {0: by_player[i]} for name, by_player in (given or {}).items()
+                     if i in by_player} for given in (multipliers, penalties)]
+            br = solve_constrained_ilqr(unilateral_problem(game, i), x0, params=policy.flat(),
+                                        init=U[:, starts[i]:starts[i + 1]], options=opt,
+                                        multipliers=mine[0], penalties=mine[1])
+        except SolverError as exc:         # a best response that breaks down finds nothing
+            gains.append(ConstrainedGain(i, J, J, 0.0, False, str(exc)))
+            continue
         cost = min(br.cost, J) if br.feasible else J
         gains.append(ConstrainedGain(i, J, cost, (J - cost) / max(1.0, abs(J)), br.converged,
                                      br.reason, br.feasible, br.constraints))

@@ -112,6 +112,9 @@ class ILQProblem:
     ``constraints`` (default none): hard constraints g(x, u, p; κ) ≤ 0 (or = 0) on the players
     (:class:`~.constraints.Constraint`), solved by the augmented-Lagrangian solvers of
     :mod:`.augmented_lagrangian` (the unconstrained solvers refuse a problem that has any).
+    ``gauss_newton`` (default none): terms (i, terminal, g, w) of player i's stage (terminal)
+    cost whose gradient is wᵀ∇g; the LQ approximation leaves their second-order part wᵀ∇²g out
+    of the cost Hessian (the Gauss–Newton curvature of the augmented-Lagrangian terms).
     """
 
     x: ca.SX
@@ -128,6 +131,7 @@ class ILQProblem:
     constants: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
     constant_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
     constraints: tuple = ()
+    gauss_newton: tuple = ()
 
     def __post_init__(self):
         values = np.asarray(self.constant_values, float).ravel()
@@ -171,6 +175,10 @@ class ILQProblem:
         if self.constraints:
             g = ca.Function("constraints", inputs, [c.g for c in self.constraints])
             parts += [g.serialize(), *(c.signature() for c in self.constraints)]
+        if self.gauss_newton:
+            g = ca.Function("gauss_newton", inputs, [e for *_, g, w in self.gauss_newton
+                                                     for e in (g, w)])
+            parts += [g.serialize(), str([(i, end) for i, end, *_ in self.gauss_newton])]
         text = "\0".join(parts)
         return hashlib.sha256(text.encode()).hexdigest()
 
@@ -211,8 +219,10 @@ class ILQProblem:
         x, u, n = self.x, self.u, self.n
         xu = ca.vertcat(x, u)
         Q, l, R, r, S = [], [], [], [], []
-        for c in self.stage_costs:
+        for i, c in enumerate(self.stage_costs):
             H, g = ca.hessian(c, xu)
+            if self.gauss_newton:
+                H = H - self._second_order_part(i, False, xu)
             Q.append(H[:n, :n]), l.append(g[:n]), R.append(H[n:, n:]), r.append(g[n:])
             S.append(H[n:, :n])
         return ca.jacobian(self.x_next, x), ca.jacobian(self.x_next, u), Q, l, R, r, S
@@ -220,7 +230,19 @@ class ILQProblem:
     def _terminal_expressions(self):
         """Per terminal cost φᵢ: its Hessian and gradient in x."""
         out = [ca.hessian(c, self.x) for c in self.terminal_costs]
+        if self.gauss_newton:
+            out = [(H - self._second_order_part(i, True, self.x), g)
+                   for i, (H, g) in enumerate(out)]
         return [H for H, _ in out], [g for _, g in out]
+
+    def _second_order_part(self, i: int, terminal: bool, v: ca.SX) -> ca.SX:
+        """Σ wᵀ∇²g (in v) over the Gauss–Newton terms (i, terminal, g, w) of this cost."""
+        out = ca.SX(v.numel(), v.numel())
+        for j, end, g, w in self.gauss_newton:
+            if j == i and end == terminal:
+                W = ca.SX.sym("w", g.numel())
+                out += ca.substitute(ca.hessian(ca.dot(W, g), v)[0], W, w)
+        return out
 
     # -- horizon maps (MX over the SX steps), evaluated in place -----------------------------------
     def _symbols(self):
