@@ -200,3 +200,90 @@ def intersection(horizon=40, min_distance=2.0, jit=False, dt=0.1):
                    -9.2, -LANE, 0.0, 6.0, 0.0,               # … at t ≈ 1.78 s
                    4.6, 4.0, np.pi, 1.2])                    # crossing car 1's lane at t ≈ 2.6 s
     return problem, x0
+
+
+# -- independent optima by Ipopt -------------------------------------------------------------------
+def _ipopt(opti, cost):
+    opti.minimize(cost)
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "tol": 1e-10,
+                                                 "constr_viol_tol": 1e-10, "max_iter": 3000})
+    sol = opti.solve()
+    return sol
+
+
+def _constrain(opti, c, value):
+    opti.subject_to(value == 0 if c.equality else value <= 0)
+
+
+def ipopt_best_response(game, policy, x0, player):
+    """Player ``player``'s cost at its best response against the others' laws
+    u = ū − P(x − x̄) by Ipopt (multiple shooting, every constraint it is subject to, started at
+    the equilibrium), from the game's expressions only."""
+    T, n = game.horizon, game.n
+    off = np.cumsum([0] + list(game.control_sizes))
+    kappa = ca.DM(game.constant_values)
+    step = ca.Function("step", [game.x, game.u, game.constants],
+                       [game.x_next, game.stage_costs[player]])
+    end = ca.Function("end", [game.x, game.constants], [game.terminal_costs[player]])
+    mine = [c for c in game.constraints if player in c.subject(game.n_costs)]
+    g = [ca.Function("g", [game.x, game.u, game.constants], [c.g]) for c in mine]
+    opti = ca.Opti()
+    X, V = opti.variable(n, T + 1), opti.variable(off[player + 1] - off[player], T)
+    X_eq, U_eq = game.rollout(x0, policy.u_ref, policy.x_ref, policy.P,
+                              np.zeros_like(policy.u_ref), game.zero_parameters())
+    opti.set_initial(X, X_eq.T)
+    opti.set_initial(V, U_eq[:, off[player]:off[player + 1]].T)
+    opti.subject_to(X[:, 0] == x0)
+    cost = 0
+    for t in range(T):
+        law = ca.DM(policy.u_ref[t]) - ca.DM(policy.P[t]) @ (X[:, t] - ca.DM(policy.x_ref[t]))
+        u = ca.vertcat(law[:off[player]], V[:, t], law[off[player + 1]:])
+        x_next, c = step(X[:, t], u, kappa)
+        opti.subject_to(X[:, t + 1] == x_next)
+        cost += c
+        for con, gf in zip(mine, g):
+            if con.stage:
+                _constrain(opti, con, gf(X[:, t], u, kappa))
+    for con, gf in zip(mine, g):
+        if con.terminal:
+            _constrain(opti, con, gf(X[:, T], ca.DM.zeros(game.m), kappa))
+    return float(_ipopt(opti, cost + end(X[:, T], kappa)).value(cost + end(X[:, T], kappa)))
+
+
+def obstacle(horizon=40, jit=False):
+    """One point mass from (−2, 0.1) to (2, 0) around a disc of radius 0.6 at the origin
+    (stage and terminal), stopping at the end (terminal equality v_T = 0)."""
+    x, u = ca.SX.sym("x", 4), ca.SX.sym("u", 2)
+    pos, vel = x[0:2], x[2:4]
+    x_next = ca.vertcat(pos + DT * vel + 0.5 * DT ** 2 * u, vel + DT * u)
+    goal = ca.DM([2.0, 0.0])
+    constraints = (Constraint("obstacle", 0.36 - ca.sumsqr(pos), when="both"),
+                   Constraint("stop", vel, when="terminal", equality=True))
+    problem = ILQProblem(x, u, ca.SX(0, 1), x_next, [DT * (0.1 * ca.sumsqr(pos - goal)
+                                                            + 0.1 * ca.sumsqr(u))],
+                         [ca.sumsqr(pos - goal)], [2], horizon, name="obstacle", jit=jit,
+                         constraints=constraints)
+    return problem, np.array([-2.0, 0.1, 0.0, 0.0])
+
+
+def ipopt_optimum(problem, x0, lower, upper):
+    """The one-player problem's constrained optimum (with lower ≤ u ≤ upper) by Ipopt."""
+    T = problem.horizon
+    step = ca.Function("step", [problem.x, problem.u], [problem.x_next, problem.stage_costs[0]])
+    end = ca.Function("end", [problem.x], [problem.terminal_costs[0]])
+    opti = ca.Opti()
+    X, U = opti.variable(problem.n, T + 1), opti.variable(problem.m, T)
+    opti.subject_to(X[:, 0] == x0)
+    opti.set_initial(X, np.linspace(x0, np.r_[2.0, 0.0, 0.0, 0.0], T + 1).T + np.r_[0, 1, 0, 0][:, None])
+    cost = 0
+    for t in range(T):
+        x_next, c = step(X[:, t], U[:, t])
+        opti.subject_to(X[:, t + 1] == x_next)
+        opti.subject_to(opti.bounded(lower, U[:, t], upper))
+        cost += c
+    for c in problem.constraints:
+        gf = ca.Function("g", [problem.x], [c.g])
+        for t in (range(T + 1) if c.when == "both" else [T] if c.terminal else range(T)):
+            _constrain(opti, c, gf(X[:, t]))
+    cost += end(X[:, T])
+    return float(_ipopt(opti, cost).value(cost))
