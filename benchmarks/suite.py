@@ -30,12 +30,15 @@ import numpy as np
 from intentdemo.catalog import config_folder
 from intentdemo.errors import IntentDemoError
 from intentdemo.scenario import load_scenario, scenario_module
+from intentdemo.solvers.augmented_lagrangian import ConstrainedGameOptions, solve_constrained_ilqgames
 from intentdemo.solvers.ilqgames import ILQGamesResult, solve_ilqgames
-from intentdemo.solvers.nash_check import unilateral_gains
+from intentdemo.solvers.nash_check import constrained_gains, unilateral_gains
 from intentdemo.solvers.problem import ILQProblem, clear_shared_maps
 from intentdemo.solvers.riccati import lq_feedback_nash
 
 from .baseline import DMStepCalls, UnicycleGameNumpy, lq_feedback_nash_numpy, regularize
+from .constrained_intersection import OPTIONS as INTERSECTION_OPTIONS
+from .constrained_intersection import intersection
 
 
 
@@ -559,6 +562,34 @@ def constant_rows(runs: int) -> list[Row]:
     return rows
 
 
+def constrained_rows(runs: int) -> list[Row]:
+    """The three-car intersection with hard constraints (n = 14, m = 6, T = 40), cold solves
+    (from zero controls, maps compiled and cached) by the augmented-Lagrangian iLQGames; the
+    baseline is the unconstrained solve of the same game (which drives the cars into each
+    other). The reference C++ solver's own three-player intersection (issue 23, measured when
+    the first release was benchmarked) stops at its 100-iterate budget after ≈ 0.21 s with a
+    constraint violation of 2.45."""
+    rows = []
+    for jit in (False, True):
+        problem, x0 = intersection(jit=jit)
+        free = dataclasses.replace(problem, constraints=())
+        options = ConstrainedGameOptions(**INTERSECTION_OPTIONS)
+        res = solve_constrained_ilqgames(problem, x0, options=options)
+        check = constrained_gains(problem, res.policy, x0, multipliers=res.multipliers,
+                                  penalties=res.penalties)
+        info = (f"{res.status}, {res.outer_iterations} outer / {res.iterations} inner it, "
+                f"largest violation {res.max_violation:.1e} ('{max(res.constraints, key=lambda c: c.max_violation).name}'), "
+                "local constrained best-response gains "
+                + "/".join(f"{g.relative_gain:.1e}" for g in check.gains)
+                + "; baseline: the unconstrained solve (it collides)")
+        rows.append(measure(f"constrained_ilqgames intersection 3p n=14 T=40 cold "
+                            f"[{'jit' if jit else 'default'}]",
+                            lambda p=problem, x=x0, o=options: solve_constrained_ilqgames(p, x, options=o),
+                            lambda p=free, x=x0: solve_ilqgames(p, x),
+                            runs if jit else max(3, runs // 3), info=info))
+    return rows
+
+
 def print_table(rows: list[Row]) -> None:
     if not rows:
         print("no benchmark selected")
@@ -582,7 +613,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--quick", action="store_true", help="fewer runs (rough numbers)")
     ap.add_argument("--only", help="run only the groups whose name contains this "
                                    "(lq, unicycle, build, demonstration, verification, scaling, belief, "
-                                   "sweep, constants)")
+                                   "sweep, constants, constrained)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -593,7 +624,8 @@ def run(args: argparse.Namespace) -> int:
               "verification": lambda: verification_rows(runs),
               "scaling": lambda: scaling_rows(runs, uni, range(2, 6 if args.quick else 7)),
               "belief": lambda: belief_model_rows(runs), "sweep": lambda: sweep_rows(runs),
-              "constants": lambda: constant_rows(runs)}
+              "constants": lambda: constant_rows(runs),
+              "constrained": lambda: constrained_rows(runs)}
     rows, load = [], os.getloadavg()
     for name, group in groups.items():
         if args.only and args.only not in name:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from intentdemo import load_scenario
+from intentdemo.benchmarks.constrained_intersection import OPTIONS, intersection
 from intentdemo.errors import SolverError
 from intentdemo.game import game_problem
 from intentdemo.solvers.augmented_lagrangian import (ConstrainedGameOptions,
@@ -25,8 +26,8 @@ from intentdemo.solvers.ilqr import solve_ilqr
 from intentdemo.solvers.nash_check import constrained_gains, unilateral_gains
 from intentdemo.solvers.problem import build_seconds
 
-from constrained_games import (ipopt_best_response, ipopt_optimum, intersection, obstacle,
-                               point_masses, rendezvous, rendezvous_equilibrium, rendezvous_gains)
+from constrained_games import (ipopt_best_response, ipopt_optimum, obstacle, point_masses,
+                               rendezvous, rendezvous_equilibrium, rendezvous_gains)
 
 
 def min_distance(X, players=2):
@@ -266,9 +267,6 @@ def test_the_single_player_al_ilqr_reaches_ipopts_constrained_optimum():
 
 
 # -- the three-car intersection (C++ three_player_intersection size) -------------------------------
-INTERSECTION_OPTIONS = dict(initial_step=0.5, initial_penalty=100.0)
-
-
 def test_three_car_intersection():
     """n = 14 (two bicycles and a pedestrian), m = 6, T = 40: the unconstrained equilibrium
     drives the cars into each other; the constrained one converges with every constraint met to
@@ -280,7 +278,7 @@ def test_three_car_intersection():
     assert np.min(np.linalg.norm(p1 - p2, axis=1)) < 1.0
     t0 = time.perf_counter()
     res = solve_constrained_ilqgames(problem, x0, options=ConstrainedGameOptions(
-        **INTERSECTION_OPTIONS))
+        **OPTIONS))
     elapsed = time.perf_counter() - t0
     assert res.converged and res.max_violation <= 1e-4, res.reason
     assert np.min(np.linalg.norm(res.X[:, 0:2] - res.X[:, 5:7], axis=1)) >= 2.0 - 1e-4
