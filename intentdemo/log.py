@@ -1,7 +1,7 @@
 """Logging: every solver reports through :mod:`logging`, under the logger ``intentdemo``.
 
 * DEBUG — each solver's iteration table (``intentdemo.ilqgames``, ``intentdemo.ilqr``,
-  ``intentdemo.box_ilqr``, ``intentdemo.nlp``): a header, then one fixed-width row per
+  ``intentdemo.box_ilqr``, ``intentdemo.nlp``, ``intentdemo.augmented_lagrangian``): a header, then one fixed-width row per
   iteration, the header repeated every :data:`REPEAT` rows (in the style of crocoddyl's
   ``CallbackVerbose``);
 * INFO — one line per solve: the problem, why the solver stopped and its wall time;

@@ -6,5 +6,9 @@ as ``solve_…(problem, x0, *, params=None, init=None, options=None)`` and retur
 * ``riccati``  — the coupled feedback-Nash Riccati recursion (N = 1: time-varying LQR);
 * ``ilqgames`` — iterative LQ games (exact in one iteration for LQ games);
 * ``ilqr``     — iterative LQR for one player (exact in one iteration for LQ problems);
-* ``nlp``      — multiple-shooting NLP solved by Ipopt (``solve_nlp``).
+* ``nlp``      — multiple-shooting NLP solved by Ipopt (``solve_nlp``);
+* ``constraints`` — hard constraints g ≤ 0 / = 0 of a problem and their augmented-Lagrangian
+  terms;
+* ``augmented_lagrangian`` — the AL outer loop around iLQGames and iLQR
+  (``solve_constrained_ilqgames``, ``solve_constrained_ilqr``).
 """

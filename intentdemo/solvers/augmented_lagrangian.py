@@ -6,11 +6,12 @@ augmented twin (:func:`~.constraints.augment`): solve it at the multipliers λ a
 warm-started at the last nominal; evaluate g along the new nominal; λ ← λ⁺ (max(0, λ + μg) for
 an inequality, λ + μg for an equality); for every constraint whose largest violation did not
 fall below ``sufficient_decrease`` × its previous one, μ ← min(``penalty_scaling``·μ,
-``penalty_max``); repeat. An inner iLQGames solve that did not converge (on non-convex
-constraints the full-step iteration can cycle) changes neither λ nor μ: it is retried from the
-same start with its line searches starting at ``damping`` × the step (down to
-``min_initial_step``; below it the solve has failed). λ and μ are inputs of the augmented problem's Functions, so every
-inner solve runs the same maps (built, and compiled with ``jit``, once). Stopping, in order:
+``penalty_max``); repeat. An inner iLQGames solve that did not converge (on non-convex or
+switching constraints the full-step iteration can cycle) changes neither λ nor μ: it is
+retried from the same start with its line searches starting at ``damping`` × the step (down
+to ``min_initial_step``; below it the solve has failed). λ and μ are inputs of the augmented
+problem's Functions, so every inner solve runs the same maps (built, and compiled with
+``jit``, once). Stopping, in order:
 
 * converged — the inner solve converged and no constraint is violated by more than
   ``constraint_tolerance``;
@@ -18,7 +19,7 @@ inner solve runs the same maps (built, and compiled with ``jit``, once). Stoppin
   ``penalty_max`` and its violation no longer decreases: the reason names that constraint, the
   step and component of its largest violation and whether any iterate was feasible;
 * inner solve failed — an inner solve after the first raised (a singular LQ game at a large
-  penalty): the last nominal is returned.
+  penalty) or did not converge at the smallest step: the last nominal is returned.
 
 Which equilibrium (games). Player i minimises Jᵢ subject to every constraint it is subject to,
 the others playing their feedback laws. At convergence the inner fixed point is stationary for
@@ -26,17 +27,22 @@ the augmented costs, whose gradients are those of the Lagrangians Jᵢ + Σ_c λ
 feasible to tolerance and λ⁺ ≥ 0 complementary to g: the nominal satisfies each player's KKT
 conditions with its own multipliers, the others' affine feedback laws fixed — a generalized
 feedback Nash point in the local sense of iLQGames. A shared constraint has one multiplier per
-player, but they start equal (0), have equal penalties and follow the same update from the same
-g, so they stay equal: the result is the *variational* (normalized, Rosen's with equal weights)
-generalized Nash equilibrium. The reason: the generalized equilibria of a shared constraint form
-a continuum (any split of its price among the players), and the variational one is the
+player, but they start equal, have equal penalties and follow the same update from the same g,
+so they stay equal: the result is the *variational* (normalized, Rosen's with equal weights)
+generalized Nash equilibrium. The reason: the generalized equilibria of a shared constraint
+form a continuum (any split of its price among the players), and the variational one is the
 selection in which every player prices it equally — unique for monotone games (strongly convex
-LQ ones), not a property of the solver's path. Two caveats: the multipliers are per step
-(open-loop prices, not functions of the state); and the feedback gains are those of the
-augmented LQ game at the final μ, whose penalty curvature μ∇gᵀ∇g on active constraints enters
-every player's gains (as μ → ∞ the laws keep the active constraints' linearisation satisfied
-under deviations too). In a feedback game the gains shape the nominal, so the equilibrium
-depends weakly on the final penalties, which the result reports.
+LQ ones), not a property of the solver's path.
+
+Caveat: the multipliers are per step (open-loop prices, not functions of the state), and the
+feedback gains are those of the augmented LQ game at the final μ: the penalty curvature
+μ∇gᵀ∇g of active constraints (Gauss–Newton, :mod:`.constraints`) enters every player's gains.
+In a feedback game the gains shape the nominal, so the equilibrium depends on the final
+penalties, which the result reports. Measured on the LQ rendezvous game of the tests at fixed
+μ: the nominal controls differ by 0.64 between μ = 10 and 100, and converge like 1/μ (0.11
+between 10⁴ and 10⁵, 0.013 between 10⁵ and 10⁶) to the μ → ∞ equilibrium, whose laws keep the
+active constraints' linearisation under deviations too. That penalty-free generalized feedback
+equilibrium needs the constrained LQ game solved in the backward pass, not an AL term.
 """
 
 from __future__ import annotations
@@ -117,8 +123,7 @@ def solve_constrained_ilqgames(problem: ILQProblem, x0: np.ndarray, *,
     """A constrained (variational, generalized) feedback Nash equilibrium of the game from x₀
     (module docstring; the convention of :mod:`.result`; ``multipliers``, ``penalties``: the
     starting λ and μ, as a result holds them, default 0 and ``initial_penalty``). Without
-    constraints: exactly
-    :func:`.ilqgames.solve_ilqgames`'s result."""
+    constraints: exactly :func:`.ilqgames.solve_ilqgames`'s result."""
     opt = options or ConstrainedGameOptions()
     inner_options = [opt]
 
@@ -142,8 +147,7 @@ def solve_constrained_ilqr(problem: ILQProblem, x0: np.ndarray, *,
     """Minimise the single player's cost from x₀ subject to the problem's constraints (and the
     box lower ≤ u ≤ upper if given, by box iLQR; ``multipliers``, ``penalties``: the starting
     λ and μ, as a result holds them, default 0 and ``initial_penalty``). Without constraints:
-    exactly
-    :func:`.ilqr.solve_ilqr`'s (or :func:`.box_ilqr.solve_box_ilqr`'s) result."""
+    exactly :func:`.ilqr.solve_ilqr`'s (or :func:`.box_ilqr.solve_box_ilqr`'s) result."""
     opt = options or ConstrainedILQROptions()
     if lower is None and upper is None:
         def inner(pr, Pm, U):

@@ -17,11 +17,11 @@ Under hard constraints (``game.constraints``, :mod:`.constraints`) the check is
 :func:`constrained_gains`: player i's best response minimises its own cost subject to every
 constraint it is subject to (shared or private to it), the others' laws fixed, by the
 augmented-Lagrangian iLQR (:func:`.augmented_lagrangian.solve_constrained_ilqr`) started at the
-equilibrium controls (with zero multipliers or, for a local test, the player's own
-equilibrium multipliers); a best response that does not become feasible
-(violation ≤ its ``constraint_tolerance``) or breaks down gains nothing (and is marked not
-converged). It reports, per constraint, the largest
-violation along the equilibrium and the steps where it is active.
+equilibrium controls, with zero multipliers or, for a local test, the player's own equilibrium
+multipliers and penalties. A best response that does not become feasible (violation ≤ its
+``constraint_tolerance``) or breaks down gains nothing (and is marked not converged). The check
+also reports, per constraint, the largest violation along the equilibrium and the steps where
+it is active.
 """
 
 from __future__ import annotations

@@ -176,9 +176,9 @@ class ILQProblem:
             g = ca.Function("constraints", inputs, [c.g for c in self.constraints])
             parts += [g.serialize(), *(c.signature() for c in self.constraints)]
         if self.gauss_newton:
-            g = ca.Function("gauss_newton", inputs, [e for *_, g, w in self.gauss_newton
-                                                     for e in (g, w)])
-            parts += [g.serialize(), str([(i, end) for i, end, *_ in self.gauss_newton])]
+            terms = ca.Function("gauss_newton", inputs, [e for *_, g, w in self.gauss_newton
+                                                         for e in (g, w)])
+            parts += [terms.serialize(), str([(i, end) for i, end, *_ in self.gauss_newton])]
         text = "\0".join(parts)
         return hashlib.sha256(text.encode()).hexdigest()
 
@@ -536,7 +536,9 @@ class ILQProblem:
                                    terminal_costs=[fix(c) for c in self.terminal_costs],
                                    constants=ca.SX(0, 1), constant_values=np.zeros(0),
                                    constraints=tuple(dataclasses.replace(c, g=fix(c.g))
-                                                     for c in self.constraints))
+                                                     for c in self.constraints),
+                                   gauss_newton=tuple((i, end, fix(g), fix(w))
+                                                      for i, end, g, w in self.gauss_newton))
 
 
 @dataclass
