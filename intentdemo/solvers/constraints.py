@@ -224,36 +224,31 @@ class Augmentation:
 def augment(problem) -> Augmentation:
     """The :class:`Augmentation` of a problem with constraints (module docstring)."""
     N = problem.n_costs
-    stage_costs, terminal_costs = list(problem.stage_costs), list(problem.terminal_costs)
-    stage_lams, terminal_lams, penalties, terms, gauss_newton = [], [], [], [], []
-    n_s = n_t = 0
+    costs = {False: list(problem.stage_costs), True: list(problem.terminal_costs)}
+    lams = {False: [], True: []}       # the stage multipliers (into p), the terminal ones (into κ)
+    penalties, terms, gauss_newton = [], [], []
     for k, c in enumerate(problem.constraints):
-        d = c.size
         for i in c.subject(N):
-            mu = ca.SX.sym(f"mu_c{k}_p{i + 1}")
-            term = Term(k, i, slice(n_s, n_s + d) if c.stage else None,
-                        slice(n_t, n_t + d) if c.terminal else None, len(penalties))
+            mu, where = ca.SX.sym(f"mu_c{k}_p{i + 1}"), {}
+            for end, holds in ((False, c.stage), (True, c.terminal)):
+                where[end] = None
+                if holds:
+                    start = sum(lam.numel() for lam in lams[end])
+                    lam = ca.SX.sym(f"lambda{'_T' if end else ''}_c{k}_p{i + 1}", c.size)
+                    lams[end].append(lam)
+                    psi, plus = phr_term(c.g, lam, mu, c.equality)
+                    costs[end][i] = costs[end][i] + psi
+                    gauss_newton.append((i, end, c.g, plus))
+                    where[end] = slice(start, start + c.size)
+            terms.append(Term(k, i, where[False], where[True], len(penalties)))
             penalties.append(mu)
-            if c.stage:
-                lam = ca.SX.sym(f"lambda_c{k}_p{i + 1}", d)
-                stage_lams.append(lam)
-                psi, plus = phr_term(c.g, lam, mu, c.equality)
-                stage_costs[i] = stage_costs[i] + psi
-                gauss_newton.append((i, False, c.g, plus))
-                n_s += d
-            if c.terminal:
-                lam = ca.SX.sym(f"lambda_T_c{k}_p{i + 1}", d)
-                terminal_lams.append(lam)
-                psi, plus = phr_term(c.g, lam, mu, c.equality)
-                terminal_costs[i] = terminal_costs[i] + psi
-                gauss_newton.append((i, True, c.g, plus))
-                n_t += d
-            terms.append(term)
-    constants = ca.vertcat(problem.constants, *terminal_lams, *penalties)
-    values = np.concatenate([problem.constant_values, np.zeros(n_t), np.ones(len(penalties))])
+    n_terminal = sum(lam.numel() for lam in lams[True])
+    constants = ca.vertcat(problem.constants, *lams[True], *penalties)
+    values = np.concatenate([problem.constant_values, np.zeros(n_terminal),
+                             np.ones(len(penalties))])
     augmented = dataclasses.replace(
-        problem, p=ca.vertcat(problem.p, *stage_lams), stage_costs=stage_costs,
-        terminal_costs=terminal_costs, constants=constants, constant_values=values,
+        problem, p=ca.vertcat(problem.p, *lams[False]), stage_costs=costs[False],
+        terminal_costs=costs[True], constants=constants, constant_values=values,
         constraints=(), gauss_newton=tuple(gauss_newton), name=f"{problem.name}_al")
     return Augmentation(problem, augmented, terms)
 
