@@ -568,20 +568,26 @@ def constrained_rows(runs: int) -> list[Row]:
     baseline is the unconstrained solve of the same game (which drives the cars into each
     other). The reference C++ solver's own three-player intersection (issue 23, measured when
     the first release was benchmarked) stops at its 100-iterate budget after ≈ 0.21 s with a
-    constraint violation of 2.45."""
+    constraint violation of 2.45. The best-response gains are those of
+    :func:`~intentdemo.solvers.nash_check.constrained_gains` started at each player's own
+    multipliers and penalties (local) and at zero multipliers (which may end at another local
+    minimum)."""
     rows = []
     for jit in (False, True):
         problem, x0 = intersection(jit=jit)
         free = dataclasses.replace(problem, constraints=())
         options = ConstrainedGameOptions(**INTERSECTION_OPTIONS)
         res = solve_constrained_ilqgames(problem, x0, options=options)
-        check = constrained_gains(problem, res.policy, x0, multipliers=res.multipliers,
+        local = constrained_gains(problem, res.policy, x0, multipliers=res.multipliers,
                                   penalties=res.penalties)
+        search = constrained_gains(problem, res.policy, x0)
+        worst = max(res.constraints, key=lambda c: c.max_violation).name
         info = (f"{res.status}, {res.outer_iterations} outer / {res.iterations} inner it, "
-                f"largest violation {res.max_violation:.1e} ('{max(res.constraints, key=lambda c: c.max_violation).name}'), "
-                "local constrained best-response gains "
-                + "/".join(f"{g.relative_gain:.1e}" for g in check.gains)
-                + "; baseline: the unconstrained solve (it collides)")
+                f"largest violation {res.max_violation:.1e} ('{worst}'), constrained "
+                "best-response gains " + "/".join(f"{g.relative_gain:.1e}" for g in local.gains)
+                + " (from the players' multipliers), "
+                + "/".join(f"{g.relative_gain:.1e}" for g in search.gains)
+                + " (from zero multipliers); baseline: the unconstrained solve (it collides)")
         rows.append(measure(f"constrained_ilqgames intersection 3p n=14 T=40 cold "
                             f"[{'jit' if jit else 'default'}]",
                             lambda p=problem, x=x0, o=options: solve_constrained_ilqgames(p, x, options=o),
