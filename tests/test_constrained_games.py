@@ -14,8 +14,8 @@ import pytest
 
 from intentdemo import load_scenario
 from intentdemo.benchmarks.constrained_intersection import OPTIONS, intersection
-from intentdemo.errors import SolverError
-from intentdemo.game import game_problem
+from intentdemo.io.errors import SolverError
+from intentdemo.games.equilibrium import game_problem
 from intentdemo.solvers.augmented_lagrangian import (ConstrainedGameOptions,
                                                      ConstrainedILQROptions,
                                                      solve_constrained_ilqgames,

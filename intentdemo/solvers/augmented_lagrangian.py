@@ -54,8 +54,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import SolverError
-from ..log import IterationTable, solver_logger, summary
+from ..io.errors import SolverError
+from ..io.log import IterationTable, solver_logger, summary
 from .box_ilqr import solve_box_ilqr
 from .constraints import ConstraintReport, Multipliers, report
 from .ilqgames import ILQGamesOptions, ILQGamesResult, solve_ilqgames

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..errors import SolverError
+from ..io.errors import SolverError
 
 WHEN = ("stage", "terminal", "both")
 

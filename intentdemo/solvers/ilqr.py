@@ -24,10 +24,10 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import SolverError
-from ..log import IterationTable, solver_logger, summary
-from ..policy import AffinePolicy
+from ..io.errors import SolverError
+from ..io.log import IterationTable, solver_logger, summary
 from .constraints import refuse_constraints
+from .policy import AffinePolicy
 from .problem import ILQProblem
 from .result import SolverResult, initial_controls
 from .riccati import lq_feedback_nash

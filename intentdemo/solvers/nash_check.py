@@ -31,9 +31,9 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
-from ..errors import SolverError
-from ..policy import AffinePolicy
+from ..io.errors import SolverError
 from .augmented_lagrangian import ConstrainedILQROptions, solve_constrained_ilqr
+from .policy import AffinePolicy
 from .box_ilqr import solve_box_ilqr
 from .constraints import ConstraintReport, refuse_constraints, report
 from .ilqr import ILQROptions
