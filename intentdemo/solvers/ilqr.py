@@ -26,6 +26,7 @@ import numpy as np
 
 from ..io.errors import SolverError
 from ..io.log import IterationTable, solver_logger, summary
+from .constraints import refuse_constraints
 from .policy import AffinePolicy
 from .problem import ILQProblem
 from .result import SolverResult, initial_controls
@@ -190,6 +191,7 @@ def start(problem: ILQProblem, x0, *, params, init, options: ILQROptions | None,
     if problem.n_costs != 1 or len(problem.control_sizes) != 1:
         raise SolverError(f"{problem.name}: {solver} solves single-player problems; use "
                           "solve_ilqgames for games")
+    refuse_constraints(problem, solver, "solve_constrained_ilqr")
     opt = options or ILQROptions()
     log = solver_logger(logger, opt.verbose)
     table = IterationTable(log, f"{title} {problem.name}", ITERATION_COLUMNS)

@@ -36,6 +36,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled import Evaluator, compile_function, compile_library, contiguous, jit_default
+from .constraints import Augmentation, augment, check_constraints
 from .kernels import backward_loop_kernel, propagate_kernel
 from .riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, reverse_columns,
                       riccati_step, stage_terms, value_symbols)
@@ -107,6 +108,13 @@ class ILQProblem:
     values out, and :attr:`dynamics`, :attr:`stage`, :attr:`terminal` and :attr:`feedforward`
     are at the values. So a problem with the numbers baked in and one with them as κ give the
     same results, and problems differing only in the values build (and compile) the maps once.
+
+    ``constraints`` (default none): hard constraints g(x, u, p; κ) ≤ 0 (or = 0) on the players
+    (:class:`~.constraints.Constraint`), solved by the augmented-Lagrangian solvers of
+    :mod:`.augmented_lagrangian` (the unconstrained solvers refuse a problem that has any).
+    ``gauss_newton`` (default none): terms (i, terminal, g, w) of player i's stage (terminal)
+    cost whose gradient is wᵀ∇g; the LQ approximation leaves their second-order part wᵀ∇²g out
+    of the cost Hessian (the Gauss–Newton curvature of the augmented-Lagrangian terms).
     """
 
     x: ca.SX
@@ -122,6 +130,8 @@ class ILQProblem:
     fast_math: bool = False
     constants: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
     constant_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    constraints: tuple = ()
+    gauss_newton: tuple = ()
 
     def __post_init__(self):
         values = np.asarray(self.constant_values, float).ravel()
@@ -135,6 +145,7 @@ class ILQProblem:
             raise ValueError(f"{self.name}: constant {self.constants[int(bad[0])]} has the "
                              f"non-finite value {values[bad[0]]}")
         self.constant_values = contiguous(values)
+        self.constraints = check_constraints(self) if self.constraints else ()
 
     @property
     def n(self) -> int:
@@ -155,13 +166,27 @@ class ILQProblem:
     @cached_property
     def fingerprint(self) -> str:
         """A hash of everything the horizon maps depend on: the serialised dynamics and costs
-        (every number in them, κ as symbols: not their values), the sizes, the name and the
-        compile flags."""
-        f = ca.Function("structure", [self.x, self.u, self.p, self.constants],
-                        [self.x_next, *self.stage_costs, *self.terminal_costs])
-        text = "\0".join([f.serialize(), self.name, str(self.horizon), str(self.control_sizes),
-                           str(self.jit), str(self.fast_math)])
+        (every number in them, κ as symbols: not their values), the sizes, the name, the
+        compile flags and the constraints, if any."""
+        inputs = [self.x, self.u, self.p, self.constants]
+        f = ca.Function("structure", inputs, [self.x_next, *self.stage_costs, *self.terminal_costs])
+        parts = [f.serialize(), self.name, str(self.horizon), str(self.control_sizes),
+                 str(self.jit), str(self.fast_math)]
+        if self.constraints:
+            g = ca.Function("constraints", inputs, [c.g for c in self.constraints])
+            parts += [g.serialize(), *(c.signature() for c in self.constraints)]
+        if self.gauss_newton:
+            terms = ca.Function("gauss_newton", inputs, [e for *_, g, w in self.gauss_newton
+                                                         for e in (g, w)])
+            parts += [terms.serialize(), str([(i, end) for i, end, *_ in self.gauss_newton])]
+        text = "\0".join(parts)
         return hashlib.sha256(text.encode()).hexdigest()
+
+    @cached_property
+    def augmentation(self) -> Augmentation:
+        """The unconstrained twin the augmented-Lagrangian solvers solve, with the multipliers'
+        layout (:func:`.constraints.augment`; built once per problem)."""
+        return augment(self)
 
     # -- one step as CasADi Functions (SX) ---------------------------------------------------------
     @cached_property
@@ -194,8 +219,10 @@ class ILQProblem:
         x, u, n = self.x, self.u, self.n
         xu = ca.vertcat(x, u)
         Q, l, R, r, S = [], [], [], [], []
-        for c in self.stage_costs:
+        for i, c in enumerate(self.stage_costs):
             H, g = ca.hessian(c, xu)
+            if self.gauss_newton:
+                H = H - self._second_order_part(i, False, xu)
             Q.append(H[:n, :n]), l.append(g[:n]), R.append(H[n:, n:]), r.append(g[n:])
             S.append(H[n:, :n])
         return ca.jacobian(self.x_next, x), ca.jacobian(self.x_next, u), Q, l, R, r, S
@@ -203,7 +230,19 @@ class ILQProblem:
     def _terminal_expressions(self):
         """Per terminal cost φᵢ: its Hessian and gradient in x."""
         out = [ca.hessian(c, self.x) for c in self.terminal_costs]
+        if self.gauss_newton:
+            out = [(H - self._second_order_part(i, True, self.x), g)
+                   for i, (H, g) in enumerate(out)]
         return [H for H, _ in out], [g for _, g in out]
+
+    def _second_order_part(self, i: int, terminal: bool, v: ca.SX) -> ca.SX:
+        """Σ wᵀ∇²g (in v) over the Gauss–Newton terms (i, terminal, g, w) of this cost."""
+        out = ca.SX(v.numel(), v.numel())
+        for j, end, g, w in self.gauss_newton:
+            if j == i and end == terminal:
+                W = ca.SX.sym("w", g.numel())
+                out += ca.substitute(ca.hessian(ca.dot(W, g), v)[0], W, w)
+        return out
 
     # -- horizon maps (MX over the SX steps), evaluated in place -----------------------------------
     def _symbols(self):
@@ -341,6 +380,21 @@ class ILQProblem:
         return finalize(f, self.jit, self.fast_math)
 
     @shared_map
+    def _constraint_eval(self) -> Evaluator:
+        """(X, U, Pm, κ) → (G, G_T): the stage constraints' g at t = 0..T−1 (their rows stacked
+        in declaration order) and the terminal ones' at x_T."""
+        T, k = self.horizon, self.constants
+        rows = [ca.vertcat(ca.SX(0, 1), *(c.g for c in self.constraints if when(c)))
+                for when in (lambda c: c.stage, lambda c: c.terminal)]
+        step = ca.Function("constraint_step", [self.x, self.u, self.p, k], [ca.densify(rows[0])])
+        end = ca.Function("constraint_terminal", [self.x, k], [ca.densify(rows[1])])
+        X, U, Pm, K = self._symbols()
+        f = ca.Function(f"{self.name}_constraints", [X, U, Pm, K],
+                        [step.map(T)(X[:, :T], U, Pm, ca.repmat(K, 1, T)),
+                         ca.densify(end(X[:, T], K))])
+        return finalize(f, self.jit, self.fast_math)
+
+    @shared_map
     def _feedforward(self) -> ca.Function:
         """(x₀, U, Pm, κ) → (α, X), built from the default (interpreted) maps, whatever ``jit``
         says, so CasADi can differentiate it."""
@@ -451,6 +505,23 @@ class ILQProblem:
         self._costs_eval([*self._check(X, U, Pm), self.constant_values], [out])
         return out
 
+    def constraint_values(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """The constraints' g along (X, U): stage rows (T, Σ sizes of the stage constraints)
+        and terminal ones (Σ sizes of the terminal constraints,), in declaration order."""
+        n_stage = sum(c.size for c in self.constraints if c.stage)
+        G = np.empty((self.horizon, n_stage))
+        GT = np.empty(sum(c.size for c in self.constraints if c.terminal))
+        self._constraint_eval([*self._check(X, U, Pm), self.constant_values], [G, GT])
+        return G, GT
+
+    def with_constant_values(self, values) -> ILQProblem:
+        """This problem at other constant values κ: the same structure, so the same maps (its
+        fingerprint is carried over, not recomputed)."""
+        out = dataclasses.replace(self, constant_values=values)
+        out.__dict__["fingerprint"] = self.fingerprint
+        return out
+
     def zero_parameters(self) -> np.ndarray:
         return np.zeros((self.horizon, self.n_p))
 
@@ -463,7 +534,11 @@ class ILQProblem:
         return dataclasses.replace(self, x_next=fix(self.x_next),
                                    stage_costs=[fix(c) for c in self.stage_costs],
                                    terminal_costs=[fix(c) for c in self.terminal_costs],
-                                   constants=ca.SX(0, 1), constant_values=np.zeros(0))
+                                   constants=ca.SX(0, 1), constant_values=np.zeros(0),
+                                   constraints=tuple(dataclasses.replace(c, g=fix(c.g))
+                                                     for c in self.constraints),
+                                   gauss_newton=tuple((i, end, fix(g), fix(w))
+                                                      for i, end, g, w in self.gauss_newton))
 
 
 @dataclass
