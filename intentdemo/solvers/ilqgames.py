@@ -2,11 +2,13 @@
 
 Each iteration: LQ approximation along the nominal (exact Jacobians of the discrete map the
 simulator runs, exact cost Hessians with their cross terms, optional +εI regularisation of Q and
-of each player's own control block), the coupled Riccati recursion, and a rollout of
-u = ū − P(x − x̄) − ε α. The step ε starts at ``initial_step`` and is multiplied by
-``step_decrease`` until the rollout is finite, stays within ``trust_region`` (L∞ change of
-the state at every knot) and its LQ game is solvable (the reference C++ solver's rule); the
-LQ game of an accepted candidate is the next iteration's. Where full steps make the fixed-point
+of each player's own control block), the LQ game's equilibrium — feedback Nash (the coupled
+Riccati recursion, :mod:`.riccati`) or, with ``information="open_loop"``, open-loop Nash (the
+coupled open-loop recursion, :mod:`.open_loop`, whose gains are the feedback realisation of the
+open-loop equilibrium) — and a rollout of u = ū − P(x − x̄) − ε α. The step ε starts at
+``initial_step`` and is multiplied by ``step_decrease`` until the rollout is finite, stays
+within ``trust_region`` (L∞ change of the state at every knot) and its LQ game is solvable (the
+reference C++ solver's rule); the LQ game of an accepted candidate is the next iteration's. Where full steps make the fixed-point
 iteration cycle (non-convex games, e.g. platooning with its collision penalty, from some
 randomised starts), ``initial_step`` < 1 damps it. Stopping criteria, in this order:
 
@@ -16,9 +18,12 @@ randomised starts), ``initial_step`` < 1 damps it. Stopping criteria, in this or
 * iteration limit — ``max_iterations`` reached.
 
 ``ILQGamesResult.reason`` says in words why the solver stopped. For an LQ game the first
-iteration lands on the exact feedback Nash equilibrium and the second confirms it (its step is
-zero). The returned policy is u = ū − P(x − x̄) about the final nominal, whose rollout from x₀
-reproduces that nominal exactly; its gains are those of the LQ game that produced the last step
+iteration lands on the exact feedback (open-loop) Nash equilibrium and the second confirms it
+(its step is zero). The open-loop fixed point (α = 0) is where every player's gradient of its cost
+in its own control sequence, the others' sequences fixed, vanishes: the first-order conditions of
+an OLNE, whatever the regularisation (which changes P, not the costate of α = 0). The returned
+policy is u = ū − P(x − x̄) about the final nominal, whose rollout from x₀ reproduces that
+nominal exactly; its gains are those of the LQ game that produced the last step
 (at the previous nominal, within the tolerance of the final one when converged).
 """
 
@@ -32,7 +37,8 @@ import numpy as np
 from ..errors import SolverError
 from ..log import IterationTable, solver_logger, summary
 from ..policy import AffinePolicy
-from .problem import ILQProblem
+from .open_loop import check_open_loop_gains
+from .problem import INFORMATION, ILQProblem
 from .result import SolverResult, initial_controls
 from .riccati import check_gains
 
@@ -54,15 +60,18 @@ class ILQGamesOptions:
 
 @dataclass(kw_only=True)
 class ILQGamesResult(SolverResult):
-    """``cost`` is every player's total cost (N,); the policy is the FNE feedback law."""
+    """``cost`` is every player's total cost (N,); the policy is the FNE feedback law, or the
+    feedback realisation of the OLNE (:mod:`.open_loop`)."""
 
     policy: AffinePolicy               #: u = ū − P(x − x̄) with the gains of the last step
 
 
 def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None = None,
                    init=None, options: ILQGamesOptions | None = None,
-                   linearization: ILQProblem | None = None) -> ILQGamesResult:
-    """Solve for a (local) feedback Nash equilibrium from x₀ (the convention of :mod:`.result`).
+                   linearization: ILQProblem | None = None,
+                   information: str = "feedback") -> ILQGamesResult:
+    """Solve for a (local) feedback Nash equilibrium from x₀ (the convention of :mod:`.result`),
+    or with ``information="open_loop"`` for a (local) open-loop Nash equilibrium.
 
     ``init`` warm-starts the nominal controls (default zeros: the zero-control rollout).
     ``linearization`` optionally supplies a different model for the LQ step (e.g. the
@@ -75,9 +84,13 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
     solved (as in the reference C++ solver): the returned gains are those that produced the
     converged step, about the previous nominal (within the tolerance of the returned one).
     """
+    if information not in INFORMATION:
+        raise SolverError(f"{problem.name}: information={information!r} is not one of "
+                          f"{', '.join(INFORMATION)}")
     opt = options or ILQGamesOptions()
     log = solver_logger("ilqgames", opt.verbose)
-    table = IterationTable(log, f"iLQGames {problem.name}", [
+    title = f"iLQGames{'' if information == 'feedback' else ' (open loop)'} {problem.name}"
+    table = IterationTable(log, title, [
         ("iter", 5, "d"), ("step", 10, ".4f"), ("change", 11, ".3e")]
         + [(f"J{i + 1}", 15, ".7e") for i in range(problem.n_costs)]
         + [("xreg", 9, ".1e"), ("ureg", 9, ".1e")])
@@ -89,11 +102,12 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
     if not np.all(np.isfinite(X)):
         raise SolverError(f"{problem.name}: the initial rollout is not finite")
     ws = problem.workspace(x0, Pm, opt.state_regularization, opt.control_regularization,
-                           linearization)
+                           linearization, information)
     c = 0                                # the slot of the current nominal; 1 - c: the candidate
     ws.X[c][:], ws.U[c][:] = X, U
     ws.backward[c]()
-    check_gains(ws.P[c], ws.alpha[c], f"{problem.name}: ")
+    (check_gains if information == "feedback" else check_open_loop_gains)(
+        ws.P[c], ws.alpha[c], f"{problem.name}: ")
     gains = c                            # the slot whose gains the returned policy uses
     history, status, converged, reason = [], "iteration limit", False, ""
     it, step, change, full_change = 0, opt.initial_step, np.inf, np.inf
@@ -137,7 +151,7 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
                   f"state by {change:.2e}, ≈ {full_change:.2e} for a full step; tolerance "
                   f"{opt.tolerance:g})")
     X, U = ws.X[c].copy(), ws.U[c].copy()
-    summary(log, f"iLQGames {problem.name}", reason, time.perf_counter() - t0)
+    summary(log, title, reason, time.perf_counter() - t0)
     return ILQGamesResult(X=X, U=U, cost=problem.costs(X, U, Pm), converged=converged,
                           status=status, reason=reason, iterations=it,
                           time_s=time.perf_counter() - t0, history=history,

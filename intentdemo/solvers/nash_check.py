@@ -170,10 +170,11 @@ def unilateral_gains(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray,
 
 @dataclass
 class EquilibriumCheck:
-    """First- and second-order feedback-Nash conditions and the unilateral gains of a solution."""
+    """First- and second-order Nash conditions and the unilateral gains of a solution (feedback:
+    :func:`verify_equilibrium`; open loop: :func:`.open_loop_check.verify_open_loop_equilibrium`)."""
 
     first_order_residual: float     # max over players and t of |∂Qᵢ_t/∂uⁱ| (zero at a stationary point)
-    curvature: np.ndarray           # (N, T): λ_min(Rᵢᵢ + BᵢᵀZᵢ_{t+1}Bᵢ)
+    curvature: np.ndarray           # (N, T): λ_min(Rᵢᵢ + BᵢᵀZᵢ_{t+1}Bᵢ) (Zᵢ: see the verifier)
     positive_definite: list[bool]   # per player: λ_min > tolerance × max(1, max|H|) at every t
     gains: list[UnilateralGain]
 
@@ -219,6 +220,14 @@ def verify_equilibrium(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray, X
     (a policy evaluation of its gains, independent of the solver's Riccati recursion)."""
     grads, H = policy_evaluation(game.lq_approximation(X, U, game.zero_parameters()), policy.P,
                                  game.control_sizes)      # (the LQ arrays are freed here)
+    return equilibrium_check(game, policy, x0, grads, H, tolerance, options)
+
+
+def equilibrium_check(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray, grads: list,
+                      H: list, tolerance: float, options: ILQROptions | None) -> EquilibriumCheck:
+    """The check of every player's own-control gradients and Hessians ((T, mᵢ), (T, mᵢ, mᵢ)) and
+    unilateral gains against the others' laws in ``policy``, the best response also started off
+    the saddle where a Hessian is not positive definite (along its most negative direction)."""
     curvature = np.array([np.linalg.eigvalsh(h).min(axis=1) for h in H])
     pd = [bool(np.all(c > tolerance * max(1.0, np.max(np.abs(h))))) for c, h in zip(curvature, H)]
     directions = {}

@@ -37,8 +37,14 @@ import numpy as np
 
 from .compiled import Evaluator, compile_function, compile_library, contiguous, jit_default
 from .kernels import backward_loop_kernel, propagate_kernel
+from .open_loop import (check_open_loop_gains, open_loop_gains, open_loop_propagate_function,
+                        open_loop_stage_terms, open_loop_step)
 from .riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, reverse_columns,
                       riccati_step, stage_terms, value_symbols)
+
+#: The information structures of the LQ game in the backward pass: feedback Nash (the coupled
+#: Riccati recursion, :mod:`.riccati`) or open-loop Nash (:mod:`.open_loop`).
+INFORMATION = ("feedback", "open_loop")
 
 
 #: Horizon maps shared, within a process, by problems of the same fingerprint (the least recently
@@ -244,34 +250,62 @@ class ILQProblem:
                             _cols(lT)])
         return (Z, zeta, Zl, zl), eps, (A, B, Q, l, R, r, S), term
 
-    def _backward_pieces(self) -> list:
+    def _backward_pieces(self, information: str = "feedback") -> list:
         """The compiled backward step's pieces, with the same arithmetic as the fused SX step of
-        :meth:`_backward_eval`: ``lq_step`` (x, u, p, κ, ε) → the LQ data's non-constant entries
-        (constant ones, such as A's unit diagonal, stay constants in the pieces that use them),
-        ``gains_step`` (Z, ζ, data) → (Pᵀ, α, Fᵀ, β, [ZᵢB], [Cᵢ], [cᵢ]) (coupled gains, closed
-        loop, every player's stage terms), ``propagate`` (every player's value through the
+        :meth:`_backward_function`: ``lq_step`` (x, u, p, κ, ε) → the LQ data's non-constant
+        entries (constant ones, such as A's unit diagonal, stay constants in the pieces that use
+        them), ``gains_step`` (Z, ζ, data) → (Pᵀ, α, Fᵀ, β, [ZᵢB], [Cᵢ], [cᵢ]) (coupled gains,
+        closed loop, every player's stage terms), ``propagate`` (every player's value through the
         closed loop: a hand-written C kernel that rounds exactly like its SX, :mod:`.kernels`)
-        and the terminal value."""
+        and the terminal value. Open loop (:mod:`.open_loop`): Z, ζ are the costate maps Mᵢ, mᵢ,
+        ``open_loop_gains_step`` returns [MᵢB] and the open-loop stage terms in the same places,
+        and ``open_loop_propagate`` is an SX Function of the kernel's signature."""
         N, m, sizes = self.n_costs, self.m, tuple(self.control_sizes)
         (Z, zeta, Zl, zl), eps, lq_data, term = self._backward_data()
         data = [structured_symbol(f"d{k}", M) for k, M in enumerate(_flatten(lq_data))]
         lq = ca.Function(f"{self.name}_lq_step", [self.x, self.u, self.p, self.constants, eps],
                          [values for _, _, values in data])
         A, B, Q, l, R, r, S = _split([M for M, _, _ in data], N)
-        ZB = [z @ B for z in Zl]
-        P, alpha = coupled_gains(ZB, zl, A, B, R, r, S, sizes)
+        if information == "feedback":
+            ZB = [z @ B for z in Zl]
+            P, alpha = coupled_gains(ZB, zl, A, B, R, r, S, sizes)
+            terms = [stage_terms(P, alpha, Q[i], l[i], R[i], r[i], S[i]) for i in range(N)]
+            prefix, propagate = "", propagate_kernel(f"{self.name}_propagate", A, m, N)
+        else:
+            P, alpha, ZB = open_loop_gains(Zl, zl, A, B, R, r, S, sizes)
+            terms = [open_loop_stage_terms(P, alpha, Q[i], l[i], S[i]) for i in range(N)]
+            prefix = "open_loop_"
+            propagate = open_loop_propagate_function(f"{self.name}_open_loop_propagate", A,
+                                                     data[0][1], m, N)
         F, beta = closed_loop(A, B, P, alpha)
-        terms = [stage_terms(P, alpha, Q[i], l[i], R[i], r[i], S[i]) for i in range(N)]
-        gains = ca.Function(f"{self.name}_gains_step", [Z, zeta, *(free for _, free, _ in data)],
+        gains = ca.Function(f"{self.name}_{prefix}gains_step",
+                            [Z, zeta, *(free for _, free, _ in data)],
                             [ca.densify(v) for v in (P.T, alpha, F.T, beta, ca.horzcat(*ZB),
                                                      ca.horzcat(*(C for C, _ in terms)),
                                                      ca.horzcat(*(c for _, c in terms)))])
-        return [lq, gains, propagate_kernel(f"{self.name}_propagate", A, m, N), term]
+        return [lq, gains, propagate, term]
 
     @shared_map
     def _backward_eval(self) -> Evaluator:
+        """The feedback-Nash backward pass (:meth:`_backward_function`)."""
+        return self._backward_function("feedback")
+
+    @shared_map
+    def _open_loop_backward_eval(self) -> Evaluator:
+        """The open-loop Nash backward pass (:meth:`_backward_function`)."""
+        return self._backward_function("open_loop")
+
+    def backward_map(self, information: str) -> Evaluator:
+        """The LQ game's backward pass for this information structure (:data:`INFORMATION`)."""
+        if information not in INFORMATION:
+            raise ValueError(f"{self.name}: information structure {information!r} is not one of "
+                             f"{', '.join(INFORMATION)}")
+        return self._backward_eval if information == "feedback" else self._open_loop_backward_eval
+
+    def _backward_function(self, information: str) -> Evaluator:
         """(X, U, Pm, κ, ε) → (P, α): the backward step mapped backwards over the horizon from
-        the terminal value: the LQ approximation and the Riccati step at each knot.
+        the terminal value: the LQ approximation and the Riccati step (feedback) or the
+        open-loop step (:func:`~.open_loop.open_loop_step`) at each knot.
 
         Interpreted, the step is one SX Function (fewest virtual-machine nodes) ``mapaccum``-ed
         over the horizon. Compiled, it is the pieces of :meth:`_backward_pieces` called from a
@@ -279,22 +313,24 @@ class ILQProblem:
         than linearly with a function's size, so the pieces and the loop compile in parallel,
         each into its own object file, linked into one library."""
         T, n, m = self.horizon, self.n, self.m
+        tag = "backward" if information == "feedback" else "open_loop_backward"
         if self.jit:
-            pieces = self._backward_pieces()
-            loop = backward_loop_kernel(f"{self.name}_backward",
+            pieces = self._backward_pieces(information)
+            loop = backward_loop_kernel(f"{self.name}_{tag}",
                                         (n, m, T, self.n_p, self.constants.numel()), *pieces)
             return Evaluator(compile_library([*pieces, loop], self.fast_math))
         (Z, zeta, Zl, zl), eps, lq_data, term = self._backward_data()
-        Zn, zn, P, alpha = riccati_step(Zl, zl, *lq_data, tuple(self.control_sizes))
-        step = ca.Function("backward_step", [Z, zeta, self.x, self.u, self.p, self.constants, eps],
+        one_step = riccati_step if information == "feedback" else open_loop_step
+        Zn, zn, P, alpha = one_step(Zl, zl, *lq_data, tuple(self.control_sizes))
+        step = ca.Function(f"{tag}_step", [Z, zeta, self.x, self.u, self.p, self.constants, eps],
                            [ca.horzcat(*Zn), ca.horzcat(*zn), ca.densify(P.T), ca.densify(alpha)])
         X, U, Pm, K = self._symbols()
         e = ca.MX.sym("eps", 2)
         ZT, zT = (ca.densify(v) for v in term(X[:, T], K, e))
-        _, _, Ps, alphas = step.mapaccum("backward", T, 2)(
+        _, _, Ps, alphas = step.mapaccum(tag, T, 2)(
             ZT, zT, reverse_columns(X[:, :T], 1), reverse_columns(U, 1), reverse_columns(Pm, 1),
             ca.repmat(K, 1, T), ca.repmat(e, 1, T))
-        f = ca.Function(f"{self.name}_backward", [X, U, Pm, K, e],
+        f = ca.Function(f"{self.name}_{tag}", [X, U, Pm, K, e],
                         [reverse_columns(Ps, m), reverse_columns(alphas, 1)])
         return Evaluator(f)
 
@@ -400,12 +436,29 @@ class ILQProblem:
         """Gains (P (T, m, n), α (T, m)) of the LQ game about (X, U) in one call: the same as
         ``lq_feedback_nash`` of the ``lq_approximation`` with ε₀I added to every Q (t = 0..T) and
         ε₁I to each player's own block of R."""
+        P, alpha = self._gains(self._backward_eval, X, U, Pm, state_regularization,
+                               control_regularization)
+        check_gains(P, alpha, f"{self.name}: ")
+        return Gains(P, alpha)
+
+    def open_loop_nash(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray,
+                       state_regularization: float = 0.0, control_regularization: float = 0.0
+                       ) -> Gains:
+        """The open-loop counterpart of :meth:`feedback_nash`: the feedback realisation
+        (P, α) of the LQ game's OLNE about (X, U), the same as ``lq_open_loop_nash`` of the
+        (regularised) ``lq_approximation``."""
+        P, alpha = self._gains(self._open_loop_backward_eval, X, U, Pm, state_regularization,
+                               control_regularization)
+        check_open_loop_gains(P, alpha, f"{self.name}: ")
+        return Gains(P, alpha)
+
+    def _gains(self, backward: Evaluator, X, U, Pm, state_regularization: float,
+               control_regularization: float) -> tuple[np.ndarray, np.ndarray]:
         T, n, m = self.horizon, self.n, self.m
         P, alpha = np.empty((T, m, n)), np.empty((T, m))
         eps = np.array([state_regularization, control_regularization], float)
-        self._backward_eval([*self._check(X, U, Pm), self.constant_values, eps], [P, alpha])
-        check_gains(P, alpha, f"{self.name}: ")
-        return Gains(P, alpha)
+        backward([*self._check(X, U, Pm), self.constant_values, eps], [P, alpha])
+        return P, alpha
 
     def rollout(self, x0, U_ref, X_ref, P, alpha, Pm, *, lower=None, upper=None):
         """States (T+1, n) and controls (T, m) under u_t = u_ref_t − P_t (x_t − x_ref_t) − α_t
@@ -424,10 +477,11 @@ class ILQProblem:
         return X, U
 
     def workspace(self, x0, Pm, state_regularization: float = 0.0,
-                  control_regularization: float = 0.0, linearization: ILQProblem | None = None
-                  ) -> Workspace:
-        """Two slots of (X, U, P, α) with the rollout and the fused backward pass bound to them
-        once (see :class:`Workspace`); ``linearization`` supplies the backward pass's model."""
+                  control_regularization: float = 0.0, linearization: ILQProblem | None = None,
+                  information: str = "feedback") -> Workspace:
+        """Two slots of (X, U, P, α) with the rollout and the fused backward pass of the
+        ``information`` structure (:data:`INFORMATION`) bound to them once (see
+        :class:`Workspace`); ``linearization`` supplies the backward pass's model."""
         T, n, m = self.horizon, self.n, self.m
         lin = linearization or self
         X = [np.empty((T + 1, n)) for _ in range(2)]
@@ -441,8 +495,9 @@ class ILQProblem:
         kappa = self.constant_values
         rollout = [self._rollout_eval.bind([X[k][0], U[k], X[k][:T], P[k], alpha[k], Pm, kappa,
                                             step], [X[1 - k][1:], U[1 - k]]) for k in range(2)]
-        backward = [lin._backward_eval.bind([X[k], U[k], Pm, lin.constant_values, eps],
-                                            [P[k], alpha[k]]) for k in range(2)]
+        backward_map = lin.backward_map(information)
+        backward = [backward_map.bind([X[k], U[k], Pm, lin.constant_values, eps], [P[k], alpha[k]])
+                    for k in range(2)]
         return Workspace(X, U, P, alpha, step, rollout, backward)
 
     def costs(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray) -> np.ndarray:

@@ -131,7 +131,8 @@ def finalize(f: ca.Function, jit: bool, fast_math: bool = False) -> Evaluator:
 def riccati_recursion(n: int, sizes: tuple[int, ...], horizon: int, jit: bool = False,
                       fast_math: bool = False) -> Evaluator:
     """The recursion as one Function on the numpy layout of ``lq_approximation``'s arrays:
-    (A, B, Q, l, R, r, S) → (P, α, Z_{0..T−1}, ζ_{0..T−1}).
+    (A, B, Q, l, R, r, S) → (P, α, Z_{0..T−1}, ζ_{0..T−1}) (:func:`lq_recursion` of
+    :func:`riccati_step`).
 
     Compiled (``jit``), it is one library of :func:`~.compiled.compile_library`: its dense step
     is tens of thousands of statements (942 kB of C for platooning's 17-state demonstration),
@@ -139,17 +140,25 @@ def riccati_recursion(n: int, sizes: tuple[int, ...], horizon: int, jit: bool = 
     runs as fast (0.28–0.30 vs 0.30–0.32 ms); the three-player unicycle-size game (n = 12,
     T = 99) in 11.5 instead of 31 s, but runs 15 % slower (1.50 vs 1.31 ms), the price of the
     chunks handing their variables over through memory."""
+    return lq_recursion(riccati_step, "riccati", n, sizes, horizon, jit, fast_math)
+
+
+def lq_recursion(step, tag: str, n: int, sizes: tuple[int, ...], horizon: int, jit: bool,
+                 fast_math: bool) -> Evaluator:
+    """A backward recursion over the horizon on the numpy layout of ``lq_approximation``'s
+    arrays, (A, B, Q, l, R, r, S) → (P, α, Z_{0..T−1}, ζ_{0..T−1}), from the terminal value
+    (Q_T, l_T): ``step`` (the signature of :func:`riccati_step`) ``mapaccum``-ed, its Functions
+    named after ``tag``."""
     N, m, T = len(sizes), sum(sizes), horizon
     Z, zeta, Zl, zl = value_symbols(n, N)
     At, Bt = ca.SX.sym("A", n, n), ca.SX.sym("B", m, n)
     Qt, l = ca.SX.sym("Q", n, N * n), ca.SX.sym("l", n, N)
     Rt, r, St = ca.SX.sym("R", m, N * m), ca.SX.sym("r", m, N), ca.SX.sym("S", n, N * m)
-    Zn, zn, P, alpha = riccati_step(Zl, zl, At.T, Bt.T, blocks(Qt, N, n), [l[:, i] for i in range(N)],
-                                    blocks(Rt, N, m), [r[:, i] for i in range(N)],
-                                    blocks(St, N, m), sizes)
-    step = ca.Function("riccati_step", [Z, zeta, At, Bt, Qt, l, Rt, r, St],
-                       [ca.horzcat(*Zn), ca.horzcat(*zn), P.T, alpha])
-    acc = step.mapaccum("riccati_acc", T, 2)
+    Zn, zn, P, alpha = step(Zl, zl, At.T, Bt.T, blocks(Qt, N, n), [l[:, i] for i in range(N)],
+                            blocks(Rt, N, m), [r[:, i] for i in range(N)], blocks(St, N, m), sizes)
+    one = ca.Function(f"{tag}_step", [Z, zeta, At, Bt, Qt, l, Rt, r, St],
+                      [ca.horzcat(*Zn), ca.horzcat(*zn), P.T, alpha])
+    acc = one.mapaccum(f"{tag}_acc", T, 2)
     A, B = ca.MX.sym("A", n, T * n), ca.MX.sym("B", m, T * n)
     Q, lq = ca.MX.sym("Q", n, (T + 1) * N * n), ca.MX.sym("l", n, (T + 1) * N)
     R, rq, S = ca.MX.sym("R", m, T * N * m), ca.MX.sym("r", m, T * N), ca.MX.sym("S", n, T * N * m)
@@ -157,16 +166,39 @@ def riccati_recursion(n: int, sizes: tuple[int, ...], horizon: int, jit: bool = 
                              reverse_columns(B, n), reverse_columns(Q[:, :T * N * n], N * n),
                              reverse_columns(lq[:, :T * N], N), reverse_columns(R, N * m),
                              reverse_columns(rq, N), reverse_columns(S, N * m))
-    f = ca.Function(f"riccati_{n}_{'_'.join(map(str, sizes))}_{T}", [A, B, Q, lq, R, rq, S],
+    f = ca.Function(f"{tag}_{n}_{'_'.join(map(str, sizes))}_{T}", [A, B, Q, lq, R, rq, S],
                     [reverse_columns(Ps, m), reverse_columns(alphas, 1), reverse_columns(Zs, N * n),
                      reverse_columns(zs, N)])
     return Evaluator(compile_library([f], fast_math) if jit else f)
 
 
+def solve_recursion(recursion, lq: dict, sizes: list[int], jit: bool | None,
+                    fast_math: bool) -> Gains:
+    """Run ``recursion`` (:func:`riccati_recursion` or one like it) on the arrays of
+    ``lq_approximation``: gains and value data, not checked (:func:`breakdown_step`)."""
+    A, B, Q, l, R, r, S = (contiguous(lq[k]) for k in ("A", "B", "Q", "l", "R", "r", "S"))
+    T, n, m = B.shape
+    N = len(sizes)
+    P, alpha = np.empty((T, m, n)), np.empty((T, m))
+    Z, zeta = np.empty((T + 1, N, n, n)), np.empty((T + 1, N, n))
+    jit = jit_default() if jit is None else jit
+    recursion(n, tuple(sizes), T, jit, fast_math)([A, B, Q, l, R, r, S],
+                                                  [P, alpha, Z[:T], zeta[:T]])
+    Z[T], zeta[T] = Q[T], l[T]
+    return Gains(P, alpha, Z, zeta)
+
+
+def breakdown_step(P: np.ndarray, alpha: np.ndarray) -> int | None:
+    """The step t where a backward recursion broke down, or None: the latest t whose gains
+    (Pₜ, αₜ) are not finite (the steps before it inherit the non-finite values)."""
+    bad = ~np.isfinite(P).all(axis=(1, 2)) | ~np.isfinite(alpha).all(axis=1)
+    return int(np.flatnonzero(bad)[-1]) if bad.any() else None
+
+
 def check_gains(P: np.ndarray, alpha: np.ndarray, where: str = "") -> None:
-    """Raise a SolverError naming the first step t whose gains are not finite."""
-    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(alpha))):
-        bad = int(np.argmax(~np.isfinite(P).all(axis=(1, 2)) | ~np.isfinite(alpha).all(axis=1)))
+    """Raise a SolverError naming the step t where the recursion broke down (:func:`breakdown_step`)."""
+    bad = breakdown_step(P, alpha)
+    if bad is not None:
         raise SolverError(f"{where}the feedback-Nash Riccati recursion produced non-finite gains at "
                           f"step t = {bad}: the coupled matrix of the players' first-order conditions "
                           "(rows of Rᵢ + BᵀZᵢB) is singular or too ill-conditioned to solve there")
@@ -177,14 +209,6 @@ def lq_feedback_nash(lq: dict, sizes: list[int], *, jit: bool | None = None,
     """Solve the LQ game (or LQR when len(sizes) == 1) given the arrays of ``lq_approximation``
     (Rᵢ symmetric); ``jit`` compiles the recursion (default ``$INTENTDEMO_JIT``), ``fast_math``
     with fused multiply-adds."""
-    A, B, Q, l, R, r, S = (contiguous(lq[k]) for k in ("A", "B", "Q", "l", "R", "r", "S"))
-    T, n, m = B.shape
-    N = len(sizes)
-    P, alpha = np.empty((T, m, n)), np.empty((T, m))
-    Z, zeta = np.empty((T + 1, N, n, n)), np.empty((T + 1, N, n))
-    jit = jit_default() if jit is None else jit
-    riccati_recursion(n, tuple(sizes), T, jit, fast_math)([A, B, Q, l, R, r, S],
-                                                          [P, alpha, Z[:T], zeta[:T]])
-    check_gains(P, alpha)
-    Z[T], zeta[T] = Q[T], l[T]
-    return Gains(P, alpha, Z, zeta)
+    gains = solve_recursion(riccati_recursion, lq, sizes, jit, fast_math)
+    check_gains(gains.P, gains.alpha)
+    return gains
