@@ -32,6 +32,8 @@ from intentdemo.errors import IntentDemoError
 from intentdemo.scenario import load_scenario, scenario_module
 from intentdemo.solvers.ilqgames import ILQGamesResult, solve_ilqgames
 from intentdemo.solvers.nash_check import unilateral_gains
+from intentdemo.solvers.open_loop import lq_open_loop_nash
+from intentdemo.solvers.open_loop_check import open_loop_unilateral_gains
 from intentdemo.solvers.problem import ILQProblem, clear_shared_maps
 from intentdemo.solvers.riccati import lq_feedback_nash
 
@@ -161,11 +163,14 @@ class Unicycle:
             sc.x0, np.zeros((T, 6)), np.zeros((T + 1, 12)), np.zeros((T, 6, 12)), np.zeros((T, 6)),
             self.Pm)
 
-    def solve(self, jit: bool | str, euler: bool = False, **options) -> ILQGamesResult:
-        """``jit``: False (default), True (compiled) or "fast" (compiled with fast_math)."""
+    def solve(self, jit: bool | str, euler: bool = False, information: str = "feedback",
+              **options) -> ILQGamesResult:
+        """``jit``: False (default), True (compiled) or "fast" (compiled with fast_math);
+        ``information``: the equilibrium sought (feedback or open-loop Nash)."""
         return solve_ilqgames(self.problems[jit], self.scenario.x0,
                               options=self.module.benchmark_options(**options),
-                              linearization=self.euler[jit] if euler else None)
+                              linearization=self.euler[jit] if euler else None,
+                              information=information)
 
     def iteration(self, jit: bool):
         """One iteration from the zero-control rollout: the LQ game, the line search (α·0.75,
@@ -224,6 +229,11 @@ def lq_rows(runs: int, uni: Unicycle) -> list[Row]:
                                 lambda d=data, s=sz, j=jit: lq_feedback_nash(d, s, jit=j),
                                 lambda d=data, s=sz: lq_feedback_nash_numpy(d, s), runs * 5,
                                 runs, info))
+            rows.append(measure(f"lq_olne {label} [{'jit' if jit else 'default'}]",
+                                lambda d=data, s=sz, j=jit: lq_open_loop_nash(d, s, jit=j),
+                                lambda d=data, s=sz, j=jit: lq_feedback_nash(d, s, jit=j),
+                                runs * 5, info="baseline: lq_fne of the same data and mode "
+                                "(the C++'s open-loop LQ solve takes about 2× its feedback solve)"))
     return rows
 
 
@@ -258,6 +268,31 @@ def unicycle_rows(runs: int, uni: Unicycle) -> list[Row]:
     rows.append(measure("ilqgames_solve unicycle to 1e-6 fixed point [jit]",
                         lambda: uni.solve(True, tolerance=1e-6, max_iterations=200), None,
                         max(3, runs // 2), info=_info(tight) + "; unilateral re-optimisation gains "
+                        + "/".join(f"{g.relative_gain:.1e}" for g in gains)))
+    return rows
+
+
+def open_loop_rows(runs: int, uni: Unicycle) -> list[Row]:
+    """The open-loop Nash solve of the benchmark game (cold, the benchmark's settings), each
+    against the feedback solve in the same mode interleaved with it (ratio OL/FB; the
+    iterations differ, so the info gives the ratio per iteration too), and the tight open-loop
+    fixed point with its best-response gains over own sequences."""
+    rows = []
+    for jit in (False, True):
+        ol, fb = uni.solve(jit, information="open_loop"), uni.solve(jit)
+        row = measure(f"ilqgames_solve unicycle cold open loop [{'jit' if jit else 'default'}]",
+                      lambda j=jit: uni.solve(j, information="open_loop"),
+                      lambda j=jit: uni.solve(j), runs * 3 if jit else runs)
+        per_it = row.ratio * fb.iterations / ol.iterations
+        row.info = (f"baseline: the feedback solve ({fb.iterations} it); {per_it:.2f}× per "
+                    f"iteration; {row.median_s / ol.iterations * 1e3:.3f} ms/it; " + _info(ol))
+        rows.append(row)
+    tight = uni.solve(True, information="open_loop", tolerance=1e-6, max_iterations=200)
+    gains = open_loop_unilateral_gains(uni.problems[True], tight.X, tight.U, uni.scenario.x0)
+    rows.append(measure("ilqgames_solve unicycle open loop to 1e-6 fixed point [jit]",
+                        lambda: uni.solve(True, information="open_loop", tolerance=1e-6,
+                                          max_iterations=200), None, max(3, runs // 2),
+                        info=_info(tight) + "; best-response gains over own sequences "
                         + "/".join(f"{g.relative_gain:.1e}" for g in gains)))
     return rows
 
@@ -581,14 +616,15 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--json", help="also write the rows as JSON to this file")
     ap.add_argument("--quick", action="store_true", help="fewer runs (rough numbers)")
     ap.add_argument("--only", help="run only the groups whose name contains this "
-                                   "(lq, unicycle, build, demonstration, verification, scaling, belief, "
-                                   "sweep, constants)")
+                                   "(lq, unicycle, unicycle_open_loop, build, demonstration, "
+                                   "verification, scaling, belief, sweep, constants)")
 
 
 def run(args: argparse.Namespace) -> int:
     runs = 5 if args.quick else 15
     uni = Unicycle()
     groups = {"lq": lambda: lq_rows(runs, uni), "unicycle": lambda: unicycle_rows(runs, uni),
+              "unicycle_open_loop": lambda: open_loop_rows(runs, uni),
               "build": lambda: build_rows(uni), "demonstration": lambda: demonstration_rows(runs),
               "verification": lambda: verification_rows(runs),
               "scaling": lambda: scaling_rows(runs, uni, range(2, 6 if args.quick else 7)),

@@ -15,7 +15,8 @@ from intentdemo.scenario import scenario_module
 from intentdemo.solvers import compiled
 from intentdemo.solvers.compiled import compile_function
 from intentdemo.solvers.ilqgames import solve_ilqgames
-from intentdemo.solvers.kernels import propagate_kernel
+from intentdemo.solvers.kernels import open_loop_propagate_kernel, propagate_kernel
+from intentdemo.solvers.open_loop import open_loop_propagate
 from intentdemo.solvers.problem import ILQProblem, structured_symbol
 from intentdemo.solvers.riccati import lq_feedback_nash, propagate
 
@@ -154,13 +155,25 @@ def test_compiled_benchmark_solve_reproduces_default(euler):
     assert np.array_equal(a.policy.P, b.policy.P)
 
 
+#: the propagate kernels and the SX they replace, (Z, ZB, ζ, A, Fᵀ, β, Pᵀ, C, c) → (Z⁻, ζ⁻)
+PROPAGATE = {
+    "feedback": (propagate_kernel, lambda Z, ZB, z, A, Ft, beta, Pt, C, c:
+                 propagate(Z, ZB, z, A, Ft.T, beta, Pt.T, C, c)),
+    "open_loop": (open_loop_propagate_kernel, lambda M, MB, m, A, Ft, beta, Pt, C, c:
+                  open_loop_propagate(M, MB, m, A, beta, Pt.T, C, c))}
+
+
 @needs_cc
+@pytest.mark.parametrize("information", PROPAGATE)
 @pytest.mark.parametrize("n, N", [(5, 2), (8, 3)])
-def test_propagate_kernel_rounds_like_its_sx(n, N):
+def test_propagate_kernel_rounds_like_its_sx(n, N, information):
     """The hand-written C of Zᵢ⁻ = Cᵢ + FᵀZᵢF, ζᵢ⁻ = cᵢ + Fᵀ(ζᵢ + Zᵢβ) for all players equals
-    the SX of ``riccati.propagate`` bit for bit, for an A with free entries, constants (1, −0.3,
-    an explicit 0) and an empty column (n = 5: padded blocks; n = 8: whole blocks)."""
+    the SX of ``riccati.propagate`` bit for bit, and that of the open-loop costate maps
+    Mᵢ⁻ = Cᵢ + Aᵀ(MᵢA − (MᵢB)P), mᵢ⁻ = cᵢ + Aᵀ(mᵢ + Mᵢβ) the SX of
+    ``open_loop.open_loop_propagate``, for an A with free entries, constants (1, −0.3, an
+    explicit 0) and an empty column (n = 5: padded blocks; n = 8: whole blocks)."""
     m = 3
+    kernel_of, expression = PROPAGATE[information]
     a = ca.SX.sym("a", 4)
     A = ca.SX(n, n)
     for i in range(n - 1):
@@ -170,11 +183,12 @@ def test_propagate_kernel_rounds_like_its_sx(n, N):
     Z, ZB, zeta = ca.SX.sym("Z", n, N * n), ca.SX.sym("ZB", n, N * m), ca.SX.sym("zeta", n, N)
     Ft, beta, Pt = ca.SX.sym("Ft", n, n), ca.SX.sym("beta", n), ca.SX.sym("Pt", n, m)
     C, c = ca.SX.sym("C", n, N * n), ca.SX.sym("c", n, N)
-    out = [propagate(Z[:, i * n:(i + 1) * n], ZB[:, i * m:(i + 1) * m], zeta[:, i], A, Ft.T, beta,
-                     Pt.T, C[:, i * n:(i + 1) * n], c[:, i]) for i in range(N)]
+    out = [expression(Z[:, i * n:(i + 1) * n], ZB[:, i * m:(i + 1) * m], zeta[:, i], A, Ft, beta,
+                      Pt, C[:, i * n:(i + 1) * n], c[:, i]) for i in range(N)]
     sx = ca.Function("prop_sx", [Z, ZB, zeta, free, Ft, beta, Pt, C, c],
                      [ca.horzcat(*(ca.densify(o[k]) for o in out)) for k in range(2)])
-    kernel = compiled.compile_library([propagate_kernel(f"prop_kernel_{n}", A, m, N)])
+    prefix = "prop" if information == "feedback" else "ol_prop"
+    kernel = compiled.compile_library([kernel_of(f"{prefix}_kernel_{n}", A, m, N)])
     rng = np.random.default_rng(7)
     for _ in range(3):
         values = [rng.normal(size=sx.size_in(i)) for i in range(sx.n_in())]

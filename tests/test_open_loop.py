@@ -147,7 +147,8 @@ def test_open_loop_equals_feedback_where_they_coincide(N):
     lq = pr.lq_approximation(X0, U0, pr.zero_parameters())
     ol, fb = lq_open_loop_nash(lq, pr.control_sizes), lq_feedback_nash(lq, pr.control_sizes)
     dx = x0 - X0[0]
-    assert relative(equilibrium_trajectory(lq, ol, dx)[0], equilibrium_trajectory(lq, fb, dx)[0]) < 1e-10
+    X_ol, X_fb = (equilibrium_trajectory(lq, g, dx)[0] for g in (ol, fb))
+    assert relative(X_ol, X_fb) < 1e-10
     assert relative(ol.P, fb.P) < 1e-10 and relative(ol.alpha, fb.alpha) < 1e-10
     a, b = (solve_ilqgames(pr, x0, information=info) for info in ("open_loop", "feedback"))
     assert a.converged and b.converged and a.iterations == b.iterations == 2
@@ -298,8 +299,9 @@ def test_a_singular_coupled_system_names_its_step():
     K1 = lq["R"][t, 0][0] + b[:, 0] @ M[0] @ b             # player 1's row of the coupled matrix
     row = 2.0 * K1 - b[:, 1] @ M[1] @ b
     lq["R"][t, 1][1, :] = lq["R"][t, 1][:, 1] = row
-    with pytest.raises(SolverError, match=rf"at step t = {t} has condition number .* > "
-                                          rf"{re.escape(f'{MAX_CONDITION:.0e}')}.*subgames from t = {t}"):
+    bound = re.escape(f"{MAX_CONDITION:.0e}")
+    with pytest.raises(SolverError, match=rf"at step t = {t} has condition number .* > {bound}"
+                                          rf".*subgames from t = {t}"):
         lq_open_loop_nash(lq, [1, 1])
     fb = lq_feedback_nash(lq, [1, 1])
     assert np.all(np.isfinite(fb.P)) and np.max(np.abs(fb.P)) < 1e3
@@ -315,3 +317,4 @@ def test_bad_information_and_singular_games_raise_solver_errors():
     with pytest.raises(SolverError, match=r"parallel: the open-loop Nash recursion produced "
                                           r"non-finite gains at step t = 11"):
         solve_ilqgames(singular, np.ones(2), information="open_loop")
+

@@ -4,7 +4,11 @@ as ``solve_…(problem, x0, *, params=None, init=None, options=None)`` and retur
 
 * ``result``   — the result base and the calling convention;
 * ``riccati``  — the coupled feedback-Nash Riccati recursion (N = 1: time-varying LQR);
-* ``ilqgames`` — iterative LQ games (exact in one iteration for LQ games);
+* ``open_loop`` — the coupled open-loop Nash recursion (its equilibrium as a feedback realisation);
+* ``ilqgames`` — iterative LQ games, feedback or open-loop Nash (exact in one iteration for LQ
+  games);
+* ``nash_check``, ``open_loop_check`` — whether a solution is a feedback / open-loop Nash
+  equilibrium (best responses, first- and second-order conditions);
 * ``ilqr``     — iterative LQR for one player (exact in one iteration for LQ problems);
 * ``nlp``      — multiple-shooting NLP solved by Ipopt (``solve_nlp``).
 """

@@ -152,8 +152,7 @@ def propagate_kernel(name: str, A: ca.SX, m: int, N: int) -> Kernel:
   /* local copies with every column padded to KP rows (zeros), so columns are whole vectors */
   casadi_real Fp[KP * KN] KALIGN, Zl[KP * KN] KALIGN, ZBl[KP * KM] KALIGN, ZF[KP * KP] KALIGN;
   casadi_real v[KP] KALIGN, g[KP] KALIGN;
-  casadi_real Zo[KN * KN * KPL], zo[KN * KPL];  /* copied to res at the end: res may alias an input */
-  kv4 *ZFv = (kv4 *) ZF, *vv = (kv4 *) v, *gv = (kv4 *) g;
+{_OUTPUT_COPIES}  kv4 *ZFv = (kv4 *) ZF, *vv = (kv4 *) v, *gv = (kv4 *) g;
   const kv4 *Fv = (const kv4 *) Fp, *Zv = (const kv4 *) Zl, *ZBv = (const kv4 *) ZBl;
   const casadi_real *Ft, *beta, *Pt;
 {read}  Ft = in[4]; beta = in[5]; Pt = in[6];
@@ -162,21 +161,7 @@ def propagate_kernel(name: str, A: ca.SX, m: int, N: int) -> Kernel:
   for (k = 0; k < KP * KP; ++k) ZF[k] = 0;
   for (i = 0; i < KN; ++i)
     for (j = 0; j < KN; ++j) Fp[j + KP * i] = Ft[j + KN * i];  /* Fp[j + KP i] = F_ij */
-  for (p = 0; p < KPL; ++p) {{
-    const casadi_real *Z = in[0] + KN * KN * p, *ZB = in[1] + KN * KM * p, *zeta = in[2] + KN * p;
-    const casadi_real *C = in[7] + KN * KN * p, *c = in[8] + KN * p;
-    casadi_real *Zp = Zo + KN * KN * p, *zp = zo + KN * p;
-    for (k = 0; k < KN; ++k)
-      for (i = 0; i < KN; ++i) Zl[i + KP * k] = Z[i + KN * k];
-    for (k = 0; k < KM; ++k)
-      for (i = 0; i < KN; ++i) ZBl[i + KP * k] = ZB[i + KN * k];
-    /* ZF = Z A - (ZB) P, 4 rows at a time (sums in ascending k, from the first product) */
-{fa.right_product("ZFv", "Zv", "KB", _ZERO4)}    for (j = 0; j < KN; ++j)
-      for (rb = 0; rb < KB; ++rb) {{
-        kv4 s = ZBv[rb] * Pt[j];
-        for (k = 1; k < KM; ++k) s += ZBv[rb + KB * k] * Pt[j + KN * k];
-        ZFv[rb + KB * j] = ZFv[rb + KB * j] - s;
-      }}
+{_value_copies()}{_value_times_closed_loop(fa, "ZF = Z A - (ZB) P")}\
     /* Z- = C + gram(F, ZF): (F' ZF)_jk = sum_i F_ij ZF_ik for j <= k, in 4 x 4 blocks */
     for (jb = 0; jb < KN; jb += 4)
       for (kb = jb; kb < KN; kb += 4) {{
@@ -193,21 +178,101 @@ def propagate_kernel(name: str, A: ca.SX, m: int, N: int) -> Kernel:
           }}
       }}
     /* zeta- = c + F' (zeta + Z beta) */
-    for (rb = 0; rb < KB; ++rb) {{
-      kv4 s = Zv[rb] * beta[0];
-      for (k = 1; k < KN; ++k) s += Zv[rb + KB * k] * beta[k];
-      vv[rb] = s;
-    }}
-    for (i = 0; i < KN; ++i) v[i] = zeta[i] + v[i];
-    for (rb = 0; rb < KB; ++rb) {{
+{_value_plus_value_times_beta()}    for (rb = 0; rb < KB; ++rb) {{
       kv4 s = Fv[rb] * v[0];
       for (i = 1; i < KN; ++i) s += Fv[rb + KB * i] * v[i];
       gv[rb] = s;
     }}
     for (j = 0; j < KN; ++j) zp[j] = c[j] + g[j];
   }}
-  if (res[0]) for (k = 0; k < KN * KN * KPL; ++k) res[0][k] = Zo[k];
+{_RESULTS}"""
+    return _propagate(name, n, m, N, fa, decl, body)
+
+
+def open_loop_propagate_kernel(name: str, A: ca.SX, m: int, N: int) -> Kernel:
+    """Kernel of :func:`~.open_loop.open_loop_propagate` for every player i = 1..N at once, in
+    the signature of :func:`propagate_kernel` (Fᵀ is not read): Mᵢ⁻ = Cᵢ + Aᵀ(MᵢA − (MᵢB)P) and
+    mᵢ⁻ = cᵢ + Aᵀ(mᵢ + Mᵢβ). (AᵀD)ᵢⱼ = Σₖ AₖᵢDₖⱼ is formed as the right product Dᵀ A, column by
+    column over A's nonzeros in ascending k, as SX sums it."""
+    n = A.shape[0]
+    fa = _factor("a", A)
+    decl, read = _inputs(9, max(N * n * n, N * n * m, fa.n_free))
+    body = f"""
+  casadi_int i, j, k, kk, p, rb;
+  casadi_real a_nz[a_nnz > 0 ? a_nnz : 1];
+  /* local copies with every column padded to KP rows (zeros), so columns are whole vectors */
+  casadi_real Zl[KP * KN] KALIGN, ZBl[KP * KM] KALIGN, ZF[KP * KP] KALIGN, DT[KP * KP] KALIGN;
+  casadi_real E[KP * KP] KALIGN, v[KP] KALIGN;
+{_OUTPUT_COPIES}  kv4 *ZFv = (kv4 *) ZF, *Ev = (kv4 *) E, *vv = (kv4 *) v;
+  const kv4 *Zv = (const kv4 *) Zl, *ZBv = (const kv4 *) ZBl, *DTv = (const kv4 *) DT;
+  const casadi_real *beta, *Pt;
+{read}  beta = in[5]; Pt = in[6];
+{fa.load("in[3]")}  for (k = 0; k < KP * KN; ++k) Zl[k] = 0;
+  for (k = 0; k < KP * KM; ++k) ZBl[k] = 0;
+  for (k = 0; k < KP * KP; ++k) ZF[k] = DT[k] = 0;
+{_value_copies()}{_value_times_closed_loop(fa, "D = M A - (MB) P")}\
+    /* M- = C + A' D = C + (D' A)': E = D' A, columns over A's nonzeros in ascending k */
+    for (j = 0; j < KN; ++j)
+      for (i = 0; i < KN; ++i) DT[j + KP * i] = ZF[i + KP * j];
+{fa.right_product("Ev", "DTv", "KB", _ZERO4)}    for (j = 0; j < KN; ++j)
+      for (i = 0; i < KN; ++i) Zp[i + KN * j] = C[i + KN * j] + E[j + KP * i];
+    /* m- = c + A' (m + M beta): (A' v)_i over column i's nonzeros of A in ascending k */
+{_value_plus_value_times_beta()}    for (i = 0; i < KN; ++i) {{
+      casadi_real s = 0;
+      for (kk = a_colind[i]; kk < a_colind[i + 1]; ++kk)
+        s = kk == a_colind[i] ? a_nz[kk] * v[a_row[kk]] : s + a_nz[kk] * v[a_row[kk]];
+      zp[i] = c[i] + s;
+    }}
+  }}
+{_RESULTS}"""
+    return _propagate(name, n, m, N, fa, decl, body)
+
+
+#: the propagate kernels' output buffers (the results are copied at the end: res may alias an input)
+_OUTPUT_COPIES = ("  casadi_real Zo[KN * KN * KPL], zo[KN * KPL];  /* copied to res at the end: "
+                  "res may alias an input */\n")
+_RESULTS = """  if (res[0]) for (k = 0; k < KN * KN * KPL; ++k) res[0][k] = Zo[k];
   if (res[1]) for (k = 0; k < KN * KPL; ++k) res[1][k] = zo[k];"""
+
+
+def _value_copies() -> str:
+    """C opening the loop over the players p: pointers to p's blocks, Z and ZB copied padded."""
+    return """  for (p = 0; p < KPL; ++p) {
+    const casadi_real *Z = in[0] + KN * KN * p, *ZB = in[1] + KN * KM * p, *zeta = in[2] + KN * p;
+    const casadi_real *C = in[7] + KN * KN * p, *c = in[8] + KN * p;
+    casadi_real *Zp = Zo + KN * KN * p, *zp = zo + KN * p;
+    for (k = 0; k < KN; ++k)
+      for (i = 0; i < KN; ++i) Zl[i + KP * k] = Z[i + KN * k];
+    for (k = 0; k < KM; ++k)
+      for (i = 0; i < KN; ++i) ZBl[i + KP * k] = ZB[i + KN * k];
+"""
+
+
+def _value_times_closed_loop(fa: _Factor, comment: str) -> str:
+    """C for ZF = Z A − (ZB) P (the value times F = A − BP, as SX orders it), after a comment."""
+    return (f"    /* {comment}, 4 rows at a time (sums in ascending k, from the first product) */\n"
+            + fa.right_product("ZFv", "Zv", "KB", _ZERO4)) + """    for (j = 0; j < KN; ++j)
+      for (rb = 0; rb < KB; ++rb) {
+        kv4 s = ZBv[rb] * Pt[j];
+        for (k = 1; k < KM; ++k) s += ZBv[rb + KB * k] * Pt[j + KN * k];
+        ZFv[rb + KB * j] = ZFv[rb + KB * j] - s;
+      }
+"""
+
+
+def _value_plus_value_times_beta() -> str:
+    """C for v = ζ + Zβ (Zβ 4 rows at a time, in ascending k)."""
+    return """    for (rb = 0; rb < KB; ++rb) {
+      kv4 s = Zv[rb] * beta[0];
+      for (k = 1; k < KN; ++k) s += Zv[rb + KB * k] * beta[k];
+      vv[rb] = s;
+    }
+    for (i = 0; i < KN; ++i) v[i] = zeta[i] + v[i];
+"""
+
+
+def _propagate(name: str, n: int, m: int, N: int, fa: _Factor, decl: str, body: str) -> Kernel:
+    """A propagate kernel of the signature (Z, ZB, ζ, a, Fᵀ, β, Pᵀ, C, c) → (Z⁻, ζ⁻)."""
     sparsity_in = [_dense(n, N * n), _dense(n, N * m), _dense(n, N), _dense(fa.n_free),
                    _dense(n, n), _dense(n), _dense(n, m), _dense(n, N * n), _dense(n, N)]
     return Kernel(name, sparsity_in, [_dense(n, N * n), _dense(n, N)],

@@ -1,6 +1,6 @@
 """Open-loop Nash equilibrium of a time-varying LQ game: the coupled open-loop Riccati recursion.
 
-Başar & Olsder (§6.2) with linear terms, cost cross terms and a joint-control Rᵢ (players may be
+Başar & Olsder (Ch. 6) with linear terms, cost cross terms and a joint-control Rᵢ (players may be
 coupled in the controls), on the LQ data of the feedback recursion (:mod:`.riccati`): in
 deviation coordinates player i pays Σₜ ½δxᵀQᵢδx + lᵢᵀδx + ½δuᵀRᵢδu + rᵢᵀδu + δuᵀSᵢδx +
 ½δx_TᵀQᵢ_Tδx_T + lᵢ_Tᵀδx_T, δx⁺ = A δx + B δu, and commits to its own sequence δuⁱ₀..δuⁱ_{T−1}
@@ -23,11 +23,13 @@ and with F = A − BP, β = −Bα the costate map propagates as
 player's value sees the others' laws react to δx; open loop their controls are fixed numbers.)
 The sweep eliminates the stacked conditions of all players step by step from t = T − 1: where
 the coupled matrix of a step t is singular, the subgames from t have no unique open-loop
-equilibrium (for some states none, for others a continuum), and the recursion stops with a
-:class:`~intentdemo.errors.SolverError` naming t (:func:`check_open_loop_gains`). The stacked
-conditions are necessary; they make an equilibrium when each player's own problem is convex,
-which :mod:`.open_loop_check` tests (each player's condensed own-control Hessian positive
-definite).
+equilibrium (for some states none, for others a continuum), and the solve raises a
+:class:`~intentdemo.errors.SolverError` naming t (:func:`check_open_loop_gains`):
+:func:`lq_open_loop_nash` tests every step's condition number, the fused backward pass of
+``ILQProblem.open_loop_nash`` and iLQGames (like the feedback one) the finiteness of the gains.
+The stacked conditions are necessary; they make an equilibrium when each player's own problem is
+convex, which :mod:`.open_loop_check` tests (each player's condensed own-control Hessian
+positive definite).
 
 **The policy of an OLNE.** The equilibrium is returned in the affine form consumers use,
 u = ū − P(x − x̄) (:class:`~intentdemo.policy.AffinePolicy`), with P the *feedback realisation*
@@ -43,14 +45,15 @@ laws (:mod:`.open_loop_check`). The iLQGames rollout uses the same realisation (
 One backward step is an SX expression (:func:`open_loop_step`, built from the feedback
 recursion's :func:`~.riccati.coupled_gains` and :func:`~.riccati.closed_loop`); the recursion is
 that step ``mapaccum``-ed over the horizon (:func:`~.riccati.lq_recursion`); ``jit=True`` runs
-the same Function as compiled C.
+the same Function as compiled C. ``ILQProblem`` fuses the step with the LQ approximation like the
+feedback one (its compiled pieces: :meth:`~.problem.ILQProblem._backward_pieces`, the costate
+maps propagated by :func:`~.kernels.open_loop_propagate_kernel`).
 """
 
 from __future__ import annotations
 
 from functools import lru_cache
 
-import casadi as ca
 import numpy as np
 
 from ..errors import SolverError
@@ -96,22 +99,6 @@ def open_loop_step(M, m, A, B, Q, l, R, r, S, sizes):
     return M_new, m_new, P, alpha
 
 
-def open_loop_propagate_function(name: str, A: ca.SX, a: ca.SX, m: int, N: int) -> ca.Function:
-    """:func:`open_loop_propagate` for every player as one SX Function with the signature of
-    :func:`~.kernels.propagate_kernel` (the compiled backward loop calls it in that one's
-    place): (M, MB, m, a, Fᵀ, β, Pᵀ, C, c) → (M⁻, m⁻), players' blocks side by side; A (n × n)
-    has constant entries and the free symbols ``a``; Fᵀ is not needed here."""
-    n = A.shape[0]
-    M, MB, mc = ca.SX.sym("M", n, N * n), ca.SX.sym("MB", n, N * m), ca.SX.sym("m", n, N)
-    Ft, beta, Pt = ca.SX.sym("Ft", n, n), ca.SX.sym("beta", n), ca.SX.sym("Pt", n, m)
-    C, c = ca.SX.sym("C", n, N * n), ca.SX.sym("c", n, N)
-    out = [open_loop_propagate(M[:, i * n:(i + 1) * n], MB[:, i * m:(i + 1) * m], mc[:, i], A,
-                               beta, Pt.T, C[:, i * n:(i + 1) * n], c[:, i]) for i in range(N)]
-    return ca.Function(name, [M, MB, mc, a, Ft, beta, Pt, C, c],
-                       [ca.densify(ca.horzcat(*(Mi for Mi, _ in out))),
-                        ca.densify(ca.horzcat(*(mi for _, mi in out)))])
-
-
 @lru_cache(maxsize=64)
 def open_loop_recursion(n: int, sizes: tuple[int, ...], horizon: int, jit: bool = False,
                         fast_math: bool = False) -> Evaluator:
@@ -131,8 +118,9 @@ def check_open_loop_gains(P: np.ndarray, alpha: np.ndarray, where: str = "",
         ill = np.flatnonzero(~(condition <= MAX_CONDITION))
         if ill.size and (bad is None or ill[-1] >= bad):
             t = int(ill[-1])
-            raise SolverError(f"{where}the open-loop Nash recursion's coupled matrix of the players' "
-                              f"first-order conditions (rows of Rᵢ + BᵀMᵢB) at step t = {t} has "
+            raise SolverError(f"{where}the open-loop Nash recursion's coupled matrix of the "
+                              "players' first-order conditions (rows of Rᵢ + BᵀMᵢB) at step "
+                              f"t = {t} has "
                               f"condition number {condition[t]:.2e} > {MAX_CONDITION:.0e}: it is "
                               f"singular to working precision, so the subgames from t = {t} have "
                               "no unique open-loop Nash equilibrium")
@@ -144,15 +132,16 @@ def check_open_loop_gains(P: np.ndarray, alpha: np.ndarray, where: str = "",
 
 
 def coupled_condition(lq: dict, M: np.ndarray, sizes) -> np.ndarray:
-    """The condition number (T,) of every step's coupled matrix, the rows(i) of Rᵢ + BᵀMᵢB with
-    the costate maps Mᵢ_{t+1} (M: (T+1, N, n, n)); inf where it is not finite."""
-    B, R = lq["B"], lq["R"]
+    """The condition number (1-norm, (T,)) of every step's coupled matrix, the rows(i) of
+    Rᵢ + BᵀMᵢB with the costate maps Mᵢ_{t+1} (M: (T+1, N, n, n)); inf where it is singular or
+    not finite."""
+    B = lq["B"]
     rows = np.repeat(np.arange(len(sizes)), sizes)            # the player owning each row of u
-    full = R + np.einsum("tam,tiab,tbk->timk", B, M[1:], B)    # (T, N, m, m)
+    full = lq["R"] + B.transpose(0, 2, 1)[:, None] @ M[1:] @ B[:, None]     # (T, N, m, m)
     K = full[:, rows, np.arange(len(rows))]                    # row k of player rows[k]'s matrix
     finite = np.isfinite(K).all(axis=(1, 2))
     out = np.full(len(K), np.inf)
-    out[finite] = np.linalg.cond(K[finite])
+    out[finite] = np.linalg.cond(K[finite], 1)
     return out
 
 
@@ -162,15 +151,17 @@ def lq_open_loop_nash(lq: dict, sizes: list[int], *, jit: bool | None = None,
     feedback realisation δu = −P δx − α and the costate maps λᵢ_t = Mᵢ_t δx_t + mᵢ_t, t = 0..T
     (in the ``Z``, ``zeta`` fields of :class:`~.riccati.Gains`); :func:`equilibrium_trajectory`
     rolls it out. A step whose coupled matrix is singular to working precision (condition number
-    above :data:`MAX_CONDITION`, :func:`coupled_condition`) raises a SolverError naming it. ``jit`` compiles the recursion (default ``$INTENTDEMO_JIT``), ``fast_math``
-    with fused multiply-adds."""
+    above :data:`MAX_CONDITION`, :func:`coupled_condition`) raises a SolverError naming it.
+    ``jit`` compiles the recursion (default ``$INTENTDEMO_JIT``), ``fast_math`` with fused
+    multiply-adds."""
     gains = solve_recursion(open_loop_recursion, lq, sizes, jit, fast_math)
     gains.Z[:-1] = gains.Z[:-1].swapaxes(-1, -2)     # numpy's [t, i] of the Function is Mᵢᵀ
     check_open_loop_gains(gains.P, gains.alpha, condition=coupled_condition(lq, gains.Z, sizes))
     return gains
 
 
-def equilibrium_trajectory(lq: dict, gains: Gains, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def equilibrium_trajectory(lq: dict, gains: Gains, x0: np.ndarray
+                           ) -> tuple[np.ndarray, np.ndarray]:
     """(δX (T+1, n), δU (T, m)): the LQ game's trajectory from δx₀ under δu = −P δx − α."""
     A, B = lq["A"], lq["B"]
     T, n, m = B.shape

@@ -36,9 +36,8 @@ import casadi as ca
 import numpy as np
 
 from .compiled import Evaluator, compile_function, compile_library, contiguous, jit_default
-from .kernels import backward_loop_kernel, propagate_kernel
-from .open_loop import (check_open_loop_gains, open_loop_gains, open_loop_propagate_function,
-                        open_loop_stage_terms, open_loop_step)
+from .kernels import backward_loop_kernel, open_loop_propagate_kernel, propagate_kernel
+from .open_loop import check_open_loop_gains, open_loop_gains, open_loop_stage_terms, open_loop_step
 from .riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, reverse_columns,
                       riccati_step, stage_terms, value_symbols)
 
@@ -259,7 +258,7 @@ class ILQProblem:
         closed loop: a hand-written C kernel that rounds exactly like its SX, :mod:`.kernels`)
         and the terminal value. Open loop (:mod:`.open_loop`): Z, ζ are the costate maps Mᵢ, mᵢ,
         ``open_loop_gains_step`` returns [MᵢB] and the open-loop stage terms in the same places,
-        and ``open_loop_propagate`` is an SX Function of the kernel's signature."""
+        and ``open_loop_propagate`` is :func:`~.kernels.open_loop_propagate_kernel`."""
         N, m, sizes = self.n_costs, self.m, tuple(self.control_sizes)
         (Z, zeta, Zl, zl), eps, lq_data, term = self._backward_data()
         data = [structured_symbol(f"d{k}", M) for k, M in enumerate(_flatten(lq_data))]
@@ -275,8 +274,7 @@ class ILQProblem:
             P, alpha, ZB = open_loop_gains(Zl, zl, A, B, R, r, S, sizes)
             terms = [open_loop_stage_terms(P, alpha, Q[i], l[i], S[i]) for i in range(N)]
             prefix = "open_loop_"
-            propagate = open_loop_propagate_function(f"{self.name}_open_loop_propagate", A,
-                                                     data[0][1], m, N)
+            propagate = open_loop_propagate_kernel(f"{self.name}_open_loop_propagate", A, m, N)
         F, beta = closed_loop(A, B, P, alpha)
         gains = ca.Function(f"{self.name}_{prefix}gains_step",
                             [Z, zeta, *(free for _, free, _ in data)],
