@@ -14,11 +14,11 @@ pass), on the numpy arrays in place (no numpy ↔ DM conversion), so a solver it
 loop over time steps in Python. :meth:`ILQProblem.feedback_nash` fuses the LQ approximation and
 the Riccati recursion into one per-step SX Function (structural zeros of the Jacobians and
 Hessians are then never multiplied) mapped backwards over the horizon: only (X̄, Ū) go in and
-(P, α) come out. ``jit=True`` runs the same Functions as compiled C (cached on disk, see
-:mod:`.compiled`; the backward step then in pieces called from a C loop,
-:meth:`ILQProblem._backward_eval`);
-the default needs no compiler. :meth:`ILQProblem.workspace` binds a solve's buffers to the maps
-once.
+(P, α) come out; :meth:`ILQProblem.open_loop_nash` does the same for the open-loop Nash
+equilibrium (:mod:`.open_loop`). ``jit=True`` runs the same Functions as compiled C (cached on
+disk, see :mod:`.compiled`; the backward step then in pieces called from a C loop,
+:meth:`ILQProblem._backward_function`); the default needs no compiler.
+:meth:`ILQProblem.workspace` binds a solve's buffers to the maps once.
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ import numpy as np
 
 from .compiled import Evaluator, compile_function, compile_library, contiguous, jit_default
 from .kernels import backward_loop_kernel, open_loop_propagate_kernel, propagate_kernel
-from .open_loop import check_open_loop_gains, open_loop_gains, open_loop_stage_terms, open_loop_step
+from .open_loop import (check_open_loop_gains, open_loop_gains, open_loop_stage_terms,
+                        open_loop_step)
 from .riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, reverse_columns,
                       riccati_step, stage_terms, value_symbols)
 

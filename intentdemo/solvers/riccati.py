@@ -34,7 +34,9 @@ from .compiled import Evaluator, compile_function, compile_library, contiguous, 
 class Gains:
     """Feedback-Nash gains of δuₜ = −Pₜ δxₜ − αₜ and, where the solve returns them
     (:func:`lq_feedback_nash`), the value data Zₜ, ζₜ of every player (t = 0..T); the fused
-    backward pass of ``ILQProblem.feedback_nash`` keeps only the gains (Z, ζ None)."""
+    backward pass of ``ILQProblem.feedback_nash`` keeps only the gains (Z, ζ None). From
+    :func:`~.open_loop.lq_open_loop_nash`: the feedback realisation of the open-loop equilibrium
+    and its costate maps Mᵢₜ, mᵢₜ in Z, ζ."""
 
     P: np.ndarray                   # (T, m, n)
     alpha: np.ndarray               # (T, m)
@@ -196,7 +198,8 @@ def breakdown_step(P: np.ndarray, alpha: np.ndarray) -> int | None:
 
 
 def check_gains(P: np.ndarray, alpha: np.ndarray, where: str = "") -> None:
-    """Raise a SolverError naming the step t where the recursion broke down (:func:`breakdown_step`)."""
+    """Raise a SolverError naming the step t where the recursion broke down
+    (:func:`breakdown_step`)."""
     bad = breakdown_step(P, alpha)
     if bad is not None:
         raise SolverError(f"{where}the feedback-Nash Riccati recursion produced non-finite gains at "
