@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from intentdemo import SolverError, load_scenario
+from intentdemo.game import game_problem
 from intentdemo.scenario import scenario_module
 from intentdemo.solvers.ilqgames import solve_ilqgames
 from intentdemo.solvers.nash_check import verify_equilibrium
@@ -22,6 +23,7 @@ from intentdemo.solvers.open_loop_check import (open_loop_conditions, open_loop_
 from intentdemo.solvers.problem import ILQProblem
 from intentdemo.solvers.riccati import lq_feedback_nash
 
+from reference import toy_game
 from test_fast_path import cross_term_problem
 from test_riccati import random_lq_game
 
@@ -186,6 +188,25 @@ def test_one_player_matches_its_problem_made_open_loop():
         lq["R"][:, 1, 2:, 2:] += eps[1]
         ref = lq_open_loop_nash(lq, [2, 1])
         assert relative(g.P, ref.P) < 1e-12 and relative(g.alpha, ref.alpha) < 1e-12
+
+
+def test_theta_columns_of_the_realisation_are_the_olne_theta_derivative():
+    """In an LQ game over x̃ = (x, θ) the feedback realisation is the OLNE of every subgame, so
+    the law solved at θ, evaluated at another θ', is the OLNE solved at θ' (its θ-columns −P_θ
+    are exact; with P = 0 they would be zero). Whereas the FNE's law is not the OLNE's."""
+    sc = toy_game(0.0, 1.0)
+    pr = game_problem(sc)
+    x = np.array([0.7, -0.4])
+    laws = {}
+    for theta in (1.0, 1.6):
+        x0 = np.concatenate([sc.x0, [theta]])
+        laws[theta] = solve_ilqgames(pr, x0, information="open_loop").policy
+    for t in (0, 9, sc.horizon - 1):
+        xt = np.concatenate([x, [1.6]])
+        assert np.allclose(laws[1.0](t, xt), laws[1.6](t, xt), atol=1e-9, rtol=0)
+    assert np.max(np.abs(laws[1.0].P[:, :, 2])) > 0.1
+    fb = solve_ilqgames(pr, np.concatenate([sc.x0, [1.6]])).policy
+    assert np.max(np.abs(fb(5, xt) - laws[1.6](5, xt))) > 1e-3
 
 
 @pytest.fixture(scope="module")
