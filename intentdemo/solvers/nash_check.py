@@ -171,7 +171,8 @@ def unilateral_gains(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray,
 @dataclass
 class EquilibriumCheck:
     """First- and second-order Nash conditions and the unilateral gains of a solution (feedback:
-    :func:`verify_equilibrium`; open loop: :func:`.open_loop_check.verify_open_loop_equilibrium`)."""
+    :func:`verify_equilibrium`; open loop:
+    :func:`.open_loop_check.verify_open_loop_equilibrium`)."""
 
     first_order_residual: float     # max over players and t of |∂Qᵢ_t/∂uⁱ| (zero at a stationary point)
     curvature: np.ndarray           # (N, T): λ_min(Rᵢᵢ + BᵢᵀZᵢ_{t+1}Bᵢ) (Zᵢ: see the verifier)
