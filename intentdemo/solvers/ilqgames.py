@@ -10,7 +10,8 @@ open-loop equilibrium) — and a rollout of u = ū − P(x − x̄) − ε α. T
 within ``trust_region`` (L∞ change of the state at every knot) and its LQ game is solvable (the
 reference C++ solver's rule); the LQ game of an accepted candidate is the next iteration's.
 Where full steps make the fixed-point iteration cycle (non-convex games, e.g. platooning with its
-collision penalty, from some randomised starts), ``initial_step`` < 1 damps it. Stopping criteria, in this order:
+collision penalty, from some randomised starts), ``initial_step`` < 1 damps it. Stopping
+criteria, in this order:
 
 * converged — the accepted step's state change (L∞ over all knots), scaled to a full step
   (× initial_step / ε), is below ``tolerance``: a cut step does not fake convergence;
