@@ -1,7 +1,7 @@
 """Plain-numpy reference implementations, the baselines of the suite (and independent checks).
 
 * :func:`lq_feedback_nash_numpy` — the coupled feedback-Nash Riccati recursion of
-  :mod:`intentdemo.solvers.riccati`, written as a Python loop over t with numpy matrices.
+  :mod:`intentdemo.solvers.lq.riccati`, written as a Python loop over t with numpy matrices.
 * :class:`UnicycleGameNumpy` — the three-player unicycle benchmark game exactly as its spec
   describes the reference C++ solver: RK4 (2 sub-steps) rollouts, the forward-Euler Jacobians
   A = I + ΔT ∂f/∂x, B = ΔT ∂f/∂u, hand-written cost gradients and Hessians, +5I regularisation,

@@ -4,7 +4,6 @@ files, and Dask schedulers and workers that are unreachable or lost. Each case a
 code, words of the message, no traceback, and that nothing half-written is left."""
 
 import json
-import os
 import shutil
 import signal
 import subprocess

@@ -7,7 +7,7 @@ import pytest
 
 from intentdemo import load_scenario
 from intentdemo.games.equilibrium import game_problem, solve_game
-from intentdemo.solvers.riccati import lq_feedback_nash
+from intentdemo.solvers.lq.riccati import lq_feedback_nash
 
 from reference import best_response
 

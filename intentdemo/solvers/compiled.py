@@ -31,7 +31,6 @@ import casadi as ca
 import numpy as np
 
 from ..io.errors import SolverError
-from .kernels import Kernel, c_name
 
 #: -O2 with the host's vector units: 1.2× faster than -O1 on the unicycle backward pass and as
 #: fast as -O3, which compiles slower. No fused multiply-adds (-ffp-contract=off) and no
@@ -51,6 +50,45 @@ FAST_FLAGS = ("-O2", "-march=native", "-ffp-contract=fast", "-fno-math-errno", "
 #: arithmetic; on the unicycle game they cut the pieces' compiler CPU by 15–20 % (2.4 → 1.9 s)
 #: and the pass by 5 % (0.219 → 0.206 ms; Euler Jacobians 0.183 → 0.173 ms).
 PIECE_FLAGS = ("-fira-algorithm=priority", "-fno-schedule-insns2")
+
+
+
+class Kernel(NamedTuple):
+    """A CasADi-callable C function: its name, the sparsity of each input and output, and the
+    C body of ``int f(const double** arg, double** res, ...)`` (reading ``arg[i]``, writing
+    ``res[i]``, all dense column-major; it returns 0) with the declarations it needs."""
+
+    name: str
+    sparsity_in: Sequence[ca.Sparsity]
+    sparsity_out: Sequence[ca.Sparsity]
+    declarations: str
+    body: str
+    #: the work it needs: (sz_arg, sz_res, sz_iw, sz_w) as CasADi counts them (None: its own
+    #: inputs and outputs, no work vectors)
+    work: tuple[int, int, int, int] | None = None
+
+    def source(self) -> str:
+        """The C source: CasADi's generated interface of a Function with these inputs and
+        outputs (names, sparsities, work sizes, reference counting) around the kernel's body."""
+        f = ca.Function(self.name, [ca.SX.sym(f"i{k}", sp) for k, sp in enumerate(self.sparsity_in)],
+                        [ca.SX.zeros(sp) for sp in self.sparsity_out])
+        cg = ca.CodeGenerator(f"{self.name}.c", {"with_header": False})
+        cg.add(f)
+        code = cg.dump()
+        head = re.search(r"static int casadi_f0\(const casadi_real\*\* arg, casadi_real\*\* res, "
+                         r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n", code)
+        end = code.index("\n}\n", head.end())
+        code = (code[:head.start()] + self.declarations + "\n" + code[head.start():head.end()]
+                + self.body + "\n  return 0;" + code[end:])
+        if self.work is not None:
+            for what, size in zip(("arg", "res", "iw", "w"), self.work):
+                code = re.sub(rf"(\*sz_{what} = )\d+", rf"\g<1>{size}", code)
+        return code
+
+
+def c_name(f) -> str:
+    """The C name of a Function or Kernel."""
+    return f.name if isinstance(f, Kernel) else f.name()
 
 
 def jit_default() -> bool:
@@ -75,7 +113,7 @@ def compile_function(f: ca.Function, fast_math: bool = False) -> ca.Function:
 def compile_library(functions: Sequence[ca.Function | Kernel], fast_math: bool = False
                     ) -> ca.Function:
     """The last of ``functions`` as compiled C code (a CasADi external) in one library with
-    the others, which it calls. Each Function (or hand-written :class:`~.kernels.Kernel`) is
+    the others, which it calls. Each Function (or hand-written :class:`Kernel`) is
     compiled into its own object file, all at once (one compiler process each: the C
     compiler's time grows faster than linearly with a function's size, so pieces compile
     faster than the whole, and in parallel; long SX bodies are compiled in chunks, each its
@@ -106,7 +144,7 @@ def compile_library(functions: Sequence[ca.Function | Kernel], fast_math: bool =
 
 
 def _source(f: ca.Function | Kernel) -> tuple[ca.Function | Kernel, str]:
-    """f under a C identifier, and its generated C source (a :class:`~.kernels.Kernel`'s own)."""
+    """f under a C identifier, and its generated C source (a :class:`Kernel`'s own)."""
     if isinstance(f, Kernel):
         return f, f.source()
     name = re.sub(r"\W", "_", f.name())
@@ -129,7 +167,7 @@ def _unchecked(code: str) -> str:
     pointer once (a null input reads zeros): the same results. Applied by
     :func:`compile_library` (the backward pass's pieces, where ``gains_step`` compiles in half
     the time and runs as fast; testing the output pointers once as well compiles no faster and
-    runs 4 % slower; and :func:`~.riccati.riccati_recursion`, whose cost and gain with chunks
+    runs 4 % slower; and :func:`~.lq.riccati.riccati_recursion`, whose cost and gain with chunks
     its docstring gives), not by :func:`compile_function`."""
     def body(match: re.Match) -> str:
         text = match.group(2)
@@ -229,7 +267,7 @@ def _flags(fast_math: bool) -> tuple[str, ...]:
 
 
 def _kernel_flags(flags: tuple[str, ...]) -> tuple[str, ...]:
-    """A :class:`~.kernels.Kernel`'s flags: -O3, which makes the ``propagate`` kernel's
+    """A :class:`Kernel`'s flags: -O3, which makes the ``propagate`` kernel's
     vector loops 2× faster than -O2 (the same lane-wise arithmetic)."""
     return tuple("-O3" if f == "-O2" else f for f in flags)
 

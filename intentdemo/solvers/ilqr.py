@@ -30,7 +30,7 @@ from .constraints import refuse_constraints
 from .policy import AffinePolicy
 from .problem import ILQProblem
 from .result import SolverResult, initial_controls
-from .riccati import lq_feedback_nash
+from .lq.riccati import lq_feedback_nash
 
 
 #: iLQR's (and box-iLQR's) iteration table: accepted cost, step ε, relative cost decrease, μ

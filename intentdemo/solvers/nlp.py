@@ -48,7 +48,7 @@ from ..io.log import IterationTable, summary
 from .policy import AffinePolicy
 from .problem import ILQProblem
 from .result import SolverResult
-from .riccati import lq_feedback_nash
+from .lq.riccati import lq_feedback_nash
 
 STARTS = ("cold", "warm_primal", "warm_primal_dual", "passive", "perturbed")
 #: the NLP's iteration table (logged after the solve from Ipopt's statistics)
