@@ -22,7 +22,8 @@ construction. Where that expansion is exact, and where not (tests/test_ilqgames.
 * beyond first order the expansion's error is O(|θ̂ − θ̄|²) in every case but the LQ one.
 
 ``solver.game.theta_gain`` chooses the θ-columns: ``lq`` (default, −P_θ as above), ``implicit``
-(the exact derivative of the iLQGames fixed point) or ``fd`` (finite differences of re-solves),
+(the exact derivative of the iLQGames fixed point; ``implicit_gmres`` the same by GMRES) or
+``fd`` (finite differences of re-solves),
 see :mod:`.sensitivity`; the policy's θ-columns are then −K, so every consumer of the law sees
 the chosen gain. ``solver.game.expansion`` chooses where the learners' family is expanded
 (:mod:`.family`).
@@ -51,7 +52,7 @@ EXPANSIONS = ("truth", "prior", "grid")
 class GameOptions(ILQGamesOptions):
     """``solver.game``: the iLQGames settings, the θ-gain and the learners' policy family."""
 
-    theta_gain: str = "lq"             #: ∂π/∂θ of the equilibrium: lq (−P_θ of the local LQ game, the paper's), implicit (exact derivative of the iLQGames fixed point), fd (central differences of warm-started re-solves)
+    theta_gain: str = "lq"             #: ∂π/∂θ of the equilibrium: lq (−P_θ of the local LQ game, the paper's), implicit (exact derivative of the iLQGames fixed point, by the tangent sweep), implicit_gmres (the same by GMRES: the fallback), fd (central differences of warm-started re-solves)
     expansion: str = "truth"           #: where the learners' policies πʲ(x; θ̂) are expanded: truth (the equilibrium at θ*, the paper's), prior (at each uncertain player's prior mean), grid (cubic Hermite in θ between grid_nodes equilibria)
     grid_nodes: int = 9                #: K, the number of θ-nodes of the grid expansion (≥ 2)
     grid_sigmas: float = 3.0           #: the grid spans prior mean ± grid_sigmas·σ₀ (Gaussian beliefs; union over the uncertain players)

@@ -11,12 +11,20 @@ at the nominal state x̄_t(θ̄), is πᵢ_t(x̄_t; θ) = ū_t(θ) + Pˣ_t(θ) (
   curvature weighted by the costates and the change of the other players' gains.
 * ``implicit`` — the exact derivative of the iLQGames fixed point. A fixed point (X̄, Ū) of the
   iteration is a zero of the feed-forward α(x̃₀, U) of the LQ game about the rollout of U
-  (:attr:`ILQProblem.feedforward`, every dependency live: Jacobians, Hessians, the Riccati
-  recursion). By the implicit function theorem dU/dθ = −(∂α/∂U)⁻¹ ∂α/∂θ: one linear solve per θ
-  direction, here matrix-free GMRES on CasADi forward derivatives (Jacobian-vector products),
-  right-preconditioned by the iLQGames step itself (the closed-loop linear rollout δu = −v − Pδx),
-  so it needs about as many products as iLQGames needed iterations. It holds at the nominal
-  (x̄, θ̄) to the accuracy of the fixed point: ``ThetaGain.residual`` = max |α| there.
+  (every dependency live: Jacobians, Hessians, the Riccati recursion; regularised by the solve's
+  ε, so it is the fixed point the solve converged to). By the implicit function theorem
+  dU/dθ = −(∂α/∂U)⁻¹ ∂α/∂θ, solved with the game's time structure
+  (:meth:`ILQProblem.fixed_point_tangent`, :mod:`.solvers.tangent`): one backward sweep of the
+  tangent of the game's recursion (a Riccati-like recursion carrying ∂Z/∂x, ∂ζ/∂x and the
+  tangent feedback K̂_t) and one forward sweep per direction, compiled with ``jit`` like the
+  backward pass. It holds at the nominal (x̄, θ̄) to the accuracy of the fixed point:
+  ``ThetaGain.residual`` = max |α| there.
+* ``implicit_gmres`` — the same linear system solved matrix-free by GMRES on CasADi forward
+  derivatives of ``ILQProblem.regularized_feedforward`` (Jacobian-vector products),
+  right-preconditioned by the iLQGames step itself (the closed-loop linear rollout
+  δu = −v − Pδx): about as many products as iLQGames needed iterations, 3–6× the sweep's time.
+  The fallback where the sweep stops on a singular step system (its error says so): the
+  sweep eliminates δu step by step, GMRES needs only the whole system to be regular.
 * ``fd`` — central differences of re-solves at θ̄ ± h (h = 1e-4·max(1, |θ̄_k|)), warm-started from
   Ū and converged to 1e-12: the reference (2d extra solves).
 """
@@ -33,7 +41,7 @@ from .errors import SolverError
 from .solvers.ilqgames import ILQGamesResult, solve_ilqgames
 from .solvers.problem import ILQProblem
 
-THETA_GAINS = ("lq", "implicit", "fd")
+THETA_GAINS = ("lq", "implicit", "implicit_gmres", "fd")
 FD_STEP = 1e-4          #: relative central-difference step of ``fd``
 FD_TOLERANCE = 1e-12    #: iLQGames tolerance of the ``fd`` re-solves
 KRYLOV_TOLERANCE = 1e-10  #: relative residual of the ``implicit`` linear solve
@@ -48,7 +56,7 @@ class ThetaGain:
     theta: np.ndarray      # θ̄, the intent the equilibrium was solved at
     residual: float        # implicit: max_t |α_t| at the nominal, its distance from a fixed point
     time_s: float
-    products: int = 0      # Jacobian-vector products (implicit) or re-solves (fd)
+    products: int = 0      # Jacobian-vector products (implicit_gmres) or re-solves (fd)
 
 
 def theta_gain(problem: ILQProblem, result: ILQGamesResult, n: int, method: str = "lq",
@@ -57,22 +65,42 @@ def theta_gain(problem: ILQProblem, result: ILQGamesResult, n: int, method: str 
     if method not in THETA_GAINS:
         raise ValueError(f"theta_gain: unknown method '{method}' (use {', '.join(THETA_GAINS)})")
     t0 = time.perf_counter()
-    theta, residual = result.X[0, n:].copy(), float("nan")
+    theta, residual, count = result.X[0, n:].copy(), float("nan"), 0
     if method == "lq":
-        K, count = -result.policy.P[:, :, n:], 0
+        K = -result.policy.P[:, :, n:]
     elif method == "implicit":
-        K, count, residual = _implicit(problem, result, n)
+        K, residual = _implicit(problem, result, n, _regularization(options))
+    elif method == "implicit_gmres":
+        K, count, residual = _implicit_gmres(problem, result, n, _regularization(options))
     else:
         K, count = _finite_differences(problem, result, n, options)
     return ThetaGain(np.ascontiguousarray(K), method, theta, residual, time.perf_counter() - t0, count)
 
 
-def _implicit(problem: ILQProblem, result: ILQGamesResult, n: int):
+def _regularization(options) -> tuple[float, float]:
+    """The solve's ε (state, control): its fixed point is that of the regularised LQ games."""
+    return (getattr(options, "state_regularization", 0.0),
+            getattr(options, "control_regularization", 0.0))
+
+
+def _implicit(problem: ILQProblem, result: ILQGamesResult, n: int, eps):
+    T = problem.horizon
+    try:
+        tangent = problem.fixed_point_tangent(result.X, result.U, problem.zero_parameters(), *eps)
+    except SolverError as err:
+        raise SolverError(f"theta_gain implicit: {err} (solver.game.theta_gain: implicit_gmres "
+                          "solves the same linear system by GMRES, fd by re-solves)") from err
+    P = result.policy.P
+    K = tangent.dU[:, :, n:] + np.einsum("tij,tjk->tik", P[:, :, :n], tangent.dX[:T, :n, n:])
+    return K, float(np.max(np.abs(tangent.alpha)))
+
+
+def _implicit_gmres(problem: ILQProblem, result: ILQGamesResult, n: int, eps):
     T, nt, m = problem.horizon, problem.n, problem.m
     d = nt - n
     x0, U, params = result.X[0], result.U.T, problem.zero_parameters().T
-    alpha, X = problem.feedforward(x0, U, params)
-    forward = problem.feedforward_jvp
+    feedforward, forward = problem.regularized_feedforward(*eps)
+    alpha, X = feedforward(x0, U, params)
     zero_p = np.zeros(params.shape)
 
     def jvp(dx0, dU):  # (∂α/∂x̃₀ dx̃₀ + ∂α/∂U dU, dX) at the nominal
@@ -108,8 +136,9 @@ def _implicit(problem: ILQProblem, result: ILQGamesResult, n: int):
             y, info = gmres(op, rhs, rtol=KRYLOV_TOLERANCE, atol=0.0, restart=min(200, T * m),
                             maxiter=20)
         if info != 0:
-            raise SolverError(f"{problem.name}: theta_gain implicit: the linear solve for θ[{k}] did "
-                              f"not converge (the fixed point is singular or ill-conditioned in θ)")
+            raise SolverError(f"{problem.name}: theta_gain implicit_gmres: the linear solve for "
+                              f"θ[{k}] did not converge (the fixed point is singular or "
+                              "ill-conditioned in θ)")
         dU = step(y)
         dX = jvp(e, dU.T)[1]
         K[:, :, k] = dU + np.einsum("tij,tj->ti", P[:, :, :n], dX[:T, :n])

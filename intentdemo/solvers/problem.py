@@ -39,6 +39,12 @@ from .compiled import Evaluator, compile_function, compile_library, contiguous, 
 from .kernels import backward_loop_kernel, propagate_kernel
 from .riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, reverse_columns,
                       riccati_step, stage_terms, value_symbols)
+from .tangent import Tangent, check_tangent, tangent_step, tangent_sweep, tangent_terminal
+
+#: The fixed-point tangent's step is one SX Function when N·n⁴ (the size of its dense products)
+#: is at most this, else a matrix-level MX Function (:func:`~.tangent.tangent_step`): furniture
+#: (N·n⁴ = 512) runs 2.5× faster as SX, platooning (85 683) 2.5× faster as MX.
+SX_TANGENT_SIZE = 10_000
 
 
 #: Horizon maps shared, within a process, by problems of the same fingerprint (the least recently
@@ -342,16 +348,16 @@ class ILQProblem:
 
     @shared_map
     def _feedforward(self) -> ca.Function:
-        """(x₀, U, Pm, κ) → (α, X), built from the default (interpreted) maps, whatever ``jit``
+        """(x₀, U, Pm, κ, ε) → (α, X), built from the default (interpreted) maps, whatever ``jit``
         says, so CasADi can differentiate it."""
         plain = self if not self.jit else dataclasses.replace(self, jit=False)
         T, n, m = self.horizon, self.n, self.m
-        x0, (_, U, Pm, K) = ca.MX.sym("x0", n), self._symbols()
+        x0, (_, U, Pm, K), e = ca.MX.sym("x0", n), self._symbols(), ca.MX.sym("eps", 2)
         X, _ = plain._rollout_eval.function(x0, U, ca.MX.zeros(n, T), ca.MX.zeros(n, T * m),
                                             ca.MX.zeros(m, T), Pm, K, 1)
         X = ca.horzcat(x0, X)
-        _, alpha = plain._backward_eval.function(X, U, Pm, K, ca.MX.zeros(2))
-        return ca.Function(f"{self.name}_feedforward", [x0, U, Pm, K], [alpha, X])
+        _, alpha = plain._backward_eval.function(X, U, Pm, K, e)
+        return ca.Function(f"{self.name}_feedforward", [x0, U, Pm, K, e], [alpha, X])
 
     @shared_map
     def _feedforward_jvp(self) -> ca.Function:
@@ -365,14 +371,50 @@ class ILQProblem:
         """(x₀, U, Pm) → (α, X): the feed-forward of the (unregularised) LQ game about the open-loop
         rollout X of U from x₀, at this problem's constant values. Zero exactly at a fixed point
         of iLQGames, so it is the residual the implicit function theorem differentiates."""
-        return fix_inputs(self._feedforward, {3: self.constant_values})
+        return self.regularized_feedforward()[0]
 
     @cached_property
     def feedforward_jvp(self) -> ca.Function:
         """The forward derivative of :attr:`feedforward` in one direction,
         (x₀, U, Pm, α, X, δx₀, δU, δPm) → (δα, δX) (κ fixed: δκ = 0)."""
-        kappa = self.constant_values
-        return fix_inputs(self._feedforward_jvp, {3: kappa, 9: np.zeros_like(kappa)})
+        return self.regularized_feedforward()[1]
+
+    def regularized_feedforward(self, state_regularization: float = 0.0,
+                                control_regularization: float = 0.0):
+        """(:attr:`feedforward`, :attr:`feedforward_jvp`) of the LQ game regularised as
+        :meth:`feedback_nash` is (the residual of iLQGames run with these ε)."""
+        kappa, eps = self.constant_values, np.array([state_regularization, control_regularization])
+        return (fix_inputs(self._feedforward, {3: kappa, 4: eps}),
+                fix_inputs(self._feedforward_jvp, {3: kappa, 4: eps, 10: np.zeros_like(kappa),
+                                                   11: np.zeros(2)}))
+
+    @shared_map
+    def _tangent_eval(self) -> Evaluator:
+        """(X, U, Pm, κ, ε) → (∂X̄/∂x₀, ∂Ū/∂x₀, α): the fixed-point tangent's backward and
+        forward sweeps (:mod:`.tangent`), compiled as one library when ``jit``."""
+        (Z, zeta, _, _), eps, lq_data, term = self._backward_data()
+        kind = ca.SX if self.n_costs * self.n ** 4 <= SX_TANGENT_SIZE else ca.MX
+        step = tangent_step(self.name, self.x, self.u, self.p, self.constants, eps, (Z, zeta),
+                            lq_data, self.control_sizes, kind)
+        f = tangent_sweep(self.name, step, tangent_terminal(self.name, self.x, self.constants, eps,
+                                                            term),
+                          self.horizon, self.n, self.m, self.n_p, self.constants.numel())
+        return Evaluator(compile_library([f], self.fast_math) if self.jit else f)
+
+    def fixed_point_tangent(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray,
+                            state_regularization: float = 0.0,
+                            control_regularization: float = 0.0) -> Tangent:
+        """The derivative of the iLQGames fixed point (X, U) (regularised by ε as
+        :meth:`feedback_nash`) with respect to x₀, in every direction: one backward and one
+        forward sweep (:mod:`.tangent`). Raises a SolverError naming the step where the
+        tangent's step system is singular."""
+        T, n, m = self.horizon, self.n, self.m
+        out = Tangent(np.empty((T + 1, n, n)), np.empty((T, m, n)), np.empty((T, m)))
+        eps = np.array([state_regularization, control_regularization], float)
+        self._tangent_eval([*self._check(X, U, Pm), self.constant_values, eps],
+                           [out.dX, out.dU, out.alpha])
+        check_tangent(out, f"{self.name}: ")
+        return out
 
     # -- numeric evaluation over the horizon (numpy in, numpy out) ---------------------------------
     def _check(self, X, U, Pm):

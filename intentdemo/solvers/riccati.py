@@ -95,7 +95,11 @@ def propagate(Z, ZB, zeta, A, F, beta, P, C, c):
 
 def gram(X, Y):
     """XᵀY for a product known to be symmetric (Y = MX, M symmetric): the upper triangle is
-    computed and mirrored, which halves the work of FᵀZF and makes Z exactly symmetric."""
+    computed and mirrored, which halves the work of FᵀZF and makes Z exactly symmetric. MX
+    operands (the fixed-point tangent, :mod:`.tangent`) get the plain product: MX sees matrices,
+    not their entries."""
+    if isinstance(X, ca.MX):
+        return X.T @ Y
     n = X.shape[1]
     out = ca.SX(n, n)
     for j in range(n):

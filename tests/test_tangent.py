@@ -1,0 +1,136 @@
+"""The fixed-point tangent (intentdemo/solvers/tangent.py, ``theta_gain: implicit``): the θ-gain
+of its sweeps equals central differences of re-solves and the GMRES solve of the same linear
+system on games of every shape (two and three players, one and two intents, with and without
+regularisation, SX and MX steps), its other columns are the derivative in x₀ too, and the
+compiled sweep equals the interpreted one bit for bit."""
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from intentdemo import GaussianBelief, ScenarioBuilder, load_scenario
+from intentdemo.game import GameOptions, game_problem, solve_game
+from intentdemo.scenario import scenario_module
+from intentdemo.solvers.ilqgames import solve_ilqgames
+from intentdemo.solvers.problem import SX_TANGENT_SIZE
+from intentdemo.solvers.tangent import tangent_step, tangent_sweep, tangent_terminal
+from intentdemo.solvers.compiled import Evaluator
+
+TIGHT = dict(tolerance=1e-12, max_iterations=2000)
+
+
+def three_players_two_intents():
+    """Three planar point masses with cubic drag, d = 2 (player 1's goal), costs coupled through
+    a soft collision term and player 3 tracking the midpoint of the others: no shipped scenario."""
+    sc = ScenarioBuilder("three_two", dt=0.1, horizon=15)
+    p = sc.state("x1 y1 x2 y2 x3 y3")
+    gx, gy = sc.intent("gx gy")
+    u = [sc.player("one", "ax ay")]
+    u += [sc.player(name, "ax ay", estimator=GaussianBelief([0.0, 0.0], np.eye(2)))
+          for name in ("two", "three")]
+    pos = [ca.vertcat(*p[2 * i:2 * i + 2]) for i in range(3)]
+    acc = [ca.vertcat(*ui) for ui in u]
+    sc.discrete_dynamics([pos[i][k] + 0.1 * acc[i][k] - 0.05 * pos[i][k] ** 3
+                          for i in range(3) for k in range(2)])
+    goal = ca.vertcat(gx, gy)
+    near = ca.exp(-ca.sumsqr(pos[0] - pos[1]))
+    sc.cost("one", stage=ca.sumsqr(pos[0] - goal) + ca.sumsqr(acc[0]) + near,
+            terminal=2 * ca.sumsqr(pos[0] - goal))
+    sc.cost("two", stage=ca.sumsqr(pos[1] - pos[0]) + ca.sumsqr(acc[1]) + 0.5 * near
+            + 0.1 * ca.sumsqr(pos[1] - goal) ** 2)
+    sc.cost("three", stage=ca.sumsqr(pos[2] - 0.5 * (pos[0] + pos[1])) + ca.sumsqr(acc[2])
+            + 0.2 * gx * pos[2][0])
+    return sc.build(x0=[1.0, 0.5, -0.5, 1.0, 0.3, -0.8], theta=[0.8, -0.4])
+
+
+def unicycle():
+    """The three-player unicycle benchmark game (d = 2: player 1's goal) over 40 steps, with its
+    regularisation ε = (5, 5) and trust region."""
+    sc = load_scenario("unicycle_benchmark")
+    options = scenario_module("unicycle_benchmark").benchmark_options().__dict__
+    return sc, GameOptions(**{**options, **TIGHT}), game_problem(sc, horizon=40)
+
+
+def rel(a, b):
+    return np.max(np.abs(a - b)) / np.max(np.abs(b))
+
+
+CASES = {
+    "furniture": lambda: (load_scenario("furniture"), GameOptions(**TIGHT), None),
+    "platooning": lambda: (load_scenario("platooning"), GameOptions(initial_step=0.5, **TIGHT), None),
+    "unicycle": unicycle,
+    "three_two": lambda: (three_players_two_intents(), GameOptions(**TIGHT), None),
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_sweep_gain_equals_fd_and_gmres(case):
+    sc, opt, pr = CASES[case]()
+    pr = pr or game_problem(sc)
+    sol = {m: solve_game(sc, options=opt, problem=pr, theta_gain_method=m)
+           for m in ("implicit", "implicit_gmres", "fd")}
+    assert all(s.result.converged for s in sol.values())
+    K = {m: s.gain.K for m, s in sol.items()}
+    d = sc.theta_true.size
+    assert K["implicit"].shape == (pr.horizon, pr.m, d)
+    assert rel(K["implicit"], K["fd"]) < 1e-6
+    assert rel(K["implicit"], K["implicit_gmres"]) < 1e-6
+    assert sol["implicit"].gain.residual < 1e-9 and sol["implicit"].gain.products == 0
+    lq = -sol["implicit"].result.policy.P[:, :, sc.n:]           # the LQ step's −P_θ differs
+    assert rel(lq, K["fd"]) > 1e-3
+
+
+def test_the_sweep_is_the_derivative_in_every_direction_of_x0():
+    """Column k of ∂Ū/∂x̃₀ is the central difference of re-solves from x̃₀ ± h e_k, for a
+    physical state as for θ (furniture)."""
+    sc = load_scenario("furniture")
+    pr, opt = game_problem(sc), GameOptions(**TIGHT)
+    x0 = np.concatenate([sc.x0, sc.theta_true])
+    res = solve_ilqgames(pr, x0, options=opt)
+    tangent = pr.fixed_point_tangent(res.X, res.U, pr.zero_parameters())
+    h = 1e-5
+    for k in range(pr.n):
+        ends = [solve_ilqgames(pr, x0 + s * h * np.eye(pr.n)[k], init=res.U, options=opt)
+                for s in (1, -1)]
+        dU, dX = ((a - b) / (2 * h) for a, b in ((ends[0].U, ends[1].U), (ends[0].X, ends[1].X)))
+        assert rel(tangent.dU[:, :, k], dU) < 1e-6 and rel(tangent.dX[:, :, k], dX) < 1e-6
+
+
+def _sweep(pr, kind):
+    (Z, zeta, _, _), eps, lq_data, term = pr._backward_data()
+    step = tangent_step(pr.name, pr.x, pr.u, pr.p, pr.constants, eps, (Z, zeta), lq_data,
+                        pr.control_sizes, kind)
+    return Evaluator(tangent_sweep(pr.name, step, tangent_terminal(pr.name, pr.x, pr.constants,
+                                                                   eps, term),
+                                   pr.horizon, pr.n, pr.m, pr.n_p, pr.constants.numel()))
+
+
+def test_sx_and_mx_steps_agree_and_the_size_rule():
+    sc = three_players_two_intents()
+    pr = game_problem(sc)
+    assert pr.n_costs * pr.n ** 4 > SX_TANGENT_SIZE                   # its sweep is MX
+    assert 2 * game_problem(load_scenario("furniture")).n ** 4 <= SX_TANGENT_SIZE
+    res = solve_game(sc, options=GameOptions(**TIGHT), problem=pr).result
+    T, n, m = pr.horizon, pr.n, pr.m
+    outs = []
+    for kind in (ca.SX, ca.MX):
+        out = [np.empty((T + 1, n, n)), np.empty((T, m, n)), np.empty((T, m))]
+        _sweep(pr, kind)([res.X, res.U, pr.zero_parameters(), pr.constant_values,
+                          np.array([0.1, 0.2])], out)
+        outs.append(out)
+    for a, b in zip(*outs):
+        assert np.max(np.abs(a - b)) <= 1e-11 * max(1.0, np.max(np.abs(b)))
+
+
+@pytest.mark.parametrize("name", ["furniture", "three_two"])
+def test_compiled_sweep_equals_interpreted(name):
+    """furniture's SX step and the three-player game's MX step, compiled: bit for bit."""
+    sc = load_scenario(name) if name == "furniture" else three_players_two_intents()
+    plain = game_problem(sc, jit=False)
+    res = solve_game(sc, options=GameOptions(**TIGHT), problem=plain).result
+    a, b = (pr.fixed_point_tangent(res.X, res.U, pr.zero_parameters(), 0.1, 0.0)
+            for pr in (plain, dataclasses.replace(plain, jit=True)))
+    for field in ("dX", "dU", "alpha"):
+        assert np.array_equal(getattr(a, field), getattr(b, field)), field
