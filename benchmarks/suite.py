@@ -438,12 +438,16 @@ def verification_rows(runs: int) -> list[Row]:
 
 
 def belief_model_rows(runs: int) -> list[Row]:
-    """The θ-gain methods and the grid family (K = 9) on furniture and platooning, each against
-    the game solve with the paper's −P_θ (targets: implicit adds ≤ 2× the solve, grid ≤ 5×)."""
+    """The θ-gain methods alone, at the converged solve, and the grid family (K = 9) on furniture
+    and platooning, each against the game solve with the paper's −P_θ (the gain rows
+    interleaved with it; target: the ``implicit`` gain ≤ 1.5× the solve, its GMRES fallback
+    ``implicit_gmres`` the before)."""
     from intentdemo.config import load_config
     from intentdemo.experiment import build_scenario
     from intentdemo.family import learner_families
     from intentdemo.game import game_problem, solve_game
+    from intentdemo.sensitivity import theta_gain
+    from intentdemo.solvers.problem import SX_TANGENT_SIZE
     rows = []
     for name, config in (("furniture", "h4_furniture_theta_0.3.yaml"), ("platooning", "h3_platooning.yaml")):
         cfg = load_config(config_folder() / config)
@@ -451,17 +455,25 @@ def belief_model_rows(runs: int) -> list[Row]:
         pr = game_problem(sc)
         # platooning: ±2σ₀, as configs/belief_models_h3_platooning.yaml (iLQGames cycles near ±3σ₀ from some starts)
         opt = dataclasses.replace(cfg.solver.game, grid_nodes=9, grid_sigmas=2.0 if name == "platooning" else 3.0)
-        base = measure(f"belief game_solve {name} (theta_gain lq)",
-                       lambda: solve_game(sc, options=opt, problem=pr), None, runs)
+
+        def solve():
+            return solve_game(sc, options=opt, problem=pr)
+        base = measure(f"belief game_solve {name} (theta_gain lq)", solve, None, runs,
+                       info=f"{solve().result.iterations} iterations")
         rows.append(base)
-        for method in ("implicit", "fd"):
-            gain = solve_game(sc, options=opt, problem=pr, theta_gain_method=method).gain
-            row = measure(f"belief game_solve {name} theta_gain {method}",
-                          lambda m=method: solve_game(sc, options=opt, problem=pr, theta_gain_method=m),
-                          None, runs, info=f"{gain.products} {'products' if method == 'implicit' else 're-solves'}")
-            row.baseline_s = base.median_s
-            row.info += f"; adds {row.ratio - 1:.2f}× the solve"
-            rows.append(row)
+        res = solve().result
+        fd = theta_gain(pr, res, sc.n, "fd", opt).K
+        step = "SX" if pr.n_costs * pr.n ** 4 <= SX_TANGENT_SIZE else "MX"
+        for method in ("implicit", "implicit_gmres", "fd"):
+            gain = theta_gain(pr, res, sc.n, method, opt)
+            what = {"implicit": f"tangent sweep ({step} step)",
+                    "implicit_gmres": f"GMRES, {gain.products} products",
+                    "fd": f"{gain.products} re-solves"}[method]
+            err = np.max(np.abs(gain.K - fd)) / np.max(np.abs(fd))
+            rows.append(measure(f"belief theta_gain {name} {method} (the gain alone)",
+                                lambda m=method: theta_gain(pr, res, sc.n, m, opt), solve, runs,
+                                info=f"{what}; max|K − K_fd|/max|K_fd| = {err:.1e}; "
+                                     "baseline: the lq solve"))
         for method in ("lq", "implicit"):
             o = dataclasses.replace(opt, expansion="grid", theta_gain=method)
             fam = learner_families(sc, o, pr)[0]

@@ -1,7 +1,8 @@
 """Beyond the first-order belief model (solver.game.theta_gain, solver.game.expansion).
 
-θ-gains: the implicit derivative of the iLQGames fixed point equals central differences of
-re-solves on the nonlinear games, while −P_θ does not; on LQ games all three methods agree.
+θ-gains: the implicit derivative of the iLQGames fixed point (its tangent sweep and its GMRES
+fallback) equals central differences of re-solves on the nonlinear games, while −P_θ does not;
+on LQ games all four methods agree.
 Families: the grid is exact at its nodes, C¹ in θ̂, converges to the directly solved equilibria
 as K grows, and the simulation and the demonstration problem use the same family.
 """
@@ -22,7 +23,8 @@ TIGHT = dict(tolerance=1e-12, max_iterations=2000)
 
 def gains(sc, **options):
     opt = GameOptions(**{**TIGHT, **options})
-    return {m: solve_game(sc, options=opt, theta_gain_method=m) for m in ("lq", "implicit", "fd")}
+    return {m: solve_game(sc, options=opt, theta_gain_method=m)
+            for m in ("lq", "implicit", "implicit_gmres", "fd")}
 
 
 def rel(a, b):
@@ -36,7 +38,7 @@ def test_implicit_theta_gain_is_the_derivative_of_the_equilibrium(name, options)
     K = {m: s.gain.K for m, s in sol.items()}
     assert K["implicit"].shape == K["lq"].shape == (sol["lq"].result.U.shape[0],
                                                      sol["lq"].result.U.shape[1], 1)
-    assert rel(K["implicit"], K["fd"]) < 1e-6
+    assert rel(K["implicit"], K["fd"]) < 1e-6 and rel(K["implicit_gmres"], K["fd"]) < 1e-6
     assert rel(K["lq"], K["fd"]) > 1e-2
     assert sol["implicit"].gain.residual < 1e-9          # the fixed point it holds at
     sc = load_scenario(name)
@@ -51,8 +53,8 @@ def test_all_theta_gains_agree_on_lq_games(sc):
     sol = gains(sc)
     K = {m: s.gain.K for m, s in sol.items()}
     scale = np.max(np.abs(K["lq"]))
-    assert np.max(np.abs(K["implicit"] - K["lq"])) <= 1e-10 * scale
-    assert np.max(np.abs(K["fd"] - K["lq"])) <= 1e-10 * scale
+    for m in ("implicit", "implicit_gmres", "fd"):
+        assert np.max(np.abs(K[m] - K["lq"])) <= 1e-10 * scale, m
 
 
 def test_theta_gain_from_yaml_and_bad_values(tmp_path):

@@ -18,7 +18,8 @@ Hessians are then never multiplied) mapped backwards over the horizon: only (X̄
 :mod:`.compiled`; the backward step then in pieces called from a C loop,
 :meth:`ILQProblem._backward_eval`);
 the default needs no compiler. :meth:`ILQProblem.workspace` binds a solve's buffers to the maps
-once.
+once. :meth:`ILQProblem.fixed_point_tangent` differentiates a converged fixed point with respect
+to x₀ by one backward and one forward sweep (:mod:`.tangent`).
 """
 
 from __future__ import annotations
@@ -42,8 +43,9 @@ from .riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, 
 from .tangent import Tangent, check_tangent, tangent_step, tangent_sweep, tangent_terminal
 
 #: The fixed-point tangent's step is one SX Function when N·n⁴ (the size of its dense products)
-#: is at most this, else a matrix-level MX Function (:func:`~.tangent.tangent_step`): furniture
-#: (N·n⁴ = 512) runs 2.5× faster as SX, platooning (85 683) 2.5× faster as MX.
+#: is at most this, else a matrix-level MX Function (:func:`~.tangent.tangent_step`). Measured
+#: in the virtual machine (interleaved, load 3.5–7): furniture (N·n⁴ = 512) runs 1.4–2× faster
+#: as SX (20 k instructions a step), platooning (85 683) 1.9–2.9× faster as MX (775 k as SX).
 SX_TANGENT_SIZE = 10_000
 
 

@@ -126,7 +126,8 @@ def tangent_sweep(name: str, step: ca.Function, terminal: ca.Function, horizon: 
     *_, Kt, Ft, alphas = step.mapaccum("tangent_backward", T, 4)(
         ZT, zT, NT, MT, reverse_columns(X[:, :T], 1), reverse_columns(U, 1),
         reverse_columns(Pm, 1), ca.repmat(K, 1, T), ca.repmat(e, 1, T))
-    Xi, Kf, Ff = ca.SX.sym("Xi", n, n), ca.SX.sym("Kt", n, m), ca.SX.sym("Ft", n, n)
+    kind = ca.SX if step.is_a("SXFunction") else ca.MX     # the step's: MX products are C loops
+    Xi, Kf, Ff = kind.sym("Xi", n, n), kind.sym("Kt", n, m), kind.sym("Ft", n, n)
     forward = ca.Function(f"{name}_tangent_forward_step", [Xi, Kf, Ff], [Xi @ Ff, -(Xi @ Kf)])
     dX, dU = forward.mapaccum("tangent_forward", T)(ca.MX.eye(n), reverse_columns(Kt, m),
                                                       reverse_columns(Ft, n))
