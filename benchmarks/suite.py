@@ -441,7 +441,8 @@ def belief_model_rows(runs: int) -> list[Row]:
     """The θ-gain methods alone, at the converged solve, and the grid family (K = 9) on furniture
     and platooning, each against the game solve with the paper's −P_θ (the gain rows
     interleaved with it; target: the ``implicit`` gain ≤ 1.5× the solve, its GMRES fallback
-    ``implicit_gmres`` the before)."""
+    ``implicit_gmres`` the before), in the virtual machine and compiled (``[jit]``, against the
+    compiled solve)."""
     from intentdemo.config import load_config
     from intentdemo.experiment import build_scenario
     from intentdemo.family import learner_families
@@ -474,6 +475,16 @@ def belief_model_rows(runs: int) -> list[Row]:
                                 lambda m=method: theta_gain(pr, res, sc.n, m, opt), solve, runs,
                                 info=f"{what}; max|K − K_fd|/max|K_fd| = {err:.1e}; "
                                      "baseline: the lq solve"))
+        jit = game_problem(sc, jit=True)        # compiled: the first run compiles both gains
+
+        def solve_jit():
+            return solve_game(sc, options=opt, problem=jit)
+        res_jit = solve_jit().result
+        for method in ("implicit", "implicit_gmres"):
+            theta_gain(jit, res_jit, sc.n, method, opt)
+            rows.append(measure(f"belief theta_gain {name} {method} [jit] (the gain alone)",
+                                lambda m=method: theta_gain(jit, res_jit, sc.n, m, opt), solve_jit,
+                                runs, info="baseline: the compiled lq solve"))
         for method in ("lq", "implicit"):
             o = dataclasses.replace(opt, expansion="grid", theta_gain=method)
             fam = learner_families(sc, o, pr)[0]

@@ -16,8 +16,8 @@ at the nominal state x̄_t(θ̄), is πᵢ_t(x̄_t; θ) = ū_t(θ) + Pˣ_t(θ) (
   dU/dθ = −(∂α/∂U)⁻¹ ∂α/∂θ, solved with the game's time structure
   (:meth:`ILQProblem.fixed_point_tangent`, :mod:`.solvers.tangent`): one backward sweep of the
   tangent of the game's recursion (a Riccati-like recursion carrying ∂Z/∂x, ∂ζ/∂x and the
-  tangent feedback K̂_t) and one forward sweep per direction, compiled with ``jit`` like the
-  backward pass. It holds at the nominal (x̄, θ̄) to the accuracy of the fixed point:
+  tangent feedback K̂_t, in every direction of x̃₀ at once) and one forward sweep, compiled
+  with ``jit`` like the backward pass. It holds at the nominal (x̄, θ̄) to the accuracy of the fixed point:
   ``ThetaGain.residual`` = max |α| there.
 * ``implicit_gmres`` — the same linear system solved matrix-free by GMRES on CasADi forward
   derivatives of ``ILQProblem.regularized_feedforward`` (Jacobian-vector products),
@@ -44,7 +44,7 @@ from .solvers.problem import ILQProblem
 THETA_GAINS = ("lq", "implicit", "implicit_gmres", "fd")
 FD_STEP = 1e-4          #: relative central-difference step of ``fd``
 FD_TOLERANCE = 1e-12    #: iLQGames tolerance of the ``fd`` re-solves
-KRYLOV_TOLERANCE = 1e-10  #: relative residual of the ``implicit`` linear solve
+KRYLOV_TOLERANCE = 1e-10  #: relative residual of the ``implicit_gmres`` linear solve
 
 
 @dataclass

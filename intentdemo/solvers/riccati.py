@@ -64,6 +64,13 @@ def riccati_step(Z, zeta, A, B, Q, l, R, r, S, sizes):
 def coupled_gains(ZB, zeta, A, B, R, r, S, sizes):
     """(P, α) from every player's first-order condition on its own rows of u (ZBᵢ = ZᵢB)."""
     n = A.shape[0]
+    sol = ca.solve(*first_order_conditions(ZB, zeta, A, B, R, r, S, sizes))
+    return sol[:, :n], sol[:, n]
+
+
+def first_order_conditions(ZB, zeta, A, B, R, r, S, sizes):
+    """The players' first-order conditions stacked, G [P, α] = [Y, h]: player i's rows are
+    (Rᵢ + BᵀZᵢB)[rows(i), :] in G and (Sᵢ + BᵀZᵢA, rᵢ + Bᵀζᵢ)[rows(i)] in [Y, h]."""
     rows_S, rows_Y, start = [], [], 0
     for i, mi in enumerate(sizes):
         rows = slice(start, start + mi)
@@ -71,8 +78,7 @@ def coupled_gains(ZB, zeta, A, B, R, r, S, sizes):
         rows_S.append(R[i][rows, :] + BZ @ B)
         rows_Y.append(ca.horzcat(S[i][rows, :] + BZ @ A, r[i][rows] + B[:, rows].T @ zeta[i]))
         start += mi
-    sol = ca.solve(ca.vertcat(*rows_S), ca.vertcat(*rows_Y))
-    return sol[:, :n], sol[:, n]
+    return ca.vertcat(*rows_S), ca.vertcat(*rows_Y)
 
 
 def closed_loop(A, B, P, alpha):

@@ -34,7 +34,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SolverError
-from .riccati import reverse_columns, riccati_step
+from .riccati import first_order_conditions, reverse_columns, riccati_step
 
 
 @dataclass
@@ -80,10 +80,15 @@ def tangent_step(name: str, x: ca.SX, u: ca.SX, p: ca.SX, kappa: ca.SX, eps: ca.
         A, B, *data = lq(*syms[2:])
         per_player = [data[k * N:(k + 1) * N] for k in range(5)]
     Zs, zs = syms[:2]
-    Zn, zn, _, alpha = riccati_step([Zs[:, i * n:(i + 1) * n] for i in range(N)],
-                                    [zs[:, i] for i in range(N)], A, B, *per_player, tuple(sizes))
+    Zl, zl = [Zs[:, i * n:(i + 1) * n] for i in range(N)], [zs[:, i] for i in range(N)]
+    Zn, zn, _, alpha = riccati_step(Zl, zl, A, B, *per_player, tuple(sizes))
     value_map = ca.Function(f"{name}_value_step", syms, [ca.horzcat(*Zn), ca.horzcat(*zn)])
     alpha_map = ca.Function(f"{name}_alpha_step", syms, [alpha])
+    # δα = G⁻¹(δh − δG ᾱ): δα = 0 is δρ = 0 for ρ = h − G ᾱ, ᾱ held at the step's α (no
+    # derivative of the solve for α is needed)
+    G, Y = first_order_conditions([z @ B for z in Zl], zl, A, B, *per_player[2:], tuple(sizes))
+    abar = kind.sym("alpha", m)
+    residual_map = ca.Function(f"{name}_condition_residual", [*syms, abar], [Y[:, n] - G @ abar])
 
     Nz, Mz = kind.sym("dZ_dx", N * n * n, n), kind.sym("dzeta_dx", N * n, n)
 
@@ -97,7 +102,9 @@ def tangent_step(name: str, x: ca.SX, u: ca.SX, p: ca.SX, kappa: ca.SX, eps: ca.
     Zo, zo = value_map(*syms)
     ao = alpha_map(*syms)
     I = kind.eye(n + m)
-    Ja = alpha_map.forward(n + m)(*syms, ao, *seeds(ca.horzcat(A, B), I[:n, :], I[n:, :]))
+    Ja = residual_map.forward(n + m)(*syms, ao, residual_map(*syms, ao),
+                                     *seeds(ca.horzcat(A, B), I[:n, :], I[n:, :]),
+                                     kind(m, n + m))
     K = ca.solve(Ja[:, n:], Ja[:, :n])
     F = A - B @ K
     dZ, dz = value_map.forward(n)(*syms, Zo, zo, *seeds(F, kind.eye(n), -K))
