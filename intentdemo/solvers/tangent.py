@@ -22,8 +22,12 @@ feedback δu_t = −K̂_t δx_t,
 
 and the forward sweep δx_{t+1} = F̂_t δx_t, δu_t = −K̂_t δx_t. One backward sweep serves every
 direction of x₀ (W carries n directions: the full Jacobian ∂(X̄, Ū)/∂x₀ costs no more than one
-column). The products Φ'·(…) are CasADi forward derivatives of the MX step (n or n + m
-directions at once); no linear system over the horizon is formed or iterated on.
+column), and none can serve one direction alone: K̂_t needs W in all n. The products Φ'·(…) are
+CasADi forward derivatives of the step (n + m and n directions at once); no linear system over
+the horizon is formed or iterated on. α = G⁻¹h solves the players' first-order conditions
+(:func:`~.riccati.first_order_conditions`), so δα = G⁻¹(δh − δG ᾱ): the condition δα = 0 is
+taken as δρ = 0 for ρ = h − G ᾱ with ᾱ held at the step's α (the same K̂, without the
+derivative of the solve). Its cost per step is about N·n⁴ (𝒩 has N·n³ numbers).
 """
 
 from __future__ import annotations
