@@ -22,7 +22,7 @@ at the nominal state x̄_t(θ̄), is πᵢ_t(x̄_t; θ) = ū_t(θ) + Pˣ_t(θ) (
 * ``implicit_gmres`` — the same linear system solved matrix-free by GMRES on CasADi forward
   derivatives of ``ILQProblem.regularized_feedforward`` (Jacobian-vector products),
   right-preconditioned by the iLQGames step itself (the closed-loop linear rollout
-  δu = −v − Pδx): about as many products as iLQGames needed iterations, 3–6× the sweep's time.
+  δu = −v − Pδx): about as many products as iLQGames needed iterations, 5–8× the sweep's time.
   The fallback where the sweep stops on a singular step system (its error says so): the
   sweep eliminates δu step by step, GMRES needs only the whole system to be regular.
 * ``fd`` — central differences of re-solves at θ̄ ± h (h = 1e-4·max(1, |θ̄_k|)), warm-started from

@@ -15,8 +15,10 @@ from intentdemo.game import GameOptions, game_problem, solve_game
 from intentdemo.scenario import scenario_module
 from intentdemo.solvers.ilqgames import solve_ilqgames
 from intentdemo.solvers.problem import SX_TANGENT_SIZE
-from intentdemo.solvers.tangent import tangent_step, tangent_sweep, tangent_terminal
+from intentdemo.errors import SolverError
 from intentdemo.solvers.compiled import Evaluator
+from intentdemo.solvers.tangent import (Tangent, check_tangent, tangent_step, tangent_sweep,
+                                        tangent_terminal)
 
 TIGHT = dict(tolerance=1e-12, max_iterations=2000)
 
@@ -134,3 +136,14 @@ def test_compiled_sweep_equals_interpreted(name):
             for pr in (plain, dataclasses.replace(plain, jit=True)))
     for field in ("dX", "dU", "alpha"):
         assert np.array_equal(getattr(a, field), getattr(b, field)), field
+
+
+def test_a_singular_step_is_named():
+    """A singular step system at t makes the sweep non-finite at every step ≤ t: the error
+    names t (and sensitivity's adds the fallback)."""
+    T, n, m = 6, 3, 2
+    tangent = Tangent(np.zeros((T + 1, n, n)), np.zeros((T, m, n)), np.zeros((T, m)))
+    check_tangent(tangent)
+    tangent.dU[:4] = np.nan
+    with pytest.raises(SolverError, match="non-finite values at step t = 3"):
+        check_tangent(tangent, "game: ")
