@@ -8,7 +8,7 @@
   α ← 0.75α then halving until the rollout stays within the L∞ trust region, and convergence
   when the accepted step moved no state by 0.1 or more. Nothing of CasADi is used.
 * :class:`DMStepCalls` — the closed loop's per-step Functions called on numpy arguments through
-  DM conversion, as the simulator did before :class:`intentdemo.simulate.StepCalls`.
+  DM conversion, as the simulator did before :class:`intentdemo.experiment.simulate.StepCalls`.
 """
 
 from __future__ import annotations
@@ -203,7 +203,7 @@ class UnicycleGameNumpy:
 
 
 class DMStepCalls:
-    """:class:`intentdemo.simulate.StepCalls`'s interface, every call a plain CasADi call on numpy
+    """:class:`intentdemo.experiment.simulate.StepCalls`'s interface, every call a plain CasADi call on numpy
     arguments (converted to and from DM)."""
 
     def __init__(self, system):

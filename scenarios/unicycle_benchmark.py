@@ -116,7 +116,7 @@ def benchmark_problem(scenario, *, euler: bool = False) -> ILQProblem:
 
     ``euler=True`` gives the benchmark's linearisation model instead: x⁺ = x + ΔT·ẋ, whose
     Jacobians are the spec's A = I + ΔT ∂f/∂x, B = ΔT ∂f/∂u (pass it as ``linearization=``
-    to :func:`intentdemo.solvers.ilqgames.ilqgames`; rollouts always use the RK4 map).
+    to :func:`intentdemo.solvers.ilqgames.solve_ilqgames`; rollouts always use the RK4 map).
     """
     sc = scenario
     theta = ca.DM(sc.theta_true)

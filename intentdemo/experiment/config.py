@@ -235,6 +235,7 @@ class ExperimentConfig:
         validate(self, where)
 
     def to_dict(self) -> dict:
+        """Every key as nested dicts and lists, as config.yaml records it."""
         return dataclasses.asdict(self)
 
 

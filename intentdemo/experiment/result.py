@@ -26,19 +26,20 @@ class ExperimentResult:
     """One experiment: its config and scenario, the game solve, player 1's demonstration solve
     (None when no model teaches), the runs by model name, their metrics and diagnostics."""
 
-    config: ExperimentConfig
-    scenario: Scenario
-    game: GameSolution
-    demonstration: ILQRResult | None
-    runs: dict[str, Run]
-    metrics: dict
-    timing: dict = field(default_factory=dict)
-    families: list[PolicyFamily] | None = None  # the uncertain players' policy families
-    diagnostics: list[Diagnostic] = field(default_factory=list)  # :mod:`.verify`
-    fits: dict = field(default_factory=dict)  # learner fits (fit.models, active_inferred's re-plan)
+    config: ExperimentConfig          #: the resolved config, overrides included
+    scenario: Scenario                #: the scenario, built with the config's parameters
+    game: GameSolution                #: step 1: the feedback-Nash equilibrium over (x, θ)
+    demonstration: ILQRResult | None  #: step 2: player 1's demonstration solve (None: no model teaches)
+    runs: dict[str, Run]              #: interaction model -> its closed-loop run
+    metrics: dict                     #: model -> steps to reach θ*, costs, regret, action times
+    timing: dict = field(default_factory=dict)  #: solve times (s), iterations and the methods used
+    families: list[PolicyFamily] | None = None  #: the uncertain players' policy families πʲ(x; θ̂)
+    diagnostics: list[Diagnostic] = field(default_factory=list)  #: the self-verification's (:mod:`.verify`)
+    fits: dict = field(default_factory=dict)  #: learner fits (fit.models, active_inferred's re-plan)
 
     @property
     def valid(self) -> bool:
+        """The verdict: no diagnostic of level error."""
         return verify.valid(self.diagnostics)
 
     def to_dict(self) -> dict:

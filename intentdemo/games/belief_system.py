@@ -118,9 +118,11 @@ class BeliefSystem:
     # -- sizes and layout ----------------------------------------------------------------------------
     @property
     def nz(self) -> int:
+        """The dimension of z."""
         return self.z.numel()
 
     def belief_slices(self) -> list[slice]:
+        """Each uncertain player's belief block of z, in order."""
         out, start = [], self.scenario.n
         for b in self.beliefs:
             out.append(slice(start, start + b.numel()))

@@ -90,12 +90,13 @@ def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | Non
 class GameSolution:
     """The players' FNE feedback laws over x̃ = (x, θ) and the equilibrium trajectory at θ̄."""
 
-    policy: AffinePolicy  # joint control u = (u¹, …, uᴺ) as a function of x̃ (θ-columns −K)
-    theta: np.ndarray     # the nominal θ̄ the game was solved at
-    result: ILQGamesResult
-    gain: ThetaGain       # K = ∂u/∂θ at (x̄, θ̄), its method and fixed-point residual
+    policy: AffinePolicy  #: joint control u = (u¹, …, uᴺ) as a function of x̃ (θ-columns −K)
+    theta: np.ndarray     #: the nominal θ̄ the game was solved at
+    result: ILQGamesResult  #: the iLQGames solve (trajectory, convergence, iterations)
+    gain: ThetaGain       #: K = ∂u/∂θ at (x̄, θ̄), its method and fixed-point residual
 
     def player_policy(self, scenario: Scenario, player: int) -> AffinePolicy:
+        """Player ``player``'s feedback law πⁱ_t(x̃): its rows of the joint policy."""
         return self.policy.rows(scenario.control_slices()[player])
 
     def theta_gain(self, scenario: Scenario, player: int) -> np.ndarray:

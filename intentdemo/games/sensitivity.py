@@ -14,7 +14,7 @@ at the nominal state x̄_t(θ̄), is πᵢ_t(x̄_t; θ) = ū_t(θ) + Pˣ_t(θ) (
   (every dependency live: Jacobians, Hessians, the Riccati recursion; regularised by the solve's
   ε, so it is the fixed point the solve converged to). By the implicit function theorem
   dU/dθ = −(∂α/∂U)⁻¹ ∂α/∂θ, solved with the game's time structure
-  (:meth:`ILQProblem.fixed_point_tangent`, :mod:`.solvers.tangent`): one backward sweep of the
+  (:meth:`ILQProblem.fixed_point_tangent`, :mod:`.solvers.lq.tangent`): one backward sweep of the
   tangent of the game's recursion (a Riccati-like recursion carrying ∂Z/∂x, ∂ζ/∂x and the
   tangent feedback K̂_t, in every direction of x̃₀ at once) and one forward sweep, compiled
   with ``jit`` like the backward pass. It holds at the nominal (x̄, θ̄) to the accuracy of the fixed point:

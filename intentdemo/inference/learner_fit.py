@@ -162,22 +162,24 @@ def free_fields(system: BeliefSystem, names: list[str], where: str) -> list[Free
 class FitResult:
     """The fitted learner model: values and Laplace std of the free parameters, σ, diagnostics."""
 
-    parameters: dict[str, dict]      # name -> {"value", "std"} (std None: not determined)
-    sigma: dict[str, float]          # uncertain player -> action-noise σ (fitted or given)
-    log_likelihood: float
-    converged: bool
-    iterations: int
-    time_s: float
+    parameters: dict[str, dict]      #: name -> {"value", "std"} (std None: not determined)
+    sigma: dict[str, float]          #: uncertain player -> action-noise σ (fitted or given)
+    log_likelihood: float            #: the log-likelihood at the fit
+    converged: bool                  #: Ipopt converged
+    iterations: int                  #: Ipopt's iterations
+    time_s: float                    #: wall time of the fit
+    #: identifiability: Hessian rank and eigenvalues, condition number, the parameters not
+    #: determined (``identifiable``: none)
     diagnostics: dict
-    estimators: dict[str, object]    # uncertain player -> its estimator with the fitted values
-    beliefs: np.ndarray              # (K+1, nb) fitted belief trajectory b̂_0..b̂_K (all players)
-    means: np.ndarray                # (K+1, N_uncertain, d) fitted belief means
-    covs: np.ndarray | None          # (K+1, N_uncertain, d, d) for Gaussian beliefs
-    predicted: np.ndarray            # (K, Σ mⱼ) πʲ_t(x_t; mean(b̂ʲ_t))
-    observed: np.ndarray             # (K, Σ mⱼ) the uncertain players' observed controls
-    observations: Observations
-    scenario: object = None          # the scenario fitted (set by :func:`fit`)
-    fields: list = field(default_factory=list)  # the free FreeFields, in order
+    estimators: dict[str, object]    #: uncertain player -> its estimator with the fitted values
+    beliefs: np.ndarray              #: (K+1, nb) fitted belief trajectory b̂_0..b̂_K (all players)
+    means: np.ndarray                #: (K+1, N_uncertain, d) fitted belief means
+    covs: np.ndarray | None          #: (K+1, N_uncertain, d, d) for Gaussian beliefs
+    predicted: np.ndarray            #: (K, Σ mⱼ) πʲ_t(x_t; mean(b̂ʲ_t))
+    observed: np.ndarray             #: (K, Σ mⱼ) the uncertain players' observed controls
+    observations: Observations       #: the observed play fitted
+    scenario: object = None          #: the scenario fitted (set by :func:`fit`)
+    fields: list = field(default_factory=list)  #: one :class:`FreeField` per free parameter, in order
 
     def against(self, truth_scenario) -> dict:
         """fit.json's content plus, per parameter, the true value in ``truth_scenario``'s

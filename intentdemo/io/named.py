@@ -13,7 +13,7 @@ import numpy as np
 class Named(np.ndarray):
     """``a[name]`` = ``a[..., names[name]]``; every other operation gives a plain ndarray."""
 
-    names: dict
+    names: dict   #: name -> the index or slice of the last axis it stands for
 
     def __new__(cls, values, names):
         obj = np.asarray(values, dtype=float).view(cls)

@@ -22,6 +22,7 @@ from pathlib import Path
 
 from .errors import ConfigError, IntentDemoError
 
+#: the files intentdemo writes into an output folder (fnmatch patterns)
 OWN_FILES = ("config.yaml", "results.json", "results.npz", "comparison.json", "fit.json",
              "error.txt", "*.png", "*.pdf", "*.svg", "*.gif")
 

@@ -29,19 +29,22 @@ class Results:
     file's other top-level blocks as written (``scenario``, ``config``, ``metrics``, ``solver``,
     ``timing``, … in file order, any block a newer writer adds included)."""
 
-    runs: dict[str, Run]
+    runs: dict[str, Run]             #: interaction model -> its run
     blocks: dict                     #: every top-level block; "models" stands for ``runs``
 
     @property
     def scenario(self) -> dict:
+        """The ``scenario`` block: names, units, sizes, dt, horizon."""
         return self.blocks["scenario"]
 
     @property
     def config(self) -> dict:
+        """The ``config`` block: the resolved config, every key."""
         return self.blocks["config"]
 
     @property
     def metrics(self) -> dict:
+        """The ``metrics`` block: model -> steps to reach θ*, costs, regret, action times."""
         return self.blocks["metrics"]
 
     @property
@@ -51,6 +54,7 @@ class Results:
 
     @property
     def diagnostics(self) -> list[dict]:
+        """The self-verification's findings, one dict each (level, code, message, …)."""
         return self.blocks.get("diagnostics", [])
 
     def to_dict(self) -> dict:

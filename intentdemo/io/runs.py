@@ -27,6 +27,7 @@ class Labels:
 
     @classmethod
     def of(cls, scenario) -> "Labels":
+        """The names of a :class:`~intentdemo.model.scenario.Scenario`."""
         return cls(list(scenario.state_names), list(scenario.theta_names),
                    [p.name for p in scenario.players],
                    {p.name: list(p.control_names) for p in scenario.players},
@@ -39,6 +40,7 @@ class Labels:
                    block["controls"], block["uncertain_players"])
 
     def control_slices(self) -> dict[str, slice]:
+        """player -> its columns of the joint control u."""
         out, start = {}, 0
         for name in self.players:
             out[name] = slice(start, start + len(self.controls[name]))
@@ -50,25 +52,25 @@ class Labels:
 class Estimate:
     """One uncertain player's estimate over time: mean (T+1, d) by θ name, covariance or None."""
 
-    mean: Named
-    cov: np.ndarray | None   # (T+1, d, d) for Gaussian beliefs
+    mean: Named              #: (T+1, d), by θ name
+    cov: np.ndarray | None   #: (T+1, d, d) for Gaussian beliefs, else None
 
 
 @dataclass
 class Run:
     """One closed-loop trajectory; arrays indexed by time step, and by name on their last axis."""
 
-    model: str
-    t: np.ndarray            # (T+1,)
-    x: Named                 # (T+1, n), by state name
-    u: Named                 # (T, M), by player name: (T, mᵢ)
-    means: np.ndarray        # (T+1, N_uncertain, d)
-    covs: np.ndarray | None  # (T+1, N_uncertain, d, d) for Gaussian beliefs
-    theta_true: Named        # (T+1, d), by θ name
-    stage_cost: Named        # (T+1, N), by player: stage costs t < T, terminal cost at T
-    action_time_s: np.ndarray  # (T,) wall time to produce player 1's action
-    solve_time_s: float
-    labels: Labels
+    model: str               #: the interaction model (active, passive, complete, …)
+    t: np.ndarray            #: times (T+1,)
+    x: Named                 #: states (T+1, n), by state name
+    u: Named                 #: controls (T, M), by player name: (T, mᵢ)
+    means: np.ndarray        #: the uncertain players' estimate means θ̂ (T+1, N_uncertain, d)
+    covs: np.ndarray | None  #: their covariances (T+1, N_uncertain, d, d) for Gaussian beliefs
+    theta_true: Named        #: θ*_t (T+1, d), by θ name
+    stage_cost: Named        #: (T+1, N), by player: stage costs t < T, terminal cost at T
+    action_time_s: np.ndarray  #: (T,) wall time to produce player 1's action
+    solve_time_s: float      #: wall time of the solves before the loop (the demonstration's)
+    labels: Labels           #: the names the arrays answer to
 
     def __post_init__(self):
         lab = self.labels

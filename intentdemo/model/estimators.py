@@ -32,7 +32,7 @@ Prediction = Callable[[ca.SX], ca.SX]  # θ ↦ π¹(x; θ) (x and the policy da
 class Estimator(ABC):
     """How an uncertain player turns observed actions u¹ into an estimate of θ."""
 
-    kind: str = ""
+    kind: str = ""  #: the estimator's name (in messages and checks)
 
     @abstractmethod
     def size(self, d: int) -> int:
@@ -99,7 +99,7 @@ def finite_vector(value, size: int, what: str) -> np.ndarray:
 class GradientMLE(Estimator):
     """θ̂⁺ = θ̂ − α ∇_θ̂ ‖u¹ − π¹(x; θ̂)‖² (exact gradient; the paper's α is 2α here)."""
 
-    kind = "gradient_mle"
+    kind = "gradient_mle"  #: the estimator's name
     PARAMETERS = {"step": "step", "initial": "initial"}
 
     def __init__(self, step: float, initial):
@@ -131,7 +131,7 @@ class GradientMLE(Estimator):
 class GaussianBelief(Estimator):
     """Gaussian belief N(μ, Σ) with the Bayes (Kalman) update of paper Sec. V-B."""
 
-    kind = "gaussian"
+    kind = "gaussian"  #: the estimator's name
     PARAMETERS = {"prior_mean": "mean0", "prior_cov": "cov0", "noise_cov": "noise_cov"}
 
     def __init__(self, mean, cov, noise_cov=None):

@@ -56,12 +56,13 @@ class Quantity:
     """How a declared symbol is shown: its name, its unit ('' when dimensionless or unstated)
     and its display label (the name when none was given)."""
 
-    name: str
-    unit: str = ""
-    label: str = ""
+    name: str        #: the symbol's name, as declared
+    unit: str = ""   #: its unit ('' when dimensionless or unstated)
+    label: str = ""  #: its display label ('' for the name)
 
     @property
     def text(self) -> str:
+        """The display label, or the name when none was given."""
         return self.label or self.name
 
     @property
@@ -70,10 +71,12 @@ class Quantity:
         return f"{self.text} [{self.unit}]" if self.unit else self.text
 
     def to_dict(self) -> dict:
+        """As results.json records it: ``{"name", "unit", "label"}``."""
         return {"name": self.name, "unit": self.unit, "label": self.text}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Quantity":
+        """Read back from :meth:`to_dict`'s form."""
         return cls(d["name"], d.get("unit", ""), d.get("label", ""))
 
 
@@ -119,26 +122,27 @@ class Scenario:
     also use the declared constants κ (``constants``, with ``constant_values``).
     """
 
-    name: str
-    description: str
-    x: ca.SX
-    state_names: tuple[str, ...]
-    theta: ca.SX
-    theta_names: tuple[str, ...]
-    players: list[Player]
-    x_next: ca.SX
-    dt: float
-    horizon: int
-    x0: np.ndarray
-    theta_true: np.ndarray
-    parameters: dict[str, Any] = field(default_factory=dict)
-    control_bounds: dict[str, Bounds] = field(default_factory=dict)
+    name: str                        #: the scenario's name
+    description: str                 #: one line on what it is
+    x: ca.SX                         #: the state x (n × 1)
+    state_names: tuple[str, ...]     #: x's components, in order
+    theta: ca.SX                     #: the intent θ (d × 1)
+    theta_names: tuple[str, ...]     #: θ's components, in order
+    players: list[Player]            #: player 1 (certain) first, then the others in order
+    x_next: ca.SX                    #: x⁺ = f(x, u), an expression of x and the joint u
+    dt: float                        #: the time step
+    horizon: int                     #: T, the number of steps
+    x0: np.ndarray                   #: the initial state x₀ (n,)
+    theta_true: np.ndarray           #: player 1's true intent θ* (d,)
+    parameters: dict[str, Any] = field(default_factory=dict)  #: the numbers ``build`` was given
+    control_bounds: dict[str, Bounds] = field(default_factory=dict)  #: player -> box bounds on uⁱ
+    #: (name, h(x, u), lower, upper): path constraints lower ≤ h ≤ upper at every step
     path_constraints: list[tuple[str, ca.SX, float, float]] = field(default_factory=list)
-    source: str = ""
-    states: tuple[Quantity, ...] = ()     # units and labels of x (default: the names)
-    intents: tuple[Quantity, ...] = ()    # units and labels of θ (default: the names)
-    constants: ca.SX = field(default_factory=lambda: ca.SX(0, 1))   # κ (``ScenarioBuilder.constant``)
-    constant_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    source: str = ""                 #: the scenario file it came from ('' if built in code)
+    states: tuple[Quantity, ...] = ()     #: units and labels of x (default: the names)
+    intents: tuple[Quantity, ...] = ()    #: units and labels of θ (default: the names)
+    constants: ca.SX = field(default_factory=lambda: ca.SX(0, 1))   #: κ (``ScenarioBuilder.constant``)
+    constant_values: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: κ's values
 
     def __post_init__(self):
         self.states = self.states or tuple(Quantity(n) for n in self.state_names)
@@ -146,21 +150,26 @@ class Scenario:
 
     @property
     def n(self) -> int:
+        """The state dimension."""
         return self.x.numel()
 
     @property
     def d(self) -> int:
+        """The intent dimension."""
         return self.theta.numel()
 
     @property
     def u(self) -> ca.SX:
+        """The joint control u = (u¹, …, uᴺ)."""
         return ca.vertcat(*[p.u for p in self.players])
 
     @property
     def control_sizes(self) -> list[int]:
+        """mᵢ, each player's control dimension, in player order."""
         return [p.m for p in self.players]
 
     def control_slices(self) -> list[slice]:
+        """Each player's block uⁱ of the joint control u, in player order."""
         out, start = [], 0
         for m in self.control_sizes:
             out.append(slice(start, start + m))
@@ -168,6 +177,7 @@ class Scenario:
         return out
 
     def player_index(self, name: str) -> int:
+        """The index of the player called ``name`` (0 is player 1); a ScenarioError if none."""
         for i, p in enumerate(self.players):
             if p.name == name:
                 return i
@@ -369,6 +379,9 @@ class ScenarioBuilder:
 
     # -- finish ----------------------------------------------------------------------------------
     def build(self, *, x0, theta, parameters: dict | None = None) -> Scenario:
+        """The declared game with initial state x₀ = ``x0`` and true intent θ* = ``theta``: a
+        ScenarioError names what is missing (a state, θ, a second player, the dynamics, a cost)
+        or wrong (an estimator's or a vector's size)."""
         where = f"scenario '{self.name}'"
         if not self._x:
             raise ScenarioError(f"{where}: no state declared")

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..io.errors import SolverError
 
-WHEN = ("stage", "terminal", "both")
+WHEN = ("stage", "terminal", "both")  #: where a constraint holds: every stage, the end, or both
 
 
 @dataclass(eq=False)

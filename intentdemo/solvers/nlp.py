@@ -80,7 +80,7 @@ class NLPOptions:
     constraint_tolerance: float = 1e-9  #: Ipopt ``constr_viol_tol`` (absolute)
     max_iterations: int = 1000         #: Ipopt ``max_iter``
     warm_mu_init: float = 1e-4         #: μ_init of the primal+dual warm start
-    warm_bound_push: float = 1e-9      #: warm_start_(slack_)bound_push/frac of the primal+dual start
+    warm_bound_push: float = 1e-9      #: ``warm_start_(slack_)bound_push/frac`` of the primal+dual start
     warm_mult_bound_push: float = 1e-9  #: warm_start_mult_bound_push of the primal+dual warm start
     print_level: int = 0               #: Ipopt ``print_level`` (0 silent, 5 one line per iteration)
 

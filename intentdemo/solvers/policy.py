@@ -14,12 +14,13 @@ class AffinePolicy:
     For a game over x̃ = (x, θ) the columns of P_t belonging to θ give ∂π/∂θ = −P_t[:, θ].
     """
 
-    x_ref: np.ndarray  # (T, n)
-    u_ref: np.ndarray  # (T, m)
-    P: np.ndarray      # (T, m, n)
+    x_ref: np.ndarray  #: x_ref_t, (T, n)
+    u_ref: np.ndarray  #: u_ref_t, (T, m)
+    P: np.ndarray      #: the gains P_t, (T, m, n)
 
     @property
     def horizon(self) -> int:
+        """T, the number of steps."""
         return self.u_ref.shape[0]
 
     def __call__(self, t: int, x: np.ndarray) -> np.ndarray:

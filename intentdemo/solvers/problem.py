@@ -1,7 +1,7 @@
 """An N-cost discrete-time problem x_{t+1} = f(x_t, u_t, p_t) and the compiled maps solvers use.
 
 Both the complete-information game (state x̃ = (x, θ), N players) and player 1's demonstration
-problem (state z = (x, θ̂², …, θ̂ᴺ, θ*), one player) are :class:`ILQProblem`s. ``p_t`` is a per-step
+problem (state z = (x, θ̂², …, θ̂ᴺ, θ*), one player) are each an :class:`ILQProblem`. ``p_t`` is a per-step
 parameter vector (empty for the game; the uncertain players' policy data for the demonstration).
 κ (:attr:`ILQProblem.constants`, default none) are numbers inside f, cᵢ and φᵢ that do not change
 the problem's structure (cost weights, ρ1, ρ2): every map takes them as an input, fed from the
@@ -132,21 +132,21 @@ class ILQProblem:
     of the cost Hessian (the Gauss–Newton curvature of the augmented-Lagrangian terms).
     """
 
-    x: ca.SX
-    u: ca.SX
-    p: ca.SX
-    x_next: ca.SX
-    stage_costs: list
-    terminal_costs: list
-    control_sizes: list[int]
-    horizon: int
-    name: str = "problem"
-    jit: bool = field(default_factory=jit_default)
-    fast_math: bool = False
-    constants: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
-    constant_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    constraints: tuple = ()
-    gauss_newton: tuple = ()
+    x: ca.SX                 #: the state x (n × 1)
+    u: ca.SX                 #: the joint control u (m × 1), the players' blocks in order
+    p: ca.SX                 #: the per-step parameters p_t (n_p × 1)
+    x_next: ca.SX            #: x⁺ = f(x, u, p; κ)
+    stage_costs: list        #: cᵢ(x, u, p; κ), one SX scalar per cost
+    terminal_costs: list     #: φᵢ(x; κ), one per cost
+    control_sizes: list[int]  #: the players' control dimensions mᵢ (sum m)
+    horizon: int             #: T
+    name: str = "problem"    #: the name in messages, logs and compiled files
+    jit: bool = field(default_factory=jit_default)  #: evaluate the maps as compiled C
+    fast_math: bool = False  #: compile with fused multiply-adds (with ``jit``)
+    constants: ca.SX = field(default_factory=lambda: ca.SX(0, 1))  #: κ, SX symbols
+    constant_values: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: κ's values
+    constraints: tuple = ()  #: hard constraints (:class:`~.constraints.Constraint`)
+    gauss_newton: tuple = ()  #: terms (i, terminal, g, w) with Gauss–Newton curvature
 
     def __post_init__(self):
         values = np.asarray(self.constant_values, float).ravel()
@@ -164,18 +164,22 @@ class ILQProblem:
 
     @property
     def n(self) -> int:
+        """The state dimension."""
         return self.x.numel()
 
     @property
     def m(self) -> int:
+        """The joint control dimension."""
         return self.u.numel()
 
     @property
     def n_p(self) -> int:
+        """The parameter dimension."""
         return self.p.numel()
 
     @property
     def n_costs(self) -> int:
+        """N, the number of costs (players)."""
         return len(self.stage_costs)
 
     @cached_property
@@ -622,6 +626,7 @@ class ILQProblem:
         return out
 
     def zero_parameters(self) -> np.ndarray:
+        """p_t = 0 for every step, (T, n_p): the default ``params``."""
         return np.zeros((self.horizon, self.n_p))
 
     def inlined(self) -> ILQProblem:

@@ -35,18 +35,22 @@ from ..solvers.nlp import DemonstrationNLP, NLPResult, RecedingHorizon, feedback
 
 @dataclass
 class Comparison:
-    config: ExperimentConfig
-    scenario: Scenario
-    system: BeliefSystem
-    game: GameSolution
-    ilq: ILQRResult
-    nlp: dict[str, NLPResult]        # start -> result (failed solves included, converged False)
-    best: str                        # the converged start with the lowest objective
+    """Player 1's demonstration problem solved by iLQR and as the exact NLP from several starts
+    (what ``intentdemo compare`` writes to comparison.json)."""
+
+    config: ExperimentConfig         #: the resolved config
+    scenario: Scenario               #: its scenario
+    system: BeliefSystem             #: the belief system z = (x, θ̂, θ*) the problem is posed on
+    game: GameSolution               #: step 1's equilibrium
+    ilq: ILQRResult                  #: iLQR's solution (the demonstration method's)
+    nlp: dict[str, NLPResult]        #: start -> result (failed solves included, converged False)
+    best: str                        #: the converged start with the lowest objective
+    #: which constraints the NLP enforces and iLQR's largest violation of them (and where)
     constraints: dict
-    closed_loop: dict[str, Run] = field(default_factory=dict)
-    receding: RecedingHorizon | None = None
-    build_time_s: float = 0.0
-    diagnostics: list[Diagnostic] = field(default_factory=list)  # :mod:`~intentdemo.experiment.verify`
+    closed_loop: dict[str, Run] = field(default_factory=dict)  #: teaching law -> its closed loop
+    receding: RecedingHorizon | None = None  #: the receding-horizon law, when compare.closed_loop has it
+    build_time_s: float = 0.0        #: wall time to build the NLP's solvers
+    diagnostics: list[Diagnostic] = field(default_factory=list)  #: :mod:`~intentdemo.experiment.verify`'s
 
     @property
     def relative_gap(self) -> float:

@@ -396,15 +396,17 @@ def _execute(points: list[Point], folder: Path, executor, slots: int, progress: 
 # -- the sweep ---------------------------------------------------------------------------------------
 @dataclass
 class SweepReport:
-    points: int
-    computed: int
-    resumed: int
-    failed: list[tuple[int, str]]
-    table: Path
-    summary: str
-    elapsed_s: float
-    invalid: list[int] = dataclasses.field(default_factory=list)  # points with valid: false
-    warned: list[int] = dataclasses.field(default_factory=list)   # valid points with warnings
+    """What a sweep did: how many points, which failed, where its table is."""
+
+    points: int                      #: points in the sweep
+    computed: int                    #: points computed by this call
+    resumed: int                     #: points found finished in the folder (not recomputed)
+    failed: list[tuple[int, str]]    #: (point, error) of every failed point
+    table: Path                      #: sweep.csv
+    summary: str                     #: the text of summary.txt
+    elapsed_s: float                 #: wall time of the call
+    invalid: list[int] = dataclasses.field(default_factory=list)  #: points with valid: false
+    warned: list[int] = dataclasses.field(default_factory=list)   #: valid points with warnings
 
 
 def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", workers: int | None = None,

@@ -24,7 +24,7 @@ player's value sees the others' laws react to δx; open loop their controls are 
 The sweep eliminates the stacked conditions of all players step by step from t = T − 1: where
 the coupled matrix of a step t is singular, the subgames from t have no unique open-loop
 equilibrium (for some states none, for others a continuum), and the solve raises a
-:class:`~intentdemo.errors.SolverError` naming t (:func:`check_open_loop_gains`):
+:class:`~intentdemo.io.errors.SolverError` naming t (:func:`check_open_loop_gains`):
 :func:`lq_open_loop_nash` tests every step's condition number, the fused backward pass of
 ``ILQProblem.open_loop_nash`` and iLQGames (like the feedback one) the finiteness of the gains.
 The stacked conditions are necessary; they make an equilibrium when each player's own problem is
@@ -32,7 +32,7 @@ convex, which :mod:`.open_loop_check` tests (each player's condensed own-control
 positive definite).
 
 **The policy of an OLNE.** The equilibrium is returned in the affine form consumers use,
-u = ū − P(x − x̄) (:class:`~intentdemo.policy.AffinePolicy`), with P the *feedback realisation*
+u = ū − P(x − x̄) (:class:`~intentdemo.solvers.policy.AffinePolicy`), with P the *feedback realisation*
 of the open-loop equilibrium, not P = 0. Its rollout from x₀ is the open-loop sequence exactly
 (on the nominal x = x̄, u = ū). Off the nominal, u = ū − P(x − x̄) is the open-loop equilibrium
 of the subgame from (t, x) (P and α do not depend on the initial state, so the equilibria of all

@@ -1,11 +1,13 @@
-# %% [markdown]
-# # 3. LQ intent demonstration and the ρ2/ρ1 trade-off
-#
-# Player 1 now plans over z = (x, θ̂, θ*) with cost ρ1·c¹ + ρ2·‖θ̂ − θ*‖² (Algorithm 1).
-# For an LQ game with the gradient-MLE estimator the belief dynamics are linear, so the teaching
-# law π̄¹_t(z) = ū_t − K_t(z − z̄_t) comes from one time-varying LQR and is exact for every z.
-# Raising ρ2/ρ1 makes the human exaggerate its sideways thrust: the autopilot learns faster, and
-# the human pays more effort for it.
+"""
+3. LQ intent demonstration and the ρ2/ρ1 trade-off
+==================================================
+
+Player 1 now plans over z = (x, θ̂, θ*) with cost ρ1·c¹ + ρ2·‖θ̂ − θ*‖² (Algorithm 1).
+For an LQ game with the gradient-MLE estimator the belief dynamics are linear, so the teaching
+law π̄¹_t(z) = ū_t − K_t(z − z̄_t) comes from one time-varying LQR and is exact for every z.
+Raising ρ2/ρ1 makes the human exaggerate its sideways thrust: the autopilot learns faster, and
+the human pays more effort for it.
+"""
 
 # %%
 import matplotlib

@@ -1,10 +1,12 @@
-# %% [markdown]
-# # 6. Writing your own scenario and YAML config
-#
-# A scenario is a Python file with `PARAMETERS` (default numbers, overridable from a config) and
-# `build(p)`, which declares the game with CasADi symbols. Here: a *tug* game on a line. The
-# leader (player 1) wants the load at `goal` = θ*; the helper (uncertain) pushes too, towards where
-# it believes the goal is, and learns θ̂ from the leader's pushes. Nothing in the library changes.
+"""
+6. Writing your own scenario and YAML config
+============================================
+
+A scenario is a Python file with `PARAMETERS` (default numbers, overridable from a config) and
+`build(p)`, which declares the game with CasADi symbols. Here: a *tug* game on a line. The
+leader (player 1) wants the load at `goal` = θ*; the helper (uncertain) pushes too, towards where
+it believes the goal is, and learns θ̂ from the leader's pushes. Nothing in the library changes.
+"""
 
 # %%
 import json
@@ -44,19 +46,17 @@ rho2: 5.0
 models: [active, passive, complete]
 """
 
-# %% [markdown]
+# %%
 # Write both files and run them exactly as `intentdemo run tug.yaml --out tug_run` would.
 
-# %%
 work = Path(tempfile.mkdtemp())
 (work / "tug.py").write_text(SCENARIO)
 (work / "tug.yaml").write_text(CONFIG)
 assert main(["run", str(work / "tug.yaml"), "--out", str(work / "tug_run")]) == 0
 
-# %% [markdown]
+# %%
 # The results file has the same layout for every scenario (see the README).
 
-# %%
 results = json.loads((work / "tug_run" / "results.json").read_text())
 fig, ax = plt.subplots(figsize=(6, 3.2))
 for model in ("active", "passive"):

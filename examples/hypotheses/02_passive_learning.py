@@ -1,13 +1,17 @@
-# %% [markdown]
-# # 2. What an uncertain agent's estimate does when nobody teaches
-#
-# In the *passive* model the human plays its complete-information policy π¹(x; θ*) and the
-# autopilot updates its point estimate with the gradient-MLE rule (paper eq. (4)):
-#
-#     θ̂⁺ = θ̂ − α ∇_θ̂ ‖u¹ − π¹(x; θ̂)‖² = θ̂ + 2α K_θᵀ K_θ (θ* − θ̂).
-#
-# The error contracts by exactly σ(I − 2αK_θᵀK_θ) per step, whatever the state: the proof of
-# Proposition 1. The step size α decides how fast the autopilot learns.
+"""
+2. What an uncertain agent's estimate does when nobody teaches
+==============================================================
+
+In the *passive* model the human plays its complete-information policy π¹(x; θ*) and the
+autopilot updates its point estimate with the gradient-MLE rule (paper eq. (4)):
+
+.. code-block:: text
+
+    θ̂⁺ = θ̂ − α ∇_θ̂ ‖u¹ − π¹(x; θ̂)‖² = θ̂ + 2α K_θᵀ K_θ (θ* − θ̂).
+
+The error contracts by exactly σ(I − 2αK_θᵀK_θ) per step, whatever the state: the proof of
+Proposition 1. The step size α decides how fast the autopilot learns.
+"""
 
 # %%
 import matplotlib

@@ -1,12 +1,14 @@
-# %% [markdown]
-# # 5. The exact NLP against the iLQ approximation
-#
-# Step 2 of Algorithm 1 for a nonlinear game is player 1's optimal control problem over
-# z = (x, belief, θ*). iLQR solves it by successive LQ approximations; the same problem can also be
-# written as a multiple-shooting NLP (decision variables z_0..z_T and u¹_0..u¹_{T−1}, the belief
-# system as equality constraints) and solved by Ipopt. Warm-starting Ipopt from iLQR (its
-# trajectory, and its costates ∇V_t as multipliers) is the toolbox's design; here we measure how
-# close iLQR was and how much the warm start saves, on the furniture-moving game (θ* = 1.1).
+"""
+5. The exact NLP against the iLQ approximation
+==============================================
+
+Step 2 of Algorithm 1 for a nonlinear game is player 1's optimal control problem over
+z = (x, belief, θ*). iLQR solves it by successive LQ approximations; the same problem can also be
+written as a multiple-shooting NLP (decision variables z_0..z_T and u¹_0..u¹_{T−1}, the belief
+system as equality constraints) and solved by Ipopt. Warm-starting Ipopt from iLQR (its
+trajectory, and its costates ∇V_t as multipliers) is the toolbox's design; here we measure how
+close iLQR was and how much the warm start saves, on the furniture-moving game (θ* = 1.1).
+"""
 
 # %%
 import matplotlib
@@ -25,11 +27,10 @@ for start, r in c.nlp.items():
     print(f"NLP {start:>16}: objective {r.cost:.10g}, {r.iterations:3d} Ipopt iterations, "
           f"{r.time_s * 1e3:6.1f} ms, {r.status}")
 
-# %% [markdown]
+# %%
 # The objectives agree to solver tolerance when iLQR found the same local optimum; the warm start
 # needs far fewer Ipopt iterations than the cold one.
 
-# %%
 best = c.nlp[c.best]
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.2))
 t = range(c.scenario.horizon + 1)

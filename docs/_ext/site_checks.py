@@ -1,0 +1,208 @@
+"""The site's own rules, as Sphinx warnings (errors under ``-W``), and two renderings.
+
+* A cross-reference resolves inside the package: ``:class:`ILQProblem``` finds the one package
+  object of that name (as ``.ILQProblem`` would), ``:mod:`.result``` the module a relative import
+  would (the nearest enclosing package first); a reference to the standard library, numpy,
+  scipy, CasADi or matplotlib stays text (no intersphinx offline), and so does one to a private
+  name (``_execute``: no entry by design). Anything else is a broken reference.
+* A public name (docs/api/index.rst, with every method, property and field of a class listed
+  there) has a docstring; a dataclass field, its ``#:`` comment.
+* Every name ``import intentdemo`` exports is listed in docs/api/index.rst.
+* docs/yaml_reference.md holds the table the config dataclasses generate.
+* A docstring's ``|x|`` is an absolute value, not a reST substitution; a ``mermaid`` block shows
+  as its text.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import re
+import sys
+from pathlib import Path
+
+from docutils import nodes
+from pygments.lexers.special import TextLexer
+from sphinx import addnodes
+from sphinx.highlighting import lexers
+from sphinx.util import logging
+
+import intentdemo
+
+DOCS = Path(__file__).resolve().parents[1]
+logger = logging.getLogger("intentdemo.site_checks")
+
+#: Top-level names whose references stay text: outside packages and the names their
+#: annotations are written with.
+EXTERNAL = set(sys.stdlib_module_names) | set(dir(__builtins__ if isinstance(__builtins__, dict)
+                                                   else vars(__builtins__))) | {
+    "np", "numpy", "scipy", "casadi", "ca", "matplotlib", "plt", "yaml", "distributed", "dask",
+    "Path", "Any", "Callable", "Iterable", "Iterator", "Mapping", "Sequence", "Literal", "Self",
+    "NDArray", "SX", "MX", "DM", "Function", "Figure", "Axes", "NoneType"}
+
+#: The public API: the names docs/api/index.rst lists (a module stands for its members).
+PUBLIC = tuple(re.findall(r"^ +~(intentdemo[\w.]*)$", (DOCS / "api" / "index.rst").read_text(),
+                          re.M))
+
+
+def is_public(name: str) -> bool:
+    """A name of the public API, or a method, property or field of one."""
+    return any(name == p or name.startswith(p + ".") for p in PUBLIC)
+
+
+# -- cross-references --------------------------------------------------------------------------
+
+def _lookup(name: str):
+    """The object a dotted name of the package names, or None."""
+    parts = name.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        for attr in parts[cut:]:
+            obj = getattr(obj, attr, None)
+            if obj is None:
+                return None
+        return obj
+    return None
+
+
+def _canonical(candidate: str) -> str | None:
+    """Where a name that exists is documented: a class or function under its own module (not
+    where it was imported into), anything else as named."""
+    obj = _lookup(candidate)
+    if obj is None:
+        return None
+    if inspect.ismodule(obj):
+        return obj.__name__
+    if inspect.isclass(obj) or inspect.isroutine(obj):
+        module, qualname = getattr(obj, "__module__", None), getattr(obj, "__qualname__", None)
+        if module and qualname and module.startswith("intentdemo"):
+            return f"{module}.{qualname}"
+        return None
+    return candidate
+
+
+_RELATIVE = re.compile(r":(?:py:)?(mod|func|class|meth|attr|data|obj|exc|const):`(~?)\.([\w.]+)`")
+
+
+def _module_of(name: str) -> str:
+    parts = name.split(".")
+    for cut in range(len(parts), 0, -1):
+        if ".".join(parts[:cut]) in sys.modules:
+            return ".".join(parts[:cut])
+    return parts[0]
+
+
+def relative_references(app, what, name, obj, options, lines):
+    """``:mod:`.result``` means what ``from .result import`` would: the nearest enclosing package
+    that has it (Sphinx would otherwise take any module called ``result``)."""
+    module = name if what == "module" else _module_of(name)
+    package = module if what == "module" and hasattr(obj, "__path__") else module
+
+    def rewrite(m):
+        role, tilde, target = m.groups()
+        prefix = package
+        while prefix:
+            found = _canonical(f"{prefix}.{target}")
+            if found:
+                title = target.rsplit(".", 1)[-1] if tilde else target
+                return f":py:{role}:`{title} <{found}>`"
+            prefix = prefix.rpartition(".")[0]
+        return m.group(0)
+
+    lines[:] = [_RELATIVE.sub(rewrite, line) for line in lines]
+
+
+def missing_reference(app, env, node, contnode):
+    """``ILQProblem`` resolves as ``.ILQProblem`` would; outside names and private ones stay
+    text; anything else stays unresolved (a warning, with nitpicky)."""
+    if node.get("refdomain") != "py":
+        return None
+    target = node["reftarget"].lstrip("~.")
+    if not node.get("refspecific"):
+        fuzzy = node.deepcopy()
+        fuzzy["refspecific"] = True
+        found = env.get_domain("py").resolve_xref(env, node["refdoc"], app.builder,
+                                                  node["reftype"], target, fuzzy, contnode)
+        if found is not None:
+            return found
+    parts = target.split(".")
+    if parts[0] in EXTERNAL or any(p.startswith("_") and not p.startswith("__") for p in parts) \
+            or not re.fullmatch(r"[\w.]+", target):     # an annotation string Python never parsed
+        return contnode
+    return None
+
+
+# -- docstrings --------------------------------------------------------------------------------
+
+def require_docstring(app, domain, objtype, content):
+    """A public name whose entry has no text of its own is a warning."""
+    if domain != "py":
+        return
+    signature = content.parent[0]
+    name = ".".join(filter(None, (signature.get("module"), signature.get("fullname"))))
+    if not is_public(name) or name.rsplit(".", 1)[-1].startswith("_"):
+        return
+    own = [c for c in content.children if not isinstance(c, (addnodes.desc, addnodes.index))
+           and not c.astext().startswith(("Bases: ", "Alias for field number"))]
+    if objtype in ("class", "exception"):
+        doc = vars(_lookup(name)).get("__doc__") or ""
+        own = own and not doc.startswith(name.rsplit(".", 1)[-1] + "(")  # a dataclass's signature
+    if not own:
+        field = " (a field: its #: comment)" if objtype == "attribute" else ""
+        logger.warning(f"{name} is public API (docs/api/index.rst) and has no docstring{field}",
+                       location=signature, type="intentdemo", subtype="docstring")
+
+
+_PIPE = re.compile(r"(``.*?``|`[^`]*`)|\|")
+
+
+def plain_pipes(app, what, name, obj, options, lines):
+    """Escape a docstring's ``|`` outside literals, tables, line blocks and literal blocks: the
+    docstrings write |x| for an absolute value."""
+    block_indent = None
+    for i, line in enumerate(lines):
+        indent = len(line) - len(line.lstrip())
+        if block_indent is not None:
+            if not line.strip() or indent > block_indent:
+                continue
+            block_indent = None
+        if not line.lstrip().startswith(("|", "+-")):
+            lines[i] = _PIPE.sub(lambda m: m.group(1) or "\\|", line)
+        if line.rstrip().endswith("::"):
+            block_indent = indent
+
+
+# -- the public API and the YAML reference ------------------------------------------------------
+
+def check_public_api(app):
+    """Every class and function ``import intentdemo`` exports is listed in docs/api/index.rst."""
+    for export in intentdemo.__all__:
+        obj = getattr(intentdemo, export)
+        if inspect.isclass(obj) or inspect.isroutine(obj):
+            canonical = f"{obj.__module__}.{obj.__qualname__}"
+            if canonical not in PUBLIC:
+                logger.warning(f"intentdemo.{export} ({canonical}) is exported by intentdemo but "
+                               "not listed in docs/api/index.rst", type="intentdemo", subtype="api")
+
+
+def check_yaml_reference(app):
+    """docs/yaml_reference.md holds the table ``intentdemo reference`` prints."""
+    from intentdemo.experiment.config import reference_markdown
+    if reference_markdown() not in (DOCS / "yaml_reference.md").read_text():
+        logger.warning("docs/yaml_reference.md is out of date with the config dataclasses: "
+                       "regenerate its table with `intentdemo reference`",
+                       type="intentdemo", subtype="yaml")
+
+
+def setup(app):
+    lexers["mermaid"] = TextLexer()     # docs/architecture.md's diagram shows as its source
+    app.connect("builder-inited", check_public_api)
+    app.connect("builder-inited", check_yaml_reference)
+    app.connect("autodoc-process-docstring", relative_references)
+    app.connect("autodoc-process-docstring", plain_pipes)
+    app.connect("object-description-transform", require_docstring)
+    app.connect("missing-reference", missing_reference)
+    return {"parallel_read_safe": True, "parallel_write_safe": True}
