@@ -1,0 +1,66 @@
+"""docs/browser_check.py, the headless-Chromium check of the built site, passes a site whose pages
+render and names every fault of one whose pages do not (broken image, console error, an
+off-machine request, a wrong title, missing thumbnails)."""
+
+import importlib.util
+import shutil
+import struct
+import zlib
+
+import pytest
+
+from conftest import REPO
+
+if shutil.which("chromium") is None:
+    pytest.skip("no chromium on PATH (.ci/run installs Debian's)", allow_module_level=True)
+
+spec = importlib.util.spec_from_file_location("browser_check", REPO / "docs" / "browser_check.py")
+browser_check = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(browser_check)
+
+
+def png(path):
+    """A 2×2 PNG."""
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    raw = b"".join(b"\0" + b"\xff\x00\x00" * 2 for _ in range(2))
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 2, 2, 8, 2, 0, 0, 0))
+                     + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+
+
+def site(root, *, index_body="", gallery_images=7, example_title=None):
+    """A folder with the three pages the check opens."""
+    html = root / "_build" / "html"
+    for page, (title, images) in browser_check.PAGES.items():
+        path = html / page
+        path.parent.mkdir(parents=True, exist_ok=True)
+        count = gallery_images if page == "auto_examples/index.html" else images
+        for k in range(count):
+            png(path.parent / f"figure{k}.png")
+        if page.endswith("01_lq_game_feedback_nash.html") and example_title:
+            title = example_title
+        body = "".join(f'<img src="figure{k}.png" alt="">' for k in range(count))
+        body += index_body if page == "index.html" else ""
+        path.write_text(f"<!doctype html><html><head><title>{title}</title></head>"
+                        f"<body>{body}</body></html>")
+    return html
+
+
+def test_a_site_that_renders_passes(tmp_path, capsys):
+    html = site(tmp_path)
+    assert browser_check.main([str(html)]) == 0
+    assert len(list((html.parent / "screenshots").glob("*.png"))) == 3
+    assert "7 of 7 images loaded" in capsys.readouterr().out
+
+
+def test_every_fault_is_named(tmp_path, capsys):
+    bad = ('<img src="missing.png" alt=""><script>console.error("boom")</script>'
+           '<img src="http://127.0.0.1:9/far.png" alt="">')
+    html = site(tmp_path, index_body=bad, gallery_images=3, example_title="something else")
+    assert browser_check.main([str(html)]) == 1
+    out = capsys.readouterr().out
+    assert "index.html: broken image: " in out and "missing.png" in out
+    assert "index.html: console error: boom" in out
+    assert "index.html: off-machine request: http://127.0.0.1:9/far.png" in out
+    assert "auto_examples/index.html: 3 images loaded, expected at least 7" in out
+    assert "does not contain 'feedback Nash equilibrium'" in out
