@@ -6,7 +6,7 @@ For the front page, the gallery's index and one example's page: the page loads w
 every image on it loads (complete, with a nonzero natural size: no broken image, the gallery's
 thumbnails and the example's figures included), the browser logs no console error, no uncaught
 exception and no failed load, and nothing is requested off this machine (only file: and data:
-URLs). Screenshots land in docs/_build/screenshots/. Exits 1 naming every failure.
+URLs). Screenshots (each page from its top) land in docs/_build/screenshots/. Exits 1 naming every failure.
 
 Chromium (Debian's ``chromium``) is driven through the DevTools protocol over a pipe
 (``--remote-debugging-pipe``: JSON messages on file descriptors 3 and 4), so no package beyond
@@ -39,6 +39,7 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-ne
          "--disable-component-update", "--no-first-run", "--disable-sync", "--disable-quic",
          "--window-size=1280,1600", "--remote-debugging-pipe"]
 TIMEOUT_S = 60.0
+SHOT_HEIGHT = 4000          #: screenshots show the page from its top, down to this many pixels
 
 #: Every image decoded (lazy ones made eager), then each one's source and whether it loaded.
 IMAGES_JS = """
@@ -152,7 +153,11 @@ def check_page(browser: Browser, html: Path, page: str, title_has: str, min_imag
     images = json.loads(result["result"]["value"])
     title = browser.send("Runtime.evaluate", {"expression": "document.title",
                                               "returnByValue": True}, session=session)
-    shot = browser.send("Page.captureScreenshot", {"format": "png"}, session=session)
+    size = browser.send("Page.getLayoutMetrics", session=session)["cssContentSize"]
+    clip = {"x": 0, "y": 0, "width": size["width"], "height": min(size["height"], SHOT_HEIGHT),
+            "scale": 1}
+    shot = browser.send("Page.captureScreenshot", {"format": "png", "clip": clip,
+                                                   "captureBeyondViewport": True}, session=session)
     out = shots / (page.replace("/", "_").removesuffix(".html") + ".png")
     out.write_bytes(base64.b64decode(shot["data"]))
     failures = problems_in(browser.events, session)

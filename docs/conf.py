@@ -3,8 +3,8 @@
 
 The site is built offline (no intersphinx, no remote script, font or image) from
 
-* the Markdown pages of docs/ (myst-parser): the README is the front page, and the toctree glob
-  of index.md picks up any new page;
+* the Markdown pages of docs/ (myst-parser): the README is the front page, and a page that
+  index.md does not list is added at the end of its user guide (site_checks.py);
 * the gallery (sphinx-gallery): every numbered script in examples/<topic>/, executed at build
   time, its printed output and figures beside its code; a failing example fails the build;
 * the API reference (autodoc, autosummary): api/index.rst lists the public API by topic,
@@ -25,7 +25,7 @@ DOCS = Path(__file__).resolve().parent
 sys.path.insert(0, str(DOCS / "_ext"))
 
 project = "intentdemo"
-author = copyright = "the intentdemo contributors"
+author = "the intentdemo contributors"
 release = version = intentdemo.__version__
 
 extensions = [
@@ -42,11 +42,17 @@ exclude_patterns = ["_build", "_ext", "inference"]
 templates_path = ["_templates"]
 nitpicky = True                         # every cross-reference must resolve (site_checks.py)
 default_role = "code"                   # `x` is code, in a docstring as in Markdown
-suppress_warnings = ["toc.empty_glob"]  # index.md's glob is for pages not listed yet
 
-html_theme = "furo"
+# Sphinx's own theme: its sidebar shows the current branch of the table of contents only. (A
+# theme drawing the whole tree on every page, furo, took 1.7× the CPU time of the whole build:
+# the tree has ~180 pages.)
+html_theme = "alabaster"
+html_theme_options = {"description": "strategic intent demonstration in general-sum dynamic games",
+                      "page_width": "1240px", "sidebar_width": "270px", "fixed_sidebar": True,
+                      "show_relbars": True}
 html_title = f"intentdemo {release}"
 html_show_sourcelink = False
+html_show_copyright = False
 
 # -- Markdown pages (myst-parser) ------------------------------------------------------------
 myst_heading_anchors = 3                # links to docs/x.md#a-heading resolve

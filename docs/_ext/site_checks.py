@@ -9,6 +9,7 @@
   there) has a docstring; a dataclass field, its ``#:`` comment.
 * Every name ``import intentdemo`` exports is listed in docs/api/index.rst.
 * docs/yaml_reference.md holds the table the config dataclasses generate.
+* A page of docs/ that index.md's user guide does not list is added at its end.
 * A docstring's ``|x|`` is an absolute value, not a reST substitution; a ``mermaid`` block shows
   as its text.
 """
@@ -175,6 +176,32 @@ def plain_pipes(app, what, name, obj, options, lines):
             block_indent = indent
 
 
+# -- the user guide ---------------------------------------------------------------------------
+
+_GUIDE = re.compile(r"(```\{toctree\}\n:caption: User guide\n(?::.*\n)*\n)((?:.+\n)*?)(```)")
+
+
+def complete_guide(app, docname, source):
+    """index.md's user guide lists every Markdown page of docs/ (a page it does not name yet
+    goes at the end, by file name)."""
+    if docname != "index":
+        return
+    match = _GUIDE.search(source[0])
+    if match is None:
+        logger.warning("docs/index.md has no toctree with ':caption: User guide'",
+                       type="intentdemo", subtype="guide")
+        return
+    listed = set(match.group(2).split())
+    new = sorted(p.stem for p in DOCS.glob("*.md") if p.stem != "index" and p.stem not in listed)
+    source[0] = (source[0][:match.start(2)] + match.group(2) + "".join(f"{n}\n" for n in new)
+                 + source[0][match.end(2):])
+
+
+def reread_index(app, env, added, changed, removed):
+    """A page added or removed changes the guide: index.md is read again."""
+    return ["index"] if added or removed else []
+
+
 # -- the public API and the YAML reference ------------------------------------------------------
 
 def check_public_api(app):
@@ -199,6 +226,8 @@ def check_yaml_reference(app):
 
 def setup(app):
     lexers["mermaid"] = TextLexer()     # docs/architecture.md's diagram shows as its source
+    app.connect("source-read", complete_guide)
+    app.connect("env-get-outdated", reread_index)
     app.connect("builder-inited", check_public_api)
     app.connect("builder-inited", check_yaml_reference)
     app.connect("autodoc-process-docstring", relative_references)
