@@ -11,7 +11,7 @@
 * docs/yaml_reference.md holds the table the config dataclasses generate.
 * A page of docs/ that index.md's user guide does not list is added at its end.
 * A docstring's ``|x|`` is an absolute value, not a reST substitution; a ``mermaid`` block shows
-  as its text.
+  as its text; a class's bases are shown unless it has none but ``object``.
 """
 
 from __future__ import annotations
@@ -224,6 +224,11 @@ def check_yaml_reference(app):
                        type="intentdemo", subtype="yaml")
 
 
+def plain_bases(app, name, obj, options, bases):
+    """No "Bases: object" on every class: only the bases that say something."""
+    bases[:] = [b for b in bases if b is not object]
+
+
 def setup(app):
     lexers["mermaid"] = TextLexer()     # docs/architecture.md's diagram shows as its source
     app.connect("source-read", complete_guide)
@@ -233,5 +238,6 @@ def setup(app):
     app.connect("autodoc-process-docstring", relative_references)
     app.connect("autodoc-process-docstring", plain_pipes)
     app.connect("object-description-transform", require_docstring)
+    app.connect("autodoc-process-bases", plain_bases)
     app.connect("missing-reference", missing_reference)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
