@@ -25,13 +25,13 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ..games.equilibrium import GameOptions
+from ..games.equilibrium import GameOptions, check_penalties
 from ..inference.learner_fit import FitOptions
 from ..io.catalog import resolve_config
 from ..io.errors import ConfigError
 from ..model.interaction import MODELS
+from ..solvers.augmented_lagrangian import ConstrainedILQROptions
 from ..solvers.compiled import jit_default
-from ..solvers.ilqr import ILQROptions
 from ..solvers.nlp import CLOSED_LOOP, STARTS, NLPOptions, check_options
 from .demonstration import DEMONSTRATION_METHODS
 
@@ -49,10 +49,16 @@ RANGES = {
     "solver.game.state_regularization": "[0, inf)", "solver.game.control_regularization": "[0, inf)",
     "solver.game.grid_nodes": "[2, inf)", "solver.game.grid_sigmas": "(0, inf)",
     "solver.game.grid_range": "(-inf, inf)",
+    "solver.game.damping": "(0, 1)", "solver.game.min_initial_step": "(0, 1]",
     "solver.demonstration.max_iterations": "[1, inf)", "solver.demonstration.tolerance": "(0, inf)",
     "solver.demonstration.step_tolerance": "(0, inf)", "solver.demonstration.max_backtracking": "[0, inf)",
     "solver.demonstration.regularization": "[0, inf)",
     "solver.demonstration.regularization_max": "(0, inf)",
+    **{f"solver.{block}.{key}": interval for block in ("game", "demonstration")
+       for key, interval in (("constraint_tolerance", "(0, inf)"),
+                             ("max_outer_iterations", "[1, inf)"), ("initial_penalty", "(0, inf)"),
+                             ("penalty_scaling", "(1, inf)"), ("penalty_max", "(0, inf)"),
+                             ("sufficient_decrease", "(0, 1)"))},
     "solver.nlp.tolerance": "(0, inf)", "solver.nlp.constraint_tolerance": "(0, inf)",
     "solver.nlp.max_iterations": "[1, inf)", "solver.nlp.warm_mu_init": "(0, inf)",
     "solver.nlp.warm_bound_push": "(0, 0.5]", "solver.nlp.warm_mult_bound_push": "(0, inf)",
@@ -145,8 +151,8 @@ class NoiseConfig:
 
 @dataclass
 class SolverConfig:
-    game: GameOptions = field(default_factory=GameOptions)  #: iLQGames (LQ: exact), θ-gain and policy family
-    demonstration: ILQROptions = field(default_factory=ILQROptions)  #: LQR / iLQR of player 1
+    game: GameOptions = field(default_factory=GameOptions)  #: iLQGames (LQ: exact), its augmented-Lagrangian outer loop under hard constraints (docs/constraints.md), θ-gain and policy family
+    demonstration: ConstrainedILQROptions = field(default_factory=ConstrainedILQROptions)  #: LQR / iLQR of player 1 (its augmented-Lagrangian outer loop under hard constraints)
     demonstration_method: str = "ilqr"  #: teaching law of the teaching models: ilqr (iLQR's law), nlp (Ipopt warm-started from iLQR, TV-LQR about its plan), nlp_receding (NLP re-solved at every step) or another registered DemonstrationMethod
     nlp: NLPOptions = field(default_factory=NLPOptions)  #: Ipopt settings (demonstration_method nlp*, and intentdemo compare)
     jit: bool | None = None          #: compile the solvers' CasADi Functions to C (gcc, cached on disk; the same results bit for bit): true or false; unset (null), a run compiles with INTENTDEMO_JIT=1 only and a sweep on the local pool whenever a C compiler is on PATH (docs/sweeps.md)
@@ -448,6 +454,7 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
                           f"(> 0) for the perturbed starts, got {cfg.compare.perturbations} and "
                           f"{cfg.compare.perturbation_scale}")
     cfg.solver.game.validate(where)
+    check_penalties(cfg.solver.demonstration, where, "solver.demonstration")
     if cfg.solver.fast_math and not compiles(cfg):
         raise ConfigError(f"{where}: key 'solver.fast_math' needs compiled Functions "
                           "('solver.jit: true' or INTENTDEMO_JIT=1)")

@@ -16,19 +16,24 @@ from typing import Callable
 
 from ..io.errors import SolverError
 from ..model.scenario import Scenario
-from ..solvers.box_ilqr import ClippedPolicy, solve_box_ilqr
-from ..solvers.ilqr import ILQRResult, solve_ilqr
+from ..solvers.augmented_lagrangian import solve_constrained_ilqr
+from ..solvers.box_ilqr import ClippedPolicy
+from ..solvers.ilqr import ILQRResult
 from ..solvers.nlp import DemonstrationNLP, RecedingHorizon, feedback_policy, solve_nlp
 
 
 def demonstrate(setup, cfg, where: str) -> ILQRResult:
     """Step 2 by iLQR (the exact LQR for LQ games), control-limited (box-DDP) when player 1 has
-    declared control bounds; raises SolverError unless it converged."""
+    declared control bounds, subject to its hard constraints by the augmented-Lagrangian outer
+    loop (without any: exactly iLQR's or box-DDP's result). Raises SolverError unless it
+    converged or stopped infeasible (then the result is invalid: its ``constraint_violation``
+    names the constraint and step)."""
     bounds = player1_bounds(setup.scenario)
     kw = dict(params=setup.params, options=cfg.solver.demonstration)
-    demo = solve_ilqr(setup.system.problem, setup.z0, **kw) if bounds is None else \
-        solve_box_ilqr(setup.system.problem, setup.z0, **kw, lower=bounds.lower, upper=bounds.upper)
-    if not demo.converged:
+    if bounds is not None:
+        kw.update(lower=bounds.lower, upper=bounds.upper)
+    demo = solve_constrained_ilqr(setup.system.problem, setup.z0, **kw)
+    if not (demo.converged or demo.status == "infeasible"):
         raise SolverError(f"{where}: player 1's demonstration problem did not converge ({demo.reason})")
     return demo
 

@@ -87,13 +87,13 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     t_verify = time.perf_counter() - t0
     t0 = time.perf_counter()
     game = solve_game(scenario, theta=schedule[0], options=opt, problem=problem)
-    if not game.result.converged:
+    if not (game.result.converged or game.result.status == "infeasible"):
         raise SolverError(f"{where}: the complete-information game did not converge "
                           f"({game.result.reason})")
     families = learner_families(scenario, opt, problem, where)
     t_game = time.perf_counter() - t0
     t0 = time.perf_counter()
-    diagnostics += verify.nash(scenario, problem, game)
+    diagnostics += verify.nash(scenario, problem, game, opt.constraint_tolerance)
     return Setup(scenario, schedule, sigma, system, game, t_game, families, diagnostics=diagnostics,
                  verify_time_s=t_verify + time.perf_counter() - t0)
 
@@ -134,6 +134,9 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
         demo = demonstrate(setup, cfg, where)
         law = teaching_law(setup, cfg, demo, where)
         t_demo = time.perf_counter() - t0
+        setup.diagnostics += verify.violations(
+            setup.scenario, demo.constraints, cfg.solver.demonstration.constraint_tolerance,
+            "player 1's demonstration plan")
     runs, laws = {}, {}
     for model in cfg.models:
         runs[model], laws[model] = simulate_model(model, setup, truth, law, t_demo, cfg, where)
@@ -141,7 +144,8 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
     t0 = time.perf_counter()
     checked = truth or setup          # the learners' true belief dynamics
     diagnostics = setup.diagnostics + verify.closed_loops(
-        setup.scenario, checked.system, setup.game, checked.params, runs, cfg.solver.demonstration_method)
+        setup.scenario, checked.system, setup.game, checked.params, runs,
+        cfg.solver.demonstration_method, cfg.solver.game.constraint_tolerance)
     t_verify = setup.verify_time_s + time.perf_counter() - t0
     names = [p.name for p in setup.scenario.players]
     metrics = run_metrics(runs, names, [names[j] for j in setup.system.uncertain],

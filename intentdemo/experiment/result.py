@@ -52,18 +52,22 @@ class ExperimentResult:
                          "players": names, "uncertain_players": uncertain,
                          "controls": {p.name: list(p.control_names) for p in sc.players},
                          "symbols": sc.symbols(), "dt": sc.dt, "horizon": sc.horizon,
-                         "parameters": sc.parameters},
+                         "parameters": sc.parameters,
+                         **({"constraints": [c.to_dict(names) for c in sc.constraints]}
+                            if sc.constraints else {})},
             "config": json_safe(self.config.to_dict()),
             "provenance": provenance(self.config.to_dict()),
             "models": {m: r.to_dict() for m, r in self.runs.items()},
             "metrics": self.metrics,
             "solver": {"game": {"status": self.game.result.status,
                                 "iterations": self.game.result.iterations,
-                                "reason": self.game.result.reason},
+                                "reason": self.game.result.reason,
+                                **constraint_fields(self.game.result, names)},
                        "demonstration": None if self.demonstration is None else
                        {"status": self.demonstration.status,
                         "iterations": self.demonstration.iterations,
-                        "cost": self.demonstration.cost, "reason": self.demonstration.reason}},
+                        "cost": self.demonstration.cost, "reason": self.demonstration.reason,
+                        **constraint_fields(self.demonstration, names[:1])}},
             "timing": self.timing,
             "valid": self.valid,
             "diagnostics": [d.to_dict() for d in self.diagnostics],
@@ -82,6 +86,21 @@ class ExperimentResult:
         out.mkdir(parents=True, exist_ok=True)
         save_figures(self.save_data(out), out, plots=self.config.plots, animate=animate)
         return out
+
+
+def constraint_fields(result, names: list[str]) -> dict:
+    """What a constrained solve adds to its block of results.json (nothing without hard
+    constraints): the outer iterations and, per constraint, its largest violation (and where),
+    its active steps and each subject player's final penalty μ (the equilibrium is the AL one
+    at these penalties, docs/constraints.md)."""
+    if not getattr(result, "constraints", None):
+        return {}
+    return {"outer_iterations": result.outer_iterations, "max_violation": result.max_violation,
+            "constraints": {c.name: {"max_violation": c.max_violation, "step": c.step,
+                                     "component": c.component, "active_steps": c.active_steps,
+                                     "penalty": {names[i]: mu for i, mu in
+                                                 result.penalties[c.name].items()}}
+                            for c in result.constraints}}
 
 
 def save_figures(results: Results, out: Path, *, plots: bool, animate: bool) -> None:

@@ -16,6 +16,11 @@ code                          level    check
                                        player lowers its cost by more than ``NASH_TOLERANCE``
                                        (relative) by re-optimising alone (:mod:`~intentdemo.solvers.nash_check`)
 ``local_nash``                info     the same numbers when the test passes
+``constraint_violation``      error    a hard constraint (``sc.constraint``) is violated by more than
+                                       ``solver.game.constraint_tolerance``: by the game equilibrium,
+                                       player 1's demonstration plan or an executed closed loop
+                                       (constraint, step and component named)
+``active_constraints``        info     the hard constraints active at the equilibrium (steps)
 ``not_converged``             warning  a solver inside a check (a best response) did not converge
 ``bound_violation``           warning  an executed closed loop leaves a declared control bound or
                                        path constraint by more than ``BOUND_TOLERANCE``
@@ -35,6 +40,13 @@ factor is σ_max(J_t); for the Gaussian belief J_t = Σ_{t+1}Σ_t⁻¹, whose fa
 radius (it contracts in the Σ⁻¹-norm); with another policy family or estimator, the Jacobian. A factor of exactly 1 (an unobservable direction, K_t = 0) is
 counted but is no warning. Any error makes a result invalid: ``valid`` is false in results.json
 and the CLI exits with 1.
+
+Under hard constraints the Nash test is :func:`constrained_nash`: each player's *local*
+constrained best response (:func:`~intentdemo.solvers.nash_check.constrained_gains`: the
+augmented-Lagrangian iLQR over its own controls, the others' feedback laws fixed, every constraint
+it is subject to enforced, started at its equilibrium controls, multipliers and penalties) must
+not lower its cost by more than ``CONSTRAINED_NASH_TOLERANCE`` (relative). It is a local test:
+from zero multipliers a best response can leave for another local minimum (docs/constraints.md).
 """
 
 from __future__ import annotations
@@ -44,13 +56,19 @@ from dataclasses import asdict, dataclass
 import casadi as ca
 import numpy as np
 
+from ..io.errors import SolverError
 from ..model.interaction import MODELS
 from ..model.scenario import Scenario, load_scenario
+from ..solvers.augmented_lagrangian import ConstrainedILQROptions
 from ..solvers.compiled import Evaluator, contiguous
-from ..solvers.nash_check import verify_equilibrium
+from ..solvers.constraints import ConstraintReport, report
+from ..solvers.nash_check import constrained_gains, verify_equilibrium
 
 LEVELS = ("info", "warning", "error")
 NASH_TOLERANCE = 1e-6        #: largest relative unilateral gain (Jⁱ_eq − Jⁱ_br)/max(1, |Jⁱ_eq|)
+#: the same under hard constraints: the equilibrium meets them to constraint_tolerance only, and a
+#: best response may use that slack (a gain of about λ·tolerance); the issue's 1e-3
+CONSTRAINED_NASH_TOLERANCE = 1e-3
 CURVATURE_TOLERANCE = 1e-9   #: positive definite: λ_min > this × max(1, max|H|)
 CONVEXITY_TOLERANCE = 1e-9   #: convex: λ_min ≥ −this × max(1, max|H|)
 BOUND_TOLERANCE = 1e-6       #: absolute tolerance of control bounds and path constraints
@@ -148,9 +166,13 @@ def _parameters_of(scenario: Scenario, i: int, x, u, theta, H) -> str:
 
 
 # -- the feedback-Nash equilibrium -----------------------------------------------------------------
-def nash(scenario: Scenario, game_problem, game) -> list[Diagnostic]:
+def nash(scenario: Scenario, game_problem, game, constraint_tolerance: float = 1e-4
+         ) -> list[Diagnostic]:
     """The second-order local feedback-Nash test of the game solution (one solve serves the
-    passive and complete models, which play its policies): ``not_local_nash`` or ``local_nash``."""
+    passive and complete models, which play its policies): ``not_local_nash`` or ``local_nash``;
+    with hard constraints :func:`constrained_nash`."""
+    if game_problem.constraints:
+        return constrained_nash(scenario, game_problem, game, constraint_tolerance)
     res = game.result
     v = verify_equilibrium(game_problem, game.policy, res.X[0], res.X, res.U)
     names = [p.name for p in scenario.players]
@@ -190,7 +212,101 @@ def nash(scenario: Scenario, game_problem, game) -> list[Diagnostic]:
     return out
 
 
+def constrained_nash(scenario: Scenario, game_problem, game, tolerance: float) -> list[Diagnostic]:
+    """The local constrained Nash test (module docstring), the constraints along the equilibrium
+    (``constraint_violation`` above ``tolerance``) and the active ones (``active_constraints``)."""
+    res, names = game.result, [p.name for p in scenario.players]
+    check = constrained_gains(game_problem, game.policy, res.X[0],
+                              ConstrainedILQROptions(constraint_tolerance=tolerance),
+                              multipliers=res.multipliers, penalties=res.penalties)
+    out = violations(scenario, check.constraints, tolerance, "the game equilibrium")
+    for g in check.gains:
+        name = names[g.player]
+        if g.relative_gain > CONSTRAINED_NASH_TOLERANCE:
+            out.append(Diagnostic(
+                "error", "not_local_nash",
+                f"not a local constrained feedback Nash equilibrium: player '{name}' lowers its "
+                f"cost from {g.equilibrium_cost:.6g} to {g.best_response_cost:.6g} (relative gain "
+                f"{g.relative_gain:.3g} > {CONSTRAINED_NASH_TOLERANCE:g}) by a feasible best "
+                "response against the others' feedback laws", player=name, value=g.relative_gain))
+        if not (g.converged and g.feasible):
+            out.append(Diagnostic(
+                "warning", "not_converged",
+                f"player '{name}''s constrained best response (AL iLQR against the others' "
+                f"feedback laws) did not converge{'' if g.feasible else ' to a feasible point'} "
+                f"({g.reason}); it counts as no gain", player=name, value=g.relative_gain))
+    mu = [m for by_player in res.penalties.values() for m in by_player.values()]
+    if not any(d.code == "not_local_nash" for d in out):
+        worst = max(check.gains, key=lambda g: g.relative_gain)
+        out.append(Diagnostic(
+            "info", "local_nash",
+            "local constrained feedback Nash equilibrium (the augmented-Lagrangian equilibrium at "
+            f"penalties μ ∈ [{min(mu):g}, {max(mu):g}]): no player's local constrained best "
+            "response (AL iLQR from its equilibrium controls, multipliers and penalties, the "
+            "others' feedback laws fixed, every constraint it is subject to enforced) gains more "
+            f"than {worst.relative_gain:.2e} (relative, player '{names[worst.player]}'); largest "
+            f"violation {check.max_violation:.2e}", player=names[worst.player],
+            value=worst.relative_gain))
+    active = [c for c in check.constraints if c.active_steps]
+    out.append(Diagnostic(
+        "info", "active_constraints",
+        "active constraints at the equilibrium (g ≥ −tolerance): "
+        + ("; ".join(f"'{c.name}' at {_steps(c.active_steps)}" for c in active) if active
+           else "none") + f" (of {len(check.constraints)})", value=float(len(active))))
+    return out
+
+
+def violations(scenario: Scenario, reports: list[ConstraintReport], tolerance: float,
+               what: str, model: str | None = None) -> list[Diagnostic]:
+    """``constraint_violation`` errors of the constraints violated by more than ``tolerance``
+    in ``reports`` (along ``what``)."""
+    out, declared = [], {c.name: c for c in scenario.constraints}
+    for c in reports:
+        if c.max_violation > tolerance:
+            players = declared[c.name].players        # (the scenario's: a report's may be z-space)
+            subject = "shared" if players is None else "of " + ", ".join(
+                f"'{scenario.players[i].name}'" for i in players)
+            at = f"t = {c.step}" + (f", component {c.component}" if declared[c.name].size > 1
+                                    else "")
+            out.append(Diagnostic(
+                "error", "constraint_violation",
+                f"{what}: constraint '{c.name}' ({subject}) is violated by {c.max_violation:.3g} "
+                f"at {at} (constraint_tolerance {tolerance:g})", model=model,
+                player=None if players is None or len(players) != 1
+                else scenario.players[players[0]].name, t=c.step, value=c.max_violation))
+    return out
+
+
+def _steps(steps: list[int]) -> str:
+    """'t = 3–7, 12' for the steps [3, 4, 5, 6, 7, 12]."""
+    runs, start = [], steps[0]
+    for a, b in zip(steps, steps[1:] + [None]):
+        if b != a + 1:
+            runs.append(f"{start}" if start == a else f"{start}–{a}")
+            start = b
+    return "t = " + ", ".join(runs)
+
+
 # -- closed loops ----------------------------------------------------------------------------------
+def hard_constraints(scenario: Scenario, game, runs: dict, tolerance: float) -> list[Diagnostic]:
+    """``constraint_violation`` of every hard constraint along every executed closed loop: g on
+    (x_t, u_t, θ*_t) by the game problem's maps; a g that is not finite there is named too."""
+    problem = game.problem
+    if problem is None or not problem.constraints:
+        return []
+    out = []
+    for model, run in runs.items():
+        X = np.hstack([run.x, run.theta_true])
+        try:
+            reports = report(problem.constraints, *problem.constraint_values(
+                X, run.u, problem.zero_parameters()), tolerance, f"{model}")
+        except SolverError as exc:
+            out.append(Diagnostic("error", "constraint_violation", f"{model}: {exc}", model=model))
+            continue
+        out += violations(scenario, reports, tolerance, model, model)
+    return out
+
+
 def constraint_violations(scenario: Scenario, run) -> list[tuple[str, str, float, int]]:
     """(what, player, largest violation, first step beyond ``BOUND_TOLERANCE``) of every declared
     control bound (any player) and path constraint h(x, u; θ*_t) (player 1's, the constraint of
@@ -391,11 +507,12 @@ def no_uncertain_player(scenario: Scenario, runs: dict) -> list[Diagnostic]:
 
 
 def closed_loops(scenario: Scenario, system, game, params: np.ndarray, runs: dict,
-                 method: str) -> list[Diagnostic]:
+                 method: str, constraint_tolerance: float = 1e-4) -> list[Diagnostic]:
     """Every check of the executed runs (``params``: the belief system's p_t, game policy and
     learners' families; ``method``: the teaching models' teaching law)."""
     teaching = {model: method for model in runs if MODELS[model].teaches}
-    out = divergence(scenario, game, runs) + bound_violations(scenario, runs, teaching)
+    out = divergence(scenario, game, runs) + bound_violations(scenario, runs, teaching) \
+        + hard_constraints(scenario, game, runs, constraint_tolerance)
     if system.uncertain:
         out += learners(system, game.policy, params, runs)
     return out + no_uncertain_player(scenario, runs)

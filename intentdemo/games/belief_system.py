@@ -12,6 +12,11 @@ it the learners' family is the game policy itself (one node at θ*, the paper's)
     x⁺ = f(x, u¹, u²…uᴺ),  bʲ⁺ = gʲ(bʲ, x, u¹) with player j's family's π¹_t(x; ·) as likelihood,
     c̄_t = ρ1·c¹(x, u; θ*) + ρ2·Σⱼ ‖mean(bʲ) − θ*‖²,   c̄_T = ρ1·c¹_T(x; θ*) + ρ2·Σⱼ ‖mean(bʲ_T) − θ*‖².
 
+Player 1's hard constraints (``sc.constraint``: those shared by every player and those private to
+it) hold in z-space with the others playing their laws, g(x, u¹, π²…, θ*) ≤ 0 (:attr:`constraints`):
+its demonstration problem is solved subject to them (iLQR by the augmented Lagrangian, the NLP as
+constraints), so a demonstration never buys information by breaking one.
+
 For an LQ game with the gradient-MLE estimator this system is linear and c̄ quadratic, so the
 demonstration problem is an exact LQR. ρ1, ρ2 and the scenario's constants are the constants κ
 of the demonstration problem (:class:`~intentdemo.solvers.problem.ILQProblem`): systems differing only in
@@ -28,7 +33,8 @@ import numpy as np
 from .family import family_expression, node_width
 from ..model.scenario import Scenario
 from ..solvers.compiled import jit_default
-from ..solvers.nlp import PathConstraint
+from ..solvers.constraints import Constraint
+from ..solvers.nlp import PathConstraint, TerminalConstraint
 from ..solvers.problem import ILQProblem
 
 
@@ -78,6 +84,11 @@ class BeliefSystem:
         self.stage_cost = self.rho[0] * c(self.x, u_all, self.theta_star, k)[0] + self.rho[1] * demo
         self.terminal_cost = self.rho[0] * c_T(self.x, self.theta_star, k)[0] + self.rho[1] * demo
         self._u_all = u_all
+        mine = [c for c in sc.constraints if 0 in c.subject(len(sc.players))]
+        #: player 1's hard constraints over (z, u¹, p), in the scenario's order
+        self.constraints = tuple(
+            Constraint(c.name, ca.Function("g", [sc.x, sc.u, sc.theta, k], [c.g])(
+                self.x, u_all, self.theta_star, k), None, c.when, c.equality) for c in mine)
 
     def _next(self, x, x_next, u1):
         """z⁺ given x⁺ and the observed u¹ (beliefs update from the state x before the step)."""
@@ -149,7 +160,9 @@ class BeliefSystem:
 
     def nlp_constraints(self) -> dict:
         """Keyword arguments of :class:`DemonstrationNLP`: player 1's control bounds, the
-        scenario's path constraints h(x, u; θ*) in z-space (u = (u¹, π²_t(z), …)), and labels."""
+        scenario's path constraints h(x, u; θ*) in z-space (u = (u¹, π²_t(z), …)), player 1's
+        hard constraints (:attr:`constraints`: one row per component, −∞ < g ≤ 0 or g = 0; the
+        terminal ones at z_T) and labels."""
         sc = self.scenario
         p1 = sc.players[0]
         bounds = sc.control_bounds.get(p1.name)
@@ -158,21 +171,33 @@ class BeliefSystem:
         path = [PathConstraint(name, ca.Function(name, [self.z, self.u1, self.p],
                                                  [h(self.x, self._u_all, self.theta_star)]), lo, hi)
                 for name, h, lo, hi in h_xu]
+        terminal = []
+        for c in self.constraints:
+            lower = 0.0 if c.equality else -np.inf
+            for j in range(c.size):
+                name = c.name if c.size == 1 else f"{c.name}[{j}]"
+                if c.stage:
+                    path.append(PathConstraint(name, ca.Function("g", [self.z, self.u1, self.p],
+                                                                 [c.g[j]]), lower, 0.0))
+                if c.terminal:
+                    terminal.append(TerminalConstraint(name, ca.Function("g_T", [self.z], [c.g[j]]),
+                                                       lower, 0.0))
         return dict(control_bounds=None if bounds is None else (bounds.lower, bounds.upper),
-                    path_constraints=path, z_names=self.z_names,
+                    path_constraints=path, terminal_constraints=terminal, z_names=self.z_names,
                     u_names=[f"{p1.name}_{c}" for c in p1.control_names])
 
     # -- compiled maps ------------------------------------------------------------------------------
     @cached_property
     def problem(self) -> ILQProblem:
         """Player 1's demonstration problem: z⁺ = F_t(z, u¹; p_t), cost Σ c̄_t + c̄_T, with
-        constants κ = (ρ1, ρ2, the scenario's constants)."""
+        constants κ = (ρ1, ρ2, the scenario's constants), subject to :attr:`constraints`."""
         return ILQProblem(self.z, self.u1, self.p, self.z_next, [self.stage_cost],
                           [self.terminal_cost], [self.u1.numel()], self.scenario.horizon,
                           name=f"{self.scenario.name}_demo", jit=self.jit,
                           fast_math=self.fast_math,
                           constants=ca.vertcat(self.rho, self.scenario.constants),
-                          constant_values=[self.rho1, self.rho2, *self.scenario.constant_values])
+                          constant_values=[self.rho1, self.rho2, *self.scenario.constant_values],
+                          constraints=self.constraints)
 
     @cached_property
     def observe(self) -> ca.Function:

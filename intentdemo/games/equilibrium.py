@@ -21,6 +21,11 @@ construction. Where that expansion is exact, and where not (tests/test_ilqgames.
   68 % (θ* = 1.1) and 27 % (θ* = 0.3) of max |P_θ|, with the same sign at every step;
 * beyond first order the expansion's error is O(|θ̂ − θ̄|²) in every case but the LQ one.
 
+Hard constraints (``sc.constraint``, docs/constraints.md) are constraints of this problem on
+x̃ = (x, θ); with any, the game is solved by the augmented-Lagrangian iLQGames
+(:func:`~intentdemo.solvers.augmented_lagrangian.solve_constrained_ilqgames`): the AL feedback
+equilibrium at the result's final penalties μ, whose gains are those of the augmented LQ game.
+
 ``solver.game.theta_gain`` chooses the θ-columns: ``lq`` (default, −P_θ as above), ``implicit``
 (the exact derivative of the iLQGames fixed point; ``implicit_gmres`` the same by GMRES) or
 ``fd`` (finite differences of re-solves),
@@ -31,12 +36,15 @@ the chosen gain. ``solver.game.expansion`` chooses where the learners' family is
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import casadi as ca
 import numpy as np
 
 from ..io.errors import ConfigError
+from ..solvers.augmented_lagrangian import (ALSettings, ConstrainedGameOptions,
+                                            ConstrainedGameResult, solve_constrained_ilqgames)
+from ..solvers.constraints import Constraint
 from ..solvers.policy import AffinePolicy
 from ..model.scenario import Scenario
 from .sensitivity import THETA_GAINS, ThetaGain, theta_gain
@@ -49,8 +57,10 @@ EXPANSIONS = ("truth", "prior", "grid")
 
 
 @dataclass
-class GameOptions(ILQGamesOptions):
-    """``solver.game``: the iLQGames settings, the θ-gain and the learners' policy family."""
+class GameOptions(ConstrainedGameOptions):
+    """``solver.game``: the iLQGames settings, those of the augmented-Lagrangian outer loop
+    (used when the scenario declares hard constraints), the θ-gain and the learners' policy
+    family."""
 
     theta_gain: str = "lq"             #: ∂π/∂θ of the equilibrium: lq (−P_θ of the local LQ game, the paper's), implicit (exact derivative of the iLQGames fixed point, by the tangent sweep), implicit_gmres (the same by GMRES: the fallback), fd (central differences of warm-started re-solves)
     expansion: str = "truth"           #: where the learners' policies πʲ(x; θ̂) are expanded: truth (the equilibrium at θ*, the paper's), prior (at each uncertain player's prior mean), grid (cubic Hermite in θ between grid_nodes equilibria)
@@ -69,6 +79,15 @@ class GameOptions(ILQGamesOptions):
         if self.grid_range and not (len(self.grid_range) == 2 and self.grid_range[0] < self.grid_range[1]):
             raise ConfigError(f"{where}: key 'solver.game.grid_range' must be [lo, hi] with lo < hi, "
                               f"got {self.grid_range}")
+        check_penalties(self, where, "solver.game")
+
+
+def check_penalties(options: ALSettings, where: str, block: str) -> None:
+    """A ConfigError naming the keys when ``penalty_max`` < ``initial_penalty``."""
+    if options.penalty_max < options.initial_penalty:
+        raise ConfigError(f"{where}: keys '{block}.initial_penalty' and '{block}.penalty_max': "
+                          f"the penalty starts at {options.initial_penalty:g} above its maximum "
+                          f"{options.penalty_max:g}")
 
 
 def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | None = None,
@@ -83,7 +102,9 @@ def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | Non
         terminal_costs=[p.terminal_cost for p in scenario.players],
         control_sizes=scenario.control_sizes, horizon=horizon or scenario.horizon,
         name=f"{scenario.name}_game", jit=jit_default() if jit is None else jit,
-        fast_math=fast_math, constants=scenario.constants, constant_values=scenario.constant_values)
+        fast_math=fast_math, constants=scenario.constants, constant_values=scenario.constant_values,
+        constraints=tuple(Constraint(c.name, c.g, c.players, c.when, c.equality)
+                          for c in scenario.constraints))
 
 
 @dataclass
@@ -92,8 +113,9 @@ class GameSolution:
 
     policy: AffinePolicy  # joint control u = (u¹, …, uᴺ) as a function of x̃ (θ-columns −K)
     theta: np.ndarray     # the nominal θ̄ the game was solved at
-    result: ILQGamesResult
+    result: ILQGamesResult  # (a ConstrainedGameResult with hard constraints)
     gain: ThetaGain       # K = ∂u/∂θ at (x̄, θ̄), its method and fixed-point residual
+    problem: ILQProblem | None = None   # the game solved (over x̃, with its constraints)
 
     def player_policy(self, scenario: Scenario, player: int) -> AffinePolicy:
         return self.policy.rows(scenario.control_slices()[player])
@@ -107,8 +129,10 @@ def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions
                problem: ILQProblem | None = None, *, theta_gain_method: str | None = None,
                init=None) -> GameSolution:
     """Solve the complete-information game at θ̄ (default θ*) from x₀ (default the scenario's),
-    optionally warm-started from ``init`` (controls or a result, see ``solve_ilqgames``); the
-    θ-gain by ``theta_gain_method`` (default ``options.theta_gain``, else ``lq``)."""
+    optionally warm-started from ``init`` (controls or a result, see ``solve_ilqgames``; a
+    constrained result also starts the multipliers and penalties); the θ-gain by
+    ``theta_gain_method`` (default ``options.theta_gain``, else ``lq``). With hard constraints
+    the augmented-Lagrangian iLQGames solves it (module docstring)."""
     theta = scenario.theta_true if theta is None else np.asarray(theta, float).ravel()
     x0 = scenario.x0 if x0 is None else np.asarray(x0, float).ravel()
     options = options or GameOptions()
@@ -116,8 +140,18 @@ def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions
     if method not in THETA_GAINS:
         raise ConfigError(f"solve_game: unknown theta_gain '{method}' (use {', '.join(THETA_GAINS)})")
     problem = problem or game_problem(scenario)
-    result = solve_ilqgames(problem, np.concatenate([x0, theta]), init=init, options=options)
+    x0 = np.concatenate([x0, theta])
+    if problem.constraints:
+        if not isinstance(options, ALSettings):
+            options = ConstrainedGameOptions(**{f.name: getattr(options, f.name)
+                                                for f in fields(ILQGamesOptions)})
+        start = (init.multipliers, init.penalties) if isinstance(init, ConstrainedGameResult) \
+            else (None, None)
+        result = solve_constrained_ilqgames(problem, x0, init=init, options=options,
+                                            multipliers=start[0], penalties=start[1])
+    else:
+        result = solve_ilqgames(problem, x0, init=init, options=options)
     gain = theta_gain(problem, result, scenario.n, method, options)
     P = result.policy.P.copy()
     P[:, :, scenario.n:] = -gain.K
-    return GameSolution(replace(result.policy, P=P), theta, result, gain)
+    return GameSolution(replace(result.policy, P=P), theta, result, gain, problem)

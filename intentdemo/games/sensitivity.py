@@ -27,6 +27,16 @@ at the nominal state x̄_t(θ̄), is πᵢ_t(x̄_t; θ) = ū_t(θ) + Pˣ_t(θ) (
   sweep eliminates δu step by step, GMRES needs only the whole system to be regular.
 * ``fd`` — central differences of re-solves at θ̄ ± h (h = 1e-4·max(1, |θ̄_k|)), warm-started from
   Ū and converged to 1e-12: the reference (2d extra solves).
+
+Under hard constraints the equilibrium is the fixed point of the last inner solve of the
+augmented-Lagrangian loop: iLQGames on the augmented game at that solve's multipliers λ and
+penalties μ (``ConstrainedGameResult.inner_problem``, ``inner_params``). Every method
+differentiates that fixed point *with λ and μ fixed*: ``lq`` is −P_θ of the augmented LQ game
+(the penalty curvature μ∇gᵀ∇g of the active constraints in it), ``implicit`` and
+``implicit_gmres`` its exact tangent, ``fd`` re-solves of the augmented game (not of the outer
+loop). As θ moves, an active constraint is then held by its penalty, to O(1/μ), not exactly: the
+derivative of the KKT point with λ(θ) (the active constraints' linearisation kept exactly) is
+not computed; it is the limit of these as μ → ∞.
 """
 
 from __future__ import annotations
@@ -61,19 +71,23 @@ class ThetaGain:
 
 def theta_gain(problem: ILQProblem, result: ILQGamesResult, n: int, method: str = "lq",
                options=None) -> ThetaGain:
-    """K of the equilibrium ``result`` of the game ``problem`` over x̃ = (x, θ), x of size n."""
+    """K of the equilibrium ``result`` of the game ``problem`` over x̃ = (x, θ), x of size n
+    (a constrained result's: of its last inner solve, module docstring)."""
     if method not in THETA_GAINS:
         raise ValueError(f"theta_gain: unknown method '{method}' (use {', '.join(THETA_GAINS)})")
     t0 = time.perf_counter()
+    params = problem.zero_parameters()
+    if getattr(result, "inner_problem", None) is not None:
+        problem, params = result.inner_problem, result.inner_params
     theta, residual, count = result.X[0, n:].copy(), float("nan"), 0
     if method == "lq":
         K = -result.policy.P[:, :, n:]
     elif method == "implicit":
-        K, residual = _implicit(problem, result, n, _regularization(options))
+        K, residual = _implicit(problem, params, result, n, _regularization(options))
     elif method == "implicit_gmres":
-        K, count, residual = _implicit_gmres(problem, result, n, _regularization(options))
+        K, count, residual = _implicit_gmres(problem, params, result, n, _regularization(options))
     else:
-        K, count = _finite_differences(problem, result, n, options)
+        K, count = _finite_differences(problem, params, result, n, options)
     return ThetaGain(np.ascontiguousarray(K), method, theta, residual, time.perf_counter() - t0, count)
 
 
@@ -83,10 +97,10 @@ def _regularization(options) -> tuple[float, float]:
             getattr(options, "control_regularization", 0.0))
 
 
-def _implicit(problem: ILQProblem, result: ILQGamesResult, n: int, eps):
+def _implicit(problem: ILQProblem, params: np.ndarray, result: ILQGamesResult, n: int, eps):
     T = problem.horizon
     try:
-        tangent = problem.fixed_point_tangent(result.X, result.U, problem.zero_parameters(), *eps)
+        tangent = problem.fixed_point_tangent(result.X, result.U, params, *eps)
     except SolverError as err:
         raise SolverError(f"theta_gain implicit: {err} (solver.game.theta_gain: implicit_gmres "
                           "solves the same linear system by GMRES, fd by re-solves)") from err
@@ -95,10 +109,10 @@ def _implicit(problem: ILQProblem, result: ILQGamesResult, n: int, eps):
     return K, float(np.max(np.abs(tangent.alpha)))
 
 
-def _implicit_gmres(problem: ILQProblem, result: ILQGamesResult, n: int, eps):
+def _implicit_gmres(problem: ILQProblem, Pm: np.ndarray, result: ILQGamesResult, n: int, eps):
     T, nt, m = problem.horizon, problem.n, problem.m
     d = nt - n
-    x0, U, params = result.X[0], result.U.T, problem.zero_parameters().T
+    x0, U, params = result.X[0], result.U.T, np.ascontiguousarray(Pm.T)
     feedforward, forward = problem.regularized_feedforward(*eps)
     alpha, X = feedforward(x0, U, params)
     zero_p = np.zeros(params.shape)
@@ -107,7 +121,7 @@ def _implicit_gmres(problem: ILQProblem, result: ILQGamesResult, n: int, eps):
         dalpha, dX = forward(x0, U, params, alpha, X, dx0, dU, zero_p)
         return np.asarray(dalpha).T, np.asarray(dX).T
 
-    lq = problem.lq_approximation(result.X, result.U, problem.zero_parameters())
+    lq = problem.lq_approximation(result.X, result.U, Pm)
     A, B, P = lq["A"], lq["B"], result.policy.P
 
     def step(v):  # the iLQGames step's response to a feed-forward v: δu = −v − P δx
@@ -145,7 +159,8 @@ def _implicit_gmres(problem: ILQProblem, result: ILQGamesResult, n: int, eps):
     return K, count[0], float(np.max(np.abs(np.asarray(alpha))))
 
 
-def _finite_differences(problem: ILQProblem, result: ILQGamesResult, n: int, options):
+def _finite_differences(problem: ILQProblem, params: np.ndarray, result: ILQGamesResult, n: int,
+                        options):
     T, m = problem.horizon, problem.m
     x0, Xbar = result.X[0], result.X
     d = x0.size - n
@@ -158,7 +173,7 @@ def _finite_differences(problem: ILQProblem, result: ILQGamesResult, n: int, opt
         for sign in (1.0, -1.0):
             xs = x0.copy()
             xs[n + k] += sign * h
-            res = solve_ilqgames(problem, xs, init=result.U, options=tight)
+            res = solve_ilqgames(problem, xs, params=params, init=result.U, options=tight)
             if not res.converged:
                 raise SolverError(f"{problem.name}: theta_gain fd: the re-solve at θ[{k}] "
                                   f"{'+' if sign > 0 else '−'} {h:g} did not converge ({res.reason})")

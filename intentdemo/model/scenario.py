@@ -110,6 +110,37 @@ class Bounds:
     upper: np.ndarray
 
 
+#: when a hard constraint holds (as :data:`intentdemo.solvers.constraints.WHEN`): at every stage
+#: t = 0..T−1 on (x_t, u_t, θ), at the end on (x_T, θ), or both
+CONSTRAINT_TIMES = ("stage", "terminal", "both")
+
+
+@dataclass(frozen=True)
+class GameConstraint:
+    """A hard constraint of the game, g(x, u, θ; κ) ≤ 0 componentwise (= 0 if ``equality``), g an
+    SX column: ``players`` None (shared by every player) or the indices of the players subject
+    to it (private to them); ``when`` one of :data:`CONSTRAINT_TIMES` (``sc.constraint``)."""
+
+    name: str
+    g: ca.SX
+    players: tuple[int, ...] | None = None
+    when: str = "stage"
+    equality: bool = False
+
+    @property
+    def size(self) -> int:
+        return self.g.numel()
+
+    def subject(self, n_players: int) -> tuple[int, ...]:
+        """The indices of the players subject to it."""
+        return tuple(range(n_players)) if self.players is None else self.players
+
+    def to_dict(self, names: Sequence[str]) -> dict:
+        """As results.json records it (players by name, ``null`` when shared)."""
+        return {"name": self.name, "size": self.size, "when": self.when, "equality": self.equality,
+                "players": None if self.players is None else [names[i] for i in self.players]}
+
+
 @dataclass
 class Scenario:
     """A declared game: symbols, discrete dynamics, costs, estimators and default numbers.
@@ -139,6 +170,7 @@ class Scenario:
     intents: tuple[Quantity, ...] = ()    # units and labels of θ (default: the names)
     constants: ca.SX = field(default_factory=lambda: ca.SX(0, 1))   # κ (``ScenarioBuilder.constant``)
     constant_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    constraints: list[GameConstraint] = field(default_factory=list)  # hard (``sc.constraint``)
 
     def __post_init__(self):
         self.states = self.states or tuple(Quantity(n) for n in self.state_names)
@@ -192,6 +224,7 @@ class Scenario:
                    for p in self.players]
         return replace(self, players=players, x_next=fix(self.x_next),
                        path_constraints=[(n, fix(h), lo, hi) for n, h, lo, hi in self.path_constraints],
+                       constraints=[replace(c, g=fix(c.g)) for c in self.constraints],
                        constants=ca.SX(0, 1), constant_values=np.zeros(0))
 
     def _function(self, name, inputs, names, output, out_name, with_constants):
@@ -262,6 +295,7 @@ class ScenarioBuilder:
         self._x_next: ca.SX | None = None
         self._bounds: dict[str, Bounds] = {}
         self._constraints: list[tuple[str, ca.SX, float, float]] = []
+        self._hard: list[GameConstraint] = []
         self._constants: list[ca.SX] = []
         self._constant_values: list[float] = []
 
@@ -367,6 +401,50 @@ class ScenarioBuilder:
         self._check_expr(expr, f"path constraint '{name}'", (1, 1))
         self._constraints.append((name, expr, float(lower), float(upper)))
 
+    def constraint(self, name: str, g, players: str | Sequence[str] | None = None, *,
+                   when: str = "stage", equality: bool = False) -> None:
+        """A hard constraint g(x, u, θ) ≤ 0 componentwise (``equality``: = 0), g a CasADi
+        expression (a scalar or a column; a list is stacked) of states, controls, intents and
+        constants, at every stage (``when="stage"``), at the end (``"terminal"``: of x and θ
+        only) or both. ``players``: None for a constraint shared by every player (a minimum
+        distance), else the name(s) of the players subject to it (a player's own actuator
+        limit). Every solver of the game and of player 1's demonstration enforces it
+        (docs/constraints.md)."""
+        where = f"scenario '{self.name}': constraint '{name}'"
+        if not isinstance(name, str) or not name.strip():
+            raise ScenarioError(f"scenario '{self.name}': a constraint's name must be a non-empty "
+                                f"string, got {name!r}")
+        if any(c.name == name for c in self._hard):
+            raise ScenarioError(f"{where}: declared twice (names must be distinct)")
+        if when not in CONSTRAINT_TIMES:
+            raise ScenarioError(f"{where}: when must be one of {', '.join(CONSTRAINT_TIMES)}, "
+                                f"got {when!r}")
+        if not isinstance(equality, (bool, np.bool_)):
+            raise ScenarioError(f"{where}: equality must be true or false, got {equality!r}")
+        try:
+            g = ca.vertcat(*g) if isinstance(g, (list, tuple)) else ca.SX(g)
+        except (NotImplementedError, RuntimeError, TypeError) as exc:
+            raise ScenarioError(f"{where}: g must be a CasADi expression (SX), a number or a list "
+                                f"of them, got {type(g).__name__} ({exc})") from None
+        if g.numel() == 0 or g.shape[1] != 1:
+            raise ScenarioError(f"{where}: g has shape {g.shape}: give a scalar or a column "
+                                "(stack components with ca.vertcat or a list)")
+        self._check_expr(g, f"constraint '{name}'", g.shape)
+        if when != "stage" and self._players and ca.depends_on(g, self._u()):
+            raise ScenarioError(f"{where}: holds at the end (when={when!r}) but g depends on "
+                                "controls, which x_T has none of (use when='stage', or split it)")
+        names = [p["name"] for p in self._players]
+        if players is not None:
+            given = [players] if isinstance(players, str) else list(players)
+            unknown = [p for p in given if p not in names]
+            if unknown or not given or len(set(given)) != len(given):
+                raise ScenarioError(
+                    f"{where}: " + (f"unknown player '{unknown[0]}'" if unknown else
+                                    f"players must be distinct names, got {given!r}")
+                    + f" (players: {', '.join(names)}; None for a constraint shared by all)")
+            players = tuple(names.index(p) for p in given)
+        self._hard.append(GameConstraint(name, g, players, when, bool(equality)))
+
     # -- finish ----------------------------------------------------------------------------------
     def build(self, *, x0, theta, parameters: dict | None = None) -> Scenario:
         where = f"scenario '{self.name}'"
@@ -393,7 +471,8 @@ class ScenarioBuilder:
                         self.dt, self.horizon, x0, theta, dict(parameters or {}), dict(self._bounds),
                         list(self._constraints), states=tuple(self._states),
                         intents=tuple(self._intents), constants=ca.vertcat(ca.SX(0, 1), *self._constants),
-                        constant_values=np.array(self._constant_values, float))
+                        constant_values=np.array(self._constant_values, float),
+                        constraints=list(self._hard))
 
     # -- helpers -----------------------------------------------------------------------------------
     def _u(self) -> ca.SX:

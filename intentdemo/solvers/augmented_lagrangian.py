@@ -6,10 +6,13 @@ augmented twin (:func:`~.constraints.augment`): solve it at the multipliers λ a
 warm-started at the last nominal; evaluate g along the new nominal; λ ← λ⁺ (max(0, λ + μg) for
 an inequality, λ + μg for an equality); for every constraint whose largest violation did not
 fall below ``sufficient_decrease`` × its previous one, μ ← min(``penalty_scaling``·μ,
-``penalty_max``); repeat. An inner iLQGames solve that did not converge (on non-convex or
-switching constraints the full-step iteration can cycle) changes neither λ nor μ: it is
-retried from the same start with its line searches starting at ``damping`` × the step (down
-to ``min_initial_step``; below it the solve has failed). λ and μ are inputs of the augmented
+``penalty_max``); repeat. An inner iLQGames solve that did not converge changes neither λ nor
+μ. If it was still contracting (its last :data:`CONTRACTING_WINDOW` state changes strictly
+decreasing to the smallest of the solve: slow, as next to a barely convex active constraint,
+whose curvature λ⁺ᵀ∇²g the Gauss–Newton terms leave out) it is resumed from its nominal; else (on non-convex or switching
+constraints the full-step iteration can cycle) it is retried from the same start with its line
+searches starting at ``damping`` × the step (down to ``min_initial_step``; below it the solve
+has failed). λ and μ are inputs of the augmented
 problem's Functions, so every inner solve runs the same maps (built, and compiled with
 ``jit``, once). Stopping, in order:
 
@@ -63,31 +66,39 @@ from .ilqr import ILQROptions, ILQRResult, solve_ilqr
 from .problem import ILQProblem
 from .result import SolverResult, initial_controls
 
+#: an inner iLQGames solve that stopped at its iteration limit with its last this many state
+#: changes strictly decreasing, the last the smallest of the solve, is contracting (slowly), not
+#: cycling (a cycle through switching active sets contracts, jumps back and contracts again):
+#: it is resumed, not damped
+CONTRACTING_WINDOW = 10
+
 
 @dataclass
 class ALSettings:
-    """The outer loop's settings (fields of both solvers' options)."""
+    """The outer loop's settings (fields of both solvers' options; used only when the problem
+    declares hard constraints)."""
 
-    constraint_tolerance: float = 1e-4  #: converged when no max(0, g) or |g| exceeds this
-    max_outer_iterations: int = 30     #: outer iteration limit
-    initial_penalty: float = 1.0       #: μ of the first inner solve
-    penalty_scaling: float = 10.0      #: μ ← penalty_scaling·μ where the violation stalls
-    penalty_max: float = 1e8           #: μ never grows beyond this
-    sufficient_decrease: float = 0.25  #: the violation must fall below this × the previous one
-
-
-@dataclass
-class ConstrainedGameOptions(ILQGamesOptions, ALSettings):
-    """iLQGames' settings (those of every inner solve) and the outer loop's."""
-
-    damping: float = 0.5               #: initial_step ← damping·initial_step after an inner
-    #: solve that did not converge (the full-step iteration cycles on non-convex constraints)
-    min_initial_step: float = 0.1      #: ... but not below this (the inner solve has failed)
+    constraint_tolerance: float = 1e-4  #: hard constraints: converged (and a closed loop checked) when no max(0, g) or |g| exceeds this
+    max_outer_iterations: int = 30     #: hard constraints: augmented-Lagrangian outer iteration limit
+    initial_penalty: float = 1.0       #: hard constraints: the penalty μ of the first inner solve
+    penalty_scaling: float = 10.0      #: hard constraints: μ ← penalty_scaling·μ for a constraint whose violation stalls
+    penalty_max: float = 1e8           #: hard constraints: μ never grows beyond this
+    sufficient_decrease: float = 0.25  #: hard constraints: a violation stalls unless it falls below this × the previous one
 
 
 @dataclass
-class ConstrainedILQROptions(ILQROptions, ALSettings):
-    """iLQR's settings (those of every inner solve) and the outer loop's."""
+class ConstrainedGameOptions(ALSettings, ILQGamesOptions):
+    """iLQGames' settings (those of every inner solve) and the outer loop's (fields in that
+    order)."""
+
+    damping: float = 0.5               #: hard constraints: an inner solve that cycled (did not converge) is retried with initial_step ← damping·initial_step
+    min_initial_step: float = 0.1      #: hard constraints: ... but not below this step (then the inner solve has failed)
+
+
+@dataclass
+class ConstrainedILQROptions(ALSettings, ILQROptions):
+    """iLQR's settings (those of every inner solve) and the outer loop's (fields in that
+    order)."""
 
 
 @dataclass(kw_only=True)
@@ -101,6 +112,10 @@ class ConstraintFields:
     penalties: dict                    #: name → player → μ of the last inner solve
     outer_iterations: int
     inner_results: list                #: the inner solves' (status, iterations) in order
+    inner_problem: object = None       #: the augmented problem of the last inner solve (at its
+    #: terminal multipliers and penalties; None without constraints) ...
+    inner_params: np.ndarray | None = None  #: ... and its per-step parameters (p_t, λ_t): the
+    #: nominal (X, U) is that solve's fixed point (what the θ-gains differentiate, λ and μ fixed)
 
 
 @dataclass(kw_only=True)
@@ -127,16 +142,21 @@ def solve_constrained_ilqgames(problem: ILQProblem, x0: np.ndarray, *,
     opt = options or ConstrainedGameOptions()
     inner_options = [opt]
 
-    def damp() -> bool:
+    def retry(trial: ILQGamesResult) -> str | None:
+        changes = [h["change"] for h in trial.history]
+        last = changes[-CONTRACTING_WINDOW:]
+        if len(last) == CONTRACTING_WINDOW and all(b < a for a, b in zip(last, last[1:])) \
+                and last[-1] <= min(changes):
+            return "resume"
         step = inner_options[0].initial_step * opt.damping
         if step < opt.min_initial_step:
-            return False
+            return None
         inner_options[0] = dataclasses.replace(inner_options[0], initial_step=step)
-        return True
+        return "restart"
     return _outer_loop(problem, x0, params, init, opt, "iLQGames", ConstrainedGameResult,
                        lambda pr, Pm, U: solve_ilqgames(pr, x0, params=Pm, init=U,
                                                         options=inner_options[0]),
-                       retry=damp, start=(multipliers, penalties))
+                       retry=retry, start=(multipliers, penalties))
 
 
 def solve_constrained_ilqr(problem: ILQProblem, x0: np.ndarray, *,
@@ -163,13 +183,15 @@ def solve_constrained_ilqr(problem: ILQProblem, x0: np.ndarray, *,
 
 def _outer_loop(problem: ILQProblem, x0, params, init, opt: ALSettings, title: str,
                 result_type: type, inner: Callable, bounds: dict | None = None,
-                retry: Callable[[], bool] | None = None, start: tuple = (None, None)
+                retry: Callable | None = None, start: tuple = (None, None)
                 ) -> SolverResult:
     """The outer loop of the module docstring, ``inner(augmented problem, its params, U)``
     being the unconstrained solve (``bounds``: the control bounds it clips rollouts to).
-    ``retry``: after an inner solve that did not converge, prepares the retry of the same
-    solve (λ, μ and the start kept; False: none left, the solve has failed) instead of
-    continuing from its nominal. ``start``: the starting (multipliers, penalties) or Nones."""
+    ``retry(inner result)``: after an inner solve that did not converge, says how the same
+    solve (λ and μ kept) goes on: "resume" from its nominal, "restart" from the same start
+    (having prepared it), or None: the solve has failed. Without ``retry`` the loop continues
+    from the nominal and updates λ and μ. ``start``: the starting (multipliers, penalties) or
+    Nones."""
     T, n, m = problem.horizon, problem.n, problem.m
     Pm = problem.zero_parameters() if params is None else \
         np.asarray(params, float).reshape(T, problem.n_p)
@@ -196,6 +218,7 @@ def _outer_loop(problem: ILQProblem, x0, params, init, opt: ALSettings, title: s
     previous = np.full(len(names), np.inf)
     history, inner_results, ever_feasible = [], [], False
     res, status, reason, k = None, "", "", 0
+    inner_problem = inner_params = None
     for k in range(1, opt.max_outer_iterations + 1):
         try:
             trial = inner(aug.at(lam), aug.params(Pm, lam), U)
@@ -206,6 +229,7 @@ def _outer_loop(problem: ILQProblem, x0, params, init, opt: ALSettings, title: s
             reason = f"the inner {title} solve of outer iteration {k} failed: {exc}"
             break
         res, X = trial, trial.X
+        inner_problem, inner_params = aug.at(lam), aug.params(Pm, lam)
         inner_results.append((res.status, res.iterations))
         G, GT = problem.constraint_values(X, trial.U, Pm)
         reports = report(problem.constraints, G, GT, opt.constraint_tolerance,
@@ -220,8 +244,12 @@ def _outer_loop(problem: ILQProblem, x0, params, init, opt: ALSettings, title: s
                             penalty=float(lam.penalty.max()), costs=costs.tolist()))
         table.row(k, res.iterations, violation[worst], names[worst], lam.penalty.max(), *costs)
         if not res.converged and retry is not None:
-            if retry():
-                continue            # λ, μ and the start kept: the inner solve is retried
+            action = retry(trial)
+            if action == "resume":
+                U = trial.U         # λ and μ kept: the inner solve goes on from its nominal
+            if action is not None:
+                continue            # (restart: λ, μ and the start kept, the step damped)
+            U = trial.U             # (the returned nominal is the last inner solve's)
             status = "inner solve failed"
             reason = (f"the inner {title} solve of outer iteration {k} did not converge, even "
                       "with its line searches started at the smallest step allowed")
@@ -276,7 +304,8 @@ def _outer_loop(problem: ILQProblem, x0, params, init, opt: ALSettings, title: s
     return result_type(**fields, constraints=reports, max_violation=float(violation.max()),
                        feasible=feasible, multipliers=_by_name(aug, lam),
                        penalties=_penalties(aug, lam), outer_iterations=k,
-                       inner_results=inner_results)
+                       inner_results=inner_results, inner_problem=inner_problem,
+                       inner_params=inner_params)
 
 
 def _fields(res: SolverResult) -> dict:

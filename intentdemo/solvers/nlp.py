@@ -6,9 +6,10 @@ Over the augmented state z = (x, beliefs, θ*) with the same maps the iLQR uses
     min   Σ_{t<H} c̄_t(z_t, u¹_t; p_t) + c̄_T(z_H)
     s.t.  z_0 − z̄_0 = 0,   F_t(z_t, u¹_t; p_t) − z_{t+1} = 0,          t = 0..H−1
           u_lo ≤ u¹_t ≤ u_hi,   h_lo ≤ h(z_t, u¹_t; p_t) ≤ h_hi          (bounds, path constraints)
+          h_T,lo ≤ h_T(z_H) ≤ h_T,hi                                    (terminal constraints)
 
 The decision vector is interleaved, w = (z_0, u_0, z_1, u_1, …, z_H), and so is the constraint
-vector, g = (z_0 − z̄_0, [F_0 − z_1; h_0], …, [F_{H−1} − z_H; h_{H−1}]), which keeps the KKT
+vector, g = (z_0 − z̄_0, [F_0 − z_1; h_0], …, [F_{H−1} − z_H; h_{H−1}], h_T), which keeps the KKT
 matrix banded for MUMPS. z̄_0 and the policy data p_t are parameters of one Ipopt instance, so
 re-solves (another z̄_0, receding horizon) reuse it.
 
@@ -150,13 +151,14 @@ class Layout:
     """Where every variable and constraint sits: every offset of the NLP is computed here.
 
     w = (z_0, u_0, z_1, u_1, …, z_{H−1}, u_{H−1}, z_H) and
-    g = (z_0 − z̄_0, [F_0 − z_1; h_0], …, [F_{H−1} − z_H; h_{H−1}]).
+    g = (z_0 − z̄_0, [F_0 − z_1; h_0], …, [F_{H−1} − z_H; h_{H−1}], h_T).
     """
 
     H: int    #: horizon
     nz: int   #: state size
     m: int    #: control size
     nh: int   #: path constraints per step
+    nT: int = 0  #: terminal constraints (on z_H)
 
     @property
     def n_w(self) -> int:
@@ -164,7 +166,7 @@ class Layout:
 
     @property
     def n_g(self) -> int:
-        return self.nz + (self.nz + self.nh) * self.H
+        return self.nz + (self.nz + self.nh) * self.H + self.nT
 
     def pack(self, Z: np.ndarray, U: np.ndarray) -> np.ndarray:
         """w from Z (H+1, nz) and U (H, m)."""
@@ -183,20 +185,23 @@ class Layout:
         ZU = ca.reshape(w[:k], self.nz + self.m, self.H)
         return ca.horzcat(ZU[:self.nz, :], w[k:]), ZU[self.nz:, :]
 
-    def join_rows(self, initial, dynamics, path) -> np.ndarray:
+    def join_rows(self, initial, dynamics, path, terminal=()) -> np.ndarray:
         """g-shaped vector (values, bounds or multipliers) from its initial-condition rows (nz,),
-        dynamics rows (H, nz) and path-constraint rows (H, nh)."""
-        return np.concatenate([initial, np.hstack([dynamics, path]).ravel()])
+        dynamics rows (H, nz), path-constraint rows (H, nh) and terminal rows (nT,)."""
+        return np.concatenate([initial, np.hstack([dynamics, path]).ravel(), terminal])
 
-    def join_rows_symbolic(self, initial: ca.MX, dynamics: ca.MX, path: ca.MX | None) -> ca.MX:
-        """g from symbolic rows: initial (nz), dynamics (nz × H), path (nh × H) or None."""
+    def join_rows_symbolic(self, initial: ca.MX, dynamics: ca.MX, path: ca.MX | None,
+                           terminal: ca.MX | None = None) -> ca.MX:
+        """g from symbolic rows: initial (nz), dynamics (nz × H), path (nh × H) or None,
+        terminal (nT) or None."""
         per_step = dynamics if path is None else ca.vertcat(dynamics, path)
-        return ca.vertcat(initial, ca.vec(per_step))
+        return ca.vertcat(initial, ca.vec(per_step), *([] if terminal is None else [terminal]))
 
     def split_rows(self, g) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(initial (nz,), dynamics (H, nz), path (H, nh)) of a g-shaped vector."""
+        """(initial (nz,), dynamics (H, nz), path (H, nh)) of a g-shaped vector (its terminal
+        rows: the last nT)."""
         g = np.asarray(g, float).ravel()
-        steps = g[self.nz:].reshape(self.H, self.nz + self.nh)
+        steps = g[self.nz:self.n_g - self.nT].reshape(self.H, self.nz + self.nh)
         return g[:self.nz], steps[:, :self.nz], steps[:, self.nz:]
 
     def fixed_before(self, k: int) -> int:
@@ -208,9 +213,12 @@ class Layout:
         return self.nz + (self.nz + self.nh) * k
 
     def row(self, i: int) -> tuple[str, int, int]:
-        """Row i of g as (kind 'initial' | 'dynamics' | 'path', step t, index within the kind)."""
+        """Row i of g as (kind 'initial' | 'dynamics' | 'path' | 'terminal', step t, index
+        within the kind)."""
         if i < self.nz:
             return "initial", 0, i
+        if i >= self.n_g - self.nT:
+            return "terminal", self.H, i - (self.n_g - self.nT)
         t, r = divmod(i - self.nz, self.nz + self.nh)
         return ("dynamics", t, r) if r < self.nz else ("path", t, r - self.nz)
 
@@ -226,6 +234,16 @@ class PathConstraint:
 
     name: str
     h: ca.Function  # (z, u¹, p) -> scalar
+    lower: float
+    upper: float
+
+
+@dataclass
+class TerminalConstraint:
+    """lower ≤ h(z_H) ≤ upper at the end."""
+
+    name: str
+    h: ca.Function  # z -> scalar
     lower: float
     upper: float
 
@@ -258,12 +276,13 @@ class DemonstrationNLP:
     """The multiple-shooting NLP over the horizon T of an ILQProblem.
 
     ``control_bounds`` = (lower, upper) on u¹ (arrays of length m, ±inf allowed);
-    ``path_constraints`` = h(z, u¹; p) with bounds; ``z_names`` / ``u_names`` label messages;
+    ``path_constraints`` = h(z, u¹; p) with bounds; ``terminal_constraints`` = h(z_H) with
+    bounds; ``z_names`` / ``u_names`` label messages;
     ``options`` are the Ipopt settings :func:`solve_nlp` uses unless it is given others.
     """
 
     def __init__(self, problem: ILQProblem, *, control_bounds: tuple | None = None,
-                 path_constraints=(), z_names=None, u_names=None,
+                 path_constraints=(), terminal_constraints=(), z_names=None, u_names=None,
                  options: NLPOptions | None = None):
         if problem.n_costs != 1:
             raise SolverError(f"{problem.name}: the NLP solves single-player problems (one cost)")
@@ -274,8 +293,9 @@ class DemonstrationNLP:
         self.z_names = list(z_names) if z_names is not None else [f"z[{i}]" for i in range(nz)]
         self.u_names = list(u_names) if u_names is not None else [f"u[{i}]" for i in range(m)]
         self.constraints = list(path_constraints)
+        self.terminal_constraints = list(terminal_constraints)
         self.nh = len(self.constraints)
-        self.layout = Layout(self.H, nz, m, self.nh)
+        self.layout = Layout(self.H, nz, m, self.nh, len(self.terminal_constraints))
         lo, hi = (-np.inf, np.inf) if control_bounds is None else control_bounds
         self.u_lower, self.u_upper = (np.resize(np.asarray(b, float).ravel(), m) if np.size(b) == 1
                                       else np.asarray(b, float).ravel() for b in (lo, hi))
@@ -285,7 +305,8 @@ class DemonstrationNLP:
     # -- multipliers and parameters ------------------------------------------------------------
     def duals_from_costates(self, zeta: np.ndarray) -> np.ndarray:
         """λ_g with −ζ_0 on z_0 = z̄_0, ζ_{t+1} on the dynamics of step t, 0 on path constraints."""
-        return self.layout.join_rows(-zeta[0], zeta[1:self.H + 1], np.zeros((self.H, self.nh)))
+        return self.layout.join_rows(-zeta[0], zeta[1:self.H + 1], np.zeros((self.H, self.nh)),
+                                     np.zeros(self.layout.nT))
 
     def costates_from_duals(self, lam_g) -> np.ndarray:
         initial, dynamics, _ = self.layout.split_rows(lam_g)
@@ -310,7 +331,8 @@ class DemonstrationNLP:
         pr = self.problem
         gaps = pr.dynamics.map(H)(Z[:, :H], U, P) - Z[:, 1:]
         path = self._h_all.map(H)(Z[:, :H], U, P) if self.nh else None
-        g = self.layout.join_rows_symbolic(Z[:, 0] - z0, gaps, path)
+        end = self._hT_all(Z[:, H]) if self.layout.nT else None
+        g = self.layout.join_rows_symbolic(Z[:, 0] - z0, gaps, path, end)
         f = ca.sum2(pr.stage.map(H)(Z[:, :H], U, P)) + pr.terminal(Z[:, H])
         return dict(x=w, p=par, f=f, g=g)
 
@@ -319,6 +341,11 @@ class DemonstrationNLP:
         pr = self.problem
         z, u, p = ca.SX.sym("z", self.nz), ca.SX.sym("u", self.m), ca.SX.sym("p", pr.n_p)
         return ca.Function("h", [z, u, p], [ca.vertcat(*[c.h(z, u, p) for c in self.constraints])])
+
+    @cached_property
+    def _hT_all(self) -> ca.Function:
+        z = ca.SX.sym("z", self.nz)
+        return ca.Function("h_T", [z], [ca.vertcat(*[c.h(z) for c in self.terminal_constraints])])
 
     @cached_property
     def _eval(self) -> ca.Function:
@@ -335,8 +362,10 @@ class DemonstrationNLP:
         ubx = lay.pack(free, np.tile(self.u_upper, (H, 1)))
         h_lo = np.tile([c.lower for c in self.constraints], (H, 1)).reshape(H, self.nh)
         h_hi = np.tile([c.upper for c in self.constraints], (H, 1)).reshape(H, self.nh)
-        lbg = lay.join_rows(np.zeros(nz), np.zeros((H, nz)), h_lo)
-        ubg = lay.join_rows(np.zeros(nz), np.zeros((H, nz)), h_hi)
+        lbg = lay.join_rows(np.zeros(nz), np.zeros((H, nz)), h_lo,
+                            [c.lower for c in self.terminal_constraints])
+        ubg = lay.join_rows(np.zeros(nz), np.zeros((H, nz)), h_hi,
+                            [c.upper for c in self.terminal_constraints])
         if from_step > 0:
             fixed = lay.fixed_before(from_step)
             lbx[:fixed] = ubx[:fixed] = w0[:fixed]
@@ -399,10 +428,12 @@ class DemonstrationNLP:
             if np.isnan(lo) or np.isnan(hi) or lo > hi:
                 raise SolverError(f"{name}: infeasible bounds on control '{self.u_names[k]}': "
                                   f"lower {lo} > upper {hi}")
-        for c in self.constraints:
-            if np.isnan(c.lower) or np.isnan(c.upper) or c.lower > c.upper:
-                raise SolverError(f"{name}: path constraint '{c.name}' has infeasible bounds "
-                                  f"lower {c.lower} > upper {c.upper}")
+        for kind, constraints in (("path", self.constraints),
+                                  ("terminal", self.terminal_constraints)):
+            for c in constraints:
+                if np.isnan(c.lower) or np.isnan(c.upper) or c.lower > c.upper:
+                    raise SolverError(f"{name}: {kind} constraint '{c.name}' has infeasible "
+                                      f"bounds lower {c.lower} > upper {c.upper}")
 
     @cached_property
     def _pieces(self):
@@ -413,8 +444,8 @@ class DemonstrationNLP:
         F, c, h = pr.dynamics(z, u, p), pr.stage(z, u, p), self._h_all(z, u, p)
         step = ca.Function("pieces", [z, u, p], [F, c, h, ca.jacobian(F, zu), ca.jacobian(c, zu),
                                                  ca.jacobian(h, zu)])
-        cT = pr.terminal(z)
-        term = ca.Function("pieces_T", [z], [cT, ca.jacobian(cT, z)])
+        cT, hT = pr.terminal(z), self._hT_all(z)
+        term = ca.Function("pieces_T", [z], [cT, ca.jacobian(cT, z), hT, ca.jacobian(hT, z)])
         u_free = [not ca.depends_on(c_.h(z, u, p), u) for c_ in self.constraints]
         return step.map(self.H), term, u_free
 
@@ -425,6 +456,8 @@ class DemonstrationNLP:
             return "the stage cost c̄_t"
         if kind == "cT":
             return "the terminal cost c̄_T"
+        if kind == "hT":
+            return f"terminal constraint '{self.terminal_constraints[row].name}'"
         return f"path constraint '{self.constraints[row].name}'"
 
     def check_point(self, Z, U, params, what: str) -> None:
@@ -451,7 +484,13 @@ class DemonstrationNLP:
                                       f"{self._labels(kind, r)} with respect to {var_names[v]} is "
                                       f"not finite at step t = {t} of the {what} (check the "
                                       "scenario expression)")
-        cT, dcT = (np.asarray(o).ravel() for o in term(Z[self.H]))
+        cT, dcT, hT, dhT = (np.asarray(o) for o in term(Z[self.H]))
+        cT, dcT = cT.ravel(), dcT.ravel()
+        for r in range(hT.shape[0]):
+            if not np.isfinite(hT[r, 0]) or not np.all(np.isfinite(dhT[r])):
+                raise SolverError(f"{self.problem.name}: {self._labels('hT', r)} or its derivative "
+                                  f"is not finite ({hT[r, 0]}) at t = {self.H} of the {what} "
+                                  "(check the scenario expression)")
         if not np.all(np.isfinite(cT)):
             raise SolverError(f"{self.problem.name}: the terminal cost c̄_T is {cT[0]} at "
                               f"t = {self.H} of the {what} (check the scenario expression)")
@@ -485,6 +524,8 @@ class DemonstrationNLP:
             kind, t, r = self.layout.row(kg)
             if kind == "initial":
                 return float(vg[kg]), f"the initial condition of '{self.z_names[r]}'"
+            if kind == "terminal":
+                return float(vg[kg]), f"{self._labels('hT', r)} at t = {t}"
             label = f"the dynamics of '{self.z_names[r]}'" if kind == "dynamics" else \
                 f"path constraint '{self.constraints[r].name}'"
             return float(vg[kg]), f"{label} at step t = {t}"
