@@ -18,6 +18,11 @@ collision penalty (weight w = ``collision_weight``, length r = ``collision_radiu
 authors' code has none, w = 0 reproduces that). The leader l(j) is the human for both AVs, as
 the paper states (``av3_follows: av2`` gives the authors' chain, AV3 following AV2).
 
+``min_gap`` g > 0 adds a hard minimum gap between the human's car and each AV (``sc.constraint``,
+shared by the two cars of the pair, at every stage and at the end): ‖p¹ − pʲ‖ ≥ g, as
+g² − ‖p¹ − pʲ‖² ≤ 0 (``gap av2``, ``gap av3``); 0 (the default) declares none. At the nominal
+start the human's car and AV2 close to 0.63 m without it.
+
 Numbers from the authors' single run: x₀ = car 1 (0, 1.5, π/2, 1.5), car 2 (1, 0.5, π/2, 1.5),
 car 3 (1, 0, π/2, 1.5); priors μ₀ = 1, Σ₀ = 1 for both AVs (the authors' single runs set AV2's
 Σ₀ to θ*, a typo fixed here); θ* = 0.3; ρ1 = 1, ρ2 = 0; ΔT = 0.1, T = 40.
@@ -47,6 +52,7 @@ PARAMETERS = {
     "collision_weight": 1.0,    # AV: w·exp(−d²/r²) per other car (0 = the authors' code)
     "collision_radius": 0.3,    # r (m)
     "av3_follows": "human",     # "human" (paper) or "av2" (the authors' code)
+    "min_gap": 0.0,             # hard minimum gap (m) between the human's car and each AV (0: none)
     "start_seed": -1,           # −1: nominal start; ≥ 0: seeded random start of the sweep
     "start_offset_range": [-0.4, 0.0],  # x₀ = nominal + U(lo, hi) per component
     "start_prior_range": [0.9, 1.0],    # μ₀ ~ U(lo, hi) per AV
@@ -110,6 +116,13 @@ def build(p):
         av = (w["follow_weight"] * (cars[j][0] - cars[leader[j]][0]) ** 2 + heading
               + w["collision_weight"] * collision)
         sc.cost(CARS[j], stage=av + effort, terminal=av)
+    if p["min_gap"] < 0:
+        raise ScenarioError("scenario 'platooning': parameter 'min_gap' must be ≥ 0 (0: none)")
+    if p["min_gap"] > 0:
+        for j in (1, 2):
+            sc.constraint(f"gap {CARS[j]}", p["min_gap"] ** 2 - (cars[0][0] - cars[j][0]) ** 2
+                          - (cars[0][1] - cars[j][1]) ** 2, players=["human", CARS[j]],
+                          when="both")
     return sc.build(x0=x0, theta=p["theta"])
 
 

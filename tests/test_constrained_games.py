@@ -135,6 +135,26 @@ def test_the_lq_equality_game_is_the_stacked_kkt_solution():
     assert np.max(np.abs(ends[0].U - ends[1].U)) > 1e-6
 
 
+def test_the_equilibrium_is_the_penalty_s_and_converges_like_one_over_mu():
+    """What a run reports is the AL feedback equilibrium at its final penalties (recorded): at a
+    fixed μ (initial_penalty = penalty_max = μ) each is the stacked KKT solution with the gains
+    of the augmented LQ game at μ, and as μ grows the nominal converges to the μ → ∞ limit,
+    like 1/μ once μ is large: successive decades from 10 to 10⁶ differ by 0.65, 0.66, 0.44,
+    0.11 and 0.013 (max |ΔU|), the last two a factor 8.6 apart."""
+    problem, x0 = rendezvous()
+    U = {}
+    for mu in (1e4, 1e5, 1e6):
+        res = solve_constrained_ilqgames(problem, x0, options=ConstrainedGameOptions(
+            constraint_tolerance=1e-10, initial_penalty=mu, penalty_max=mu))
+        assert res.converged and set(res.penalties["rendezvous"].values()) == {mu}, res.reason
+        P = rendezvous_gains(problem.horizon, res.penalties)
+        np.testing.assert_allclose(res.U, rendezvous_equilibrium(x0, P)[0], atol=1e-11 * mu,
+                                   rtol=0)         # (the systems are conditioned like μ)
+        U[mu] = res.U
+    near, far = (float(np.max(np.abs(U[a] - U[10 * a]))) for a in (1e5, 1e4))
+    assert 0.05 < far < 0.2 and 5.0 < far / near < 15.0
+
+
 # -- collision avoidance ---------------------------------------------------------------------------
 def test_a_collision_the_unconstrained_equilibrium_allows_is_prevented():
     """Point masses crossing paths: the unconstrained equilibrium passes within 0.2 of each

@@ -220,6 +220,8 @@ def constrained_nash(scenario: Scenario, game_problem, game, tolerance: float) -
                               ConstrainedILQROptions(constraint_tolerance=tolerance),
                               multipliers=res.multipliers, penalties=res.penalties)
     out = violations(scenario, check.constraints, tolerance, "the game equilibrium")
+    if out and not res.converged:
+        max(out, key=lambda d: d.value).message += f" (the constrained game solve: {res.reason})"
     for g in check.gains:
         name = names[g.player]
         if g.relative_gain > CONSTRAINED_NASH_TOLERANCE:

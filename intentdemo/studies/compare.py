@@ -7,7 +7,10 @@ their relative gap (J_iLQ − J_NLP)/|J_NLP| (≥ 0 when the NLP found the bette
 status, KKT error, iterations and wall time per start, the largest constraint violation, the
 largest trajectory difference, what the NLP enforces that iLQR cannot (player 1's control
 bounds, path constraints, and iLQR's violation of them), and the closed-loop use of the NLP plan
-(TV-LQR feedback about it, receding-horizon re-solves) against iLQR's feedback law.
+(TV-LQR feedback about it, receding-horizon re-solves) against iLQR's feedback law. Player 1's
+hard constraints (``sc.constraint``) both enforce: the NLP as constraints, iLQR by its
+augmented Lagrangian to ``solver.demonstration.constraint_tolerance`` (below the NLP's
+``constraint_tolerance`` the objectives are comparable).
 """
 
 from __future__ import annotations
@@ -21,7 +24,8 @@ from ..experiment.config import ExperimentConfig
 from ..experiment.demonstration import demonstrate, ilqr_law
 from ..experiment.pipeline import prepare
 from ..experiment.simulate import simulate
-from ..experiment.verify import Diagnostic, bound_violations, constraint_violations, divergence, valid
+from ..experiment.verify import (Diagnostic, bound_violations, constraint_violations, divergence,
+                                 hard_constraints, valid)
 from ..games.belief_system import BeliefSystem
 from ..games.equilibrium import GameSolution
 from ..io.errors import SolverError
@@ -75,11 +79,15 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
     best = min(good, key=lambda s: good[s].cost)
     ilq_violation, ilq_where = nlp.violation(ilq.X, ilq.U, z0, params)
     other_bounds = [p for p in scenario.control_bounds if p != scenario.players[0].name]
+    hard = {"hard_constraints": [c.name for c in system.constraints]} if system.constraints else {}
     constraints = {
         "control_bounds": kw["control_bounds"] is not None,
-        "path_constraints": [c.name for c in kw["path_constraints"]],
-        "enforced_by": "control bounds: iLQR (box-constrained) and the NLP; path constraints: "
-                       "the NLP only",
+        "path_constraints": [name for name, *_ in scenario.path_constraints],
+        **hard,
+        "enforced_by": "control bounds: iLQR (box-constrained) and the NLP; "
+                       + ("hard constraints: iLQR (augmented Lagrangian, to "
+                          "solver.demonstration.constraint_tolerance) and the NLP; " if hard else "")
+                       + "path constraints: the NLP only",
         "ilq_max_violation": ilq_violation, "ilq_violation_in": ilq_where,
         "not_enforced": [f"control bounds of '{p}' (its controls are the game policy, not a decision "
                          "of player 1)" for p in other_bounds],
@@ -99,7 +107,8 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
         Diagnostic("warning", "not_converged", r.reason, model=f"nlp {s}", value=r.iterations)
         for s, r in results.items() if not r.converged]
     comp.diagnostics += divergence(scenario, game, comp.closed_loop) + bound_violations(
-        scenario, comp.closed_loop, {"ilq": "ilqr", "tvlqr": "nlp", "receding": "nlp_receding"})
+        scenario, comp.closed_loop, {"ilq": "ilqr", "tvlqr": "nlp", "receding": "nlp_receding"}) \
+        + hard_constraints(scenario, game, comp.closed_loop, cfg.solver.game.constraint_tolerance)
     return comp
 
 
@@ -214,7 +223,10 @@ def summary(c: Comparison, d: dict) -> str:
                  f"iLQR's optimum is the best: {verdict[d['ilq_is_best']]}")
     tol = c.config.solver.nlp.constraint_tolerance
     if c.constraints["ilq_max_violation"] > tol:
-        lines.append(f"iLQR cannot enforce path constraints: it violates them by "
+        what = ("keeps hard constraints to solver.demonstration.constraint_tolerance only and "
+                "cannot enforce path constraints" if "hard_constraints" in c.constraints
+                else "cannot enforce path constraints")
+        lines.append(f"iLQR {what}: it violates them by "
                      f"{c.constraints['ilq_max_violation']:.3g} ({c.constraints['ilq_violation_in']}),"
                      " so its objective is not comparable")
     if c.closed_loop:
