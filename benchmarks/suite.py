@@ -621,7 +621,8 @@ def constant_rows(runs: int) -> list[Row]:
 
 
 def constrained_rows(runs: int) -> list[Row]:
-    """The three-car intersection with hard constraints (n = 14, m = 6, T = 40), cold solves
+    """The shipped intersection with hard constraints (two cars and a pedestrian: n = 14 + θ,
+    m = 6, T = 40; :mod:`.constrained_intersection`), cold solves
     (from zero controls, maps compiled and cached) by the augmented-Lagrangian iLQGames; the
     baseline is the unconstrained solve of the same game (which drives the cars into each
     other). The reference C++ solver's own three-player intersection (issue 23, measured when
@@ -646,7 +647,7 @@ def constrained_rows(runs: int) -> list[Row]:
                 + " (from the players' multipliers), "
                 + "/".join(f"{g.relative_gain:.1e}" for g in search.gains)
                 + " (from zero multipliers); baseline: the unconstrained solve (it collides)")
-        rows.append(measure(f"constrained_ilqgames intersection 3p n=14 T=40 cold "
+        rows.append(measure(f"constrained_ilqgames intersection 3p n=14+1 T=40 cold "
                             f"[{'jit' if jit else 'default'}]",
                             lambda p=problem, x=x0, o=options: solve_constrained_ilqgames(p, x, options=o),
                             lambda p=free, x=x0: solve_ilqgames(p, x),

@@ -1,6 +1,6 @@
 """Games with hard constraints for tests/test_constrained_games.py, built at the ILQProblem level
-(none of them is a shipped scenario; the three-car intersection is the benchmark's,
-intentdemo.benchmarks.constrained_intersection), an independent numpy reference for the LQ
+(none of them is a shipped scenario; the three-player intersection is the shipped scenario's,
+through intentdemo.benchmarks.constrained_intersection), an independent numpy reference for the LQ
 one, and Ipopt best responses and optima."""
 
 import casadi as ca

@@ -288,7 +288,7 @@ def test_the_single_player_al_ilqr_reaches_ipopts_constrained_optimum():
 
 # -- the three-car intersection (C++ three_player_intersection size) -------------------------------
 def test_three_car_intersection():
-    """n = 14 (two bicycles and a pedestrian), m = 6, T = 40: the unconstrained equilibrium
+    """n = 14 + θ (two bicycles and a pedestrian), m = 6, T = 40: the unconstrained equilibrium
     drives the cars into each other; the constrained one converges with every constraint met to
     1e-4 and each player's local constrained best response gaining < 1e-3 (cold solve time,
     iterations and violation in the benchmark suite's row)."""
