@@ -77,8 +77,7 @@ def refuse_constraints(problem, solver: str, instead: str) -> None:
     names = [c.name for c in getattr(problem, "constraints", ())]
     if names:
         raise SolverError(f"{problem.name}: {solver} ignores constraints, and the problem declares "
-                          f"{', '.join(map(repr, names))}: solve it with {instead} "
-                          "(intentdemo.solvers.augmented_lagrangian)")
+                          f"{', '.join(map(repr, names))}: use {instead}")
 
 
 def check_constraints(problem) -> tuple[Constraint, ...]:

@@ -86,7 +86,8 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
     solved (as in the reference C++ solver): the returned gains are those that produced the
     converged step, about the previous nominal (within the tolerance of the returned one).
     """
-    refuse_constraints(problem, "solve_ilqgames", "solve_constrained_ilqgames")
+    refuse_constraints(problem, "solve_ilqgames",
+                       "intentdemo.solvers.augmented_lagrangian.solve_constrained_ilqgames")
     if information not in INFORMATION:
         raise SolverError(f"{problem.name}: information={information!r} is not one of "
                           f"{', '.join(INFORMATION)}")

@@ -191,7 +191,8 @@ def start(problem: ILQProblem, x0, *, params, init, options: ILQROptions | None,
     if problem.n_costs != 1 or len(problem.control_sizes) != 1:
         raise SolverError(f"{problem.name}: {solver} solves single-player problems; use "
                           "solve_ilqgames for games")
-    refuse_constraints(problem, solver, "solve_constrained_ilqr")
+    refuse_constraints(problem, solver,
+                       "intentdemo.solvers.augmented_lagrangian.solve_constrained_ilqr")
     opt = options or ILQROptions()
     log = solver_logger(logger, opt.verbose)
     table = IterationTable(log, f"{title} {problem.name}", ITERATION_COLUMNS)

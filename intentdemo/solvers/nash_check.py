@@ -235,7 +235,9 @@ def verify_equilibrium(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray, X
                        U: np.ndarray, *, tolerance: float = 1e-9,
                        options: ILQROptions | None = None) -> EquilibriumCheck:
     """The conditions of the module docstring at the equilibrium nominal (X, U) with ``policy``
-    (a policy evaluation of its gains, independent of the solver's Riccati recursion)."""
+    (a policy evaluation of its gains, independent of the solver's Riccati recursion); a game
+    with constraints is refused (its test is :func:`constrained_gains`)."""
+    refuse_constraints(game, "verify_equilibrium", "constrained_gains")
     grads, H = policy_evaluation(game.lq_approximation(X, U, game.zero_parameters()), policy.P,
                                  game.control_sizes)      # (the LQ arrays are freed here)
     return equilibrium_check(game, policy, x0, grads, H, tolerance, options)
