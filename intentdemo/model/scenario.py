@@ -422,7 +422,7 @@ class ScenarioBuilder:
         if not isinstance(equality, (bool, np.bool_)):
             raise ScenarioError(f"{where}: equality must be true or false, got {equality!r}")
         try:
-            g = ca.vertcat(*g) if isinstance(g, (list, tuple)) else ca.SX(g)
+            g = ca.SX(ca.vertcat(*g) if isinstance(g, (list, tuple)) else g)
         except (NotImplementedError, RuntimeError, TypeError) as exc:
             raise ScenarioError(f"{where}: g must be a CasADi expression (SX), a number or a list "
                                 f"of them, got {type(g).__name__} ({exc})") from None

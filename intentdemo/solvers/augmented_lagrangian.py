@@ -9,10 +9,10 @@ fall below ``sufficient_decrease`` × its previous one, μ ← min(``penalty_sca
 ``penalty_max``); repeat. An inner iLQGames solve that did not converge changes neither λ nor
 μ. If it was still contracting (its last :data:`CONTRACTING_WINDOW` state changes strictly
 decreasing to the smallest of the solve: slow, as next to a barely convex active constraint,
-whose curvature λ⁺ᵀ∇²g the Gauss–Newton terms leave out) it is resumed from its nominal; else (on non-convex or switching
-constraints the full-step iteration can cycle) it is retried from the same start with its line
-searches starting at ``damping`` × the step (down to ``min_initial_step``; below it the solve
-has failed). λ and μ are inputs of the augmented
+whose curvature λ⁺ᵀ∇²g the Gauss–Newton terms leave out) it is resumed from its nominal; else
+(on non-convex or switching constraints the full-step iteration can cycle) it is retried from
+the same start with its line searches starting at ``damping`` × the step (down to
+``min_initial_step``; below it the solve has failed). λ and μ are inputs of the augmented
 problem's Functions, so every inner solve runs the same maps (built, and compiled with
 ``jit``, once). Stopping, in order:
 
