@@ -33,7 +33,7 @@ import numpy as np
 from .family import family_expression, node_width
 from ..model.scenario import Scenario
 from ..solvers.compiled import jit_default
-from ..solvers.constraints import Constraint
+from ..io.constraint import Constraint
 from ..solvers.nlp import PathConstraint, TerminalConstraint
 from ..solvers.problem import ILQProblem
 

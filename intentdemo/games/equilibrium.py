@@ -44,7 +44,6 @@ import numpy as np
 from ..io.errors import ConfigError
 from ..solvers.augmented_lagrangian import (ALSettings, ConstrainedGameOptions,
                                             ConstrainedGameResult, solve_constrained_ilqgames)
-from ..solvers.constraints import Constraint
 from ..solvers.policy import AffinePolicy
 from ..model.scenario import Scenario
 from .sensitivity import THETA_GAINS, ThetaGain, theta_gain
@@ -103,8 +102,7 @@ def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | Non
         control_sizes=scenario.control_sizes, horizon=horizon or scenario.horizon,
         name=f"{scenario.name}_game", jit=jit_default() if jit is None else jit,
         fast_math=fast_math, constants=scenario.constants, constant_values=scenario.constant_values,
-        constraints=tuple(Constraint(c.name, c.g, c.players, c.when, c.equality)
-                          for c in scenario.constraints))
+        constraints=tuple(scenario.constraints))
 
 
 @dataclass

@@ -46,6 +46,7 @@ import casadi as ca
 import numpy as np
 
 from ..io.catalog import shipped_scenarios
+from ..io.constraint import WHEN, Constraint
 from .discretize import discretize
 from ..io.errors import IntentDemoError, ScenarioError
 from .estimators import Estimator, finite_vector
@@ -110,37 +111,6 @@ class Bounds:
     upper: np.ndarray
 
 
-#: when a hard constraint holds (as :data:`intentdemo.solvers.constraints.WHEN`): at every stage
-#: t = 0..T−1 on (x_t, u_t, θ), at the end on (x_T, θ), or both
-CONSTRAINT_TIMES = ("stage", "terminal", "both")
-
-
-@dataclass(frozen=True)
-class GameConstraint:
-    """A hard constraint of the game, g(x, u, θ; κ) ≤ 0 componentwise (= 0 if ``equality``), g an
-    SX column: ``players`` None (shared by every player) or the indices of the players subject
-    to it (private to them); ``when`` one of :data:`CONSTRAINT_TIMES` (``sc.constraint``)."""
-
-    name: str
-    g: ca.SX
-    players: tuple[int, ...] | None = None
-    when: str = "stage"
-    equality: bool = False
-
-    @property
-    def size(self) -> int:
-        return self.g.numel()
-
-    def subject(self, n_players: int) -> tuple[int, ...]:
-        """The indices of the players subject to it."""
-        return tuple(range(n_players)) if self.players is None else self.players
-
-    def to_dict(self, names: Sequence[str]) -> dict:
-        """As results.json records it (players by name, ``null`` when shared)."""
-        return {"name": self.name, "size": self.size, "when": self.when, "equality": self.equality,
-                "players": None if self.players is None else [names[i] for i in self.players]}
-
-
 @dataclass
 class Scenario:
     """A declared game: symbols, discrete dynamics, costs, estimators and default numbers.
@@ -170,7 +140,7 @@ class Scenario:
     intents: tuple[Quantity, ...] = ()    # units and labels of θ (default: the names)
     constants: ca.SX = field(default_factory=lambda: ca.SX(0, 1))   # κ (``ScenarioBuilder.constant``)
     constant_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    constraints: list[GameConstraint] = field(default_factory=list)  # hard (``sc.constraint``)
+    constraints: list[Constraint] = field(default_factory=list)  # hard (``sc.constraint``), on (x, u, θ)
 
     def __post_init__(self):
         self.states = self.states or tuple(Quantity(n) for n in self.state_names)
@@ -295,7 +265,7 @@ class ScenarioBuilder:
         self._x_next: ca.SX | None = None
         self._bounds: dict[str, Bounds] = {}
         self._constraints: list[tuple[str, ca.SX, float, float]] = []
-        self._hard: list[GameConstraint] = []
+        self._hard: list[Constraint] = []
         self._constants: list[ca.SX] = []
         self._constant_values: list[float] = []
 
@@ -416,8 +386,8 @@ class ScenarioBuilder:
                                 f"string, got {name!r}")
         if any(c.name == name for c in self._hard):
             raise ScenarioError(f"{where}: declared twice (names must be distinct)")
-        if when not in CONSTRAINT_TIMES:
-            raise ScenarioError(f"{where}: when must be one of {', '.join(CONSTRAINT_TIMES)}, "
+        if when not in WHEN:
+            raise ScenarioError(f"{where}: when must be one of {', '.join(WHEN)}, "
                                 f"got {when!r}")
         if not isinstance(equality, (bool, np.bool_)):
             raise ScenarioError(f"{where}: equality must be true or false, got {equality!r}")
@@ -443,7 +413,7 @@ class ScenarioBuilder:
                                     f"players must be distinct names, got {given!r}")
                     + f" (players: {', '.join(names)}; None for a constraint shared by all)")
             players = tuple(names.index(p) for p in given)
-        self._hard.append(GameConstraint(name, g, players, when, bool(equality)))
+        self._hard.append(Constraint(name, g, players, when, bool(equality)))
 
     # -- finish ----------------------------------------------------------------------------------
     def build(self, *, x0, theta, parameters: dict | None = None) -> Scenario:

@@ -1,6 +1,7 @@
 """Hard constraints of an :class:`~.problem.ILQProblem` and their augmented-Lagrangian terms.
 
-A :class:`Constraint` g(x, u, p; κ) ≤ 0 componentwise (= 0 for an equality) is declared on the
+A :class:`~intentdemo.io.constraint.Constraint` g(x, u, p; κ) ≤ 0 componentwise (= 0 for an
+equality; the declaration type a scenario's ``sc.constraint`` makes too) is declared on the
 problem (``ILQProblem.constraints``) with a name, the players subject to it (``None``: shared by
 all; a tuple of indices: private to those players) and when it holds: ``"stage"`` on
 (x_t, u_t, p_t), t = 0..T−1; ``"terminal"`` on x_T (g then depends on x and κ only); ``"both"``.
@@ -30,47 +31,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..io.constraint import WHEN, Constraint
 from ..io.errors import SolverError
-
-WHEN = ("stage", "terminal", "both")
-
-
-@dataclass(eq=False)
-class Constraint:
-    """g(x, u, p; κ) ≤ 0 componentwise, or = 0 if ``equality`` (g an SX column; ``players``:
-    None for a constraint shared by every player, else the indices of the players subject to
-    it; ``when``: one of :data:`WHEN`)."""
-
-    name: str
-    g: ca.SX
-    players: tuple[int, ...] | None = None
-    when: str = "stage"
-    equality: bool = False
-
-    @property
-    def size(self) -> int:
-        return self.g.numel()
-
-    @property
-    def stage(self) -> bool:
-        return self.when in ("stage", "both")
-
-    @property
-    def terminal(self) -> bool:
-        return self.when in ("terminal", "both")
-
-    def subject(self, n_players: int) -> tuple[int, ...]:
-        """The players subject to the constraint."""
-        return tuple(range(n_players)) if self.players is None else self.players
-
-    def violation(self, g: np.ndarray) -> np.ndarray:
-        """max(0, g) (inequality) or |g| (equality), elementwise."""
-        return np.abs(g) if self.equality else np.maximum(g, 0.0)
-
-    def signature(self) -> str:
-        """Everything of the declaration but g (which the problem's fingerprint serialises)."""
-        return f"{self.name}|{self.players}|{self.when}|{self.equality}"
-
 
 def refuse_constraints(problem, solver: str, instead: str) -> None:
     """A SolverError if ``problem`` declares constraints, which ``solver`` would ignore."""
