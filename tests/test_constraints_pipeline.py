@@ -263,3 +263,26 @@ def test_the_nlp_and_the_al_ilqr_agree_on_the_constrained_demonstration(corridor
     assert best.converged and np.min(best.X[:, 0] - best.X[:, 2]) >= 1.0 - 1e-8
     assert best.X[-1, 0] - best.X[-1, 2] == pytest.approx(1.0, abs=1e-7)   # active at the end
     assert not [d for d in comp.diagnostics if d.code == "constraint_violation"]
+
+
+def test_a_closed_loop_where_g_is_not_finite_is_named_and_the_unconstrained_check_refuses(
+        corridor):
+    """A g finite along the equilibrium but not along an executed run (√ of a negative number
+    off the nominal): a constraint_violation naming the model, the constraint and the step; the
+    unconstrained Nash test refuses a constrained game (its test is the constrained one)."""
+    from intentdemo.experiment.verify import hard_constraints
+    from intentdemo.io.errors import SolverError
+    from intentdemo.solvers.nash_check import verify_equilibrium
+    sc = scenario(corridor, declare="sc.constraint('root', ca.sqrt(p1 + 10.0) - 10.0)")
+    game = solve_game(sc)
+    res = run_experiment(load_config(corridor / "corridor.yaml", {"parameters.declare":
+                         "sc.constraint('root', ca.sqrt(p1 + 10.0) - 10.0)"}), "root")
+    run = res.runs["active"]
+    run.x[7, 0] = -11.0
+    bad = hard_constraints(sc, game, {"active": run}, 1e-4)
+    assert [d.code for d in bad] == ["constraint_violation"] and bad[0].model == "active"
+    assert "active: constraint 'root' is nan at step t = 7 (component 0)" in bad[0].message
+    with pytest.raises(SolverError, match="verify_equilibrium ignores constraints.*use "
+                                          "constrained_gains"):
+        verify_equilibrium(game.problem, game.policy, game.result.X[0], game.result.X,
+                           game.result.U)
