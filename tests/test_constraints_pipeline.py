@@ -15,12 +15,14 @@ import pytest
 from intentdemo.cli import main
 from intentdemo.experiment.config import load_config
 from intentdemo.experiment.pipeline import run_experiment
+from intentdemo.experiment.verify import hard_constraints
 from intentdemo.games.belief_system import BeliefSystem
 from intentdemo.games.equilibrium import GameOptions, game_problem, solve_game
 from intentdemo.games.sensitivity import theta_gain
-from intentdemo.io.errors import ScenarioError
+from intentdemo.io.errors import ConfigError, ScenarioError, SolverError
 from intentdemo.model.scenario import load_scenario
 from intentdemo.solvers.ilqr import solve_ilqr
+from intentdemo.solvers.nash_check import verify_equilibrium
 from intentdemo.solvers.nlp import DemonstrationNLP
 from intentdemo.studies.compare import run_comparison
 
@@ -199,7 +201,6 @@ def test_nan_in_g_is_an_error_naming_the_constraint_and_step(corridor, capsys):
 
 
 def test_penalty_settings_out_of_order_are_a_config_error(corridor):
-    from intentdemo.io.errors import ConfigError
     with pytest.raises(ConfigError, match="'solver.demonstration.initial_penalty' and "
                                           "'solver.demonstration.penalty_max'"):
         load_config(corridor / "corridor.yaml", {"solver.demonstration.initial_penalty": 10.0,
@@ -270,9 +271,6 @@ def test_a_closed_loop_where_g_is_not_finite_is_named_and_the_unconstrained_chec
     """A g finite along the equilibrium but not along an executed run (√ of a negative number
     off the nominal): a constraint_violation naming the model, the constraint and the step; the
     unconstrained Nash test refuses a constrained game (its test is the constrained one)."""
-    from intentdemo.experiment.verify import hard_constraints
-    from intentdemo.io.errors import SolverError
-    from intentdemo.solvers.nash_check import verify_equilibrium
     sc = scenario(corridor, declare="sc.constraint('root', ca.sqrt(p1 + 10.0) - 10.0)")
     game = solve_game(sc)
     res = run_experiment(load_config(corridor / "corridor.yaml", {"parameters.declare":
