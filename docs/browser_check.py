@@ -6,7 +6,9 @@ For the front page, the gallery's index and one example's page: the page loads w
 every image on it loads (complete, with a nonzero natural size: no broken image, the gallery's
 thumbnails and the example's figures included), the browser logs no console error, no uncaught
 exception and no failed load, and nothing is requested off this machine (only file: and data:
-URLs). Screenshots (each page from its top) land in docs/_build/screenshots/. Exits 1 naming every failure.
+URLs); and no page or stylesheet of the whole site loads anything from off this machine
+(a script, stylesheet, font, image or frame with an http(s) address). Screenshots (each page
+from its top) land in docs/_build/screenshots/. Exits 1 naming every failure.
 
 Chromium (Debian's ``chromium``) is driven through the DevTools protocol over a pipe
 (``--remote-debugging-pipe``: JSON messages on file descriptors 3 and 4), so no package beyond
@@ -19,6 +21,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import re
 import select
 import shutil
 import subprocess
@@ -29,10 +32,12 @@ from pathlib import Path
 
 DOCS = Path(__file__).resolve().parent
 
-#: page -> (what its title contains, the least number of images it must show)
+EXAMPLES = sorted((DOCS.parent / "examples").rglob("[0-9][0-9]_*.py"))
+#: page -> (what its title contains, the least number of images it must show: the gallery's
+#: index one thumbnail per example)
 PAGES = {
     "index.html": ("intentdemo", 0),
-    "auto_examples/index.html": ("Examples", 7),
+    "auto_examples/index.html": ("Examples", len(EXAMPLES)),
     "auto_examples/getting_started/01_lq_game_feedback_nash.html": ("feedback Nash equilibrium", 1),
 }
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -140,6 +145,19 @@ def problems_in(events: list[dict], session: str) -> list[str]:
     return found
 
 
+#: a tag that loads its http(s) address, or a stylesheet's url(http…)
+REMOTE = re.compile(r"<(?:script|img|iframe|source|audio|video|embed)\b[^>]*\ssrc=[\"']?(?:https?:)?//"
+                    r"|<link\b(?=[^>]*\brel=[\"']?(?:stylesheet|preload|icon|modulepreload))"
+                    r"[^>]*\bhref=[\"']?(?:https?:)?//|url\([\"']?(?:https?:)?//", re.I)
+
+
+def remote_resources(html: Path) -> list[str]:
+    """Every page and stylesheet of the site that would load something from off this machine."""
+    return [f"{path.relative_to(html)}: loads {m.group(0)}…"
+            for path in sorted(html.rglob("*")) if path.suffix in (".html", ".css")
+            for m in REMOTE.finditer(path.read_text(errors="replace"))]
+
+
 def check_page(browser: Browser, html: Path, page: str, title_has: str, min_images: int,
                shots: Path) -> list[str]:
     target = browser.send("Target.createTarget", {"url": "about:blank"})["targetId"]
@@ -191,6 +209,7 @@ def main(argv: list[str]) -> int:
                     for f in check_page(browser, html, page, title, images, shots)]
     finally:
         browser.close()
+    failures += remote_resources(html)
     for f in failures:
         print("FAIL", f)
     return 1 if failures else 0

@@ -1,6 +1,7 @@
 """docs/browser_check.py, the headless-Chromium check of the built site, passes a site whose pages
 render and names every fault of one whose pages do not (broken image, console error, an
-off-machine request, a wrong title, missing thumbnails)."""
+off-machine request, a wrong title, missing thumbnails, a page or stylesheet of the site that
+loads from off the machine)."""
 
 import importlib.util
 import shutil
@@ -28,7 +29,10 @@ def png(path):
                      + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
 
 
-def site(root, *, index_body="", gallery_images=7, example_title=None):
+GALLERY = browser_check.PAGES["auto_examples/index.html"][1]
+
+
+def site(root, *, index_body="", gallery_images=GALLERY, example_title=None):
     """A folder with the three pages the check opens."""
     html = root / "_build" / "html"
     for page, (title, images) in browser_check.PAGES.items():
@@ -40,7 +44,7 @@ def site(root, *, index_body="", gallery_images=7, example_title=None):
         if page.endswith("01_lq_game_feedback_nash.html") and example_title:
             title = example_title
         body = "".join(f'<img src="figure{k}.png" alt="">' for k in range(count))
-        body += index_body if page == "index.html" else ""
+        body += index_body if page == "index.html" else '<a href="https://example.org/">a link</a>'
         path.write_text(f"<!doctype html><html><head><title>{title}</title></head>"
                         f"<body>{body}</body></html>")
     return html
@@ -50,17 +54,22 @@ def test_a_site_that_renders_passes(tmp_path, capsys):
     html = site(tmp_path)
     assert browser_check.main([str(html)]) == 0
     assert len(list((html.parent / "screenshots").glob("*.png"))) == 3
-    assert "7 of 7 images loaded" in capsys.readouterr().out
+    assert f"{GALLERY} of {GALLERY} images loaded" in capsys.readouterr().out
 
 
 def test_every_fault_is_named(tmp_path, capsys):
     bad = ('<img src="missing.png" alt=""><script>console.error("boom")</script>'
            '<img src="http://127.0.0.1:9/far.png" alt="">')
     html = site(tmp_path, index_body=bad, gallery_images=3, example_title="something else")
+    (html / "other.html").write_text('<link href="https://cdn.example.org/x.css" rel="stylesheet">')
+    (html / "_static").mkdir()
+    (html / "_static" / "font.css").write_text("@font-face {src: url(https://fonts.example.org/f.woff)}")
     assert browser_check.main([str(html)]) == 1
     out = capsys.readouterr().out
     assert "index.html: broken image: " in out and "missing.png" in out
     assert "index.html: console error: boom" in out
     assert "index.html: off-machine request: http://127.0.0.1:9/far.png" in out
-    assert "auto_examples/index.html: 3 images loaded, expected at least 7" in out
+    assert f"auto_examples/index.html: 3 images loaded, expected at least {GALLERY}" in out
+    assert "other.html: loads <link href=\"https://" in out
+    assert "_static/font.css: loads url(https://" in out
     assert "does not contain 'feedback Nash equilibrium'" in out

@@ -28,9 +28,7 @@ from sphinx import addnodes
 from sphinx.highlighting import lexers
 from sphinx.util import logging
 
-import intentdemo
 
-DOCS = Path(__file__).resolve().parents[1]
 logger = logging.getLogger("intentdemo.site_checks")
 
 #: Top-level names whose references stay text: outside packages and the names their
@@ -41,9 +39,14 @@ EXTERNAL = set(sys.stdlib_module_names) | set(dir(__builtins__ if isinstance(__b
     "Path", "Any", "Callable", "Iterable", "Iterator", "Mapping", "Sequence", "Literal", "Self",
     "NDArray", "SX", "MX", "DM", "Function", "Figure", "Axes", "NoneType"}
 
-#: The public API: the names docs/api/index.rst lists (a module stands for its members).
-PUBLIC = tuple(re.findall(r"^ +~(intentdemo[\w.]*)$", (DOCS / "api" / "index.rst").read_text(),
-                          re.M))
+#: The public API: the names the site's api/index.rst lists (a module stands for its members).
+PUBLIC: list[str] = []
+
+
+def read_public_api(app):
+    path = Path(app.srcdir) / "api" / "index.rst"
+    PUBLIC[:] = re.findall(r"^ +~(intentdemo[\w.]*)$", path.read_text(), re.M) \
+        if path.is_file() else []
 
 
 def is_public(name: str) -> bool:
@@ -170,7 +173,8 @@ def plain_pipes(app, what, name, obj, options, lines):
             if not line.strip() or indent > block_indent:
                 continue
             block_indent = None
-        if not line.lstrip().startswith(("|", "+-")):
+        text = line.strip()
+        if not (text.startswith(("| ", "+-", "+=")) or text == "|"):   # line blocks, tables
             lines[i] = _PIPE.sub(lambda m: m.group(1) or "\\|", line)
         if line.rstrip().endswith("::"):
             block_indent = indent
@@ -184,7 +188,7 @@ _GUIDE = re.compile(r"(```\{toctree\}\n:caption: User guide\n(?::.*\n)*\n)((?:.+
 def complete_guide(app, docname, source):
     """index.md's user guide lists every Markdown page of docs/ (a page it does not name yet
     goes at the end, by file name)."""
-    if docname != "index":
+    if docname != "index" or not (Path(app.srcdir) / "index.md").is_file():
         return
     match = _GUIDE.search(source[0])
     if match is None:
@@ -192,7 +196,7 @@ def complete_guide(app, docname, source):
                        type="intentdemo", subtype="guide")
         return
     listed = set(match.group(2).split())
-    new = sorted(p.stem for p in DOCS.glob("*.md") if p.stem != "index" and p.stem not in listed)
+    new = sorted(p.stem for p in Path(app.srcdir).glob("*.md") if p.stem != "index" and p.stem not in listed)
     source[0] = (source[0][:match.start(2)] + match.group(2) + "".join(f"{n}\n" for n in new)
                  + source[0][match.end(2):])
 
@@ -205,20 +209,22 @@ def reread_index(app, env, added, changed, removed):
 # -- the public API and the YAML reference ------------------------------------------------------
 
 def check_public_api(app):
-    """Every class and function ``import intentdemo`` exports is listed in docs/api/index.rst."""
-    for export in intentdemo.__all__:
-        obj = getattr(intentdemo, export)
+    """Every class and function the package exports (``__all__``) is listed in api/index.rst."""
+    package = importlib.import_module(app.config.site_public_package)
+    for export in package.__all__:
+        obj = getattr(package, export)
         if inspect.isclass(obj) or inspect.isroutine(obj):
             canonical = f"{obj.__module__}.{obj.__qualname__}"
             if canonical not in PUBLIC:
-                logger.warning(f"intentdemo.{export} ({canonical}) is exported by intentdemo but "
-                               "not listed in docs/api/index.rst", type="intentdemo", subtype="api")
+                logger.warning(f"{package.__name__}.{export} ({canonical}) is exported but not "
+                               "listed in docs/api/index.rst", type="intentdemo", subtype="api")
 
 
 def check_yaml_reference(app):
     """docs/yaml_reference.md holds the table ``intentdemo reference`` prints."""
     from intentdemo.experiment.config import reference_markdown
-    if reference_markdown() not in (DOCS / "yaml_reference.md").read_text():
+    page = Path(app.srcdir) / "yaml_reference.md"
+    if page.is_file() and reference_markdown() not in page.read_text():
         logger.warning("docs/yaml_reference.md is out of date with the config dataclasses: "
                        "regenerate its table with `intentdemo reference`",
                        type="intentdemo", subtype="yaml")
@@ -230,9 +236,11 @@ def plain_bases(app, name, obj, options, bases):
 
 
 def setup(app):
+    app.add_config_value("site_public_package", "intentdemo", "env")
     lexers["mermaid"] = TextLexer()     # docs/architecture.md's diagram shows as its source
     app.connect("source-read", complete_guide)
     app.connect("env-get-outdated", reread_index)
+    app.connect("builder-inited", read_public_api)
     app.connect("builder-inited", check_public_api)
     app.connect("builder-inited", check_yaml_reference)
     app.connect("autodoc-process-docstring", relative_references)
