@@ -6,7 +6,8 @@ For the front page, the gallery's index and one example's page: the page loads w
 every image on it loads (complete, with a nonzero natural size: no broken image, the gallery's
 thumbnails and the example's figures included), the browser logs no console error, no uncaught
 exception and no failed load, and nothing is requested off this machine (only file: and data:
-URLs); and no page or stylesheet of the whole site loads anything from off this machine
+URLs); every example has its page with its figures; and no page or stylesheet of the whole
+site loads anything from off this machine
 (a script, stylesheet, font, image or frame with an http(s) address). Screenshots (each page
 from its top) land in docs/_build/screenshots/. Exits 1 naming every failure.
 
@@ -158,6 +159,20 @@ def remote_resources(html: Path) -> list[str]:
             for m in REMOTE.finditer(path.read_text(errors="replace"))]
 
 
+def gallery_pages(html: Path) -> list[str]:
+    """Every example has its gallery page, showing at least one figure of its own that exists."""
+    found = []
+    for example in EXAMPLES:
+        page = html / "auto_examples" / example.parent.name / f"{example.stem}.html"
+        if not page.is_file():
+            found.append(f"{example.relative_to(DOCS.parent)} has no gallery page {page.name}")
+            continue
+        figures = re.findall(rf'<img[^>]*src="([^"]*sphx_glr_{example.stem}_\d+\.png)"', page.read_text())
+        if not figures or not all((page.parent / f).is_file() for f in figures):
+            found.append(f"{page.relative_to(html)} shows no figure of its own")
+    return found
+
+
 def check_page(browser: Browser, html: Path, page: str, title_has: str, min_images: int,
                shots: Path) -> list[str]:
     target = browser.send("Target.createTarget", {"url": "about:blank"})["targetId"]
@@ -209,7 +224,7 @@ def main(argv: list[str]) -> int:
                     for f in check_page(browser, html, page, title, images, shots)]
     finally:
         browser.close()
-    failures += remote_resources(html)
+    failures += remote_resources(html) + gallery_pages(html)
     for f in failures:
         print("FAIL", f)
     return 1 if failures else 0
