@@ -203,8 +203,8 @@ class UnicycleGameNumpy:
 
 
 class DMStepCalls:
-    """:class:`intentdemo.experiment.simulate.StepCalls`'s interface, every call a plain CasADi call on numpy
-    arguments (converted to and from DM)."""
+    """:class:`intentdemo.experiment.simulate.StepCalls`'s interface, every call a plain CasADi
+    call on numpy arguments (converted to and from DM)."""
 
     def __init__(self, system):
         self.system = system

@@ -147,7 +147,8 @@ def problems_in(events: list[dict], session: str) -> list[str]:
 
 
 #: a tag that loads its http(s) address, or a stylesheet's url(http…)
-REMOTE = re.compile(r"<(?:script|img|iframe|source|audio|video|embed)\b[^>]*\ssrc=[\"']?(?:https?:)?//"
+REMOTE = re.compile(r"<(?:script|img|iframe|source|audio|video|embed)\b[^>]*\ssrc=[\"']?"
+                    r"(?:https?:)?//"
                     r"|<link\b(?=[^>]*\brel=[\"']?(?:stylesheet|preload|icon|modulepreload))"
                     r"[^>]*\bhref=[\"']?(?:https?:)?//|url\([\"']?(?:https?:)?//", re.I)
 
@@ -167,7 +168,8 @@ def gallery_pages(html: Path) -> list[str]:
         if not page.is_file():
             found.append(f"{example.relative_to(DOCS.parent)} has no gallery page {page.name}")
             continue
-        figures = re.findall(rf'<img[^>]*src="([^"]*sphx_glr_{example.stem}_\d+\.png)"', page.read_text())
+        figures = re.findall(rf'<img[^>]*src="([^"]*sphx_glr_{example.stem}_\d+\.png)"',
+                             page.read_text())
         if not figures or not all((page.parent / f).is_file() for f in figures):
             found.append(f"{page.relative_to(html)} shows no figure of its own")
     return found
@@ -176,7 +178,8 @@ def gallery_pages(html: Path) -> list[str]:
 def check_page(browser: Browser, html: Path, page: str, title_has: str, min_images: int,
                shots: Path) -> list[str]:
     target = browser.send("Target.createTarget", {"url": "about:blank"})["targetId"]
-    session = browser.send("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
+    session = browser.send("Target.attachToTarget",
+                           {"targetId": target, "flatten": True})["sessionId"]
     for domain in ("Page", "Runtime", "Log", "Network"):
         browser.send(f"{domain}.enable", session=session)
     browser.send("Page.navigate", {"url": (html / page).as_uri()}, session=session)

@@ -23,9 +23,11 @@ spec.loader.exec_module(browser_check)
 def png(path):
     """A 2×2 PNG."""
     def chunk(kind, data):
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        crc = struct.pack(">I", zlib.crc32(kind + data))
+        return struct.pack(">I", len(data)) + kind + data + crc
     raw = b"".join(b"\0" + b"\xff\x00\x00" * 2 for _ in range(2))
-    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 2, 2, 8, 2, 0, 0, 0))
+    header = struct.pack(">IIBBBBB", 2, 2, 8, 2, 0, 0, 0)
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
                      + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
 
 
@@ -78,7 +80,7 @@ def test_every_fault_is_named(tmp_path, capsys):
                 figureless="02_passive_learning")
     (html / "other.html").write_text('<link href="https://cdn.example.org/x.css" rel="stylesheet">')
     (html / "_static").mkdir()
-    (html / "_static" / "font.css").write_text("@font-face {src: url(https://fonts.example.org/f.woff)}")
+    (html / "_static" / "font.css").write_text("@font-face {src: url(https://fonts.example.org/x)}")
     assert browser_check.main([str(html)]) == 1
     out = capsys.readouterr().out
     assert "index.html: broken image: " in out and "missing.png" in out

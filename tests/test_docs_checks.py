@@ -61,8 +61,8 @@ def build(tmp_path, public: list[str]):
         """))
     (src / "index.rst").write_text("Probe\n=====\n\n.. toctree::\n\n   api/index\n\n"
                                    ".. automodule:: intentdemo_probe\n")
-    (src / "api" / "index.rst").write_text("API\n===\n\n..\n" + "".join(f"   ~intentdemo_probe.{n}\n"
-                                                                       for n in public))
+    listed = "".join(f"   ~intentdemo_probe.{n}\n" for n in public)
+    (src / "api" / "index.rst").write_text("API\n===\n\n..\n" + listed)
     env = dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
     proc = subprocess.run([sys.executable, "-m", "sphinx", "-b", "html", "-q", "-W", "--keep-going",
                            "-E", str(src), str(tmp_path / "html")], env=env,

@@ -38,7 +38,7 @@ def test_example_is_a_gallery_page(path):
     topic = path.parent
     assert topic.parent == REPO / "examples", f"{where}: put it in a topic folder of examples/"
     assert topic.name in gallery_topics(), f"{where}: add '{topic.name}' to TOPICS in docs/conf.py"
-    assert (topic / "README.txt").is_file(), f"{where}: {topic.name}/ needs a README.txt (its title)"
+    assert (topic / "README.txt").is_file(), f"{where}: {topic.name}/ needs a README.txt (title)"
     source = path.read_text()
     doc = ast.get_docstring(ast.parse(source), clean=False)
     assert doc, f"{where}: no top docstring (the page's title and text)"

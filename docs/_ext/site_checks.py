@@ -1,10 +1,12 @@
-"""The site's own rules, as Sphinx warnings (errors under ``-W``), and two renderings.
+"""The site's own rules, as Sphinx warnings (errors under ``-W``), and how it reads what the
+docstrings write.
 
 * A cross-reference resolves inside the package: ``:class:`ILQProblem``` finds the one package
-  object of that name (as ``.ILQProblem`` would), ``:mod:`.result``` the module a relative import
-  would (the nearest enclosing package first); a reference to the standard library, numpy,
-  scipy, CasADi or matplotlib stays text (no intersphinx offline), and so does one to a private
-  name (``_execute``: no entry by design). Anything else is a broken reference.
+  object of that name (as ``.ILQProblem`` would), ``:mod:`.result``` a name of the current
+  module, else what a relative import would find (the nearest enclosing package first); a
+  reference to the standard library, numpy, scipy, CasADi or matplotlib stays text (no
+  intersphinx offline), and so does one to a private name (``_execute``: no entry by design).
+  Anything else is a broken reference.
 * A public name (docs/api/index.rst, with every method, property and field of a class listed
   there) has a docstring; a dataclass field, its ``#:`` comment.
 * Every name ``import intentdemo`` exports is listed in docs/api/index.rst.
@@ -16,25 +18,23 @@
 
 from __future__ import annotations
 
+import builtins
 import importlib
 import inspect
 import re
 import sys
 from pathlib import Path
 
-from docutils import nodes
 from pygments.lexers.special import TextLexer
 from sphinx import addnodes
 from sphinx.highlighting import lexers
 from sphinx.util import logging
 
-
 logger = logging.getLogger("intentdemo.site_checks")
 
 #: Top-level names whose references stay text: outside packages and the names their
 #: annotations are written with.
-EXTERNAL = set(sys.stdlib_module_names) | set(dir(__builtins__ if isinstance(__builtins__, dict)
-                                                   else vars(__builtins__))) | {
+EXTERNAL = set(sys.stdlib_module_names) | set(dir(builtins)) | {
     "np", "numpy", "scipy", "casadi", "ca", "matplotlib", "plt", "yaml", "distributed", "dask",
     "Path", "Any", "Callable", "Iterable", "Iterator", "Mapping", "Sequence", "Literal", "Self",
     "NDArray", "SX", "MX", "DM", "Function", "Figure", "Axes", "NoneType"}
@@ -44,6 +44,7 @@ PUBLIC: list[str] = []
 
 
 def read_public_api(app):
+    """PUBLIC from the site's api/index.rst (none without one)."""
     path = Path(app.srcdir) / "api" / "index.rst"
     PUBLIC[:] = re.findall(r"^ +~(intentdemo[\w.]*)$", path.read_text(), re.M) \
         if path.is_file() else []
@@ -100,14 +101,14 @@ def _module_of(name: str) -> str:
 
 
 def relative_references(app, what, name, obj, options, lines):
-    """``:mod:`.result``` means what ``from .result import`` would: the nearest enclosing package
-    that has it (Sphinx would otherwise take any module called ``result``)."""
+    """``:mod:`.result``` is a name of the current module, else what ``from .result import``
+    would find: the nearest enclosing package that has it (Sphinx would otherwise take any module
+    called ``result``, and give up when there are two)."""
     module = name if what == "module" else _module_of(name)
-    package = module if what == "module" and hasattr(obj, "__path__") else module
 
     def rewrite(m):
         role, tilde, target = m.groups()
-        prefix = package
+        prefix = module
         while prefix:
             found = _canonical(f"{prefix}.{target}")
             if found:
@@ -152,7 +153,8 @@ def require_docstring(app, domain, objtype, content):
     own = [c for c in content.children if not isinstance(c, (addnodes.desc, addnodes.index))
            and not c.astext().startswith(("Bases: ", "Alias for field number"))]
     if objtype in ("class", "exception"):
-        doc = vars(_lookup(name)).get("__doc__") or ""
+        cls = _lookup(name)
+        doc = (vars(cls).get("__doc__") if cls is not None else "") or ""
         own = own and not doc.startswith(name.rsplit(".", 1)[-1] + "(")  # a dataclass's signature
     if not own:
         field = " (a field: its #: comment)" if objtype == "attribute" else ""
@@ -196,7 +198,8 @@ def complete_guide(app, docname, source):
                        type="intentdemo", subtype="guide")
         return
     listed = set(match.group(2).split())
-    new = sorted(p.stem for p in Path(app.srcdir).glob("*.md") if p.stem != "index" and p.stem not in listed)
+    new = sorted(p.stem for p in Path(app.srcdir).glob("*.md")
+                 if p.stem != "index" and p.stem not in listed)
     source[0] = (source[0][:match.start(2)] + match.group(2) + "".join(f"{n}\n" for n in new)
                  + source[0][match.end(2):])
 

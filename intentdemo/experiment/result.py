@@ -34,7 +34,7 @@ class ExperimentResult:
     metrics: dict                     #: model -> steps to reach θ*, costs, regret, action times
     timing: dict = field(default_factory=dict)  #: solve times (s), iterations and the methods used
     families: list[PolicyFamily] | None = None  #: the uncertain players' policy families πʲ(x; θ̂)
-    diagnostics: list[Diagnostic] = field(default_factory=list)  #: the self-verification's (:mod:`.verify`)
+    diagnostics: list[Diagnostic] = field(default_factory=list)  #: :mod:`.verify`'s findings
     fits: dict = field(default_factory=dict)  #: learner fits (fit.models, active_inferred's re-plan)
 
     @property

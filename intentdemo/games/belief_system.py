@@ -14,8 +14,9 @@ it the learners' family is the game policy itself (one node at θ*, the paper's)
 
 Player 1's hard constraints (``sc.constraint``: those shared by every player and those private to
 it) hold in z-space with the others playing their laws, g(x, u¹, π²…, θ*) ≤ 0
-(:attr:`BeliefSystem.constraints`): its demonstration problem is solved subject to them (iLQR by the augmented Lagrangian, the NLP as
-constraints), so a demonstration never buys information by breaking one.
+(:attr:`BeliefSystem.constraints`): its demonstration problem is solved subject to them (iLQR by
+the augmented Lagrangian, the NLP as constraints), so a demonstration never buys information by
+breaking one.
 
 For an LQ game with the gradient-MLE estimator this system is linear and c̄ quadratic, so the
 demonstration problem is an exact LQR. ρ1, ρ2 and the scenario's constants are the constants κ

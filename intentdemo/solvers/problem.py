@@ -1,8 +1,9 @@
 """An N-cost discrete-time problem x_{t+1} = f(x_t, u_t, p_t) and the compiled maps solvers use.
 
 Both the complete-information game (state x̃ = (x, θ), N players) and player 1's demonstration
-problem (state z = (x, θ̂², …, θ̂ᴺ, θ*), one player) are each an :class:`ILQProblem`. ``p_t`` is a per-step
-parameter vector (empty for the game; the uncertain players' policy data for the demonstration).
+problem (state z = (x, θ̂², …, θ̂ᴺ, θ*), one player) are each an :class:`ILQProblem`. ``p_t`` is
+a per-step parameter vector (empty for the game; the uncertain players' policy data for the
+demonstration).
 κ (:attr:`ILQProblem.constants`, default none) are numbers inside f, cᵢ and φᵢ that do not change
 the problem's structure (cost weights, ρ1, ρ2): every map takes them as an input, fed from the
 problem's :attr:`~ILQProblem.constant_values`, so problems that differ only in them share the maps.

@@ -54,7 +54,7 @@ class Comparison:
     closed_loop: dict[str, Run] = field(default_factory=dict)  #: teaching law -> its closed loop
     receding: RecedingHorizon | None = None  #: the receding-horizon law, when compare.closed_loop has it
     build_time_s: float = 0.0        #: wall time to build the NLP's solvers
-    diagnostics: list[Diagnostic] = field(default_factory=list)  #: :mod:`~intentdemo.experiment.verify`'s
+    diagnostics: list[Diagnostic] = field(default_factory=list)  #: :mod:`.verify`'s findings
 
     @property
     def relative_gap(self) -> float:

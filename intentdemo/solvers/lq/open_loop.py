@@ -32,7 +32,7 @@ convex, which :mod:`.open_loop_check` tests (each player's condensed own-control
 positive definite).
 
 **The policy of an OLNE.** The equilibrium is returned in the affine form consumers use,
-u = ū − P(x − x̄) (:class:`~intentdemo.solvers.policy.AffinePolicy`), with P the *feedback realisation*
+u = ū − P(x − x̄) (:class:`~.policy.AffinePolicy`), with P the *feedback realisation*
 of the open-loop equilibrium, not P = 0. Its rollout from x₀ is the open-loop sequence exactly
 (on the nominal x = x̄, u = ū). Off the nominal, u = ū − P(x − x̄) is the open-loop equilibrium
 of the subgame from (t, x) (P and α do not depend on the initial state, so the equilibria of all
