@@ -1,6 +1,7 @@
-# H3 under every belief model (docs/belief_models.md; reproduce's "BM" check): the regret sweep
-# of h3_platooning_regret.yaml (θ* over linspace(0.1, 0.9, 10) × 10 randomised starts, ρ1 = 1,
-# ρ2 = 0) for each θ-gain {lq, implicit} × expansion of the AVs' policy family {truth, prior, grid}.
+# H3 under every belief model: the regret sweep of h3_platooning_regret for each θ-gain × policy
+# family (docs/belief_models.md; reproduce's "BM" check). That sweep is θ* over linspace(0.1, 0.9,
+# 10) × 10 randomised starts, ρ1 = 1, ρ2 = 0; here for each θ-gain {lq, implicit} × expansion of
+# the AVs' policy family {truth, prior, grid}.
 # The grid spans each AV's prior μ₀ ± 2σ₀ (σ₀ = 1), not the default ±3σ₀: at lanes 3σ₀ away
 # (θ ≈ −2 or 4) iLQGames fails to converge from some starts (the cars' game cycles; e.g. the node
 # θ = 3.96 of start_seed 3), and a grid whose node does not converge cannot be built.

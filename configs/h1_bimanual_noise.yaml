@@ -3,7 +3,7 @@
 # component and step (designed: 2 cm/s, about 5 % of the arms' typical speed here); active,
 # passive and complete share a seed's noise sequence. The summary and plots give mean ± std
 # over the seeds for each ratio.
-# Run: intentdemo sweep configs/h1_bimanual_noise.yaml --workers 2
+# Run: intentdemo sweep h1_bimanual_noise --workers 2
 scenario: bimanual
 rho1: 1.0
 models: [active, passive, complete]

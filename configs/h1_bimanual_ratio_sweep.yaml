@@ -3,7 +3,7 @@
 # complete-information models. Claims: the right arm's estimate error reaches 10 % of its
 # initial value in fewer steps under active than passive, no more steps as the ratio grows,
 # and the left arm's path deviates more from passive as the ratio grows ("exaggeration").
-# Run: intentdemo sweep configs/h1_bimanual_ratio_sweep.yaml
+# Run: intentdemo sweep h1_bimanual_ratio_sweep
 scenario: bimanual
 rho1: 1.0
 models: [active, passive, complete]

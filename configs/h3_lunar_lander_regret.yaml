@@ -3,7 +3,7 @@
 # ρ1 = 1, ρ2 = 0; player 1's (and the autopilot's) regret against the complete-information run
 # over the human's landing target θ* ∈ {5, 10, …, 50} m (designed here: the authors' θ grid was
 # not published). The game is LQ and noise-free, so each θ* is one deterministic run.
-# Run: intentdemo sweep configs/h3_lunar_lander_regret.yaml
+# Run: intentdemo sweep h3_lunar_lander_regret
 scenario: lunar_lander
 rho1: 1.0
 rho2: 0.0

@@ -3,7 +3,7 @@
 # AV, Σ₀ = 1, as the authors' sweep). ρ1 = 1, ρ2 = 0. Every point runs active, passive and
 # complete; sweep_metrics.png shows each player's regret against the complete-information run,
 # mean ± std over the 10 starts, against θ*.
-# Run: intentdemo sweep configs/h3_platooning_regret.yaml   (100 points, ~0.6 s each)
+# Run: intentdemo sweep h3_platooning_regret   (100 points, ~0.6 s each)
 scenario: platooning
 rho1: 1.0
 rho2: 0.0

@@ -23,7 +23,8 @@ Exit codes: 0 success, 2 invalid config or scenario (nothing solved), 1 a solver
 failed its own verification (results.json is written with ``"valid": false``; the errors are
 printed before the summary), 3 with ``--strict`` when the verification gave warnings (printed
 after the summary). See :mod:`~intentdemo.experiment.verify`.
-130 interrupted; any other failure 1. The output folder is replaced atomically (docs/errors.md).
+130 interrupted, 141 when stdout was closed early (``| head``); any other failure 1. The output
+folder is replaced atomically (docs/errors.md).
 
 Logging (:mod:`~intentdemo.io.log`, on stderr): ``-v`` one line per solve, ``-vv`` every solver's
 iteration table, ``-q`` errors only (and no summary on stdout); anywhere on the command line.
@@ -35,6 +36,7 @@ import argparse
 import contextlib
 import io
 import logging
+import os
 import signal
 import sys
 import threading
@@ -65,7 +67,15 @@ def _summary(res) -> str:
             row += f"{steps:>22}"
         timing = f"{m['action_time_median_s'] * 1e3:.4f}/{m['action_time_p99_s'] * 1e3:.4f}"
         lines.append(row + f"{timing:>24}")
+    if uncertain:
+        lines.append(steps_legend(res.config.metrics.convergence_fraction))
     return "\n".join(lines)
+
+
+def steps_legend(fraction: float) -> str:
+    """The line under the run summary saying what its steps→θ* column means."""
+    return (f"steps→θ*: per θ* segment, the steps until ‖θ̂ − θ*‖ ≤ {fraction:g} × its value at the "
+            "segment start (\"-\": never; metrics.convergence_fraction)")
 
 
 def _verdict(diagnostics, strict: bool) -> tuple[int, str, str]:
@@ -89,16 +99,31 @@ def _print_verdict(diagnostics, strict: bool, summary: str) -> int:
     return code
 
 
+#: where a command writes without --out, said in every --help
+DEFAULT_OUT = "runs/<config name> in the current folder, wherever the config file is"
+
+
+def output_folder(args) -> Path:
+    """``--out``, or runs/<config name> in the current folder (:data:`DEFAULT_OUT`)."""
+    return Path(args.out or Path("runs") / Path(args.config).stem)
+
+
+def wrote(args, out: Path, files: list[str]) -> str:
+    """The line naming the folder a command wrote and what is in it."""
+    return (f"wrote {out}/: {', '.join(files)}"
+            + ("" if args.out else " (the default --out: runs/<config name> in the current folder)"))
+
+
 def _output(args, cfg, solve, save, plot):
     """``solve()``, then ``save(result, folder)`` and ``plot(saved, folder)`` into a temporary
-    folder that replaces ``--out`` (default runs/<config name>) only when complete
+    folder that replaces ``--out`` (:func:`output_folder`) only when complete
     (:func:`~intentdemo.io.output.atomic_folder`); an error or Ctrl-C leaves ``--out`` as it was.
     A SolverError is recorded: the folder then holds config.yaml and error.txt, no results
     (exit 1). Plots that fail after the results are written are recorded the same way, the
     results kept (exit 1)."""
     from .io.output import atomic_folder, write_text
     from .io.results import write_config
-    out = Path(args.out or Path("runs") / Path(args.config).stem)
+    out = output_folder(args)
     failure = result = None
     with atomic_folder(out) as folder:
         write_config(cfg, folder)
@@ -126,6 +151,12 @@ def _output(args, cfg, solve, save, plot):
     return out, result
 
 
+def _where(args) -> str:
+    """How errors name the config: its name or path, and the ``--set`` overrides when given
+    (an error found with the scenario, e.g. a player's name, may come from either)."""
+    return " ".join([str(args.config)] + [f"--set {text}" for text in args.set or []])
+
+
 def _load(args):
     """The config named by ``args.config`` with the ``--set`` overrides applied and checked."""
     from .experiment.config import load_config, parse_assignment
@@ -141,12 +172,13 @@ def cmd_run(args) -> int:
     if cfg.sweep.active:
         raise ConfigError(f"{args.config}: the config has a 'sweep' block: run it with "
                           f"'intentdemo sweep {args.config}'")
-    out, res = _output(args, cfg, lambda: run_experiment(cfg, where=str(args.config)),
+    out, res = _output(args, cfg, lambda: run_experiment(cfg, where=_where(args)),
                        lambda res, folder: res.save_data(folder),
                        lambda saved, folder: save_figures(saved, folder, plots=cfg.plots,
                                                           animate=args.animate))
     code = _print_verdict(res.diagnostics, args.strict, _summary(res))
-    print(f"wrote {out / 'results.json'}" + (" and plots" if cfg.plots else ""))
+    plots = sorted(p.name for p in out.glob("*.png")) + sorted(p.name for p in out.glob("*.gif"))
+    print(wrote(args, out, ["results.json", "config.yaml"] + ([f"{len(plots)} figures"] if plots else [])))
     return code
 
 
@@ -165,16 +197,16 @@ def cmd_sweep(args) -> int:
         raise ConfigError("--scheduler-timeout applies to a Dask cluster (--scheduler) only")
     timeout = DEFAULT_SCHEDULER_TIMEOUT if args.scheduler_timeout is None else args.scheduler_timeout
     cfg = _load(args)
-    out = Path(args.out or Path("runs") / Path(args.config).stem)
+    out = output_folder(args)
     try:
-        report = run_sweep(cfg, out, where=str(args.config), workers=args.workers,
+        report = run_sweep(cfg, out, where=_where(args), workers=args.workers,
                            scheduler=args.scheduler, scheduler_timeout=timeout)
     except KeyboardInterrupt:
         print(f"\ninterrupted: the finished points are in {out / 'points'}; run the same command "
               "again to compute only the missing ones", file=sys.stderr)
         return 130
     print(report.summary)
-    print(f"wrote {report.table} and {out / 'points'}/ in {report.elapsed_s:.1f} s")
+    print(wrote(args, out, [report.table.name, "summary.txt", "points/"]) + f" in {report.elapsed_s:.1f} s")
     return 1 if report.failed or report.invalid else 3 if args.strict and report.warned else 0
 
 
@@ -182,6 +214,11 @@ def plot_folder(folder: Path, fmt: str = "png") -> list[Path]:
     """Re-draw every figure of ``folder`` from its saved JSON: a run (results.json), a sweep
     (config.yaml and points/), a reproduce report (claims.json: its figures, then its runs and
     sweeps), or any folder holding such folders."""
+    if not folder.exists():
+        raise ConfigError(f"{folder}: no such folder")
+    if not folder.is_dir():
+        raise ConfigError(f"{folder}: not a folder (give the folder holding results.json, a "
+                          "sweep's points/ or a report's claims.json)")
     written = _plot_tree(folder, fmt)
     if not written:
         raise ConfigError(f"{folder}: nothing to plot (no results.json, no sweep points/ with its "
@@ -212,21 +249,31 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def listing(rows: dict[str, str]) -> str:
+    """Names and descriptions in two columns, each description wrapped to the terminal's width
+    under its column (the first column as wide as the longest name)."""
+    import shutil
+    import textwrap
+    indent = max(map(len, rows), default=0) + 2
+    width = max(indent + 40, shutil.get_terminal_size((100, 24)).columns)
+    return "\n".join(textwrap.fill(text, width, initial_indent=name.ljust(indent),
+                                   subsequent_indent=" " * indent) for name, text in rows.items())
+
+
 def cmd_scenarios(args) -> int:
-    from .io.catalog import description, shipped_scenarios
+    from .io.catalog import description, first_sentence, shipped_scenarios
     from .model.scenario import scenario_module
-    for name, path in shipped_scenarios().items():
-        print(f"{name:<24} {description(path)}")
+    rows = {name: description(path) for name, path in shipped_scenarios().items()}
     for path in args.paths:
-        doc = (scenario_module(path, where="intentdemo scenarios").__doc__ or "").strip()
-        print(f"{path:<24} {doc.split(chr(10))[0]}")
+        doc = scenario_module(path, where="intentdemo scenarios").__doc__
+        rows[path] = first_sentence(doc or "") or "(no description: the file has no docstring)"
+    print(listing(rows))
     return 0
 
 
 def cmd_configs(args) -> int:
     from .io.catalog import description, shipped_configs
-    for name, path in shipped_configs().items():
-        print(f"{name:<28} {description(path)}")
+    print(listing({name: description(path) for name, path in shipped_configs().items()}))
     return 0
 
 
@@ -259,12 +306,14 @@ def cmd_init(args) -> int:
                                               text, count=1)
     existing = [str(p) for p in copies if p.exists()]
     if existing and not args.force:
-        raise ConfigError(f"intentdemo init: {', '.join(existing)} exists (use --force to overwrite)")
+        raise ConfigError(f"intentdemo init: {', '.join(existing)} "
+                          f"{'exists' if len(existing) == 1 else 'exist'} (use --force to overwrite)")
     folder.mkdir(parents=True, exist_ok=True)
     for path, content in copies.items():
         path.write_text(content, encoding="utf-8")
         print(f"wrote {path}")
-    print(f"run it with: intentdemo run {folder / source.name}")
+    print(f"run it with: intentdemo run {folder / source.name} (results go to "
+          f"runs/{source.stem} in the current folder; --out DIR to choose)")
     return 0
 
 
@@ -277,7 +326,7 @@ def cmd_compare(args) -> int:
     cfg = _load(args)
 
     def solve():
-        comp = run_comparison(cfg, where=str(args.config))
+        comp = run_comparison(cfg, where=_where(args))
         return comp, comparison_dict(comp)
 
     def save(result, folder):
@@ -290,7 +339,7 @@ def cmd_compare(args) -> int:
 
     out, (comp, data) = _output(args, cfg, solve, save, plot)
     code = _print_verdict(comp.diagnostics, args.strict, summary(comp, data))
-    print(f"wrote {out / 'comparison.json'}" + (" and comparison.png" if cfg.plots else ""))
+    print(wrote(args, out, ["comparison.json", "config.yaml"] + (["comparison.png"] if cfg.plots else [])))
     return code
 
 
@@ -321,7 +370,7 @@ def cmd_fit(args) -> int:
     from .io.results import json_safe, write_json
 
     cfg = _load(args)
-    where = str(args.config)
+    where = _where(args)
 
     def solve():
         fit = fit_learners(cfg, args.observations, model=args.model, where=where)
@@ -341,7 +390,7 @@ def cmd_fit(args) -> int:
             plot_fit(fit, fit.scenario, folder / "fit.png")
 
     out, fit = _output(args, cfg, solve, save, plot)
-    print(f"wrote {out / 'fit.json'}" + (" and fit.png" if cfg.plots else ""))
+    print(wrote(args, out, ["fit.json", "config.yaml"] + (["fit.png"] if cfg.plots else [])))
     return 0
 
 
@@ -358,9 +407,29 @@ def _config_arguments(cmd: argparse.ArgumentParser, what: str) -> None:
                      "--set rho2=8 --set noise.seed=3")
 
 
+#: what ``intentdemo --help`` says above and below the commands (plain text, as a terminal shows it)
+DESCRIPTION = ("Strategic intent demonstration in general-sum dynamic games: run, sweep, compare "
+               "and fit experiment configs, and check the paper's claims.")
+EPILOG = """examples:
+  intentdemo configs                       list the shipped configs
+  intentdemo run h2_lunar_lander           run one by its name (from any folder)
+  intentdemo run h2_lunar_lander --set rho2=8 --out runs/h2_rho8
+  intentdemo init h2_lunar_lander mine     copy it to edit: intentdemo run mine/h2_lunar_lander.yaml
+  intentdemo sweep h1_bimanual_ratio_sweep --workers 2
+  intentdemo plot runs/h2_lunar_lander     re-draw a run's figures from its results.json
+
+Without --out a command writes to runs/<config name> in the current folder, wherever the
+config file is, and prints the folder.
+A config's 'scenario:' may name a Python file, which runs when the config is loaded: run configs
+from others only as you would run their code (shipped configs use only shipped scenarios).
+exit codes: 0 success, 1 a solver failed or the result is invalid, 2 invalid config or scenario
+(nothing solved), 3 warnings under --strict, 130 interrupted. Help of a command: intentdemo CMD -h"""
+
+
 def parser() -> argparse.ArgumentParser:
     from . import __version__
-    ap = argparse.ArgumentParser(prog="intentdemo", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="intentdemo", description=DESCRIPTION, epilog=EPILOG,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--version", action="version", version=f"intentdemo {__version__}")
     ap.add_argument("--debug", action="store_true",
                     help="print the traceback of an error (for bug reports; accepted anywhere)")
@@ -371,7 +440,7 @@ def parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run an experiment config")
     _config_arguments(run, "the experiment")
-    run.add_argument("--out", help="output folder (default runs/<config name>)")
+    run.add_argument("--out", help=f"output folder (default {DEFAULT_OUT})")
     run.add_argument("--animate", action="store_true", help="also write animation.gif")
     run.add_argument("--strict", action="store_true", help="exit with 3 if the verification "
                      "gave any warning")
@@ -382,7 +451,7 @@ def parser() -> argparse.ArgumentParser:
     rep.set_defaults(func=cmd_reproduce)
     sw = sub.add_parser("sweep", help="run (or resume) the sweep of a config with a 'sweep:' block")
     _config_arguments(sw, "a config with a 'sweep:' block")
-    sw.add_argument("--out", help="output folder (default runs/<config name>); re-running into "
+    sw.add_argument("--out", help=f"output folder (default {DEFAULT_OUT}); re-running into "
                     "it computes only the points without a result")
     sw.add_argument("--workers", type=int, help="local worker processes (default: the cores)")
     sw.add_argument("--strict", action="store_true", help="exit with 3 if any point's "
@@ -416,7 +485,7 @@ def parser() -> argparse.ArgumentParser:
     init.set_defaults(func=cmd_init)
     cmp = sub.add_parser("compare", help="iLQR vs the exact NLP on a config's demonstration problem")
     _config_arguments(cmp, "the config (its 'compare' block selects starts and options)")
-    cmp.add_argument("--out", help="output folder (default runs/<config name>)")
+    cmp.add_argument("--out", help=f"output folder (default {DEFAULT_OUT})")
     cmp.add_argument("--strict", action="store_true", help="exit with 3 if the verification "
                      "gave any warning")
     cmp.set_defaults(func=cmd_compare)
@@ -427,7 +496,7 @@ def parser() -> argparse.ArgumentParser:
                     help="results.json (a run of it: --model), a RUN block .json, or a .csv with "
                     "columns named by the states and player.control")
     ft.add_argument("--model", help="which run of a results.json to fit (default: active)")
-    ft.add_argument("--out", help="output folder (default runs/<config name>)")
+    ft.add_argument("--out", help=f"output folder (default {DEFAULT_OUT})")
     ft.set_defaults(func=cmd_fit)
     bench = sub.add_parser("bench", help="run the benchmark suite (same as python -m intentdemo.benchmarks)")
     from .benchmarks import suite
@@ -457,6 +526,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         _report(debug, "interrupted")
         return 130
+    except BrokenPipeError:             # stdout closed early (| head): not an error of the command
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())   # (flushing at exit)
+        return 141
     except (ConfigError, ScenarioError) as exc:
         _report(debug, f"error: {exc}")
         return 2

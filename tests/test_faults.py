@@ -108,7 +108,7 @@ def test_full_disk_names_the_path_and_leaves_nothing(tmp_path):
     assert "Traceback" not in proc.stderr
     assert f"cannot write {disk}/out/results.json: no space left on the device" in proc.stderr
     lines = proc.stdout.split()
-    assert lines[0] == "rc=1" and lines[1:] == [".out.lock"]         # no results, no partial folder
+    assert lines[0] == "rc=1" and lines[1:] == []        # no results, no partial folder, no lock file
 
 
 def test_concurrent_run_into_the_same_folder_is_refused(tmp_path, capsys):

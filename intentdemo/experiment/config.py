@@ -76,12 +76,24 @@ def in_range(value: float, interval: str) -> bool:
         (value < hi or (m.group(4) == "]" and value == hi))
 
 
-class _DuplicateKey(yaml.YAMLError):
-    pass
+class _Refused(yaml.YAMLError):
+    """A document the rules of :class:`_Loader` refuse (the message names the line)."""
 
 
 class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader, refusing duplicate keys and reading ``1e7`` as a number."""
+    """PyYAML's safe loader, refusing duplicate keys and recursive aliases and reading ``1e7``
+    as a number."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            node = self.anchors.get(event.anchor)
+            if isinstance(node, yaml.CollectionNode) and node.end_mark is None:   # still open
+                raise _Refused(f"line {event.start_mark.line + 1}: the alias *{event.anchor} "
+                                    f"refers to the block it is inside (&{event.anchor}, line "
+                                    f"{node.start_mark.line + 1}): a recursive structure is no "
+                                    "config value")
+        return super().compose_node(parent, index)
 
     def construct_mapping(self, node, deep=False):
         seen = {}
@@ -91,7 +103,7 @@ class _Loader(yaml.SafeLoader):
             key = self.construct_object(key_node, deep=True)
             line = key_node.start_mark.line + 1
             if isinstance(key, typing.Hashable) and key in seen:
-                raise _DuplicateKey(f"line {line}: key '{key}' is given twice "
+                raise _Refused(f"line {line}: key '{key}' is given twice "
                                     f"(lines {seen[key]} and {line}); give it once")
             seen[key] = line
         return super().construct_mapping(node, deep)
@@ -106,7 +118,7 @@ def parse_yaml(text: str, where: str) -> Any:
     """The YAML document ``text`` with the rules above (``where`` names it in errors)."""
     try:
         return yaml.load(text, Loader=_Loader)
-    except _DuplicateKey as exc:
+    except _Refused as exc:
         raise ConfigError(f"{where}, {exc}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{where}: not valid YAML: {exc}") from None
@@ -208,7 +220,7 @@ class ResourcesConfig:
 class ExperimentConfig:
     """One experiment: a scenario, player 1's weights, the models to run and their settings."""
 
-    scenario: str = ""               #: scenario: a shipped name (intentdemo scenarios) or a path to a .py file (relative: beside the config file)
+    scenario: str = ""               #: scenario: a shipped name (intentdemo scenarios: always the installed package's file, never one in the current folder) or a path to a .py file, which runs when the config is loaded (relative: beside the config file; in a --set override, in the current folder)
     parameters: dict[str, Any] = field(default_factory=dict)  #: overrides of the scenario's PARAMETERS
     rho1: float = 1.0                #: ρ1, weight of player 1's task cost
     rho2: float = 0.0                #: ρ2, weight of the demonstration cost Σⱼ‖θ̂ʲ − θ*‖²
@@ -382,7 +394,11 @@ def make_config(config, overrides: dict[str, Any] | None = None, *,
 
 
 def _with_overrides(data: dict, path: Path, where: str, overrides, origin: str) -> ExperimentConfig:
-    """The config of ``data`` (read from ``path``), then with each override set and checked."""
+    """The config of ``data`` (read from ``path``), then with each override set and checked. A
+    scenario file given by a relative path is beside ``path`` in the file, in the current folder
+    in an override (never looked up anywhere else)."""
+    if isinstance(data.get("scenario"), str):
+        data["scenario"] = _scenario_path(data["scenario"], path.parent)
     cfg = _config(data, path, where)
     for key, value in (overrides or {}).items():
         where = f"{origin} {key}={value if isinstance(value, str) else json.dumps(value, default=str)}"
@@ -395,12 +411,17 @@ def _config(data: dict, path: Path, where: str) -> ExperimentConfig:
     cfg = from_dict(ExperimentConfig, data, where)
     if not cfg.scenario:
         raise ConfigError(f"{where}: key 'scenario' is required (a name or a path to a .py file)")
-    if cfg.scenario.endswith(".py") and not Path(cfg.scenario).is_absolute():
-        local = path.parent / cfg.scenario
-        if local.is_file():
-            cfg.scenario = str(local.resolve())
+    cfg.scenario = _scenario_path(cfg.scenario, Path.cwd())
     validate(cfg, where)
     return cfg
+
+
+def _scenario_path(scenario: str, folder: Path) -> str:
+    """A scenario given as a relative path to a .py file, made absolute in ``folder``; a name
+    (a shipped scenario) or an absolute path as it is."""
+    if scenario.endswith(".py") and not Path(scenario).is_absolute():
+        return str((folder / scenario).resolve())
+    return scenario
 
 
 def set_dotted(data: dict, key: str, value, where: str = "config") -> None:

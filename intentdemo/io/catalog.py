@@ -9,6 +9,7 @@ instead of the shipped one only when the path given names it.
 from __future__ import annotations
 
 import importlib.resources
+import re
 from pathlib import Path
 
 from .errors import ConfigError
@@ -40,16 +41,33 @@ def shipped_scenarios() -> dict[str, Path]:
 
 
 def description(path: Path) -> str:
-    """A file's one-line description: the first comment line of a config, the first docstring
-    line of a scenario."""
+    """A file's description: the first sentence of a config's opening comment block, of a
+    scenario's docstring ('' when it has none). The file is read, never run."""
     text = path.read_text(encoding="utf-8")
     if path.suffix == ".py":
         import ast
-        return ((ast.get_docstring(ast.parse(text)) or "").strip().split("\n") or [""])[0]
+        return first_sentence(ast.get_docstring(ast.parse(text)) or "")
+    block = []
     for line in text.splitlines():
-        if line.strip():
-            return line.strip().lstrip("#").strip() if line.lstrip().startswith("#") else ""
-    return ""
+        if not line.lstrip().startswith("#") or line.lstrip("# ").startswith("Run:"):
+            break
+        block.append(line.lstrip().lstrip("#").strip())
+    return first_sentence("\n".join(block))
+
+
+def first_sentence(text: str) -> str:
+    """The first sentence of the first paragraph of ``text``, its lines joined: up to the first
+    '.', '!' or '?' outside brackets that is followed by a space and no lower-case Latin letter (so
+    'e.g. the' and 'linspace(0.1, 0.9)' do not end it)."""
+    paragraph = " ".join(text.strip().split("\n\n")[0].split())
+    depth = 0
+    for k, c in enumerate(paragraph):
+        depth += (c in "([{") - (c in ")]}")
+        rest = paragraph[k + 1:k + 3]
+        if c in ".!?" and depth == 0 and rest[:1] == " " and not (rest[1:].isascii() and rest[1:].islower()) \
+                and not re.search(r"\b(e\.g|i\.e|cf|vs)$", paragraph[:k]):
+            return paragraph[:k + 1]
+    return paragraph
 
 
 def resolve_config(name_or_path: str | Path) -> Path:

@@ -4,9 +4,9 @@ A command writes into a temporary folder beside ``--out`` (``.<name>.partial-XXX
 system) and renames it to ``--out`` only when it is complete; an interrupted run, a full disk or
 any other error removes it, so ``--out`` keeps its previous content. An existing ``--out`` is
 replaced as a whole, if it holds only files intentdemo writes (:data:`OWN_FILES`); any other
-folder is refused. While a command writes, it holds a lock (``.<name>.lock`` beside ``--out``),
-so a second command into the same folder stops at once with a clear error instead of mixing
-files. Resumable folders (sweeps) are locked the same way but written in place.
+folder is refused. While a command writes, it holds a lock (``.<name>.lock`` beside ``--out``,
+removed when it ends), so a second command into the same folder stops at once with a clear
+error instead of mixing files. Resumable folders (sweeps) are locked the same way but written in place.
 """
 
 from __future__ import annotations
@@ -45,19 +45,37 @@ def _usable_parent(out: Path) -> Path:
 @contextlib.contextmanager
 def locked(out: Path):
     """Hold the lock of output folder ``out`` for the block (IntentDemoError if another
-    intentdemo command holds it). The lock is released when the process ends, however it ends."""
+    intentdemo command holds it). The lock is released when the process ends, however it ends;
+    the lock file is removed when the block ends (a process killed outright leaves it, empty
+    and harmless: the next command takes it over)."""
     parent = _usable_parent(out)
-    try:
-        handle = open(parent / f".{out.name}.lock", "a")
-    except OSError as exc:
-        raise IntentDemoError(f"--out {out}: cannot create a lock file beside it: {exc.strerror}") from None
-    with handle:
+    path = parent / f".{out.name}.lock"
+    while True:
+        try:
+            handle = open(path, "a")
+        except OSError as exc:
+            raise IntentDemoError(f"--out {out}: cannot create a lock file beside it: {exc.strerror}") from None
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            handle.close()
             raise IntentDemoError(f"--out {out}: another intentdemo command is writing this folder; "
                                   "wait for it to finish or choose another --out") from None
+        if _same_file(handle, path):    # not a file the previous holder removed meanwhile
+            break
+        handle.close()
+    try:
         yield
+    finally:
+        path.unlink(missing_ok=True)    # while locked: a waiting command then locks a new file
+        handle.close()
+
+
+def _same_file(handle, path: Path) -> bool:
+    try:
+        return os.path.samestat(os.fstat(handle.fileno()), os.stat(path))
+    except FileNotFoundError:
+        return False
 
 
 def _check_replaceable(out: Path) -> None:

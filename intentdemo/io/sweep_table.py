@@ -45,6 +45,25 @@ def cell(value):
     return value if isinstance(value, (int, float, str)) else json.dumps(value)
 
 
+#: largest relative error of a swept number as printed (:func:`value_labels`)
+LABEL_TOLERANCE = 5e-3
+
+
+def value_labels(values) -> dict:
+    """Each distinct swept value → how summaries and figures print it: numbers with the fewest
+    significant digits that keep the values apart and each within :data:`LABEL_TOLERANCE`
+    (relative) of its value (2.0 → '2'; linspace(0.1, 0.9, 10)'s 0.18888888888888888 → '0.189'),
+    anything else as it is."""
+    distinct = list(dict.fromkeys(values))
+    numbers = [v for v in distinct if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    for digits in range(1, 18):
+        labels = {v: f"{v:.{digits}g}" for v in numbers}
+        if len(set(labels.values())) == len(labels) and all(
+                abs(float(t) - v) <= LABEL_TOLERANCE * abs(v) for v, t in labels.items()):
+            break
+    return {v: labels[v] if v in labels else str(v) for v in distinct}
+
+
 def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
     """The table rows of one finished point (one per interaction model)."""
     head = {"point": point.index, "id": point.id} | {k: cell(v) for k, v in point.values.items()}

@@ -57,7 +57,8 @@ from ..io.errors import ConfigError, IntentDemoError
 from ..io.output import locked, write_text
 from ..io.resources import check_memory
 from ..io.results import write_config, write_json
-from ..io.sweep_table import (RATIO, Point, collect, columns, make_point, read_folder, write_table)
+from ..io.sweep_table import (RATIO, Point, collect, columns, make_point, read_folder, value_labels,
+                               write_table)
 from ..model.scenario import scenario_module
 from ..solvers.compiled import compiler_available
 
@@ -538,9 +539,9 @@ def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int
     for r in ok:
         groups.setdefault((r.get(key, "") if key else "", r["model"]), []).append(r)
     head = [key or "", "model", "n"] + metric_cols
-    table = [head]
+    table, labels = [head], value_labels(g for g, _ in groups)
     for (g, model), rs in groups.items():
-        table.append([str(g), model, str(len(rs))] + [_mean_std(r.get(c) for r in rs) for c in metric_cols])
+        table.append([labels[g], model, str(len(rs))] + [_mean_std(r.get(c) for r in rs) for c in metric_cols])
     widths = [max(len(row[k]) for row in table) for k in range(len(head))]
     lines = [f"sweep: {n_points} points ({computed} computed now, {n_points - computed} resumed, "
              f"{len(failed)} failed); mean±std over the n points of each group, "
