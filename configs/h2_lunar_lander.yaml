@@ -1,6 +1,7 @@
 # Paper H2: the pre-computed teaching law π̄¹ conveys an unforeseen change of intent.
-# The human's landing target θ* is 25 for t < 20 and 50 from t = 20 on; π̄¹ is computed once,
-# assuming θ* = 25 throughout, and never recomputed (θ* enters π̄¹ as a state).
+# The human's landing target θ* is 25 m before step t = 20 and 50 m from step 20 on (t is a step
+# index: time t·dt = 4 s); π̄¹ is computed once, assuming θ* = 25 throughout, and never
+# recomputed (θ* enters π̄¹ as a state).
 scenario: lunar_lander
 rho1: 1.0
 rho2: 4.0

@@ -360,6 +360,15 @@ def fit_summary(fit) -> str:
                       ("degenerate", "α ≤ 0 or a singular covariance")):
         if d[key]:
             lines.append(f"warning: {', '.join(d[key])}: {what}")
+    exact = fit.reproduced_exactly()
+    if exact:
+        start = "; 0 Ipopt iterations: the start is the optimum" if fit.iterations == 0 else ""
+        lines.append(
+            f"note: the config's own learner model reproduces the observed controls of "
+            f"{', '.join(exact)} exactly (residual rms {max(exact.values()):.2g}{start}): noise-free "
+            "play of this very model, e.g. a run of this config. σ then sits at its floor and the "
+            "std says only that the fit is exact; to learn something, fit play with actuation noise "
+            "(noise.sigma) or by another learner (learners:).")
     return "\n".join(lines)
 
 

@@ -119,7 +119,7 @@ def test_plot_of_a_missing_folder_says_no_such_folder(tmp_path, capsys):
 @pytest.mark.parametrize("override, message", [
     ("noise.sigma={bob: 1}", "key 'noise.sigma.bob': no such player"),
     ("parameters.theta=[1, 2]", "key 'parameters.theta': expected a list of 1 entries"),
-    ("theta_schedule=[{t: 100, theta: [1]}]", "key 'theta_schedule[0]': t = 100 is outside the horizon"),
+    ("theta_schedule=[{t: 100, theta: [1]}]", "key 'theta_schedule[0]': step t = 100 is outside the horizon 0..60 (t is a step index; time t·dt, dt = 0.2 s)"),
 ])
 def test_an_error_found_with_the_scenario_names_the_set_override(override, message, tmp_path, capsys):
     code, _, err = run_cli(capsys, "run", "h2_lunar_lander", "--set", override, "--out", str(tmp_path))
@@ -184,3 +184,182 @@ def test_the_trust_note_is_where_users_read():
         flat = " ".join(text.split())
         assert re.search(r"runs when the config is loaded", flat)
         assert "never one in the current folder" in flat
+
+
+# -- 4. theta_schedule[].t is a step, said everywhere ------------------------------------------------
+def test_theta_schedule_t_is_a_step_everywhere_a_user_reads_it(tmp_path):
+    from intentdemo.experiment.config import load_config, reference_rows
+    from intentdemo.experiment.pipeline import run_experiment
+    from intentdemo.figures.run import PlotData, run_figures
+    from intentdemo.io.results import load_results
+    row = next(r for r in reference_rows() if r[0] == "theta_schedule[].t")
+    assert row[1] == "int in [0, inf)" and row[3].startswith("first step index t") and "not seconds" in row[3]
+    assert "**Times are steps.**" in (REPO / "docs" / "yaml_reference.md").read_text()
+    cfg = load_config("h2_lunar_lander", {"plots": False})
+    run_experiment(cfg, "h2").save(tmp_path)
+    data = load_results(tmp_path)
+    run = PlotData(data)
+    assert run.schedule_text() == "θ*: landing target = 25 m; landing target = 50 m from step 20 (4 s)"
+    scene = run_figures(data)["scene"].axes[0]
+    assert "θ* switch at step 20 (4 s)" in {t.get_text() for t in scene.get_legend().get_texts()}
+    import matplotlib.pyplot as plt
+    plt.close("all")
+
+
+# -- 7. a fit of the config's own noise-free run ----------------------------------------------------
+def test_fitting_a_run_of_the_same_config_says_it_is_reproduced_exactly(tmp_path, capsys):
+    assert main(["run", "h2_lunar_lander", "--out", str(tmp_path / "run"), "--set", "plots=false"]) == 0
+    capsys.readouterr()
+    code, out, _ = run_cli(capsys, "fit", "h2_lunar_lander", "--observations",
+                           str(tmp_path / "run" / "results.json"), "--out", str(tmp_path / "fit"),
+                           "--set", "plots=false")
+    assert code == 0
+    note = next(line for line in out.splitlines() if line.startswith("note:"))
+    assert note.startswith("note: the config's own learner model reproduces the observed controls of "
+                           "autopilot exactly (residual rms 0; 0 Ipopt iterations: the start is the "
+                           "optimum): noise-free play of this very model")
+    fit = json.loads((tmp_path / "fit" / "fit.json").read_text())
+    assert fit["sigma"]["autopilot"] < 1e-9                      # at the floor, as the note says
+    # play with noise: a real fit, no note
+    assert main(["run", "h2_lunar_lander", "--out", str(tmp_path / "noisy"), "--set", "plots=false",
+                 "--set", "noise.sigma={autopilot: 0.1}"]) == 0
+    capsys.readouterr()
+    code, out, _ = run_cli(capsys, "fit", "h2_lunar_lander", "--observations",
+                           str(tmp_path / "noisy" / "results.json"), "--out", str(tmp_path / "fit2"),
+                           "--set", "plots=false")
+    assert code == 0 and "note:" not in out
+    assert abs(json.loads((tmp_path / "fit2" / "fit.json").read_text())["sigma"]["autopilot"] - 0.1) < 0.02
+
+
+# -- 12. a singular demonstration problem is no valid result ---------------------------------------
+def cost_to_go_hessian(problem, demo, params, t, h=1e-3):
+    """∂²J/∂u_t² by central differences: u_t moved by h·eₐ + h·e_b, every other step following the
+    teaching law (the demonstration's own rollout and cost, nothing of verify's)."""
+    m = problem.m
+    def J(delta):
+        alpha = np.zeros((problem.horizon, m))
+        alpha[t] = -delta
+        X, U = problem.rollout(demo.X[0], demo.policy.u_ref, demo.policy.x_ref, demo.policy.P, alpha, params)
+        return problem.costs(X, U, params)[0]
+    E = np.eye(m) * h
+    return np.array([[(J(E[a] + E[b]) - J(E[a] - E[b]) - J(E[b] - E[a]) + J(-E[a] - E[b])) / (4 * h * h)
+                      for b in range(m)] for a in range(m)])
+
+
+@pytest.mark.parametrize("rho1, error", [(0.0, True), (1.0, False)])
+def test_the_demonstration_problem_needs_a_definite_control_hessian(rho1, error):
+    from intentdemo.experiment import verify
+    from intentdemo.experiment.config import load_config
+    from intentdemo.experiment.demonstration import demonstrate
+    from intentdemo.experiment.pipeline import prepare
+    cfg = load_config("h1_bimanual_ratio_sweep", {"rho1": rho1, "rho2": 1.0, "sweep": {}})  # LQ: exact
+    setup = prepare(cfg, "t")
+    demo = demonstrate(setup, cfg, "t")
+    problem = setup.system.problem
+    (d,) = verify.demonstration(setup.scenario, problem, demo, setup.params, rho1)
+    H = cost_to_go_hessian(problem, demo, setup.params, d.t)
+    lam = np.linalg.eigvalsh(0.5 * (H + H.T)).min()
+    assert abs(lam - d.value) <= 1e-6 * max(1.0, np.abs(H).max())   # the same curvature, independently
+    if error:
+        assert d.level == "error" and d.code == "demonstration_not_minimum" and d.player == "left"
+        assert abs(lam) < 1e-6 and "singular" in d.message and "give ρ1 > 0 (key 'rho1')" in d.message
+    else:
+        assert d.level == "info" and d.code == "demonstration_minimum" and lam > 1e-6
+
+
+def test_rho1_zero_with_a_singular_demonstration_is_reported_invalid(tmp_path, capsys):
+    code, out, _ = run_cli(capsys, "run", "h4_furniture_theta_1.1", "--set", "rho1=0", "--set", "rho2=1",
+                           "--set", "plots=false", "--out", str(tmp_path))
+    assert code == 1 and out.startswith("INVALID RESULT (valid: false):\nerror: [demonstration_not_minimum] "
+                                        "player 'human''s demonstration problem has no strict minimum")
+    assert json.loads((tmp_path / "results.json").read_text())["valid"] is False
+
+
+# -- 13. compare checks what run checks ------------------------------------------------------------
+def test_compare_on_a_nonconvex_game_stops_with_runs_errors_before_ipopt(tmp_path, capsys, monkeypatch):
+    import intentdemo.studies.compare as compare
+    monkeypatch.setattr(compare, "solve_nlp", lambda *a, **k: pytest.fail("Ipopt must not be reached"))
+    cfg = tmp_path / "neg.yaml"
+    cfg.write_text("scenario: lunar_lander\nparameters: {human_effort_weight: -1.0}\nrho2: 4.0\nplots: false\n")
+    code, out, err = run_cli(capsys, "compare", str(cfg), "--out", str(tmp_path / "o"),
+                             "--set", "compare.starts=[cold]")
+    assert code == 1 and not (tmp_path / "o").exists()
+    lines = err.splitlines()
+    assert lines[0] == (f"error: {cfg} --set compare.starts=[cold]: not compared: a run of this config "
+                        "is invalid before any NLP (intentdemo run gives the same errors):")
+    assert lines[1].startswith("error: [nonconvex_cost] player 'human''s stage cost is not convex")
+    assert {"nonconvex_cost", "not_local_nash", "demonstration_not_minimum"} == \
+        {re.match(r"error: \[(\w+)\]", line).group(1) for line in lines[1:]}
+
+
+def test_compare_refuses_a_sweep_block_unless_cleared(tmp_path, capsys, monkeypatch):
+    import intentdemo.studies.compare as compare
+    from intentdemo import api
+    from intentdemo.io.errors import ConfigError
+    code, _, err = run_cli(capsys, "compare", "h1_bimanual_ratio_sweep", "--out", str(tmp_path))
+    assert code == 2 and err.strip() == (
+        "error: h1_bimanual_ratio_sweep: the config has a 'sweep' block; intentdemo compare solves one "
+        "demonstration problem: remove the block or compare the base config with --set 'sweep={}' "
+        "(and a point's keys, e.g. --set rho2=4); sweep with 'intentdemo sweep h1_bimanual_ratio_sweep'")
+    with pytest.raises(ConfigError, match="has a 'sweep' block"):
+        api.compare("h1_bimanual_ratio_sweep")
+    class Reached(Exception):
+        pass
+
+    def prepare(cfg, *args, **kwargs):
+        assert not cfg.sweep.active
+        raise Reached
+    monkeypatch.setattr(compare, "prepare", prepare)
+    with pytest.raises(Reached):                 # the base config, the block cleared: compared
+        api.compare("h1_bimanual_ratio_sweep", sweep={})
+
+
+# -- 14. messages name the file, the player and the key --------------------------------------------
+SINGULAR = '''
+from intentdemo import GradientMLE, ScenarioBuilder
+PARAMETERS = {"alpha": 0.2}
+def build(p):
+    sc = ScenarioBuilder("tug", dt=0.1, horizon=30)
+    pos, vel = sc.state("pos vel")
+    goal, = sc.intent("goal")
+    a1, = sc.player("leader", "a")
+    a2, = sc.player("helper", "a", estimator=GradientMLE(step=p["alpha"], initial=[0.0]))
+    sc.continuous_dynamics([vel, a1 + a2], method="rk4")
+    sc.cost("leader", stage=(pos - goal) ** 2 + a1 ** 2, terminal=10 * (pos - goal) ** 2)
+    sc.cost("helper", stage=(pos - goal) ** 2)
+    return sc.build(x0=[0.0, 0.0], theta=[1.0])
+'''
+
+
+def test_a_singular_control_cost_names_the_player_and_the_config(tmp_path, capsys):
+    (tmp_path / "tug.py").write_text(SINGULAR)
+    (tmp_path / "tug.yaml").write_text("scenario: tug.py\nrho2: 1.0\nplots: false\n")
+    code, _, err = run_cli(capsys, "run", str(tmp_path / "tug.yaml"), "--out", str(tmp_path / "o"))
+    assert code == 1
+    assert err.startswith(f"error: {tmp_path / 'tug.yaml'}: tug_game: the feedback-Nash Riccati recursion "
+                          "produced non-finite gains at step t = 29")
+    assert ("the likely cause: player 'helper''s stage cost has a singular Hessian in its own controls (a) "
+            "at every step of the zero-control rollout") in err
+    assert err.strip().endswith("give its controls a stage cost (e.g. + w·‖u‖²)")
+
+
+def test_the_convexity_error_names_the_config_file(tmp_path, capsys):
+    cfg = tmp_path / "neg.yaml"
+    cfg.write_text("scenario: lunar_lander\nparameters: {human_effort_weight: -1.0}\nplots: false\n")
+    code, out, _ = run_cli(capsys, "run", str(cfg), "--out", str(tmp_path / "o"))
+    line = next(line for line in out.splitlines() if "[nonconvex_cost]" in line)
+    assert code == 1 and line.endswith("it depends on the scenario parameters 'human_effort_weight' = -1 "
+                                       f"(negative) (keys 'parameters.<name>' of {cfg})")
+
+
+@pytest.mark.parametrize("override, key", [("parameters.mle_step=3", "depends on key 'parameters.mle_step'"),
+                                           ("learners={autopilot: {step: 3}}", "is set by key 'learners.autopilot'")])
+def test_a_diverging_estimator_names_its_config_key(override, key, tmp_path, capsys):
+    code, out, _ = run_cli(capsys, "run", "h2_lunar_lander", "--set", override, "--set", "plots=false",
+                           "--out", str(tmp_path))
+    assert code == 1
+    diverging = [line for line in out.splitlines() if "[diverging]" in line and "estimate diverges" in line]
+    unstable = [line for line in out.splitlines() if "[estimator_unstable]" in line]
+    assert diverging and unstable
+    for line in diverging + unstable:
+        assert line.endswith(f"its estimator (gradient_mle: step = 3, initial = 0) {key}"), line

@@ -141,9 +141,10 @@ def read_yaml(path: Path) -> Any:
 
 @dataclass
 class ScheduleEntry:
-    """θ* from step ``t`` on (piecewise-constant schedule)."""
+    """θ* from step ``t`` on (piecewise-constant schedule). ``t`` is a step index, like every t
+    of a config, results.json and the messages; the figures' time axes are in seconds, t·dt."""
 
-    t: int = 0                       #: first step at which this θ* holds
+    t: int = 0                       #: first step index t at which this θ* holds (a step, not seconds: at time t·dt; the figures label a switch with both, e.g. "step 20 (4 s)")
     theta: list[float] = field(default_factory=list)  #: θ* value (length d)
 
 
@@ -454,8 +455,8 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
     for k in range(1, len(cfg.theta_schedule)):
         t_prev, t = cfg.theta_schedule[k - 1].t, cfg.theta_schedule[k].t
         if t <= t_prev:
-            raise ConfigError(f"{where}: key 'theta_schedule[{k}].t': t = {t} does not follow the "
-                              f"previous entry's t = {t_prev} (list the entries in increasing t, "
+            raise ConfigError(f"{where}: key 'theta_schedule[{k}].t': step t = {t} does not follow "
+                              f"the previous entry's t = {t_prev} (list the entries in increasing t, "
                               "each t once)")
     for key, values, known in (("starts", cfg.compare.starts, STARTS),
                                ("closed_loop", cfg.compare.closed_loop, CLOSED_LOOP)):
@@ -487,7 +488,8 @@ def theta_schedule(cfg: ExperimentConfig, scenario, where: str) -> np.ndarray:
         if len(e.theta) != d:
             raise ConfigError(f"{key}: theta has {len(e.theta)} entries, the scenario's θ has {d}")
         if not 0 <= e.t <= T:
-            raise ConfigError(f"{key}: t = {e.t} is outside the horizon 0..{T}")
+            raise ConfigError(f"{key}: step t = {e.t} is outside the horizon 0..{T} (t is a step "
+                              f"index; time t·dt, dt = {scenario.dt:g} s)")
         out[e.t:] = e.theta
     return out
 

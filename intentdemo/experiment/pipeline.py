@@ -83,10 +83,13 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     system = belief_system(cfg, scenario, jit)
     problem = game_problem(scenario, jit=jit, fast_math=cfg.solver.fast_math)
     t0 = time.perf_counter()
-    diagnostics = verify.cost_convexity(scenario, problem, schedule[0])
+    diagnostics = verify.cost_convexity(scenario, problem, schedule[0], where)
     t_verify = time.perf_counter() - t0
     t0 = time.perf_counter()
-    game = solve_game(scenario, theta=schedule[0], options=opt, problem=problem)
+    try:
+        game = solve_game(scenario, theta=schedule[0], options=opt, problem=problem)
+    except SolverError as exc:
+        raise verify.game_failure(exc, diagnostics, where) from None
     if not game.result.converged:
         raise SolverError(f"{where}: the complete-information game did not converge "
                           f"({game.result.reason})")
@@ -96,6 +99,13 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     diagnostics += verify.nash(scenario, problem, game)
     return Setup(scenario, schedule, sigma, system, game, t_game, families, diagnostics=diagnostics,
                  verify_time_s=t_verify + time.perf_counter() - t0)
+
+
+def demonstration_check(setup: Setup, demo, cfg: ExperimentConfig) -> list[Diagnostic]:
+    """The second-order check of player 1's demonstration solution (none without one)."""
+    if demo is None:
+        return []
+    return verify.demonstration(setup.scenario, setup.system.problem, demo, setup.params, cfg.rho1)
 
 
 def simulate_model(model: str, setup: Setup, truth: Setup | None, law, t_demo: float,
@@ -140,7 +150,7 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
     fits = learner_fits(cfg, setup, truth, runs, laws, where)
     t0 = time.perf_counter()
     checked = truth or setup          # the learners' true belief dynamics
-    diagnostics = setup.diagnostics + verify.closed_loops(
+    diagnostics = setup.diagnostics + demonstration_check(setup, demo, cfg) + verify.closed_loops(
         setup.scenario, checked.system, setup.game, checked.params, runs, cfg.solver.demonstration_method)
     t_verify = setup.verify_time_s + time.perf_counter() - t0
     names = [p.name for p in setup.scenario.players]

@@ -16,6 +16,15 @@ code                          level    check
                                        player lowers its cost by more than ``NASH_TOLERANCE``
                                        (relative) by re-optimising alone (:mod:`~intentdemo.solvers.nash_check`)
 ``local_nash``                info     the same numbers when the test passes
+``singular_cost``             info     a player's stage-cost Hessian in its own controls is singular
+                                       at every step of that rollout: only its terminal cost (through
+                                       the dynamics) can make its subproblem definite; named by the
+                                       error if the game's Riccati recursion then breaks down
+``demonstration_not_minimum`` error    player 1's solution of its demonstration problem is no strict
+                                       minimum: the Hessian R + BᵀZB of its cost-to-go in u¹ under the
+                                       teaching law is singular (a direction of u¹ costs nothing, e.g.
+                                       with ρ1 = 0) or indefinite at some step
+``demonstration_minimum``     info     the smallest eigenvalue of that Hessian when it is definite
 ``not_converged``             warning  a solver inside a check (a best response) did not converge
 ``bound_violation``           warning  an executed closed loop leaves a declared control bound or
                                        path constraint by more than ``BOUND_TOLERANCE``
@@ -47,7 +56,7 @@ import numpy as np
 from ..model.interaction import MODELS
 from ..model.scenario import Scenario, load_scenario
 from ..solvers.compiled import Evaluator, contiguous
-from ..solvers.nash_check import verify_equilibrium
+from ..solvers.nash_check import policy_evaluation, verify_equilibrium
 
 LEVELS = ("info", "warning", "error")
 NASH_TOLERANCE = 1e-6        #: largest relative unilateral gain (Jⁱ_eq − Jⁱ_br)/max(1, |Jⁱ_eq|)
@@ -91,9 +100,12 @@ def report_lines(diagnostics: list[Diagnostic], level: str) -> list[str]:
 
 
 # -- cost convexity (before the game solve) --------------------------------------------------------
-def cost_convexity(scenario: Scenario, game_problem, theta: np.ndarray) -> list[Diagnostic]:
+def cost_convexity(scenario: Scenario, game_problem, theta: np.ndarray,
+                   where: str = "") -> list[Diagnostic]:
     """Each player's stage-cost Hessian in its own controls along the zero-control rollout of the
-    game problem from (x₀, θ̄): a negative eigenvalue is ``nonconvex_cost`` (an error)."""
+    game problem from (x₀, θ̄): a negative eigenvalue is ``nonconvex_cost`` (an error, naming
+    the scenario parameters it depends on, keys of config ``where``); one singular at every
+    step is ``singular_cost`` (an info)."""
     T = game_problem.horizon
     zero, U = game_problem.zero_parameters(), np.zeros((T, game_problem.m))
     X = np.empty((T + 1, game_problem.n))
@@ -113,24 +125,55 @@ def cost_convexity(scenario: Scenario, game_problem, theta: np.ndarray) -> list[
         H = R[:, i, sl, sl]
         lam = np.linalg.eigvalsh(H).min(axis=1)
         t = int(np.argmin(lam))
-        if lam[t] < -CONVEXITY_TOLERANCE * max(1.0, np.max(np.abs(H))):
+        scale = CONVEXITY_TOLERANCE * max(1.0, np.max(np.abs(H)))
+        if lam[t] < -scale:
             names = _parameters_of(scenario, i, X[t, :scenario.n], U[t], theta, H[t])
             out.append(Diagnostic(
                 "error", "nonconvex_cost",
                 f"player '{p.name}''s stage cost is not convex in its own controls "
                 f"({', '.join(p.control_names)}): the smallest eigenvalue of its Hessian is "
                 f"{lam[t]:.4g} at t = {t} of the zero-control rollout"
-                + (f"; it depends on the scenario parameters {names}" if names else ""),
+                + (f"; it depends on the scenario parameters {names}"
+                   + (f" (keys 'parameters.<name>' of {where})" if where else "") if names else ""),
                 player=p.name, t=t, value=float(lam[t])))
+        elif np.all(lam <= scale):
+            out.append(Diagnostic(
+                "info", "singular_cost",
+                f"player '{p.name}''s stage cost has a singular Hessian in its own controls "
+                f"({', '.join(p.control_names)}) at every step of the zero-control rollout (smallest "
+                f"eigenvalue ≤ {lam.max():.3g}): only its terminal cost, through the dynamics, can "
+                "make its subproblem positive definite", player=p.name,
+                value=float(lam.max())))
     return out
 
 
+def game_failure(exc: Exception, diagnostics: list[Diagnostic], where: str) -> Exception:
+    """The game solve's SolverError ``exc`` with the config ``where`` and, when the Riccati
+    recursion broke down, the players whose stage cost is singular in their own controls
+    (``singular_cost``), the likely cause."""
+    singular = [d for d in diagnostics if d.code == "singular_cost"]
+    hint = ("; the likely cause: " + "; ".join(d.message for d in singular)
+            + " — give its controls a stage cost (e.g. + w·‖u‖²)"
+            if singular and "non-finite gains" in str(exc) else "")
+    return type(exc)(f"{where}: {exc}{hint}")
+
+
 def _parameters_of(scenario: Scenario, i: int, x, u, theta, H) -> str:
-    """The scalar scenario parameters that player i's own-control Hessian depends on (each
-    perturbed in turn; the scenario is rebuilt, so this runs only when the check fails), the
-    negative ones first and marked."""
+    """The scalar scenario parameters that player i's own-control Hessian depends on, the
+    negative ones first and marked (:func:`_dependent_parameters`)."""
+    def hessian(other):
+        return np.asarray(ca.Function("h", [other.x, other.u, other.theta], [ca.hessian(
+            other.fix_constants(other.players[i].stage_cost), other.players[i].u)[0]])(x, u, theta))
+    found = sorted(_dependent_parameters(scenario, hessian, H), key=lambda kv: kv[1] >= 0)
+    return ", ".join(f"'{key}' = {value:g}" + (" (negative)" if value < 0 else "") for key, value in found)
+
+
+def _dependent_parameters(scenario: Scenario, probe, reference) -> list[tuple[str, float]]:
+    """(key, value) of the scalar scenario parameters whose change (+1, each in turn) changes
+    ``probe(scenario)`` from ``reference``. The scenario is rebuilt for each, so this runs only
+    when a check has failed; a parameter that cannot be perturbed is skipped."""
     if not scenario.source:
-        return ""
+        return []
     found = []
     for key, value in scenario.parameters.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)) or key in ("horizon",):
@@ -139,12 +182,28 @@ def _parameters_of(scenario: Scenario, i: int, x, u, theta, H) -> str:
             other = load_scenario(scenario.source, dict(scenario.parameters, **{key: value + 1.0}))
         except Exception:  # noqa: BLE001 — a parameter that cannot be perturbed is skipped
             continue
-        hess = ca.Function("h", [other.x, other.u, other.theta],
-                           [ca.hessian(other.fix_constants(other.players[i].stage_cost),
-                                       other.players[i].u)[0]])
-        if not np.allclose(np.asarray(hess(x, u, theta)), H):
-            found.append((value >= 0, f"'{key}' = {value:g}" + (" (negative)" if value < 0 else "")))
-    return ", ".join(name for _, name in sorted(found, key=lambda f: f[0]))
+        if not np.allclose(probe(other), reference):
+            found.append((key, value))
+    return found
+
+
+def _estimator_source(scenario: Scenario, system, name: str) -> str:
+    """Which config key sets uncertain player ``name``'s estimator: 'learners.<name>' when the
+    simulated learner's parameters differ from the scenario's, else the scenario parameters its
+    parameters depend on."""
+    j = scenario.player_index(name)
+    m1 = scenario.control_sizes[0]
+
+    def values(sc):
+        return np.concatenate([np.ravel(v) for v in sc.players[j].estimator.parameter_values(m1).values()])
+    own, simulated = scenario.players[j].estimator, system.scenario.players[j].estimator
+    text = ", ".join(f"{k} = {np.ravel(v)[0]:g}" if np.size(v) == 1 else k
+                     for k, v in simulated.parameter_values(m1).items())
+    if system.scenario is not scenario and not np.allclose(values(system.scenario), values(scenario)):
+        return f"its estimator ({own.kind}: {text}) is set by key 'learners.{name}'"
+    keys = [k for k, _ in _dependent_parameters(scenario, values, values(scenario))]
+    return f"its estimator ({own.kind}: {text})" + (
+        " depends on key " + ", ".join(f"'parameters.{k}'" for k in keys) if keys else "")
 
 
 # -- the feedback-Nash equilibrium -----------------------------------------------------------------
@@ -188,6 +247,53 @@ def nash(scenario: Scenario, game_problem, game) -> list[Diagnostic]:
             f"largest unilateral gain {max(g.relative_gain for g in v.gains):.2e} (relative)",
             player=names[i], t=int(v.curvature_step[i]), value=float(v.min_curvature[i])))
     return out
+
+
+# -- player 1's demonstration solve ---------------------------------------------------------------
+def demonstration(scenario: Scenario, problem, demo, params: np.ndarray,
+                  rho1: float) -> list[Diagnostic]:
+    """The second-order condition of player 1's demonstration solution ``demo`` (iLQR's, with its
+    law u¹ = ū − P(z − z̄)): the Hessian R + BᵀZ_{t+1}B of the cost-to-go in u¹_t under that law
+    (:func:`~intentdemo.solvers.nash_check.policy_evaluation`: Z from the law, independent of the
+    solver's recursion; in iLQR's LQ model, exact for an LQ game, on furniture 0.1 % from the
+    finite-difference Hessian of the cost-to-go) must be positive definite at every step in the
+    controls not held at a bound. Else ``demonstration_not_minimum``: singular, the teaching law
+    is one of many equally good ones (a direction of u¹ moves no cost, e.g. with ρ1 = 0 the
+    controls that do not move the learners' estimates), or indefinite (a saddle);
+    ``demonstration_minimum`` when it holds."""
+    lq = problem.lq_approximation(demo.X, demo.U, params)
+    _, (H,) = policy_evaluation(lq, demo.policy.P, problem.control_sizes)
+    p1 = scenario.players[0]
+    bounds = scenario.control_bounds.get(p1.name)
+    free = np.ones(demo.U.shape, bool) if bounds is None else \
+        (demo.U > bounds.lower + BOUND_TOLERANCE) & (demo.U < bounds.upper - BOUND_TOLERANCE)
+    lam, vec = np.full(len(H), np.inf), [None] * len(H)
+    for t, f in enumerate(free):
+        if f.any():
+            w, v = np.linalg.eigh(H[t][np.ix_(f, f)])
+            lam[t], vec[t] = w[0], np.zeros(len(f))
+            vec[t][f] = v[:, 0]
+    if not np.isfinite(lam).any():
+        return []                     # every control at a bound at every step: nothing free
+    t = int(np.argmin(lam))
+    tol = CURVATURE_TOLERANCE * max(1.0, float(np.max(np.abs(H))))
+    if lam[t] > tol:
+        return [Diagnostic("info", "demonstration_minimum",
+                           f"player '{p1.name}''s demonstration solution is a strict local minimum: "
+                           f"smallest eigenvalue of its control Hessian R + BᵀZB {lam[t]:.4g} "
+                           f"(t = {t})", player=p1.name, t=t, value=float(lam[t]))]
+    direction = ", ".join(f"{n} {c:+.2g}" for c, n in zip(vec[t], p1.control_names) if abs(c) > 1e-3)
+    bad = int(np.sum(lam <= tol))
+    kind = ("singular: the cost-to-go has no curvature along a direction of u¹, so the teaching law "
+            "is not determined there (one of many equally good ones)" if lam[t] >= -tol else
+            "indefinite: the solution is a saddle point, not a minimum")
+    hint = ("; with ρ1 = 0 nothing charges the controls that do not move the learners' estimates: "
+            "give ρ1 > 0 (key 'rho1')" if rho1 == 0 else "")
+    return [Diagnostic("error", "demonstration_not_minimum",
+                       f"player '{p1.name}''s demonstration problem has no strict minimum: the Hessian "
+                       f"R + BᵀZB of its cost-to-go in its controls is {kind} (smallest eigenvalue "
+                       f"{lam[t]:.3g} at t = {t}, along {direction}; {bad} of {len(H)} steps)"
+                       + hint, player=p1.name, t=t, value=float(lam[t]))]
 
 
 # -- closed loops ----------------------------------------------------------------------------------
@@ -398,4 +504,10 @@ def closed_loops(scenario: Scenario, system, game, params: np.ndarray, runs: dic
     out = divergence(scenario, game, runs) + bound_violations(scenario, runs, teaching)
     if system.uncertain:
         out += learners(system, game.policy, params, runs)
+    sources: dict[str, str] = {}        # an estimator that diverges or expands: which key sets it
+    for d in out:
+        if d.code == "estimator_unstable" or d.code == "diverging" and f"'{d.player}''s estimate " in d.message:
+            if d.player not in sources:
+                sources[d.player] = _estimator_source(scenario, system, d.player)
+            d.message += f"; {sources[d.player]}"
     return out + no_uncertain_player(scenario, runs)

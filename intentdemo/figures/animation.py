@@ -48,7 +48,7 @@ def animate(results: Results, path: Path, fps: int = 10) -> Path:
             x = {q.name: float(r.x[t, k]) for k, q in enumerate(run.states)}
             est = {p: np.asarray(e.mean)[t] for p, e in r.estimate.items()}
             scene.draw(ax, x, theta, est)
-            ax.set_title(f"{label}, t = {t * run.dt:.1f} s\nθ*: {run.theta_text(theta)}\n"
+            ax.set_title(f"{label}, {run.step_text(t)}\nθ*: {run.theta_text(theta)}\n"
                          f"{_estimate_text(run, est)}", fontsize=10)
         if not fig.legends:
             labelled = {}

@@ -73,12 +73,17 @@ class PlotData:
         return ", ".join(f"{q.text} = {v:.3g}{' ' + q.unit if q.unit else ''}"
                          for q, v in zip(self.intents, np.atleast_1d(theta)))
 
+    def step_text(self, t: int) -> str:
+        """Step t with its time, as configs count (a step) and the time axes show (seconds):
+        'step 20 (4 s)'."""
+        return f"step {t} ({t * self.dt:.3g} s)"
+
     def schedule_text(self) -> str:
         """The θ* schedule in words: one value, or each value with the step it starts at."""
         segs = schedule_segments(self.theta)
         if len(segs) == 1:
             return f"θ*: {self.theta_text(self.theta[0])}"
-        return "θ*: " + "; ".join(f"{self.theta_text(self.theta[a])} from t = {a * self.dt:.3g} s"
+        return "θ*: " + "; ".join(self.theta_text(self.theta[a]) + (f" from {self.step_text(a)}" if a else "")
                                   for a, _ in segs)
 
 
@@ -119,7 +124,7 @@ def scene_panel(ax, run: PlotData, markers: int = 10, legend_outside: bool = Tru
                 legend_line(ls="", marker="o", ms=3.5, color="0.3",
                        label=f"every {k} steps ({k * run.dt:.3g} s)")]
     handles += [legend_line(ls="", marker="*", ms=12, color="0.5", mec="k",
-                       label="θ* switch at t = " + ", ".join(f"{s * run.dt:.3g} s" for s in switches))
+                       label="θ* switch at " + ", ".join(run.step_text(s) for s in switches))
                 ] if switches else []
     scene_handles, scene_labels = ax.get_legend_handles_labels()
     place = dict(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0) if legend_outside \

@@ -158,6 +158,11 @@ def free_fields(system: BeliefSystem, names: list[str], where: str) -> list[Free
 
 
 # -- the fit -------------------------------------------------------------------------------------
+def sigma_floor(observed: np.ndarray) -> float:
+    """The smallest σ̂: 1e-10 × (1 + rms of the observed controls) (noise-free data reach it)."""
+    return 1e-10 * (1.0 + float(np.sqrt(np.mean(np.asarray(observed) ** 2))))
+
+
 @dataclass
 class FitResult:
     """The fitted learner model: values and Laplace std of the free parameters, σ, diagnostics."""
@@ -178,6 +183,15 @@ class FitResult:
     observations: Observations
     scenario: object = None          # the scenario fitted (set by :func:`fit`)
     fields: list = field(default_factory=list)  # the free FreeFields, in order
+
+    def reproduced_exactly(self) -> dict[str, float]:
+        """Player → residual rms of the players whose estimated σ sits at its floor
+        (:func:`sigma_floor`): the learner model reproduces their observed controls exactly, as it
+        does noise-free play of this very model (e.g. a run of the config being fitted)."""
+        floor = sigma_floor(self.observed)
+        d = self.diagnostics
+        return {n: d["residual_rms"][n] for n, s in self.sigma.items()
+                if d["sigma_estimated"][n] and s <= floor}
 
     def against(self, truth_scenario) -> dict:
         """fit.json's content plus, per parameter, the true value in ``truth_scenario``'s
@@ -382,9 +396,8 @@ class LearnerFit:
         return w / w.max() if normalise else w
 
     def _sigma_hat(self, res: np.ndarray) -> float:
-        """σ̂ = sqrt(RSS / count), floored at 1e-10 × (1 + rms of the controls) (noise-free data)."""
-        floor = 1e-10 * (1.0 + float(np.sqrt(np.mean(self.observed ** 2))))
-        return max(float(np.sqrt(np.mean(res ** 2))), floor)
+        """σ̂ = sqrt(RSS / count), floored at :func:`sigma_floor` (noise-free data)."""
+        return max(float(np.sqrt(np.mean(res ** 2))), sigma_floor(self.observed))
 
     def _numeric_estimators(self, raw) -> dict:
         sc = self.system.scenario

@@ -19,12 +19,13 @@ import numpy as np
 
 from ..experiment.config import ExperimentConfig
 from ..experiment.demonstration import demonstrate, ilqr_law
-from ..experiment.pipeline import prepare
+from ..experiment.pipeline import demonstration_check, prepare
 from ..experiment.simulate import simulate
-from ..experiment.verify import Diagnostic, bound_violations, constraint_violations, divergence, valid
+from ..experiment.verify import (Diagnostic, bound_violations, constraint_violations, divergence,
+                                 report_lines, valid)
 from ..games.belief_system import BeliefSystem
 from ..games.equilibrium import GameSolution
-from ..io.errors import SolverError
+from ..io.errors import ConfigError, IntentDemoError, SolverError
 from ..io.provenance import provenance
 from ..io.results import json_safe
 from ..io.runs import Run
@@ -55,12 +56,26 @@ class Comparison:
 
 
 def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
-    """Solve the demonstration problem by iLQR and by the NLP from every start in ``cfg.compare``."""
+    """Solve the demonstration problem by iLQR and by the NLP from every start in ``cfg.compare``.
+    The checks of a run come first: a config with a ``sweep`` block is refused (compare one
+    problem: a point, or the base config with ``sweep={}``), and so is a problem that a run
+    would find invalid before the NLP (a non-convex cost, no local Nash equilibrium, no strict
+    minimum of the demonstration problem): there is nothing to compare the NLP with."""
+    if cfg.sweep.active:
+        raise ConfigError(f"{where}: the config has a 'sweep' block; intentdemo compare solves one "
+                          "demonstration problem: remove the block or compare the base config with "
+                          "--set 'sweep={}' (and a point's keys, e.g. --set rho2=4); sweep with "
+                          f"'intentdemo sweep {where}'")
     setup = prepare(cfg, where, nlp=True)
     scenario, schedule, sigma, system, game = (setup.scenario, setup.schedule, setup.sigma,
                                                setup.system, setup.game)
     problem, params, z0 = system.problem, setup.params, setup.z0
     ilq = demonstrate(setup, cfg, where)
+    checks = setup.diagnostics + demonstration_check(setup, ilq, cfg)
+    if not valid(checks):
+        raise IntentDemoError(f"{where}: not compared: a run of this config is invalid before any "
+                              "NLP (intentdemo run gives the same errors):\n"
+                              + "\n".join(report_lines(checks, "error")))
     kw = system.nlp_constraints()
     t0 = time.perf_counter()
     nlp = DemonstrationNLP(problem, options=cfg.solver.nlp, **kw)
@@ -95,7 +110,7 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
         comp.closed_loop[name] = simulate("active", system, game.policy, schedule, teaching=teaching,
                                           noise_sigma=sigma, rng=np.random.default_rng(cfg.noise.seed),
                                           families=setup.families)
-    comp.diagnostics = setup.diagnostics + [
+    comp.diagnostics = checks + [
         Diagnostic("warning", "not_converged", r.reason, model=f"nlp {s}", value=r.iterations)
         for s, r in results.items() if not r.converged]
     comp.diagnostics += divergence(scenario, game, comp.closed_loop) + bound_violations(
