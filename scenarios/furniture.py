@@ -89,6 +89,13 @@ def bodies(x, p):
     return {"robot handle": (rx, ry), "human handle": (rx + L * np.cos(psi), ry + L * np.sin(psi))}
 
 
+def pose(ax, x, color, p):
+    """The table at one instant, as a faint rod from the robot's handle to the human's."""
+    L, (rx, ry, psi) = p["rod_length"], (x["pR_x"], x["pR_y"], x["psi"])
+    ax.plot([rx, rx + L * np.cos(psi)], [ry, ry + L * np.sin(psi)], color=color, lw=0.8, alpha=0.5,
+            zorder=1)
+
+
 def draw(ax, x, theta, estimates, p):
     """The table as a rod from the robot's handle to the human's, with θ* and the robot's belief
     mean drawn as directions from the robot's handle."""

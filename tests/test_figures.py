@@ -162,7 +162,7 @@ def test_summary_and_sweep_plot_say_how_many_points_reached():
              "steps_to_reach.b": steps, "regret.a": 1.0}
             for k, (r, steps) in enumerate([(1, 4), (1, None), (2, None), (2, None)])]
     fig = figure_metrics(rows, SweepConfig(grid={"ratio": [1, 2]}), {})
-    steps = next(ax for ax in fig.axes if "steps until b's estimate" in ax.get_title())
+    steps = next(ax for ax in fig.axes if "steps until the estimate of 'b'" in ax.get_title())
     notes = {t.get_text() for t in steps.texts}
     assert notes == {"1/2 reached", "0/2 reached"}
     assert "k/n reached" in fig._suptitle.get_text()

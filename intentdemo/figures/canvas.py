@@ -33,6 +33,24 @@ def unique_legend(ax, **kw):
         ax.legend(unique.values(), unique.keys(), fontsize=8, **kw)
 
 
+#: where a legend goes that must cover nothing of its panel: right of the axes, top-aligned
+OUTSIDE = dict(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+
+
+def plain_log_ticks(axis) -> None:
+    """Tick labels of a log ``axis`` (``ax.xaxis``/``ax.yaxis``) as plain numbers (0.5, 2, 8 instead of
+    5×10⁻¹, 2×10⁰), minor ticks labelled too where the axis spans less than a decade."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
+    plain = FuncFormatter(lambda v, _: f"{v:g}")
+    lo, hi = sorted(axis.get_view_interval())
+    axis.set_major_formatter(plain)
+    if hi < 10 * lo:
+        axis.set_minor_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        axis.set_minor_formatter(plain)
+    else:
+        axis.set_minor_formatter(null_formatter())
+
+
 def save(fig, path: Path) -> Path:
     """Write ``fig`` (format from the suffix) and close it."""
     fig.tight_layout()

@@ -14,7 +14,8 @@ points and the claims' values — so ``intentdemo plot REPORT_DIR`` re-draws the
 * ``h4_geometry``     — H4-belief: active/passive belief error against the robot's start;
 * ``prop1``           — P1: ‖θ̂_t − θ*‖ (log scale) with the bound Π c_t, and each step's
   contraction against c_t;
-* ``prop2``           — P2: player 1's cumulative cost, active minus complete information.
+* ``prop2``           — P2: player 1's cumulative cost, active minus complete information;
+* ``belief_models``   — BM: H3 and H4 under every belief model (:mod:`.belief_models`).
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ import numpy as np
 
 from ..io.results import load_results
 from ..io.sweep_table import read_table, valid_rows
-from .canvas import null_formatter, pyplot, save, unique_legend
+from .belief_models import figure_belief_models
+from .canvas import null_formatter, plain_log_ticks, pyplot, save, unique_legend
 from .run import PlotData, cost_panels, estimate_panel, scene_panel, state_panel
 from .style import line_kw, model_style
 from .sweep import counts_text, metric_panel, recorded_symbols
@@ -157,13 +159,14 @@ def figure_h4(out: Path, claims: dict) -> "Figure":
         estimate_panel(axes[0, col], run, player, 0)
         angle = next(k for k, q in enumerate(run.states) if q.name == "psi")
         state_panel(axes[1, col], run, angle)
-        axes[1, col].axhline(run.theta[0, 0], color="k", lw=1, label="θ*")
+        axes[1, col].step(run.t, run.theta[:, 0], where="post", color="k", lw=1, label="θ*")  # in the limits
         unique_legend(axes[1, col])
-        cost_panels(axes[2, col], None, run, p1)
+        cost_panels(None, axes[2, col], run, p1)     # H4's task cost: the sum
         for ax in axes[:, col]:
             ax.set_title(f"θ* = {th} rad: {ax.get_title()}", fontsize=10)
     fig.suptitle("H4 (furniture, ρ2 = 0): belief, table angle and the human's task cost", fontsize=11)
     return fig
+
 
 
 def figure_h4_geometry(out: Path, claims: dict) -> "Figure":
@@ -174,8 +177,9 @@ def figure_h4_geometry(out: Path, claims: dict) -> "Figure":
         ax.plot(s["p^R_y0"], s[f"active/passive θ*={th}"], "o-", color=color, label=f"θ* = {th} rad")
     ax.axhline(1, color="k", lw=0.8)
     ax.axvline(x0[1], color="0.5", ls=":", label="the H4 configs' start")
-    ax.set(yscale="log", xlabel=f"robot start p^R_y0 [m] (p^R_x0 = {x0[0]:g} m)",
+    ax.set(yscale="log", xlabel=f"robot start $p^R_{{y,0}}$ [m] ($p^R_{{x,0}}$ = {x0[0]:g} m)",
            ylabel="Σ(μ − θ*)²: active / passive", title="H4 belief error ratio: above 1 = active slower")
+    plain_log_ticks(ax.yaxis)
     ax.legend(fontsize=8)
     return fig
 
@@ -191,7 +195,7 @@ def figure_prop1(out: Path, claims: dict) -> "Figure":
     passive = _errors(run, "passive")
     floor = 1e-16 * passive[0]          # errors below this are rounding: drawn at the floor
     ax_e.semilogy(run.t, passive[0] * np.concatenate([[1], np.cumprod(c)]), color="k", lw=5,
-                  alpha=0.25, label="bound ‖θ̂₀ − θ*‖ Π c_t")
+                  alpha=0.25, label="bound ‖θ̂₀ − θ*‖ Πₜ cₜ")
     for model in run.models:
         ax_e.semilogy(run.t, np.maximum(_errors(run, model), floor), **line_kw(model), lw=1.8)
     ax_e.axhline(floor, color="0.6", lw=0.8, ls=":", label="rounding level 10⁻¹⁶ ‖θ̂₀ − θ*‖")
@@ -203,9 +207,10 @@ def figure_prop1(out: Path, claims: dict) -> "Figure":
         e = _errors(run, model)
         keep = e[:-1] > 1e-9 * e[0]
         ax_r.plot(steps[keep], e[1:][keep] / e[:-1][keep], "o", ms=3.5, **line_kw(model))
-    ax_r.plot(steps, c, color="k", lw=5, alpha=0.25, label="c_t = σ_max(I − 2αK_θᵀK_θ)")
-    ax_r.set(xlabel="time [s]", ylabel="‖e_{t+1}‖ / ‖e_t‖",
-             title="contraction per step against the bound c_t")
+    ax_r.plot(steps, c, color="k", lw=5, alpha=0.25,
+              label=r"$c_t = \sigma_{\max}(I - 2\alpha K_\theta^\top K_\theta)$")
+    ax_r.set(xlabel="time [s]", ylabel=r"$\|e_{t+1}\| \,/\, \|e_t\|$",
+             title=r"contraction per step against the bound $c_t$")
     ax_r.legend(fontsize=8)
     return fig
 
@@ -230,7 +235,8 @@ def figure_prop2(out: Path, claims: dict) -> "Figure":
 
 FIGURES = {"h1_bimanual": figure_h1, "h1_noise": figure_h1_noise, "h2_lunar_lander": figure_h2,
            "h3_regret": figure_h3, "h3_regret_noise": figure_h3_noise, "h4_furniture": figure_h4,
-           "h4_geometry": figure_h4_geometry, "prop1": figure_prop1, "prop2": figure_prop2}
+           "h4_geometry": figure_h4_geometry, "prop1": figure_prop1, "prop2": figure_prop2,
+           "belief_models": lambda out, claims: figure_belief_models(claims["BM"])}
 
 
 def draw(name: str, out: Path, claims: dict | None = None, fmt: str = "png") -> str:

@@ -25,9 +25,9 @@ from ..io.results import Results
 from ..io.runs import schedule_segments
 from ..model.interaction import informed
 from ..model.scenario import Quantity
-from .canvas import legend_line, pyplot, save, unique_legend
+from .canvas import OUTSIDE, legend_line, pyplot, save, unique_legend
 from .scene import Scene, scene_of
-from .style import TIME, line_kw, model_style
+from .style import TIME, band_kw, line_kw, model_style
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -87,6 +87,10 @@ class PlotData:
                                   for a, _ in segs)
 
 
+#: the marker of each body's start in the scene (first body, second, …)
+START_MARKERS = ("s", "^", "D", "v", "P")
+
+
 def _grid(rows: int, cols: int, w: float, h: float):
     fig, axes = pyplot().subplots(rows, cols, figsize=(w * cols, h * rows), squeeze=False)
     return fig, axes
@@ -100,29 +104,36 @@ def _hide_unused(axes, used: int) -> None:
 # -- panels (one axes each; the reproduce figures compose them too) --------------------------------
 def scene_panel(ax, run: PlotData, markers: int = 10, legend_outside: bool = True) -> None:
     """The x–y scene: the static scene, every model's paths of every body, a dot every k steps
-    (k chosen for about ``markers`` dots per path), a star at every θ* switch, a square at t = 0."""
+    (k chosen for about ``markers`` dots per path) and, where the scenario has a ``pose`` hook,
+    the bodies' pose there too (the furniture's table), a star at every θ* switch and a marker at
+    t = 0, one shape per body, which the legend names (no text over the paths)."""
     scene = run.scene()
     scene.static(ax, np.unique(run.theta, axis=0))
     T = len(run.theta) - 1
     k = max(1, T // markers)
     switches = [a for a, _ in schedule_segments(run.theta)][1:]
+    bodies = []
     for model in run.models:
         color, ls, _ = model_style(model)
-        for body, (X, Y) in scene.bodies(run.x(model)).items():
+        x = run.x(model)
+        for t in range(0, T + 1, k):
+            scene.pose(ax, {name: values[t] for name, values in x.items()}, color)
+        for b, (body, (X, Y)) in enumerate(scene.bodies(x).items()):
             X, Y = np.broadcast_to(X, (T + 1,)), np.broadcast_to(Y, (T + 1,))
             ax.plot(X, Y, color=color, ls=ls, lw=1.8)
             ax.plot(X[::k], Y[::k], "o", color=color, ms=3.5)
-            ax.plot(X[:1], Y[:1], "s", color=color, ms=6)
+            ax.plot(X[:1], Y[:1], START_MARKERS[b % len(START_MARKERS)], color=color, ms=6)
             for s in switches:
                 ax.plot(X[s], Y[s], "*", color=color, mec="k", ms=14, zorder=5)
-            if body and model == next(iter(run.models)):
-                ax.annotate(body, (X[0], Y[0]), textcoords="offset points", xytext=(6, -12),
-                            fontsize=8)
+            bodies += [body] if body not in bodies else []
     handles = [legend_line(color=model_style(m)[0], ls=model_style(m)[1], lw=1.8,
                       label=model_style(m)[2]) for m in run.models]
-    handles += [legend_line(ls="", marker="s", color="0.3", label="start (t = 0)"),
-                legend_line(ls="", marker="o", ms=3.5, color="0.3",
-                       label=f"every {k} steps ({k * run.dt:.3g} s)")]
+    handles += [legend_line(ls="", marker=START_MARKERS[b % len(START_MARKERS)], color="0.3",
+                            label=f"start of the {body} (t = 0)" if body else "start (t = 0)")
+                for b, body in enumerate(bodies)]
+    handles += [legend_line(ls="-" if scene.pose_hook else "", marker="o", ms=3.5, color="0.3", lw=0.8,
+                            label=f"every {k} steps ({k * run.dt:.3g} s)"
+                            + (": position and pose" if scene.pose_hook else ""))]
     handles += [legend_line(ls="", marker="*", ms=12, color="0.5", mec="k",
                        label="θ* switch at " + ", ".join(run.step_text(s) for s in switches))
                 ] if switches else []
@@ -157,6 +168,7 @@ def estimate_panel(ax, run: PlotData, player: str, a: int, complete: bool = Fals
     ``complete``."""
     q = run.intents[a]
     gaussian = any(r.estimate[player].cov is not None for r in run.models.values())
+    bands = 0
     for model, r in run.models.items():
         if informed(model) and not complete:
             continue
@@ -165,30 +177,34 @@ def estimate_panel(ax, run: PlotData, player: str, a: int, complete: bool = Fals
         ax.plot(r.t, mean, **line_kw(model))
         if est.cov is not None:
             std = np.sqrt(np.maximum(est.cov[:, a, a], 0.0))
-            ax.fill_between(r.t, mean - std, mean + std, color=model_style(model)[0],
-                            alpha=0.2, lw=0, label=f"{model_style(model)[2]} ±1σ")
+            ax.fill_between(r.t, mean - std, mean + std, **band_kw(model, bands))
+            bands += 1
     ax.step(run.t, run.theta[:, a], where="post", color="k", lw=1.0, label="θ* (true intent)",
             zorder=1)
     kind = "belief mean ± 1σ" if gaussian else "point estimate"
     ax.set(title=f"{player}'s estimate of the {q.text} ({kind})", xlabel=TIME, ylabel=q.axis_label)
-    unique_legend(ax)
+    unique_legend(ax, **(OUTSIDE if bands else {}))      # a legend inside would cover the bands
 
 
 def cost_panels(ax_stage, ax_cumulative, run: PlotData, player: str) -> None:
     """``player``'s stage cost cⁱ(x_t, u_t; θ*_t) over time with the terminal cost at T as a dot,
-    and its cumulative cost Σ_{s≤t} cⁱ_s (the last value, the total, in the legend)."""
+    and its cumulative cost Σ_{s≤t} cⁱ_s (the last value, the total, in the legend); either axes
+    may be None."""
     for model, r in run.models.items():
         c, t = np.asarray(r.stage_cost[player]), r.t
         kw = line_kw(model)
-        ax_stage.plot(t[:-1], c[:-1], **kw)
-        ax_stage.plot(t[-1:], c[-1:], "o", color=kw["color"])
+        if ax_stage is not None:
+            ax_stage.plot(t[:-1], c[:-1], **kw)
+            ax_stage.plot(t[-1:], c[-1:], "o", color=kw["color"])
         if ax_cumulative is not None:
             ax_cumulative.plot(t, np.cumsum(c), **(kw | {"label": f"{kw['label']}: total {c.sum():.5g}"}))
-    ax_stage.set(title=f"{player}: stage cost (dot: terminal cost at T)", xlabel=TIME,
-                 ylabel="stage cost cⁱ")
-    unique_legend(ax_stage)
+    if ax_stage is not None:
+        ax_stage.set(title=f"{player}: stage cost (dot: terminal cost at T)", xlabel=TIME,
+                     ylabel="stage cost cⁱ")
+        unique_legend(ax_stage)
     if ax_cumulative is not None:
-        ax_cumulative.set(title=f"{player}: cumulative cost", xlabel=TIME, ylabel="cumulative cost Σ cⁱ")
+        ax_cumulative.set(title=f"{player}: cumulative cost (total in the legend)", xlabel=TIME,
+                          ylabel="cumulative cost Σ cⁱ")
         unique_legend(ax_cumulative)
 
 
@@ -231,7 +247,8 @@ def figure_estimates(run: PlotData) -> "Figure | None":
     """Each uncertain player's estimate of every θ component against θ*_t (:func:`estimate_panel`)."""
     if not run.uncertain:
         return None
-    fig, axes = _grid(len(run.uncertain), len(run.intents), 6.0, 3.0)
+    gaussian = any(e.cov is not None for r in run.models.values() for e in r.estimate.values())
+    fig, axes = _grid(len(run.uncertain), len(run.intents), 8.4 if gaussian else 6.0, 3.0)  # legend outside
     for j, player in enumerate(run.uncertain):
         for a in range(len(run.intents)):
             estimate_panel(axes[j, a], run, player, a)

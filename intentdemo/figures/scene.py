@@ -5,10 +5,13 @@
 * ``bodies(x, p) -> {body: (X, Y)}`` — where the moving bodies are in the plane; ``x`` maps state
   names to values (numbers for one instant, arrays over time for a path);
 * ``draw(ax, x, theta, estimates, p)`` — the bodies at one instant (``x``: state values by name,
-  ``theta``: θ*_t, ``estimates``: {uncertain player: its estimate mean}).
+  ``theta``: θ*_t, ``estimates``: {uncertain player: its estimate mean});
+* ``pose(ax, x, color, p)`` — a faint outline of the bodies at one instant in a model's colour
+  (the furniture's table as a rod), for the paths' figure.
 
-The per-run scene figure draws ``scene`` once and every model's ``bodies`` paths; the animation
-draws ``scene``, the paths so far (trails) and ``draw`` in every frame. Without hooks the first
+The per-run scene figure draws ``scene`` once, every model's ``bodies`` paths and its ``pose``
+every ≈ T/10 steps; the animation draws ``scene``, the paths so far (trails) and ``draw`` in
+every frame. Without hooks the first
 two states are one body, drawn as a point in their plane (a single state: on a line).
 """
 
@@ -33,6 +36,7 @@ class Scene:
     scene_hook: Callable | None = None
     bodies_hook: Callable | None = None
     draw_hook: Callable | None = None
+    pose_hook: Callable | None = None
 
     def static(self, ax, theta) -> None:
         """The static scene for the θ* values in the rows of ``theta``."""
@@ -59,6 +63,11 @@ class Scene:
         for name, (X, Y) in self.bodies(x).items():
             ax.plot([X], [Y], "o", color="0.2", label=name or None)
 
+    def pose(self, ax, x: dict, color) -> None:
+        """The bodies' outline at one instant in ``color`` (nothing without a ``pose`` hook)."""
+        if self.pose_hook is not None:
+            self.pose_hook(ax, x, color, self.parameters)
+
 
 def scene_of(source: str, states: list[Quantity], parameters: dict) -> Scene:
     """The Scene of scenario ``source`` (a name or a path, as results.json records it); the
@@ -69,4 +78,4 @@ def scene_of(source: str, states: list[Quantity], parameters: dict) -> Scene:
     except ScenarioError as exc:
         warnings.warn(f"drawing the scene without the scenario's hooks: {exc}", stacklevel=2)
         module = None
-    return Scene(states, parameters, *(getattr(module, h, None) for h in ("scene", "bodies", "draw")))
+    return Scene(states, parameters, *(getattr(module, h, None) for h in ("scene", "bodies", "draw", "pose")))

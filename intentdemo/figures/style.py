@@ -22,3 +22,18 @@ def model_style(model: str) -> tuple[str, str, str]:
 def line_kw(model: str) -> dict:
     color, ls, label = model_style(model)
     return {"color": color, "ls": ls, "label": label}
+
+
+#: hatches of the second, third, … band drawn on one panel (the first is filled)
+HATCHES = ("///", "\\\\\\", "xx", "..")
+
+
+def band_kw(model: str, k: int) -> dict:
+    """fill_between keywords of the k-th ±1σ band on a panel (k = 0, 1, …) in ``model``'s colour:
+    the first filled, the next ones hatched with an outline in the model's line style, so that
+    overlapping bands stay apart."""
+    color, ls, label = model_style(model)
+    if k == 0:
+        return {"color": color, "alpha": 0.2, "lw": 0, "label": f"{label} ±1σ"}
+    return {"facecolor": "none", "edgecolor": color, "hatch": HATCHES[(k - 1) % len(HATCHES)],
+            "lw": 0.8, "ls": ls, "label": f"{label} ±1σ"}

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.sweep_table import RATIO
+from ..io.sweep_table import RATIO, value_labels
 from ..model.interaction import informed
 from ..model.scenario import Quantity
 from .canvas import legend_line, null_formatter, pyplot, save
@@ -66,17 +66,25 @@ def key_label(key: str | None, symbols: dict) -> str:
     return key.replace(".", " ").replace("_", " ")
 
 
+def player_label(name: str, symbols: dict) -> str:
+    """A player as figures name it: its number and name, "player 1 'left'" (the order of the
+    recorded symbols; the name alone without them)."""
+    players = list(symbols.get("controls", {}))
+    return f"player {players.index(name) + 1} '{name}'" if name in players else f"'{name}'"
+
+
 def metric_label(col: str, symbols: dict, path_states: list[str]) -> tuple[str, str]:
     """(title, y-axis label) of a sweep.csv metric column."""
     kind, _, rest = col.partition(".")
-    player, _, switch = rest.partition("@t")
+    name, _, switch = rest.partition("@t")
+    player = player_label(name, symbols)
     after = f" after the θ* switch at step {switch}" if switch else ""
     if kind == "regret":
         return f"regret of {player} (total cost − complete information)", "regret"
     if kind == "cost":
         return f"total cost of {player}", "total cost"
     if kind == "steps_to_reach":
-        return f"steps until {player}'s estimate reaches θ*{after}", "steps"
+        return f"steps until the estimate of {player} reaches θ*{after}", "steps"
     if col == "path_deviation":
         states = [Quantity.from_dict(q) for q in symbols.get("state", [])]
         chosen = [q for q in states if q.name in path_states] or states
@@ -104,34 +112,58 @@ def figure_estimate_error(series, sweep, symbols: dict):
     cmap = pyplot().get_cmap("viridis", max(2, len(groups)))
     intents = [Quantity.from_dict(q) for q in symbols.get("intent", [])]
     unit = _unit(intents)
+    labels = value_labels(groups)
     fig, axes = pyplot().subplots(1, len(players), figsize=(6.5 * len(players), 4.0), squeeze=False)
     for a, player in enumerate(players):
         ax = axes[0, a]
         models = list(dict.fromkeys(s[1] for s in series))
-        counts = set()
-        for g_idx, g in enumerate(groups):
-            for model in models:
+        counts, handles, invariant = set(), [], []
+        for model in models:
+            color, ls, name = model_style(model)
+            curves = {}
+            for g in groups:
                 errs = [s[4] for s in series if s[1] == model and s[2] == player
                         and (s[0].get(key) if key else "") == g]
-                if not errs:
-                    continue
-                counts.add(len(errs))
-                t = next(s[3] for s in series if s[1] == model and s[2] == player)
-                E = np.vstack(errs)
-                mean, std = E.mean(axis=0), E.std(axis=0)
-                ax.plot(t, mean, ls=model_style(model)[1], color=cmap(g_idx))
-                if len(errs) > 1:
-                    ax.fill_between(t, mean - std, mean + std, color=cmap(g_idx), alpha=0.12, lw=0)
-        handles = [legend_line(color="0.3", ls=model_style(m)[1], label=model_style(m)[2])
-                   for m in models]
+                if errs:
+                    counts.add(len(errs))
+                    E = np.vstack(errs)
+                    curves[g] = (E.mean(axis=0), E.std(axis=0), len(errs))
+            t = next(s[3] for s in series if s[1] == model and s[2] == player)
+            same = len(curves) > 1 and all(np.allclose(c[0], next(iter(curves.values()))[0], rtol=1e-9,
+                                                       atol=1e-12) for c in curves.values())
+            if same or not key:                 # the model does not depend on the group: one curve
+                mean, std, n = next(iter(curves.values()))
+                ax.plot(t, mean, ls=ls, color=color, lw=1.8)
+                if n > 1:
+                    ax.fill_between(t, mean - std, mean + std, color=color, alpha=0.12, lw=0)
+                handles.append(legend_line(color=color, ls=ls, lw=1.8, label=name))
+                invariant += [name] if same else []
+                continue
+            for g_idx, g in enumerate(groups):
+                if g in curves:
+                    mean, std, n = curves[g]
+                    ax.plot(t, mean, ls=ls, color=cmap(g_idx))
+                    if n > 1:
+                        ax.fill_between(t, mean - std, mean + std, color=cmap(g_idx), alpha=0.12, lw=0)
+            handles.append(legend_line(color="0.3", ls=ls, label=name))
         if key:
-            handles += [legend_line(color=cmap(k), lw=3, label=f"{key_label(key, symbols)} = {g}")
+            handles += [legend_line(color=cmap(k), lw=3, label=f"{key_label(key, symbols)} = {labels[g]}")
                         for k, g in enumerate(groups)]
         ax.legend(handles=handles, fontsize=7, ncol=2)
-        n = "/".join(str(c) for c in sorted(counts))
-        ax.set(title=f"{player}'s estimate error (mean ± std over {n} points per line)",
+        same = f"\n{', '.join(invariant)}: the same at every {key_label(key, symbols)} (one curve, its own colour)" \
+            if invariant else ""
+        ax.set(title=f"estimate error of {player_label(player, symbols)} ({spread_text(counts, 'line')}){same}",
                xlabel="time [s]", ylabel="‖θ̂ − θ*‖" + (f" [{unit}]" if unit else ""))
     return fig
+
+
+def spread_text(counts: set[int], per: str, band: str = "band") -> str:
+    """What a line or group shows: 'one run per line' (no spread), else 'mean ± 1 std (band) over
+    n points per line' (n = '2' or '2/3' where groups differ)."""
+    if counts <= {1}:
+        return f"one run per {per}, no spread to show"
+    n = "/".join(map(str, sorted(counts)))
+    return f"mean ± 1 std ({band}) over {n} points per {per}"
 
 
 def _mark_none(ax, x, text: str, color) -> None:
@@ -169,8 +201,8 @@ def metric_panel(ax, ok: list[dict], col: str, key: str | None, symbols: dict,
         if not xs:
             continue
         xs, means, stds = map(np.asarray, (xs, means, stds))
-        ax.errorbar(xs, means, yerr=stds, fmt="o", ls=ls, capsize=3, color=color, label=label)
-        ax.fill_between(xs, means - stds, means + stds, color=color, alpha=0.15, lw=0)
+        ax.errorbar(xs, means, yerr=stds if np.any(stds > 0) else None, fmt="o", ls=ls, capsize=3,
+                    color=color, label=label)         # the bars: ±1 std (counts_text says so)
     title, ylabel = metric_label(col, symbols, path_states)
     ax.set_title(title, fontsize=9)
     ax.set(xlabel=key_label(key, symbols), ylabel=ylabel)
@@ -178,7 +210,8 @@ def metric_panel(ax, ok: list[dict], col: str, key: str | None, symbols: dict,
         ax.set_xscale("log")
         ax.xaxis.set_minor_formatter(null_formatter())
     if log or not numeric:
-        ax.set_xticks([xpos[g] for g in distinct], [str(g) for g in distinct],
+        labels = value_labels(distinct)
+        ax.set_xticks([xpos[g] for g in distinct], [labels[g] for g in distinct],
                       rotation=0 if numeric else 30)
     if ax.get_legend_handles_labels()[0]:          # no model has a value: only the k/n marks
         ax.legend(fontsize=7)
@@ -186,11 +219,12 @@ def metric_panel(ax, ok: list[dict], col: str, key: str | None, symbols: dict,
 
 
 def counts_text(ok: list[dict], key: str | None, incomplete: bool) -> str:
-    """'mean ± std over n points per group' (and what k/n means, where some are missing)."""
+    """'mean ± 1 std (error bars) over n points per group', or 'one run per group' (and what
+    k/n means, where some are missing)."""
     n = {len([r for r in ok if r["model"] == m and (r.get(key, "") if key else "") == g])
          for m in dict.fromkeys(r["model"] for r in ok)
          for g in dict.fromkeys(r.get(key, "") if key else "" for r in ok)}
-    return ("mean ± std over " + "/".join(map(str, sorted(n))) + " points per group"
+    return (spread_text(n - {0}, "group", "error bars")
             + ("; k/n reached: only k of the n points reached θ*, the mean is over those k; "
                "open circle at the top: none reached" if incomplete else ""))
 
@@ -205,7 +239,7 @@ def figure_metrics(rows: list[dict], sweep, symbols: dict):
     panels = [c for c in cols if c.startswith(prefix)] + \
         [c for c in cols if c.startswith("steps_to_reach.")] + \
         (["path_deviation"] if "path_deviation" in cols else [])
-    ncols = min(3, len(panels))
+    ncols = min(3, len(panels)) if len(panels) != 4 else 2     # no empty panel in a 2 × 3 grid
     nrows = -(-len(panels) // ncols)
     fig, axes = pyplot().subplots(nrows, ncols, figsize=(5.0 * ncols, 3.8 * nrows), squeeze=False)
     for ax in axes.flat[len(panels):]:

@@ -10,6 +10,10 @@ The paper's learners use the first-order family −P_θ expanded at θ* (``solve
 * H4 holds — the human's task cost and Σ(ψ − θ*)² are lower under active at both θ*;
 * the paper's H4 belief observation appears — Σ(μ − θ*)² higher under active at 0.3, lower at 1.1.
 
+Its values keep what belief_models.png is drawn from (``H3 regret``: per belief model θ*, mean
+and std of player 1's regret and n; ``H4 measures``: per belief model and θ*, the human's task
+cost, Σ(ψ − θ*)² and Σ(μ − θ*)² of active and passive), so ``intentdemo plot`` re-draws it.
+
 docs/belief_models.md has the tables of a full run.
 """
 
@@ -21,7 +25,7 @@ import numpy as np
 
 from ..experiment.config import ExperimentConfig, from_dict
 from ..experiment.pipeline import run_experiment
-from ..figures.belief_models import plot_belief_models_h3
+from ..figures.reproduce import draw
 from .claims import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, Claim,
                      exclusion, exclusion_note, furniture_measures, mean_std, shipped_config,
                      sweep_rows)
@@ -75,7 +79,6 @@ def h4_table() -> dict:
 def check_belief_models(out: Path, quick: bool) -> Claim:
     (h3, left_out), h4 = h3_table(out, quick), h4_table()
     name = lambda key: f"{key[0]}/{key[1]}"  # noqa: E731
-    fig_path = plot_belief_models_h3(h3, out / "belief_models_h3.png")
     holds = all(e["holds"] for e in h3.values()) and all(e["holds"] for e in h4.values())
     values = {"H3 holds": {name(k): e["holds"] for k, e in h3.items()},
               "H4 holds": {name(k): e["holds"] for k, e in h4.items()},
@@ -84,14 +87,19 @@ def check_belief_models(out: Path, quick: bool) -> Claim:
                                                   for k, e in h3.items()},
               "game + family solve s (H3, H4)": {name(k): [h3[k]["game_time_s"], h4[k]["game_time_s"]]
                                                  for k in h3},
-              "H3 excluded_invalid_points": left_out}
+              "H3 excluded_invalid_points": left_out,
+              "H3 regret": {name(k): {f: e[f] for f in ("theta", "active", "active_std", "passive",
+                                                         "passive_std", "n")} for k, e in h3.items()},
+              "H4 measures": {name(k): {f"{th:g}": v for th, v in e.items() if isinstance(th, float)}
+                              for k, e in h4.items()}}
+    figure = draw("belief_models", out, {"BM": values})
     n = max(next(iter(h3.values()))["n"])
     return Claim("BM", "Robustness to the belief model: H3 (player 1's mean regret active < passive at "
                  "every θ*) and H4 (human's task cost and Σ(ψ − θ*)² active < passive at θ* = 0.3 and "
                  "1.1) hold under every θ-gain {lq, implicit} × family expansion {truth, prior, grid}.",
                  f"the H3 and H4 verdicts per belief model (H3: {len(next(iter(h3.values()))['theta'])} θ* × "
                  f"{n} starts); the H4 belief observation; mean solve times",
-                 values, holds, fig_path.name, paper_statement=f"{H3_STATEMENT}; {H4_STATEMENT}",
+                 values, holds, figure, paper_statement=f"{H3_STATEMENT}; {H4_STATEMENT}",
                  by_construction=True,
                  by_construction_reason=BY_CONSTRUCTION_RHO2_0 + "; under every belief model, since the "
                  "demonstration problem plans against the same policy family the simulated learners use",
