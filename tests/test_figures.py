@@ -3,6 +3,7 @@ used by every figure of every shipped config; `intentdemo plot` re-draws from th
 sweep figures say how many points reached θ*. Checked on matplotlib's objects, not pixels."""
 
 import json
+import re
 import shutil
 
 import matplotlib.pyplot as plt
@@ -299,3 +300,199 @@ def test_reproduce_figures_are_redrawn_from_the_report_folder_alone(tmp_path, mo
     diff = next(line for line in p2.axes[0].lines if line.get_label().startswith("active − complete"))
     assert diff.get_ydata()[-1] == pytest.approx(values["P2"]["active"] - values["P2"]["complete"])
     plt.close("all")
+
+
+# -- issue 28: figures a newcomer can read (items 6, 8–11) ------------------------------------------
+def overlaps(fig, a, b) -> bool:
+    """Whether artists a and b overlap on the drawn canvas (display coordinates)."""
+    fig.canvas.draw()
+    ra, rb = a.get_window_extent(), b.get_window_extent()
+    return ra.x0 < rb.x1 and rb.x0 < ra.x1 and ra.y0 < rb.y1 and rb.y0 < ra.y1
+
+
+def raw_tex(fig) -> list[str]:
+    """Texts of a figure with TeX-like markup outside $…$ (printed raw, not rendered)."""
+    import re
+    texts = [t.get_text() for t in fig.findobj(lambda a: hasattr(a, "get_text"))]
+    return [t for t in texts if re.search(r"[_^]\{|\^R|_[a-zA-Z]\b|_t\b", re.sub(r"\$[^$]*\$", "", t))]
+
+
+def test_belief_bands_stay_apart_and_no_legend_covers_them(tmp_path):
+    data = saved(REPO / "configs" / "h4_furniture_theta_0.3.yaml", tmp_path)
+    fig = run_figures(data)["estimates"]
+    ax = fig.axes[0]
+    bands = [c for c in ax.collections if c.get_label().endswith("±1σ")]
+    assert [b.get_label() for b in bands] == ["active (Algorithm 1) ±1σ", "passive ±1σ"]
+    first, second = bands
+    assert first.get_hatch() is None and first.get_facecolor()[0][3] == pytest.approx(0.2)
+    assert second.get_hatch() == "///" and len(second.get_facecolor()) == 0      # outlined, hatched, unfilled
+    assert second.get_edgecolor()[0][:3] == pytest.approx(plt.matplotlib.colors.to_rgb(model_style("passive")[0]))
+    assert not overlaps(fig, ax.get_legend(), ax)                       # outside the axes
+    plt.close("all")
+
+
+def test_the_furniture_scene_shows_the_table_and_prints_no_name_over_a_path(tmp_path):
+    data = saved(REPO / "configs" / "h4_furniture_theta_0.3.yaml", tmp_path)
+    fig = run_figures(data)["scene"]
+    ax = fig.axes[0]
+    assert len(ax.texts) == 0                                           # names are in the legend
+    legend = {t.get_text() for t in ax.get_legend().get_texts()}
+    assert {"start of the robot handle (t = 0)", "start of the human handle (t = 0)",
+            "every 2 steps (0.2 s): position and pose"} <= legend
+    T, k = data.scenario["horizon"], 2
+    poses = [line for line in ax.lines if line.get_alpha() == 0.5 and line.get_linewidth() == 0.8]
+    assert len(poses) == 3 * (T // k + 1)                               # every k ≈ T/10 steps, each model
+    L = data.scenario["parameters"]["rod_length"]
+    for line in poses:                                                  # the table: a rod of length L
+        (x0, x1), (y0, y1) = line.get_xdata(), line.get_ydata()
+        assert np.hypot(x1 - x0, y1 - y0) == pytest.approx(L)
+    plt.close("all")
+
+
+def report_with_h4(tmp_path) -> tuple:
+    """A report folder holding the two H4 runs (what figure_h4 draws from)."""
+    out = tmp_path / "report"
+    for th in ("0.3", "1.1"):
+        cfg = load_config(REPO / "configs" / f"h4_furniture_theta_{th}.yaml")
+        cfg.plots = False
+        run_experiment(cfg, th).save(out / "runs" / f"h4_furniture_theta_{th}")
+    values = {"H4-belief": {"robot start p^R_0": [2.0, 2.0], "sensitivity": {
+        "p^R_y0": [-2.0, 0.0, 2.0], "active/passive θ*=0.3": [0.67, 0.7, 2.21],
+        "active/passive θ*=1.1": [0.45, 0.54, 0.68]}}}
+    return out, values
+
+
+def test_h4_panels_keep_theta_inside_the_frame_and_show_the_task_cost(tmp_path):
+    from intentdemo.figures.reproduce import FIGURES
+    out, values = report_with_h4(tmp_path)
+    fig = FIGURES["h4_furniture"](out, values)
+    axes = np.array(fig.axes).reshape(3, 2)
+    for col, th in enumerate((0.3, 1.1)):
+        lo, hi = axes[1, col].get_ylim()
+        assert lo < th < hi and min(th - lo, hi - th) > 0.02 * (hi - lo)   # not on the frame
+        assert "cumulative cost" in axes[2, col].get_title()             # the task cost H4 compares
+        assert not overlaps(fig, axes[0, col].get_legend(), axes[0, col])
+    assert "task cost" in fig._suptitle.get_text()
+    geometry = FIGURES["h4_geometry"](out, values)
+    assert raw_tex(fig) == [] and raw_tex(geometry) == []
+    geometry.canvas.draw()
+    ticks = [t.get_text() for t in geometry.axes[0].get_yticklabels() if t.get_text()]
+    assert ticks and all(re.fullmatch(r"[0-9.]+", t) for t in ticks), ticks       # 0.5, 1, 2
+    plt.close("all")
+
+
+def test_prop1_figure_renders_its_maths(tmp_path):
+    from intentdemo.studies import reproduce as rep
+    from intentdemo.figures.reproduce import FIGURES
+    out = tmp_path / "report"
+    rep.reproduce(out, quick=True, checks=[rep.check_prop1])
+    values = {c["id"]: c["values"] for c in json.loads((out / "claims.json").read_text())["claims"]}
+    fig = FIGURES["prop1"](out, values)
+    assert raw_tex(fig) == [] and fig.axes[1].get_ylabel().startswith("$")
+    plt.close("all")
+
+
+def test_comparison_draws_coinciding_starts_as_one_line_and_says_so():
+    from types import SimpleNamespace
+    from intentdemo.figures.comparison import coinciding, group_label
+    X, U = np.linspace(0, 1, 12).reshape(6, 2), np.ones((5, 1))
+    same = {name: SimpleNamespace(X=X + 1e-9, U=U, cost=2.0) for name in
+            ("cold", "warm_primal", "passive", "perturbed_0", "perturbed_1", "perturbed_2", "warm_primal_dual")}
+    solutions = {"iLQR": SimpleNamespace(X=X, U=U, cost=2.0)} | same | {
+        "other": SimpleNamespace(X=X + 0.1, U=U, cost=3.0)}
+    groups = coinciding(solutions)
+    assert groups == [["iLQR", *same], ["other"]]
+    assert group_label(groups[0], 2.0) == "iLQR and NLP from 7 starts: one solution, J = 2"
+    assert group_label(["cold", "passive"], 3.0) == "NLP from 2 starts (cold, passive): one solution, J = 3"
+    assert group_label(["other"], 3.0) == "NLP other, J = 3"
+
+
+def synthetic_sweep():
+    """Rows and error series of a ratio sweep: active depends on the ratio, passive does not; one
+    point per ratio."""
+    rows, series, t = [], [], np.linspace(0.0, 1.0, 5)
+    for k, ratio in enumerate([0.5, 2.0, 8.0]):
+        for model, regret in (("active", 1.0 / ratio), ("passive", 2.0)):
+            rows.append({"point": k, "status": "ok", "model": model, "ratio": ratio,
+                         "regret.a": regret, "regret.b": regret, "steps_to_reach.b": 3.0,
+                         "path_deviation": 0.1})
+            err = np.exp(-t * (ratio if model == "active" else 1.0))
+            series.append(({"ratio": ratio}, model, "b", t, err))
+    symbols = {"controls": {"a": [], "b": []}}
+    return rows, series, symbols
+
+
+def test_sweep_figures_of_single_runs_say_so_and_draw_no_spread():
+    from matplotlib.collections import PolyCollection
+    from intentdemo.figures.sweep import figure_estimate_error
+    rows, series, symbols = synthetic_sweep()
+    sweep = SweepConfig(grid={"ratio": [0.5, 2.0, 8.0]})
+    fig = figure_metrics(rows, sweep, symbols)
+    assert fig._suptitle.get_text() == "one run per group, no spread to show"
+    assert len(fig.axes) == 4                                         # 2 × 2, no empty panel
+    for ax in fig.axes:
+        assert not [c for c in ax.collections if isinstance(c, PolyCollection)]   # no band
+        assert all(not bars for _, _, bars in [c.lines for c in ax.containers])      # no error bars
+    titles = [ax.get_title() for ax in fig.axes]
+    assert titles[0] == "regret of player 1 'a' (total cost − complete information)"
+    assert "steps until the estimate of player 2 'b' reaches θ*" in titles
+    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["0.5", "2", "8"]
+    errors = figure_estimate_error(series, sweep, symbols)
+    ax = errors.axes[0]
+    passive = [line for line in ax.lines if line.get_color() == model_style("passive")[0]]
+    assert len(passive) == 1                                          # the same at every ratio: once
+    assert "passive: the same at every weight ratio ρ2/ρ1" in ax.get_title()
+    assert "one run per line" in ax.get_title() and "points" not in ax.get_title()
+    assert "weight ratio ρ2/ρ1 = 2" in legend_texts(errors)
+    plt.close("all")
+
+
+def test_sweep_error_bars_are_the_only_spread_and_are_named():
+    from matplotlib.collections import PolyCollection
+    rows, _, symbols = synthetic_sweep()
+    rows += [dict(r, point=r["point"] + 3, **{"regret.a": r["regret.a"] + 0.5}) for r in rows]
+    fig = figure_metrics(rows, SweepConfig(grid={"ratio": [0.5, 2.0, 8.0]}), symbols)
+    assert fig._suptitle.get_text() == "mean ± 1 std (error bars) over 2 points per group"
+    ax = fig.axes[0]
+    assert not [c for c in ax.collections if isinstance(c, PolyCollection)]
+    assert any(bars for _, _, bars in [c.lines for c in ax.containers])
+    plt.close("all")
+
+
+BM_VALUES = {"H3 regret": {f"{tg}/{ex}": {"theta": [0.1, 0.9], "active": [5.0, -3.0], "active_std": [0.1, 0.2],
+                                         "passive": [7.0, -0.3], "passive_std": [0.3, 0.1], "n": [2, 2]}
+                           for tg in ("lq", "implicit") for ex in ("truth", "prior", "grid")},
+             "H4 measures": {f"{tg}/{ex}": {th: {"active": {"cost": 4.0, "angle": 0.5, "belief": b},
+                                                 "passive": {"cost": 5.0, "angle": 0.8, "belief": 1.0}}
+                                            for th, b in (("0.3", 2.0), ("1.1", 0.5))}
+                             for tg in ("lq", "implicit") for ex in ("truth", "prior", "grid")}}
+
+
+def test_plot_redraws_the_belief_model_figure_with_its_h4_part(tmp_path):
+    from intentdemo.figures.belief_models import figure_belief_models
+    fig = figure_belief_models(BM_VALUES)
+    h3 = [ax for ax in fig.axes if ax.get_title().startswith("H3")]
+    h4 = [ax for ax in fig.axes if ax.get_title().startswith("H4")]
+    assert len(h3) == 6 and [ax.get_title() for ax in h4] == [
+        "H4: human's task cost", "H4: Σ(ψ − θ*)² of the table angle", "H4: robot's belief error Σ(μ − θ*)²"]
+    ratios = {line.get_label(): list(line.get_ydata()) for line in h4[2].lines if line.get_label().startswith("θ*")}
+    assert ratios == {"θ* = 0.3 rad": [2.0] * 6, "θ* = 1.1 rad": [0.5] * 6}        # active / passive
+    assert [line.get_ydata()[0] for line in h4[0].lines[:2]] == [0.8, 0.8]
+    plt.close("all")
+    (tmp_path / "claims.json").write_text(json.dumps({"claims": [
+        {"id": "BM", "figure": "belief_models.png", "values": BM_VALUES}]}))
+    assert main(["plot", str(tmp_path)]) == 0 and (tmp_path / "belief_models.png").is_file()
+
+
+def test_the_belief_model_claim_keeps_what_its_figure_needs(tmp_path, monkeypatch):
+    from intentdemo.studies import belief_models as bm
+    h3 = {tuple(k.split("/")): dict(v, game_time_s=0.1, holds=True) for k, v in BM_VALUES["H3 regret"].items()}
+    h4 = {tuple(k.split("/")): {float(th): v for th, v in e.items()} | {"game_time_s": 0.1, "holds": True,
+                                                                         "belief_observation": True}
+          for k, e in BM_VALUES["H4 measures"].items()}
+    monkeypatch.setattr(bm, "h3_table", lambda out, quick: (h3, {"count": 0, "of": 12, "diagnostics": {}}))
+    monkeypatch.setattr(bm, "h4_table", lambda: h4)
+    claim = bm.check_belief_models(tmp_path, quick=True)
+    assert claim.figure == "belief_models.png" and (tmp_path / "belief_models.png").is_file()
+    assert claim.values["H3 regret"] == BM_VALUES["H3 regret"]
+    assert claim.values["H4 measures"] == BM_VALUES["H4 measures"]

@@ -128,7 +128,7 @@ def _h3(out: Path, noise: bool) -> "Figure":
     fig, axes = pyplot().subplots(len(sweeps), cols, figsize=(5.2 * cols, 3.9 * len(sweeps)), squeeze=False)
     for row, ((folder, rows), names) in enumerate(zip(sweeps, players)):
         ok = valid_rows([r for r in rows if r["status"] == "ok"])[0]   # the claim's points
-        env = folder.name.removeprefix("h3_").split("_regret")[0]
+        env = folder.name.removeprefix("h3_").split("_regret")[0].replace("_", " ")
         for k, player in enumerate(names):
             ax = axes[row, k]
             metric_panel(ax, ok, f"regret.{player}", "parameters.theta", recorded_symbols(folder),
@@ -138,7 +138,8 @@ def _h3(out: Path, noise: bool) -> "Figure":
                          fontsize=9)
         for ax in axes[row, len(names):]:
             ax.remove()
-    fig.suptitle("H3: regret against θ*" + (" under actuation noise" if noise else ""), fontsize=11)
+    fig.suptitle("H3: regret against θ* (a row per environment, a panel per player; error bars: "
+                 "± 1 std over a θ*'s points)" + (" under actuation noise" if noise else ""), fontsize=11)
     return fig
 
 
@@ -152,7 +153,7 @@ def figure_h3_noise(out: Path, claims: dict) -> "Figure":
 
 def figure_h4(out: Path, claims: dict) -> "Figure":
     thetas = ("0.3", "1.1")
-    fig, axes = pyplot().subplots(3, len(thetas), figsize=(6.2 * len(thetas), 9.0), squeeze=False)
+    fig, axes = pyplot().subplots(3, len(thetas), figsize=(7.8 * len(thetas), 9.0), squeeze=False)
     for col, th in enumerate(thetas):
         run = _run(out, f"h4_furniture_theta_{th}")
         player, p1 = run.uncertain[0], run.players[0]
@@ -163,7 +164,7 @@ def figure_h4(out: Path, claims: dict) -> "Figure":
         unique_legend(axes[1, col])
         cost_panels(None, axes[2, col], run, p1)     # H4's task cost: the sum
         for ax in axes[:, col]:
-            ax.set_title(f"θ* = {th} rad: {ax.get_title()}", fontsize=10)
+            ax.set_title(f"θ* = {th} rad: {ax.get_title()}", fontsize=9)
     fig.suptitle("H4 (furniture, ρ2 = 0): belief, table angle and the human's task cost", fontsize=11)
     return fig
 
@@ -201,7 +202,7 @@ def figure_prop1(out: Path, claims: dict) -> "Figure":
     ax_e.axhline(floor, color="0.6", lw=0.8, ls=":", label="rounding level 10⁻¹⁶ ‖θ̂₀ − θ*‖")
     ax_e.set(xlabel="time [s]", ylabel=f"‖θ̂ − θ*‖ [{run.intents[0].unit}]",
              title="Prop. 1 (ρ1 = 0): estimate error; passive plays π¹(x; θ*), the proof's policy")
-    ax_e.legend(fontsize=8)
+    ax_e.legend(fontsize=8, loc="center right")      # the empty region between the curves
     steps = run.t[:-1]
     for model in run.models:
         e = _errors(run, model)
