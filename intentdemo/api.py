@@ -41,7 +41,9 @@ def run(config, /, **overrides) -> ExperimentResult:
 
 
 def compare(config, /, **overrides) -> Comparison:
-    """iLQR against the exact NLP on the config's demonstration problem (``intentdemo compare``)."""
+    """iLQR against the exact NLP on the config's demonstration problem (``intentdemo compare``);
+    like :func:`run` it refuses a config with a ``sweep`` block (``sweep={}`` compares the base
+    config) and stops before the NLP where a run would be invalid (the pre-checks' errors)."""
     cfg, where = _config(config, overrides)
     return run_comparison(cfg, where)
 

@@ -129,7 +129,8 @@ def test_failed_point_is_recorded_others_finish_and_it_is_retried(tmp_path):
     out = tmp_path / "out"
     report = run_sweep(cfg, out, workers=2, progress_stream=io.StringIO())
     assert len(report.failed) == 1 and report.failed[0][0] == 1
-    assert "SolverError: flaky_game: the initial rollout is not finite" in report.failed[0][1]
+    assert ("SolverError: config: sweep point 1 (parameters.fail=1): flaky_game: the initial rollout "
+            "is not finite") in report.failed[0][1]       # the game's error names the point (issue 28)
     errors = list((out / "points").glob("*.error.json"))
     assert len(errors) == 1 and "SolverError" in json.loads(errors[0].read_text())["traceback"]
     rows = read_table(report.table)

@@ -90,9 +90,9 @@ class _Loader(yaml.SafeLoader):
             node = self.anchors.get(event.anchor)
             if isinstance(node, yaml.CollectionNode) and node.end_mark is None:   # still open
                 raise _Refused(f"line {event.start_mark.line + 1}: the alias *{event.anchor} "
-                                    f"refers to the block it is inside (&{event.anchor}, line "
-                                    f"{node.start_mark.line + 1}): a recursive structure is no "
-                                    "config value")
+                               f"refers to the block it is inside (&{event.anchor}, line "
+                               f"{node.start_mark.line + 1}): a recursive structure is no "
+                               "config value")
         return super().compose_node(parent, index)
 
     def construct_mapping(self, node, deep=False):
@@ -104,7 +104,7 @@ class _Loader(yaml.SafeLoader):
             line = key_node.start_mark.line + 1
             if isinstance(key, typing.Hashable) and key in seen:
                 raise _Refused(f"line {line}: key '{key}' is given twice "
-                                    f"(lines {seen[key]} and {line}); give it once")
+                               f"(lines {seen[key]} and {line}); give it once")
             seen[key] = line
         return super().construct_mapping(node, deep)
 
