@@ -48,7 +48,7 @@ RANGES = {
     "solver.game.max_backtracking": "[0, inf)", "solver.game.trust_region": "(0, inf]",
     "solver.game.state_regularization": "[0, inf)", "solver.game.control_regularization": "[0, inf)",
     "solver.game.grid_nodes": "[2, inf)", "solver.game.grid_sigmas": "(0, inf)",
-    "solver.game.grid_range": "(-inf, inf)",
+    "solver.game.grid_tolerance": "[0, 1)", "solver.game.grid_max_nodes": "[1, inf)",
     "solver.demonstration.max_iterations": "[1, inf)", "solver.demonstration.tolerance": "(0, inf)",
     "solver.demonstration.step_tolerance": "(0, inf)", "solver.demonstration.max_backtracking": "[0, inf)",
     "solver.demonstration.regularization": "[0, inf)",

@@ -23,7 +23,7 @@ import dataclasses
 import numpy as np
 
 from ..games.belief_system import BeliefSystem
-from ..games.family import learner_families
+from ..games.family import family_shape, learner_families
 from ..inference.learner_fit import FitOptions, FitResult, LearnerFit
 from ..inference.observations import Observations, as_observations
 from ..io.errors import ConfigError, SolverError
@@ -139,9 +139,9 @@ def model_setup(setup, estimators: dict[str, Estimator], cfg, where: str):
     """The experiment :class:`~intentdemo.experiment.pipeline.Setup` with another learner model: its belief
     system and its policy families (re-solved only where the expansion depends on the prior)."""
     sc = with_estimators(setup.scenario, estimators)
-    system = BeliefSystem(sc, cfg.rho1, cfg.rho2, jit=setup.system.jit,
-                          family_nodes=setup.system.family_nodes)
     families = learner_families(sc, cfg.solver.game, where=f"{where}: key 'solver.game.expansion'")
+    system = BeliefSystem(sc, cfg.rho1, cfg.rho2, jit=setup.system.jit,
+                          family_shape=family_shape(families))
     return dataclasses.replace(setup, scenario=sc, system=system, families=families)
 
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..games.belief_system import BeliefSystem
 from ..games.equilibrium import GameSolution, game_problem, solve_game
-from ..games.family import PolicyFamily, grid_thetas, learner_families
+from ..games.family import PolicyFamily, family_shape, grid_thetas, learner_families
 from ..io.errors import SolverError
 from ..io.resources import check_memory
 from ..model.interaction import MODELS
@@ -55,11 +55,12 @@ class Setup:
         return self.system.parameters(self.game.policy, self.families)
 
 
-def belief_system(cfg: ExperimentConfig, scenario: Scenario, jit: bool) -> BeliefSystem:
-    """The config's belief system of ``scenario``: (ρ1, ρ2), the learners' family size of
-    ``solver.game.expansion`` and the compile flags."""
-    nodes = {"truth": None, "prior": 1, "grid": cfg.solver.game.grid_nodes}[cfg.solver.game.expansion]
-    return BeliefSystem(scenario, cfg.rho1, cfg.rho2, jit=jit, family_nodes=nodes,
+def belief_system(cfg: ExperimentConfig, scenario: Scenario, jit: bool,
+                  families: list[PolicyFamily] | None) -> BeliefSystem:
+    """The config's belief system of ``scenario``: (ρ1, ρ2), the shape of the learners' policy
+    ``families`` (:func:`~intentdemo.games.family.learner_families`; None: the game's) and the
+    compile flags."""
+    return BeliefSystem(scenario, cfg.rho1, cfg.rho2, jit=jit, family_shape=family_shape(families),
                         fast_math=cfg.solver.fast_math)
 
 
@@ -80,7 +81,6 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     opt = cfg.solver.game
     if opt.expansion == "grid" and any(p.uncertain for p in scenario.players):
         grid_thetas(scenario, [j for j, p in enumerate(scenario.players) if p.uncertain], opt, where)
-    system = belief_system(cfg, scenario, jit)
     problem = game_problem(scenario, jit=jit, fast_math=cfg.solver.fast_math)
     t0 = time.perf_counter()
     diagnostics = verify.cost_convexity(scenario, problem, schedule[0])
@@ -90,8 +90,10 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     if not game.result.converged:
         raise SolverError(f"{where}: the complete-information game did not converge "
                           f"({game.result.reason})")
-    families = learner_families(scenario, opt, problem, where)
+    families = learner_families(scenario, opt, problem, where,
+                                node_time_s=game.result.time_s + game.gain.time_s)
     t_game = time.perf_counter() - t0
+    system = belief_system(cfg, scenario, jit, families)
     t0 = time.perf_counter()
     diagnostics += verify.nash(scenario, problem, game)
     return Setup(scenario, schedule, sigma, system, game, t_game, families, diagnostics=diagnostics,
@@ -117,6 +119,16 @@ def simulate_model(model: str, setup: Setup, truth: Setup | None, law, t_demo: f
                    rng=np.random.default_rng(cfg.noise.seed),
                    solve_time_s=setup.game_time_s + (t_solve if how.teaches else 0.0))
     return run, teaching
+
+
+def expansion_nodes(scenario: Scenario, families: list[PolicyFamily] | None) -> list:
+    """The θ of the learners' families' nodes: sorted numbers (d = 1), else the distinct θ
+    vectors in the families' order."""
+    if families is None:
+        return []
+    if scenario.d == 1:
+        return sorted({float(th) for f in families for th in f.thetas.ravel()})
+    return [list(th) for th in dict.fromkeys(tuple(map(float, th)) for f in families for th in f.thetas)]
 
 
 def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
@@ -152,9 +164,11 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
               "demonstration_method": cfg.solver.demonstration_method,
               "theta_gain": cfg.solver.game.theta_gain, "theta_gain_s": setup.game.gain.time_s,
               "expansion": cfg.solver.game.expansion,
-              "expansion_nodes": [] if setup.families is None else
-              sorted({float(th) for f in setup.families for th in f.thetas.ravel()}),
+              "expansion_nodes": expansion_nodes(setup.scenario, setup.families),
               "verification_s": t_verify, "build_s": build_seconds() - build_start,
               "total_s": time.perf_counter() - t_start}
+    grid = setup.families[0].report if setup.families else {}
+    if grid and (setup.scenario.d > 1 or cfg.solver.game.grid_tolerance):
+        timing["expansion_grid"] = grid
     return ExperimentResult(cfg, setup.scenario, setup.game, demo, runs, metrics, timing,
                             setup.families, diagnostics, fits)

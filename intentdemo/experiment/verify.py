@@ -269,7 +269,7 @@ def error_maps(system, game_policy, params: np.ndarray, run, replay=None) -> np.
     J = np.empty((T, len(system.uncertain), d, d))
     generic = []
     for k, j in enumerate(system.uncertain):
-        kind = sc.players[j].estimator.kind if system.family_nodes is None else None
+        kind = sc.players[j].estimator.kind if system.family_shape is None else None
         if kind == "gradient_mle":
             K = -game_policy.P[:, sc.control_slices()[0], n:]
             J[:, k] = np.eye(d) - 2 * sc.players[j].estimator.step * K.transpose(0, 2, 1) @ K
@@ -298,7 +298,7 @@ def learners(system, game_policy, params: np.ndarray, runs: dict) -> list[Diagno
     """``estimator_unstable`` (some factor > 1) or ``estimator_contraction`` per uncertain player
     and learning model (active, passive, any registered model whose players learn)."""
     sc, out = system.scenario, []
-    closed = system.family_nodes is None and all(
+    closed = system.family_shape is None and all(
         sc.players[j].estimator.kind in ("gradient_mle", "gaussian") for j in system.uncertain)
     replay = None if closed else _replay_jacobians(system)
     for model, run in runs.items():

@@ -3,8 +3,8 @@
 State z = (x, b², …, bᴺ, θ*): the physical state, every uncertain player's belief vector
 (θ̂ʲ for a point estimate, (μʲ, vec Σʲ) for a Gaussian) and the constant true intent θ*, so the
 teaching law π̄¹_t(x, θ̂; θ*) is a feedback law in θ* too. The per-step data p_t are the game
-policy's (see :meth:`AffinePolicy.flat`), followed, when ``family_nodes`` is set, by each
-uncertain player's K-node policy family (:mod:`.family`, ``solver.game.expansion``); without
+policy's (see :meth:`AffinePolicy.flat`), followed, when ``family_shape`` is set, by each
+uncertain player's policy family (its nodes per θ-axis) (:mod:`.family`, ``solver.game.expansion``); without
 it the learners' family is the game policy itself (one node at θ*, the paper's):
 
     uʲ = πʲ_t(x; mean(bʲ))           uncertain players act on their estimate (their family),
@@ -20,12 +20,13 @@ them share its maps.
 
 from __future__ import annotations
 
+import math
 from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
-from .family import family_expression, node_width
+from .family import family_expression, mixed_subsets, node_width
 from ..model.scenario import Scenario
 from ..solvers.compiled import jit_default
 from ..solvers.nlp import PathConstraint
@@ -36,26 +37,27 @@ class BeliefSystem:
     """Builds z, F_t(z, u¹; p_t), c̄_t and the closed-loop maps for one scenario and (ρ1, ρ2)."""
 
     def __init__(self, scenario: Scenario, rho1: float, rho2: float, jit: bool | None = None,
-                 family_nodes: int | None = None, fast_math: bool = False):
+                 family_shape: tuple[int, ...] | None = None, fast_math: bool = False):
         self.scenario, self.rho1, self.rho2 = scenario, float(rho1), float(rho2)
         self.jit = jit_default() if jit is None else jit
         self.fast_math = fast_math
-        self.family_nodes = family_nodes
+        self.family_shape = None if family_shape is None else tuple(family_shape)
         sc = scenario
         n, d, M = sc.n, sc.d, sum(sc.control_sizes)
         w = node_width(n, d, M)
         self.uncertain = [i for i, p in enumerate(sc.players) if p.uncertain]
-        K = family_nodes or 1
-        self.n_p = w + (len(self.uncertain) * K * w if family_nodes else 0)
+        shape = self.family_shape or (1,)
+        wf = math.prod(shape) * node_width(n, d, M, len(mixed_subsets(shape)))   # one family's
+        self.n_p = w + (len(self.uncertain) * wf if family_shape else 0)
         self.p = ca.SX.sym("p", self.n_p)
         slices = sc.control_slices()
 
         def policy(i, x, theta, learner=None):
             """Player i's law at θ: the game's, or uncertain player ``learner``'s family's."""
-            if learner is None or family_nodes is None:
+            if learner is None or family_shape is None:
                 return family_expression(x, theta, self.p[:w], 1, M)[slices[i]]
-            start = w + self.uncertain.index(learner) * K * w
-            return family_expression(x, theta, self.p[start:start + K * w], K, M)[slices[i]]
+            start = w + self.uncertain.index(learner) * wf
+            return family_expression(x, theta, self.p[start:start + wf], shape, M)[slices[i]]
 
         self._policy = policy
         self.x = ca.SX.sym("x", n)
@@ -95,15 +97,15 @@ class BeliefSystem:
 
     def parameters(self, game_policy, families=None) -> np.ndarray:
         """p_t for t = 0..T−1, (T, n_p): the game policy's data and, when the system was built
-        with ``family_nodes``, every uncertain player's family (a list in their order)."""
-        if (families is None) != (self.family_nodes is None):
-            raise ValueError(f"{self.scenario.name}: the belief system was built with family_nodes = "
-                             f"{self.family_nodes}; pass {'no families' if self.family_nodes is None else 'the families'}")
+        with ``family_shape``, every uncertain player's family (a list in their order)."""
+        if (families is None) != (self.family_shape is None):
+            raise ValueError(f"{self.scenario.name}: the belief system was built with family_shape = "
+                             f"{self.family_shape}; pass {'no families' if self.family_shape is None else 'the families'}")
         blocks = [game_policy.flat()]
         for j, fam in zip(self.uncertain, families or []):
-            if fam.size != self.family_nodes:
+            if fam.shape != self.family_shape:
                 raise ValueError(f"{self.scenario.name}: player {self.scenario.players[j].name}'s family "
-                                 f"has {fam.size} nodes, the belief system expects {self.family_nodes}")
+                                 f"has nodes {fam.shape}, the belief system expects {self.family_shape}")
             blocks.append(fam.flat())
         return np.hstack(blocks)
 

@@ -32,6 +32,7 @@ the chosen gain. ``solver.game.expansion`` chooses where the learners' family is
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -46,6 +47,7 @@ from ..solvers.problem import ILQProblem
 
 
 EXPANSIONS = ("truth", "prior", "grid")
+GRID_PREDICTORS = ("neighbour", "tangent")
 
 
 @dataclass
@@ -53,22 +55,30 @@ class GameOptions(ILQGamesOptions):
     """``solver.game``: the iLQGames settings, the θ-gain and the learners' policy family."""
 
     theta_gain: str = "lq"             #: ∂π/∂θ of the equilibrium: lq (−P_θ of the local LQ game, the paper's), implicit (exact derivative of the iLQGames fixed point, by the tangent sweep), implicit_gmres (the same by GMRES: the fallback), fd (central differences of warm-started re-solves)
-    expansion: str = "truth"           #: where the learners' policies πʲ(x; θ̂) are expanded: truth (the equilibrium at θ*, the paper's), prior (at each uncertain player's prior mean), grid (cubic Hermite in θ between grid_nodes equilibria)
-    grid_nodes: int = 9                #: K, the number of θ-nodes of the grid expansion (≥ 2)
-    grid_sigmas: float = 3.0           #: the grid spans prior mean ± grid_sigmas·σ₀ (Gaussian beliefs; union over the uncertain players)
-    grid_range: list[float] = field(default_factory=list)  #: [lo, hi] of the grid (overrides grid_sigmas; needed for point estimates)
+    expansion: str = "truth"           #: where the learners' policies πʲ(x; θ̂) are expanded: truth (the equilibrium at θ*, the paper's), prior (at each uncertain player's prior mean), grid (tensor-product cubic Hermite in θ between equilibria on a grid of grid_nodes knots per component)
+    grid_nodes: int = 9                #: K, the grid's knots per θ component (≥ 2; K^d nodes); with grid_tolerance the start of its bisections
+    grid_sigmas: float = 3.0           #: the grid spans prior mean ± grid_sigmas·σ₀ in every component (Gaussian beliefs; union over the uncertain players)
+    grid_range: list[Any] = field(default_factory=list)  #: the grid's [lo, hi] (d = 1) or one [lo, hi] per θ component ([[lo₁, hi₁], [lo₂, hi₂]]); overrides grid_sigmas; needed for point estimates
+    grid_tolerance: float = 0.0        #: bisect the grid's axes until the family's estimated action error (relative to the uncertain players' largest control, against the games solved at the new knots) is below this; 0: the grid_nodes as given. The estimate is in results.json (timing.expansion_grid)
+    grid_max_nodes: int = 100          #: refuse a grid (before its solves, or a bisection) that would need more nodes than this
+    grid_predictor: str = "neighbour"  #: how a grid node's solve starts: neighbour (its neighbour's controls, the grid of before), tangent (continuation: the neighbours' controls extrapolated, or interpolated between two, along their fixed-point tangents dŪ/dθ; iLQGames corrects)
 
     def validate(self, where: str = "solver.game") -> None:
         """A ConfigError naming the key for a setting outside its range."""
         for key, value, known in (("theta_gain", self.theta_gain, THETA_GAINS),
-                                  ("expansion", self.expansion, EXPANSIONS)):
+                                  ("expansion", self.expansion, EXPANSIONS),
+                                  ("grid_predictor", self.grid_predictor, GRID_PREDICTORS)):
             if value not in known:
                 raise ConfigError(f"{where}: key 'solver.game.{key}': unknown value '{value}' "
                                   f"(use {', '.join(known)})")
-        # grid_nodes ≥ 2 and grid_sigmas > 0: config.RANGES
-        if self.grid_range and not (len(self.grid_range) == 2 and self.grid_range[0] < self.grid_range[1]):
-            raise ConfigError(f"{where}: key 'solver.game.grid_range' must be [lo, hi] with lo < hi, "
-                              f"got {self.grid_range}")
+        # grid_nodes ≥ 2, grid_sigmas > 0, grid_tolerance in [0, 1), grid_max_nodes ≥ 1: config.RANGES
+        ranges = self.grid_range
+        for pair in (ranges if all(isinstance(r, list) for r in ranges) else [ranges]) if ranges else []:
+            if not (isinstance(pair, list) and len(pair) == 2 and all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in pair)
+                    and pair[0] < pair[1]):
+                raise ConfigError(f"{where}: key 'solver.game.grid_range' must be [lo, hi] with lo < hi "
+                                  f"(or one such pair per θ component), got {self.grid_range}")
 
 
 def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | None = None,
@@ -117,7 +127,14 @@ def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions
         raise ConfigError(f"solve_game: unknown theta_gain '{method}' (use {', '.join(THETA_GAINS)})")
     problem = problem or game_problem(scenario)
     result = solve_ilqgames(problem, np.concatenate([x0, theta]), init=init, options=options)
+    return game_solution(scenario, problem, result, method, options)
+
+
+def game_solution(scenario: Scenario, problem: ILQProblem, result: ILQGamesResult, method: str,
+                  options=None) -> GameSolution:
+    """The equilibrium ``result`` of ``problem`` with its θ-gain K by ``method``: the policy's
+    θ-columns −K."""
     gain = theta_gain(problem, result, scenario.n, method, options)
     P = result.policy.P.copy()
     P[:, :, scenario.n:] = -gain.K
-    return GameSolution(replace(result.policy, P=P), theta, result, gain)
+    return GameSolution(replace(result.policy, P=P), result.X[0, scenario.n:].copy(), result, gain)

@@ -57,6 +57,7 @@ class ThetaGain:
     residual: float        # implicit: max_t |α_t| at the nominal, its distance from a fixed point
     time_s: float
     products: int = 0      # Jacobian-vector products (implicit_gmres) or re-solves (fd)
+    dU: np.ndarray | None = None  # implicit: dŪ/dθ (T, m, d), the tangent's θ-columns (a grid's predictor)
 
 
 def theta_gain(problem: ILQProblem, result: ILQGamesResult, n: int, method: str = "lq",
@@ -65,16 +66,17 @@ def theta_gain(problem: ILQProblem, result: ILQGamesResult, n: int, method: str 
     if method not in THETA_GAINS:
         raise ValueError(f"theta_gain: unknown method '{method}' (use {', '.join(THETA_GAINS)})")
     t0 = time.perf_counter()
-    theta, residual, count = result.X[0, n:].copy(), float("nan"), 0
+    theta, residual, count, dU = result.X[0, n:].copy(), float("nan"), 0, None
     if method == "lq":
         K = -result.policy.P[:, :, n:]
     elif method == "implicit":
-        K, residual = _implicit(problem, result, n, _regularization(options))
+        K, dU, residual = _implicit(problem, result, n, _regularization(options))
     elif method == "implicit_gmres":
         K, count, residual = _implicit_gmres(problem, result, n, _regularization(options))
     else:
         K, count = _finite_differences(problem, result, n, options)
-    return ThetaGain(np.ascontiguousarray(K), method, theta, residual, time.perf_counter() - t0, count)
+    return ThetaGain(np.ascontiguousarray(K), method, theta, residual, time.perf_counter() - t0, count,
+                     dU)
 
 
 def _regularization(options) -> tuple[float, float]:
@@ -91,8 +93,9 @@ def _implicit(problem: ILQProblem, result: ILQGamesResult, n: int, eps):
         raise SolverError(f"theta_gain implicit: {err} (solver.game.theta_gain: implicit_gmres "
                           "solves the same linear system by GMRES, fd by re-solves)") from err
     P = result.policy.P
-    K = tangent.dU[:, :, n:] + np.einsum("tij,tjk->tik", P[:, :, :n], tangent.dX[:T, :n, n:])
-    return K, float(np.max(np.abs(tangent.alpha)))
+    dU = tangent.dU[:, :, n:]
+    K = dU + np.einsum("tij,tjk->tik", P[:, :, :n], tangent.dX[:T, :n, n:])
+    return K, dU.copy(), float(np.max(np.abs(tangent.alpha)))
 
 
 def _implicit_gmres(problem: ILQProblem, result: ILQGamesResult, n: int, eps):

@@ -63,7 +63,7 @@ def demonstration_cost_of(res: ExperimentResult, model: str) -> float:
     """Player 1's demonstration objective J_demo evaluated at ``model``'s executed controls u¹
     (open loop from z₀, the experiment's own belief system): with ρ2 = 0 and the passive run it
     equals the passive task cost, so the passive controls are a feasible point of the problem."""
-    system = belief_system(res.config, res.scenario, compiles(res.config))
+    system = belief_system(res.config, res.scenario, compiles(res.config), res.families)
     prob, params = system.problem, system.parameters(res.game.policy, res.families)
     T = prob.horizon
     U = res.runs[model].u[:, res.scenario.control_slices()[0]]
@@ -146,7 +146,7 @@ def check_h1_action_time(out: Path, quick: bool) -> Claim:
     cfg.rho2 = cfg.rho1 * 1.0
     res = run_experiment(cfg, where="h1_bimanual_ratio_sweep.yaml (ratio 1)")
     run, sc = res.runs["active"], res.scenario
-    system, gp = belief_system(cfg, sc, compiles(cfg)), game_problem(sc)
+    system, gp = belief_system(cfg, sc, compiles(cfg), res.families), game_problem(sc)
     replans = []
     steps = (0, sc.horizon // 3, 2 * sc.horizon // 3) * (1 if quick else 3)
     for k, t in enumerate((0,) + steps):          # the first re-plan (lazy set-up) is not timed
