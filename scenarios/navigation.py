@@ -91,3 +91,36 @@ def build(p):
             terminal=w["terminal_weight"] * ((rx - gx - dx) ** 2 + (ry - gy - dy) ** 2
                                              + vx ** 2 + vy ** 2))
     return sc.build(x0=p["x0"], theta=p["theta"])
+
+
+#: the intent's components that are coordinates of the scene's plane (x, y): the figures draw the
+#: robot's belief about the goal (its mean and 1σ ellipse) there
+INTENT_IN_SCENE = ("gx", "gy")
+COLORS = {"person": "#1f77b4", "robot": "#d62728"}
+
+
+def scene(ax, theta, p):
+    """The person's goals θ* and the robot's hand-over points θ* + δ."""
+    dx, dy = p["handover_offset"]
+    for k, (gx, gy) in enumerate(theta):
+        ax.plot([gx], [gy], "P", color="k", ms=11, label="goal θ*" if k == 0 else None)
+        ax.plot([gx + dx], [gy + dy], "x", color="0.4", ms=8, mew=2,
+                label="hand-over point θ* + δ" if k == 0 else None)
+    x0 = np.asarray(p["x0"], float)
+    xs, ys = np.r_[theta[:, 0], x0[[0, 2]]], np.r_[theta[:, 1], x0[[1, 3]], theta[:, 1] + dy]
+    ax.set(xlim=(xs.min() - 1.0, xs.max() + 1.5), ylim=(ys.min() - 1.0, ys.max() + 1.0),
+           xlabel="x [m]", ylabel="y [m]")
+
+
+def bodies(x, p):
+    return {"person": (x["hx"], x["hy"]), "robot": (x["rx"], x["ry"])}
+
+
+def draw(ax, x, theta, estimates, p):
+    """The person, the robot (its velocity as an arrow) and the robot's estimate of the goal."""
+    ax.plot([x["hx"]], [x["hy"]], "o", color=COLORS["person"], ms=9, label="person")
+    ax.plot([x["rx"]], [x["ry"]], "s", color=COLORS["robot"], ms=9, label="robot")
+    ax.arrow(x["rx"], x["ry"], 0.5 * x["vx"], 0.5 * x["vy"], width=0.03, color=COLORS["robot"],
+             length_includes_head=True)
+    gx, gy = estimates["robot"][:2]
+    ax.plot([gx], [gy], "P", color=COLORS["robot"], mfc="none", ms=11, label="robot's estimate θ̂")

@@ -16,17 +16,29 @@ def steps_to_reach(error: np.ndarray, fraction: float) -> int | None:
 
 
 def estimate_metrics(run: Run, names: list[str], fraction: float) -> dict:
-    """Per uncertain player: steps to reach θ* in every schedule segment, errors."""
+    """Per uncertain player: steps to reach θ* in every schedule segment, errors (of the norm
+    ‖θ̂_t − θ*_t‖); for d ≥ 2 the same of every component |θ̂_a − θ*_a| (``components``), with
+    the largest error of each segment and, for Gaussian beliefs, the final σ_a = √Σ_aa."""
     out, segments = {}, schedule_segments(run.theta_true)
+    thetas = run.labels.thetas
     for k, name in enumerate(names):
-        err = np.linalg.norm(run.means[:, k, :] - run.theta_true, axis=1)
-        out[name] = {
-            "steps_to_reach": [steps_to_reach(err[a:b], fraction) for a, b in segments],
+        diff = run.means[:, k, :] - run.theta_true
+        out[name] = error_metrics(np.linalg.norm(diff, axis=1), segments, fraction)
+        if len(thetas) > 1:
+            out[name]["components"] = {
+                q: error_metrics(np.abs(diff[:, a]), segments, fraction)
+                | {"max_error": [float(np.max(np.abs(diff[s:e, a]))) for s, e in segments]}
+                | ({} if run.covs is None else {"final_std": float(np.sqrt(max(run.covs[-1, k, a, a], 0.0)))})
+                for a, q in enumerate(thetas)}
+    return out
+
+
+def error_metrics(err: np.ndarray, segments: list[tuple[int, int]], fraction: float) -> dict:
+    """Steps to reach (per segment), cumulative squared and final error of the errors ``err``."""
+    return {"steps_to_reach": [steps_to_reach(err[a:b], fraction) for a, b in segments],
             "segment_starts": [a for a, _ in segments],
             "cumulative_squared_error": float(np.sum(err ** 2)),
-            "final_error": float(err[-1]),
-        }
-    return out
+            "final_error": float(err[-1])}
 
 
 def run_metrics(runs: dict[str, Run], player_names: list[str], uncertain_names: list[str],

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 
 def pyplot():
     """matplotlib.pyplot (imported on first use: the documented lazy load of this package)."""
@@ -17,6 +19,15 @@ def legend_line(**kw):
     """An artist for a legend entry only (a Line2D with no data)."""
     from matplotlib.lines import Line2D
     return Line2D([], [], **kw)
+
+
+def ellipse(centre, cov, **kw):
+    """The 1σ ellipse {c + v : vᵀ Σ⁻¹ v = 1} of a 2 × 2 covariance Σ, a matplotlib patch."""
+    from matplotlib.patches import Ellipse
+    lam, V = np.linalg.eigh(0.5 * (np.asarray(cov) + np.asarray(cov).T))   # ascending
+    minor, major = 2 * np.sqrt(np.maximum(lam, 0.0))
+    angle = float(np.degrees(np.arctan2(V[1, 1], V[0, 1])))                # of the major axis
+    return Ellipse(centre, width=major, height=minor, angle=angle, **kw)
 
 
 def null_formatter():

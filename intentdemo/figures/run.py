@@ -25,7 +25,7 @@ from ..io.results import Results
 from ..io.runs import schedule_segments
 from ..model.interaction import informed
 from ..model.scenario import Quantity
-from .canvas import legend_line, pyplot, save, unique_legend
+from .canvas import ellipse, legend_line, pyplot, save, unique_legend
 from .scene import Scene, scene_of
 from .style import TIME, line_kw, model_style
 
@@ -52,7 +52,7 @@ class PlotData:
 
     def scene(self) -> Scene:
         sc = self.results.scenario
-        return scene_of(sc["source"] or sc["name"], self.states, sc["parameters"])
+        return scene_of(sc["source"] or sc["name"], self.states, sc["parameters"], self.intents)
 
     def x(self, model: str) -> dict[str, np.ndarray]:
         """The model's state paths by name."""
@@ -113,6 +113,8 @@ def scene_panel(ax, run: PlotData, markers: int = 10, legend_outside: bool = Tru
             if body and model == next(iter(run.models)):
                 ax.annotate(body, (X[0], Y[0]), textcoords="offset points", xytext=(6, -12),
                             fontsize=8)
+    if scene.intent_plane is not None:
+        estimates_in_scene(ax, run, scene.intent_plane, [0, *switches, T])
     handles = [legend_line(color=model_style(m)[0], ls=model_style(m)[1], lw=1.8,
                       label=model_style(m)[2]) for m in run.models]
     handles += [legend_line(ls="", marker="s", color="0.3", label="start (t = 0)"),
@@ -127,6 +129,31 @@ def scene_panel(ax, run: PlotData, markers: int = 10, legend_outside: bool = Tru
     ax.legend(handles + scene_handles, [h.get_label() for h in handles] + scene_labels,
               fontsize=8, **place)
     ax.set_title(f"{run.name}: paths in the plane\n{run.schedule_text()}", fontsize=10)
+
+
+def estimates_in_scene(ax, run: PlotData, plane: tuple[int, int], times: list[int]) -> None:
+    """Where θ is a position in the scene: every learning model's estimate path of each uncertain
+    player (thin, the model's colour) and, for a Gaussian belief, its 1σ ellipses at ``times``
+    (t = 0, the θ* switches, T), each with its mean as a dot."""
+    a, b = plane
+    for model, r in run.models.items():
+        if informed(model):
+            continue
+        color = model_style(model)[0]
+        for player in run.uncertain:
+            est = r.estimate[player]
+            mean = np.asarray(est.mean)
+            ax.plot(mean[:, a], mean[:, b], color=color, lw=0.9, alpha=0.7)
+            ax.plot(mean[times, a], mean[times, b], ".", color=color, ms=6)
+            if est.cov is None:
+                continue
+            for t in times:
+                cov = np.asarray(est.cov[t])[np.ix_([a, b], [a, b])]
+                ax.add_patch(ellipse(mean[t, [a, b]], cov, fill=False, ec=color, lw=1.0,
+                                     ls=model_style(model)[1], alpha=0.8))
+    gaussian = any(r.estimate[p].cov is not None for r in run.models.values() for p in run.uncertain)
+    ax.plot([], [], color="0.3", lw=0.9, label=("estimate" + (" and 1σ" if gaussian else "") + " at t = "
+                                                + ", ".join(f"{t * run.dt:.3g}" for t in times) + " s"))
 
 
 def state_panel(ax, run: PlotData, k: int) -> None:

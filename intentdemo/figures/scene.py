@@ -7,6 +7,10 @@
 * ``draw(ax, x, theta, estimates, p)`` — the bodies at one instant (``x``: state values by name,
   ``theta``: θ*_t, ``estimates``: {uncertain player: its estimate mean}).
 
+A fourth, ``INTENT_IN_SCENE = ("gx", "gy")``, names the intent's components that are coordinates
+of the scene's plane: the scene figure then draws each learner's estimate there too (its path and,
+for a Gaussian belief, its 1σ ellipses).
+
 The per-run scene figure draws ``scene`` once and every model's ``bodies`` paths; the animation
 draws ``scene``, the paths so far (trails) and ``draw`` in every frame. Without hooks the first
 two states are one body, drawn as a point in their plane (a single state: on a line).
@@ -33,6 +37,7 @@ class Scene:
     scene_hook: Callable | None = None
     bodies_hook: Callable | None = None
     draw_hook: Callable | None = None
+    intent_plane: tuple[int, int] | None = None   # the θ components drawn as the plane's (x, y)
 
     def static(self, ax, theta) -> None:
         """The static scene for the θ* values in the rows of ``theta``."""
@@ -60,13 +65,23 @@ class Scene:
             ax.plot([X], [Y], "o", color="0.2", label=name or None)
 
 
-def scene_of(source: str, states: list[Quantity], parameters: dict) -> Scene:
+def scene_of(source: str, states: list[Quantity], parameters: dict,
+             intents: list[Quantity] = ()) -> Scene:
     """The Scene of scenario ``source`` (a name or a path, as results.json records it); the
     scenario file is imported for its hooks only (nothing is built or solved). A file that
-    cannot be found gives the hook-less scene, with a warning."""
+    cannot be found gives the hook-less scene, with a warning. ``intents``: the intent's
+    quantities, which ``INTENT_IN_SCENE`` names."""
     try:
         module = scenario_module(source)
     except ScenarioError as exc:
         warnings.warn(f"drawing the scene without the scenario's hooks: {exc}", stacklevel=2)
         module = None
-    return Scene(states, parameters, *(getattr(module, h, None) for h in ("scene", "bodies", "draw")))
+    names = [q.name for q in intents]
+    plane = getattr(module, "INTENT_IN_SCENE", None)
+    if plane is not None and not (len(plane) == 2 and set(plane) <= set(names)):
+        warnings.warn(f"scenario {source}: INTENT_IN_SCENE = {plane!r} does not name two of the "
+                      f"intent's components ({', '.join(names)}): the estimates are not drawn in "
+                      "the scene", stacklevel=2)
+        plane = None
+    return Scene(states, parameters, *(getattr(module, h, None) for h in ("scene", "bodies", "draw")),
+                 intent_plane=None if plane is None else (names.index(plane[0]), names.index(plane[1])))

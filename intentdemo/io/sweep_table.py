@@ -61,10 +61,11 @@ def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
         for player, v in m.get("regret", {}).items():
             row[f"regret.{player}"] = v
         for player, e in m["estimates"].items():
-            for start, steps in zip(e["segment_starts"], e["steps_to_reach"]):
-                row[f"steps_to_reach.{player}" + (f"@t{start}" if start else "")] = steps
-            row[f"cumulative_squared_error.{player}"] = e["cumulative_squared_error"]
-            row[f"final_error.{player}"] = e["final_error"]
+            row |= error_columns(player, e)
+            for q, c in e.get("components", {}).items():
+                row |= error_columns(f"{player}.{q}", c)
+                for start, worst in zip(c["segment_starts"], c["max_error"]):
+                    row[f"max_error.{player}.{q}" + (f"@t{start}" if start else "")] = worst
         if passive is not None:
             x, xp = np.asarray(data["models"][model]["x"])[:, idx], np.asarray(passive["x"])[:, idx]
             row["path_deviation"] = float(np.max(np.linalg.norm(x - xp, axis=1)))
@@ -77,6 +78,15 @@ def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
         row["diagnostics"] = diagnostic_codes(data.get("diagnostics", []), model)
         rows.append(row | fit_columns(data.get("fits", {}), model))
     return rows
+
+
+def error_columns(name: str, e: dict) -> dict:
+    """steps_to_reach.<name>(@t<start>), cumulative_squared_error.<name>, final_error.<name> of
+    one estimate's metrics (a player's, or one of its components': <player>.<θ name>)."""
+    row = {f"steps_to_reach.{name}" + (f"@t{start}" if start else ""): steps
+           for start, steps in zip(e["segment_starts"], e["steps_to_reach"])}
+    return row | {f"cumulative_squared_error.{name}": e["cumulative_squared_error"],
+                  f"final_error.{name}": e["final_error"]}
 
 
 def diagnostic_codes(diagnostics: list[dict], model: str) -> str:

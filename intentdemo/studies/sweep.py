@@ -39,6 +39,7 @@ import json
 import logging
 import math
 import os
+import re
 import sys
 import time
 import traceback
@@ -146,7 +147,10 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
                 if key == RATIO:
                     continue
                 name = key.removeprefix("parameters.")
-                if name != key and np.shape(defaults.get(name, 0)) == (1,) and np.ndim(value) == 0:
+                element = re.fullmatch(r"(\w+)\[(\d+)\]", name) if name != key else None
+                if element:               # parameters.<list>[k]: one entry of a list parameter
+                    key, value = parameter_entry(data, defaults, *element.groups(), value, at)
+                elif name != key and np.shape(defaults.get(name, 0)) == (1,) and np.ndim(value) == 0:
                     value = [value]
                 set_dotted(data, key, value, at)
             if RATIO in values:
@@ -157,6 +161,19 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
             check_point(from_dict(ExperimentConfig, data, at), at, scenarios)
             points.append(make_point(index, values, data, at))
     return points
+
+
+def parameter_entry(data: dict, defaults: dict, name: str, k: str, value, where: str):
+    """(``parameters.<name>``, the point's list) for the swept key ``parameters.<name>[k]``: the
+    config's (or the scenario's default) list with entry k set to ``value``."""
+    current = data.get("parameters", {}).get(name, defaults.get(name))
+    if not isinstance(current, (list, tuple)) or not int(k) < len(current):
+        raise ConfigError(f"{where}: key 'parameters.{name}[{k}]': scenario parameter '{name}' is "
+                          + (f"not a list (its value: {current!r})" if not isinstance(current, (list, tuple))
+                             else f"a list of {len(current)} entries (indices 0..{len(current) - 1})"))
+    entries = list(current)
+    entries[int(k)] = value
+    return f"parameters.{name}", entries
 
 
 def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> None:
