@@ -37,7 +37,7 @@ PARAMETERS = {
     "estimator": "gaussian",    # the robot's estimator: gaussian or gradient_mle
     "prior_mean": [3.0, 1.0],   # Gaussian: μ₀; gradient MLE: θ̂₀
     "prior_cov": [[1.0, 0.3], [0.3, 0.5]],   # Gaussian: Σ₀ (symmetric positive definite)
-    "mle_step": 0.05,           # gradient MLE: α
+    "mle_step": 0.15,           # gradient MLE: α
     "handover_offset": [0.0, -0.8],  # δ: the robot's hand-over point is θ + δ (m)
     "huber_length": 1.0,        # ℓ of the pseudo-Huber distances (m)
     "comfort_radius": 0.6,      # r (m)

@@ -14,7 +14,10 @@ points and the claims' values — so ``intentdemo plot REPORT_DIR`` re-draws the
 * ``h4_geometry``     — H4-belief: active/passive belief error against the robot's start;
 * ``prop1``           — P1: ‖θ̂_t − θ*‖ (log scale) with the bound Π c_t, and each step's
   contraction against c_t;
-* ``prop2``           — P2: player 1's cumulative cost, active minus complete information.
+* ``prop2``           — P2: player 1's cumulative cost, active minus complete information;
+* ``d2_navigation``   — D2: the robot's estimate of each goal component (±1σ) and its belief in
+  the scene (mean and 1σ ellipses) for the grid family and the Gaussian belief, and each
+  component's cumulative squared error against the swept g_y.
 """
 
 from __future__ import annotations
@@ -228,9 +231,35 @@ def figure_prop2(out: Path, claims: dict) -> "Figure":
     return fig
 
 
+def figure_d2(out: Path, claims: dict) -> "Figure":
+    points = [run for _, run in _points(out / "d2_navigation_expansions", "solver.game.expansion")
+              if run.results.blocks["sweep"]["values"] == {"solver.game.expansion": "grid",
+                                                           "parameters.estimator": "gaussian"}]
+    run = points[0]
+    fig, axes = pyplot().subplots(2, 2, figsize=(14, 9.5))
+    for a in range(2):
+        estimate_panel(axes[0, a], run, run.uncertain[0], a, complete=True)
+    axes[0, 0].set_title(f"{axes[0, 0].get_title()}\n{run.schedule_text()} (grid family)", fontsize=10)
+    scene_panel(axes[1, 0], run)
+    rows = valid_rows(read_table(out / "d2_navigation_goal_sweep" / "sweep.csv", numbers=True))[0]
+    key = "parameters.theta[1]"
+    ax = axes[1, 1]
+    for model in ("active", "passive"):
+        mine = sorted((r for r in rows if r["model"] == model), key=lambda r: r[key])
+        for q, marker in (("gx", "o"), ("gy", "s")):
+            kw = line_kw(model)
+            ax.plot([r[key] for r in mine], [r[f"cumulative_squared_error.robot.{q}"] for r in mine],
+                    marker=marker, **(kw | {"label": f"{kw['label']}: goal {q[1]}"}))
+    ax.set(xlabel="the person's goal g_y [m] (g_x = 4 m, constant θ*)",
+           ylabel="Σ_t (θ̂_a − θ*_a)²", title="robot's cumulative squared estimate error per component")
+    ax.legend(fontsize=8)
+    return fig
+
+
 FIGURES = {"h1_bimanual": figure_h1, "h1_noise": figure_h1_noise, "h2_lunar_lander": figure_h2,
            "h3_regret": figure_h3, "h3_regret_noise": figure_h3_noise, "h4_furniture": figure_h4,
-           "h4_geometry": figure_h4_geometry, "prop1": figure_prop1, "prop2": figure_prop2}
+           "h4_geometry": figure_h4_geometry, "prop1": figure_prop1, "prop2": figure_prop2,
+           "d2_navigation": figure_d2}
 
 
 def draw(name: str, out: Path, claims: dict | None = None, fmt: str = "png") -> str:

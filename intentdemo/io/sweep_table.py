@@ -66,6 +66,8 @@ def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
                 row |= error_columns(f"{player}.{q}", c)
                 for start, worst in zip(c["segment_starts"], c["max_error"]):
                     row[f"max_error.{player}.{q}" + (f"@t{start}" if start else "")] = worst
+                if "final_std" in c:
+                    row[f"final_std.{player}.{q}"] = c["final_std"]
         if passive is not None:
             x, xp = np.asarray(data["models"][model]["x"])[:, idx], np.asarray(passive["x"])[:, idx]
             row["path_deviation"] = float(np.max(np.linalg.norm(x - xp, axis=1)))

@@ -178,14 +178,21 @@ class GaussianBelief(Estimator):
         if self.cov0.shape != (d, d) or not np.all(np.isfinite(self.cov0)):
             raise ScenarioError(f"{where}: prior covariance Σ₀ must be a finite {d}×{d} matrix, "
                                 f"got {self.cov0.tolist()}")
-        if not np.allclose(self.cov0, self.cov0.T) or np.linalg.eigvalsh(self.cov0).min() <= 0:
-            raise ScenarioError(f"{where}: prior covariance Σ₀ must be symmetric positive definite")
+        if not np.allclose(self.cov0, self.cov0.T):
+            raise ScenarioError(f"{where}: prior covariance Σ₀ must be a symmetric positive definite "
+                                f"{d}×{d} matrix; it is not symmetric: {self.cov0.tolist()}")
+        if np.linalg.eigvalsh(self.cov0).min() <= 0:
+            raise ScenarioError(f"{where}: prior covariance Σ₀ must be a symmetric positive definite "
+                                f"{d}×{d} matrix; its eigenvalues are {np.linalg.eigvalsh(self.cov0).tolist()}"
+                                f": {self.cov0.tolist()}")
         if self.noise_cov is not None:
             if self.noise_cov.shape == (1, 1) and m1 > 1:
                 self.noise_cov = self.noise_cov[0, 0] * np.eye(m1)
-            if self.noise_cov.shape != (m1, m1) or np.linalg.eigvalsh(self.noise_cov).min() <= 0:
-                raise ScenarioError(f"{where}: likelihood covariance must be a positive definite "
-                                    f"{m1}×{m1} matrix (player 1 has {m1} controls)")
+            if self.noise_cov.shape != (m1, m1) or not np.allclose(self.noise_cov, self.noise_cov.T) \
+                    or np.linalg.eigvalsh(self.noise_cov).min() <= 0:
+                raise ScenarioError(f"{where}: likelihood covariance must be a symmetric positive "
+                                    f"definite {m1}×{m1} matrix (player 1 has {m1} controls), got "
+                                    f"{self.noise_cov.tolist()}")
 
     def with_initial(self, initial):
         return GaussianBelief(initial, self.cov0, self.noise_cov)

@@ -35,6 +35,7 @@ from ..io.results import json_safe
 from ..model.scenario import load_scenario
 from ..solvers.ilqr import solve_ilqr
 from .belief_models import check_belief_models
+from .intents_2d import check_intents_2d
 from .claims import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, H4_THETAS, Claim, by_value,
                      exclusion, exclusion_note, furniture_measures, mean_std, run_shipped,
                      shipped_config, sweep_rows)
@@ -440,7 +441,8 @@ def check_prop2(out: Path, quick: bool) -> Claim:
 
 
 CHECKS: list[Callable[[Path, bool], Claim | list[Claim]]] = [
-    check_h1, check_h2, check_h3, check_h4, check_prop1, check_prop2, check_belief_models]
+    check_h1, check_h2, check_h3, check_h4, check_prop1, check_prop2, check_belief_models,
+    check_intents_2d]
 
 
 # -- report ---------------------------------------------------------------------------------------
