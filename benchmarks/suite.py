@@ -483,7 +483,6 @@ def belief_model_rows(runs: int) -> list[Row]:
     compiled solve)."""
     from intentdemo.experiment.config import load_config
     from intentdemo.experiment.pipeline import build_scenario
-    from intentdemo.games.family import learner_families
     from intentdemo.games.equilibrium import game_problem, solve_game
     from intentdemo.games.sensitivity import theta_gain
     from intentdemo.solvers.problem import SX_TANGENT_SIZE
@@ -523,14 +522,51 @@ def belief_model_rows(runs: int) -> list[Row]:
             rows.append(measure(f"belief theta_gain {name} {method} [jit] (the gain alone)",
                                 lambda m=method: theta_gain(jit, res_jit, sc.n, m, opt), solve_jit,
                                 runs, info="baseline: the compiled lq solve"))
-        for method in ("lq", "implicit"):
-            o = dataclasses.replace(opt, expansion="grid", theta_gain=method)
-            fam = learner_families(sc, o, pr)[0]
-            row = measure(f"belief family grid K=9 {name} (slopes {method})",
-                          lambda o=o: learner_families(sc, o, pr), None, max(3, runs // 3),
-                          info=f"nodes θ ∈ [{fam.thetas[0, 0]:.3g}, {fam.thetas[-1, 0]:.3g}], warm-started")
-            row.baseline_s = base.median_s
-            rows.append(row)
+        for method, predictor, tol in (("lq", "neighbour", 0.0), ("implicit", "neighbour", 0.0),
+                                       ("implicit", "tangent", 0.0), ("implicit", "tangent", 0.02)):
+            o = dataclasses.replace(opt, expansion="grid", theta_gain=method, grid_predictor=predictor,
+                                    grid_tolerance=tol)
+            rows.append(family_row(f"belief family grid K=9 {name} (slopes {method}, predictor "
+                                   f"{predictor}{f', grid_tolerance {tol:g}' if tol else ''})",
+                                   sc, o, pr, base, runs))
+    rows += navigation_family_rows(runs)
+    return rows
+
+
+def family_row(name: str, sc, options, problem, base: Row, runs: int) -> Row:
+    """The learners' family built by ``learner_families`` against the game solve ``base``."""
+    from intentdemo.games.family import learner_families
+    fam = learner_families(sc, options, problem)[0]
+    rep = fam.report
+    info = (f"{' × '.join(map(str, fam.shape))} nodes over "
+            + " × ".join(f"[{lo:.3g}, {hi:.3g}]" for lo, hi in ((a[0], a[-1]) for a in rep["axes"]))
+            + f"; {rep['solves']} solves, {rep['iterations']} iterations")
+    if "error_estimate" in rep:
+        info += f"; error estimate {rep['error_estimate']:.2g}"
+    row = measure(name, lambda: learner_families(sc, options, problem), None, max(3, runs // 3), info=info)
+    row.baseline_s = base.median_s
+    return row
+
+
+def navigation_family_rows(runs: int) -> list[Row]:
+    """d = 2: the grid family of the shipped d2_navigation.yaml (3 × 3, exact slopes, tangent
+    predictor), the same by neighbour warm starts, and bisected from 2 × 2 to grid_tolerance 0.02,
+    each against the navigation game's lq solve (target of issue 24: ≤ 25 solves)."""
+    from intentdemo.experiment.config import load_config
+    from intentdemo.experiment.pipeline import build_scenario
+    from intentdemo.games.equilibrium import game_problem, solve_game
+    cfg = load_config(config_folder() / "d2_navigation.yaml")
+    sc = build_scenario(cfg, "d2_navigation.yaml")
+    pr, opt = game_problem(sc), cfg.solver.game
+    lq = dataclasses.replace(opt, theta_gain="lq")
+    solve = lambda: solve_game(sc, options=lq, problem=pr)      # noqa: E731
+    base = measure("belief game_solve navigation (theta_gain lq)", solve, None, runs,
+                   info=f"{solve().result.iterations} iterations")
+    rows = [base]
+    for label, o in (("d2_navigation.yaml: slopes implicit, predictor tangent", opt),
+                     ("slopes implicit, predictor neighbour", dataclasses.replace(opt, grid_predictor="neighbour")),
+                     ("from 2 × 2, grid_tolerance 0.02", dataclasses.replace(opt, grid_nodes=2, grid_tolerance=0.02))):
+        rows.append(family_row(f"belief family grid d=2 navigation ({label})", sc, o, pr, base, runs))
     return rows
 
 

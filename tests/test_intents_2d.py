@@ -234,6 +234,7 @@ def test_metrics_per_component(d2_run):
         assert c["segment_starts"] == [0, 12]
         assert np.isclose(c["cumulative_squared_error"], np.sum(err[:, a] ** 2))
         assert np.isclose(c["max_error"][1], err[12:, a].max()) and np.isclose(c["final_error"], err[-1, a])
+        assert np.allclose(c["end_error"], [err[11, a], err[25, a]])
         assert np.isclose(c["final_std"], np.sqrt(run.covs[-1, 0, a, a]))
         for k, (s, e) in enumerate(((0, 12), (12, 26))):
             hits = np.nonzero(err[s:e, a] <= 0.1 * err[s, a])[0]

@@ -18,7 +18,8 @@ def steps_to_reach(error: np.ndarray, fraction: float) -> int | None:
 def estimate_metrics(run: Run, names: list[str], fraction: float) -> dict:
     """Per uncertain player: steps to reach θ* in every schedule segment, errors (of the norm
     ‖θ̂_t − θ*_t‖); for d ≥ 2 the same of every component |θ̂_a − θ*_a| (``components``), with
-    the largest error of each segment and, for Gaussian beliefs, the final σ_a = √Σ_aa."""
+    the largest and the last error of each segment and, for Gaussian beliefs, the final
+    σ_a = √Σ_aa."""
     out, segments = {}, schedule_segments(run.theta_true)
     thetas = run.labels.thetas
     for k, name in enumerate(names):
@@ -27,7 +28,8 @@ def estimate_metrics(run: Run, names: list[str], fraction: float) -> dict:
         if len(thetas) > 1:
             out[name]["components"] = {
                 q: error_metrics(np.abs(diff[:, a]), segments, fraction)
-                | {"max_error": [float(np.max(np.abs(diff[s:e, a]))) for s, e in segments]}
+                | {"max_error": [float(np.max(np.abs(diff[s:e, a]))) for s, e in segments],
+                   "end_error": [float(abs(diff[e - 1, a])) for _, e in segments]}
                 | ({} if run.covs is None else {"final_std": float(np.sqrt(max(run.covs[-1, k, a, a], 0.0)))})
                 for a, q in enumerate(thetas)}
     return out

@@ -64,8 +64,9 @@ def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
             row |= error_columns(player, e)
             for q, c in e.get("components", {}).items():
                 row |= error_columns(f"{player}.{q}", c)
-                for start, worst in zip(c["segment_starts"], c["max_error"]):
+                for start, worst, end in zip(c["segment_starts"], c["max_error"], c["end_error"]):
                     row[f"max_error.{player}.{q}" + (f"@t{start}" if start else "")] = worst
+                    row[f"end_error.{player}.{q}" + (f"@t{start}" if start else "")] = end
                 if "final_std" in c:
                     row[f"final_std.{player}.{q}"] = c["final_std"]
         if passive is not None:
