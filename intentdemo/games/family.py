@@ -403,7 +403,9 @@ class Grid:
 
     def relative_error(self, family: PolicyFamily, game) -> float:
         """max_t |πʲ_t(x_t; θ) − ūʲ_t(θ)| / max |ūʲ| over the uncertain players j, along the
-        equilibrium ``game`` at θ (x_t its states); max |ūʲ| over the grid's nodes and ``game``."""
+        equilibrium ``game`` at θ (x_t its states); max |ūʲ| is player j's largest control over
+        the grid's nodes and ``game`` (one scale for the region, as docs/belief_models.md's
+        tables: a game whose controls are small is not held to a tighter bound)."""
         slices, u = self.scenario.control_slices(), family.along(game.result.X[:, :self.scenario.n], game.theta)
         out = 0.0
         for j in self.uncertain:
