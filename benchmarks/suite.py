@@ -522,30 +522,43 @@ def belief_model_rows(runs: int) -> list[Row]:
             rows.append(measure(f"belief theta_gain {name} {method} [jit] (the gain alone)",
                                 lambda m=method: theta_gain(jit, res_jit, sc.n, m, opt), solve_jit,
                                 runs, info="baseline: the compiled lq solve"))
-        for method, predictor, tol in (("lq", "neighbour", 0.0), ("implicit", "neighbour", 0.0),
-                                       ("implicit", "tangent", 0.0), ("implicit", "tangent", 0.02)):
-            o = dataclasses.replace(opt, expansion="grid", theta_gain=method, grid_predictor=predictor,
-                                    grid_tolerance=tol)
-            rows.append(family_row(f"belief family grid K=9 {name} (slopes {method}, predictor "
-                                   f"{predictor}{f', grid_tolerance {tol:g}' if tol else ''})",
-                                   sc, o, pr, base, runs))
+        rows += family_rows(name, sc, pr, base, {
+            "slopes lq, predictor neighbour": dataclasses.replace(opt, theta_gain="lq"),
+            "slopes implicit, predictor neighbour (before)": dataclasses.replace(opt, theta_gain="implicit"),
+            "slopes implicit, predictor tangent (after)": dataclasses.replace(
+                opt, theta_gain="implicit", grid_predictor="tangent"),
+            "slopes implicit, predictor tangent, grid_tolerance 0.02": dataclasses.replace(
+                opt, theta_gain="implicit", grid_predictor="tangent", grid_tolerance=0.02)}, runs)
     rows += navigation_family_rows(runs)
     return rows
 
 
-def family_row(name: str, sc, options, problem, base: Row, runs: int) -> Row:
-    """The learners' family built by ``learner_families`` against the game solve ``base``."""
+def family_rows(game: str, sc, problem, base: Row, variants: dict, runs: int) -> list[Row]:
+    """The learners' grid family (``learner_families``) of every variant of the options, timed
+    interleaved with each other and with the lq game solve (the baseline of every row)."""
+    from intentdemo.games.equilibrium import solve_game
     from intentdemo.games.family import learner_families
-    fam = learner_families(sc, options, problem)[0]
-    rep = fam.report
-    info = (f"{' × '.join(map(str, fam.shape))} nodes over "
-            + " × ".join(f"[{lo:.3g}, {hi:.3g}]" for lo, hi in ((a[0], a[-1]) for a in rep["axes"]))
-            + f"; {rep['solves']} solves, {rep['iterations']} iterations")
-    if "error_estimate" in rep:
-        info += f"; error estimate {rep['error_estimate']:.2g}"
-    row = measure(name, lambda: learner_families(sc, options, problem), None, max(3, runs // 3), info=info)
-    row.baseline_s = base.median_s
-    return row
+    lq = dataclasses.replace(next(iter(variants.values())), theta_gain="lq", expansion="truth")
+    fns = {"solve": lambda: solve_game(sc, options=lq, problem=problem)}
+    fns |= {label: (lambda o=dataclasses.replace(o, expansion="grid"): learner_families(sc, o, problem))
+            for label, o in variants.items()}
+    reports = {label: fns[label]()[0].report for label in variants}
+    times: dict = {label: [] for label in fns}
+    for _ in range(max(3, runs // 3)):
+        for label, fn in fns.items():
+            times[label].append(_time(fn))
+    solve = statistics.median(times["solve"])
+    rows = []
+    for label in variants:
+        rep = reports[label]
+        info = (f"{' × '.join(map(str, rep['shape']))} nodes over "
+                + " × ".join(f"[{a[0]:.3g}, {a[-1]:.3g}]" for a in rep["axes"])
+                + f"; {rep['solves']} solves, {rep['iterations']} iterations"
+                + (f"; error estimate {rep['error_estimate']:.2g}" if "error_estimate" in rep else "")
+                + f"; baseline: the lq solve, {solve * 1e3:.3g} ms, interleaved (the solve row: {base.median_s * 1e3:.3g} ms)")
+        rows.append(Row(f"belief family grid {game} ({label})", statistics.median(times[label]), solve,
+                        len(times[label]), info, min(times[label])))
+    return rows
 
 
 def navigation_family_rows(runs: int) -> list[Row]:
@@ -558,16 +571,14 @@ def navigation_family_rows(runs: int) -> list[Row]:
     cfg = load_config(config_folder() / "d2_navigation.yaml")
     sc = build_scenario(cfg, "d2_navigation.yaml")
     pr, opt = game_problem(sc), cfg.solver.game
-    lq = dataclasses.replace(opt, theta_gain="lq")
+    lq = dataclasses.replace(opt, theta_gain="lq", expansion="truth")
     solve = lambda: solve_game(sc, options=lq, problem=pr)      # noqa: E731
     base = measure("belief game_solve navigation (theta_gain lq)", solve, None, runs,
                    info=f"{solve().result.iterations} iterations")
-    rows = [base]
-    for label, o in (("d2_navigation.yaml: slopes implicit, predictor tangent", opt),
-                     ("slopes implicit, predictor neighbour", dataclasses.replace(opt, grid_predictor="neighbour")),
-                     ("from 2 × 2, grid_tolerance 0.02", dataclasses.replace(opt, grid_nodes=2, grid_tolerance=0.02))):
-        rows.append(family_row(f"belief family grid d=2 navigation ({label})", sc, o, pr, base, runs))
-    return rows
+    return [base] + family_rows("d=2 navigation", sc, pr, base, {
+        "d2_navigation.yaml: slopes implicit, predictor tangent": opt,
+        "slopes implicit, predictor neighbour": dataclasses.replace(opt, grid_predictor="neighbour"),
+        "from 2 × 2, grid_tolerance 0.02": dataclasses.replace(opt, grid_nodes=2, grid_tolerance=0.02)}, runs)
 
 
 SWEEP_CONFIG = "h3_platooning_regret"

@@ -175,6 +175,30 @@ def test_grid_tolerance_in_1d_furniture():
     assert max(relative_errors(sc, fam, direct).values()) < 0.02
 
 
+def test_grid_tolerance_in_1d_platooning():
+    """d = 1 with grid_tolerance on platooning (h3_platooning.yaml's half steps, ±2σ₀, from K = 9):
+    kept at 9 knots (the estimate ≤ 2 %), both AVs' action errors at random θ̂ within 2 % of their
+    largest control."""
+    cfg = load_config(config_folder() / "h3_platooning.yaml")
+    sc = load_scenario("platooning", cfg.parameters)
+    pr = game_problem(sc)
+    opt = GameOptions(**cfg.solver.game.__dict__ | dict(expansion="grid", theta_gain="implicit", grid_sigmas=2.0,
+                                                       grid_tolerance=0.02, grid_predictor="tangent"))
+    fam = learner_families(sc, opt, pr)[0]
+    assert fam.shape == (9,) and fam.report["error_estimate"] <= 0.02 and fam.report["solves"] == 17
+    R = grid_ranges(sc, [1, 2], opt)
+    tight = GameOptions(**opt.__dict__ | dict(tolerance=1e-9, theta_gain="lq"))
+    direct = {(th,): solve_game(sc, theta=[th], options=tight, problem=pr)
+              for th in np.random.default_rng(7).uniform(*R[0], size=6)}
+    assert all(g.result.converged for g in direct.values())
+    for j in (1, 2):
+        rows = sc.control_slices()[j]
+        scale = max(np.abs(g.result.U[:, rows]).max() for g in direct.values())
+        error = max(np.abs(fam.along(g.result.X[:, :sc.n], th)[:, rows] - g.result.U[:, rows]).max()
+                    for th, g in direct.items())
+        assert error / scale < 0.02
+
+
 def test_tangent_predictor_gives_the_same_family_with_fewer_iterations(navigation, grid_family):
     """Continuation changes where the corrector starts, not the fixed point it converges to."""
     sc, pr = navigation
@@ -342,3 +366,40 @@ def test_prepare_builds_the_belief_system_for_the_family_shape():
     setup = prepare(load_config(config_folder() / "d2_navigation.yaml"), "test")
     assert setup.system.family_shape == (3, 3)
     assert setup.params.shape[1] == setup.system.n_p
+
+
+def test_theta_gains_in_two_directions(navigation):
+    """implicit = fd in both directions of θ to 1e-6 (relative), shape (T, m, 2)."""
+    sc, pr = navigation
+    opt = GameOptions(tolerance=1e-12, max_iterations=500)
+    K = {m: solve_game(sc, options=opt, problem=pr, theta_gain_method=m).gain.K for m in ("implicit", "fd")}
+    assert K["implicit"].shape == (sc.horizon, 4, 2)
+    for a in range(2):
+        assert np.max(np.abs(K["implicit"][..., a] - K["fd"][..., a])) < 1e-6 * np.max(np.abs(K["fd"][..., a]))
+
+
+def test_prior_family_in_2d_is_the_first_order_expansion_at_the_prior_mean(navigation):
+    sc, pr = navigation
+    fam, = learner_families(sc, GameOptions(expansion="prior", theta_gain="implicit"), pr)
+    assert fam.size == 1 and np.allclose(fam.thetas, [[3.0, 1.0]])
+    node, dth = fam.nodes[0], np.array([0.2, -0.1])
+    u = fam(3, node.x_ref[3, :sc.n], np.array([3.0, 1.0]) + dth)
+    assert np.allclose(u, node.u_ref[3] - node.P[3, :, sc.n:] @ dth, atol=1e-12)
+
+
+def test_the_scene_draws_the_belief_ellipses(tmp_path, d2_run):
+    """Where θ is a position (INTENT_IN_SCENE), the scene has each learning model's 1σ ellipse at
+    t = 0, the switch and T; the ellipse's axes are those of the 2 × 2 covariance."""
+    from matplotlib.patches import Ellipse
+
+    from intentdemo.figures.run import PlotData, figure_scene
+    from intentdemo.io.results import load_results
+    d2_run.config.plots = False
+    d2_run.save(tmp_path / "run")
+    fig = figure_scene(PlotData(load_results(tmp_path / "run")))
+    ellipses = [p for p in fig.axes[0].patches if isinstance(p, Ellipse)]
+    assert len(ellipses) == 2 * 3                            # active, passive × t = 0, 12, 25
+    cov = d2_run.runs["active"].covs[12, 0]
+    lam = np.linalg.eigvalsh(cov)
+    widths = sorted((e.width, e.height) for e in ellipses)
+    assert any(np.allclose(sorted(w), 2 * np.sqrt(lam)) for w in widths)

@@ -19,7 +19,7 @@ def test_reproduce_quick_writes_report_with_computed_verdicts(tmp_path):
     claims = report["claims"]
     ids = [c["id"] for c in claims]
     assert {"H1", "H1-noise", "H1-time", "H2", "H3", "H3-noise", "H4", "H4-angle", "H4-belief",
-            "H4-noise", "P1", "P2"} <= set(ids)
+            "H4-noise", "P1", "P2", "D2", "D2-cross", "D2-leak", "D2-sweep"} <= set(ids)
     for c in claims:
         assert set(c) == FIELDS and isinstance(c["holds"], bool) and isinstance(c["by_construction"], bool)
         assert c["paper_statement"].startswith("Sec. ") and "“" in c["paper_statement"], c["id"]
@@ -47,6 +47,12 @@ def test_reproduce_quick_writes_report_with_computed_verdicts(tmp_path):
     assert verdict["H1"] == (all(a < p for a, p in zip(h1["active"], h1["passive"]))
                              and all(b <= a for a, b in zip(h1["active"], h1["active"][1:]))
                              and all(b > a for a, b in zip(h1["path_deviation_m"], h1["path_deviation_m"][1:])))
+    d2 = by["D2-sweep"]         # the 2-D verdicts from their numbers
+    assert verdict["D2-sweep"] == all(a < p for k, per in d2.items() if k.startswith("g_y")
+                                      for a, p in per.values())
+    assert verdict["D2-cross"] == all(e["active"]["max |θ̂_x − θ*_x| after the switch"]
+                                      <= e["passive"]["max |θ̂_x − θ*_x| after the switch"]
+                                      for e in by["D2-cross"].values())
     t = by["H1-time"]
     assert verdict["H1-time"] == (t["action_time_max_s"] < t["limit_s"]) and t["replan_time_median_s"] > 0
     belief = by["H4-belief"]

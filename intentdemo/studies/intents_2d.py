@@ -127,9 +127,12 @@ def check_intents_2d(out: Path, quick: bool) -> list[Claim]:
     goals, goals_left_out = goal_table(out, quick)
     name = lambda key: f"{key[0]}/{key[1]}"  # noqa: E731
     figure = draw("d2_navigation", out)
-    statement = ("Issue 24: the paper's H2 (a pre-computed teaching law conveys an unforeseen change "
-                 "of θ*) and H1 (active reduces uncertainty faster than passive) asked of a "
-                 "two-dimensional intent, the person's goal (g_x, g_y), with a switch in g_y only")
+    statement = ("Sec. VI-A, H1 and H2, asked of a two-dimensional intent (the person's goal "
+                 "(g_x, g_y), θ* switching in g_y only; issue 24): “Uncertain agents coordinating "
+                 "under Algorithm 1 reduce uncertainty faster than passive game-theoretic models "
+                 "that do not account for agent learning.”; “The pre-computed intent demonstration "
+                 "feedback policy π̄¹_t can efficiently convey the certain player's unforeseen "
+                 "changes in its intent without the need of recomputing π̄¹_t.”")
     steps = {name(k): {m: {q: [_inf(s) for s in e[m]["steps"][q]] for q in names} for m in ("active", "passive")}
              for k, e in switch.items()}
     d2 = Claim("D2", "Active demonstration reaches θ* faster than passive per component: in both "
