@@ -26,7 +26,8 @@ SWEEP_CONFIGS = [p for p in CONFIGS if load_config(p).sweep.active]
 SMALL_GRID = {"ratio": [1, 4], "noise.seed": [0, 1], "parameters.theta": [0.1, 0.81],
               "parameters.start_seed": [0, 1], "solver.game.expansion": ["truth", "prior"],
               "solver.game.theta_gain": ["lq"], "noise.sigma.autopilot": [0.01, 0.1],
-              "noise.sigma.right": [0.002, 0.02], "noise.sigma.robot": [0.003, 0.03]}
+              "noise.sigma.right": [0.002, 0.02], "noise.sigma.robot": [0.003, 0.03],
+              "parameters.estimator": ["gaussian", "gradient_mle"], "parameters.theta[1]": [0.375, 1.625]}
 
 
 def saved(cfg_path, folder) -> Results:

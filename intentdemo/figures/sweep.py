@@ -18,6 +18,7 @@ re-draws a folder.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -59,6 +60,10 @@ def key_label(key: str | None, symbols: dict) -> str:
         if len(intents) == 1:
             return f"θ*: {intents[0].axis_label}"
         return "θ*" + (f" [{_unit(intents)}]" if _unit(intents) else "")
+    entry = re.fullmatch(r"parameters\.theta\[(\d+)\]", key)
+    intents = [Quantity.from_dict(q) for q in symbols.get("intent", [])]
+    if entry and int(entry.group(1)) < len(intents):          # one component of θ*
+        return f"θ*: {intents[int(entry.group(1))].axis_label}"
     if key.startswith("parameters."):
         return f"scenario parameter '{key.removeprefix('parameters.')}'"
     if key.startswith("noise.sigma."):
@@ -76,7 +81,11 @@ def metric_label(col: str, symbols: dict, path_states: list[str]) -> tuple[str, 
     if kind == "cost":
         return f"total cost of {player}", "total cost"
     if kind == "steps_to_reach":
-        return f"steps until {player}'s estimate reaches θ*{after}", "steps"
+        player, _, component = player.partition(".")     # <player>.<θ component> (d ≥ 2)
+        intents = {q.name: q for q in (Quantity.from_dict(q) for q in symbols.get("intent", []))}
+        of = f" of the {intents[component].text}" if component in intents else \
+            (f" of {component}" if component else "")
+        return f"steps until {player}'s estimate{of} reaches θ*{after}", "steps"
     if col == "path_deviation":
         states = [Quantity.from_dict(q) for q in symbols.get("state", [])]
         chosen = [q for q in states if q.name in path_states] or states
