@@ -23,7 +23,7 @@ Expansions: ``truth`` — one node at θ* (the paper's; it leaks θ* into the le
 ``prior`` — one node at each learner's prior mean; ``grid`` — ``grid_nodes`` knots per component
 spanning the learners' priors (mean ± ``grid_sigmas``·σ₀ per component, union over learners, or
 ``grid_range``), solved along a tree through the grid from the node nearest the priors' mean
-outwards, each node started from its parent's solution (:func:`grid_solves`). With
+outwards, each node started from its parent's solution (:meth:`Grid.solve`). With
 ``grid_tolerance`` the axes are bisected until the family's action error, estimated at the new
 knots against the games solved there, is below it (:func:`refine`).
 
@@ -62,6 +62,15 @@ def node_width(n: int, d: int, m: int, mixed: int = 0) -> int:
     return m * (n + d) + m + n + d + mixed * m
 
 
+def hermite_piece(th, t0, t1, v0, s0, v1, s1):
+    """The cubic through (t0, v0) and (t1, v1) with slopes s0, s1, at ``th`` (any t0 ≠ t1: inside
+    or beyond the interval): h₀₀(τ) v0 + h₁₀(τ) Δ s0 + h₀₁(τ) v1 + h₁₁(τ) Δ s1, τ = (th − t0)/Δ."""
+    h = t1 - t0
+    s = (th - t0) / h
+    h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, 3 * s**2 - 2 * s**3, s**3 - s**2
+    return h00 * v0 + h10 * h * s0 + h01 * v1 + h11 * h * s1
+
+
 def hermite(th, knots: list, values: list, slopes: list):
     """The C¹ cubic Hermite interpolant in the scalar ``th`` of ``values`` and ``slopes`` (one
     expression each per knot, knots ascending), the first-order expansion of the end knot beyond
@@ -69,10 +78,7 @@ def hermite(th, knots: list, values: list, slopes: list):
     first = values[0] + slopes[0] * (th - knots[0])
     out = values[-1] + slopes[-1] * (th - knots[-1])
     for k in reversed(range(len(knots) - 1)):
-        h = knots[k + 1] - knots[k]
-        s = (th - knots[k]) / h
-        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, 3 * s**2 - 2 * s**3, s**3 - s**2
-        piece = h00 * values[k] + h10 * h * slopes[k] + h01 * values[k + 1] + h11 * h * slopes[k + 1]
+        piece = hermite_piece(th, knots[k], knots[k + 1], values[k], slopes[k], values[k + 1], slopes[k + 1])
         out = ca.if_else(th < knots[k + 1], piece, out)
     return ca.if_else(th < knots[0], first, out)
 
@@ -331,9 +337,7 @@ class Grid:
         t = [self.games[i].theta[a] for i in near]
         if len(near) == 1:
             return U[0] + S[0] * (theta[a] - t[0])
-        h, s = t[1] - t[0], (theta[a] - t[0]) / (t[1] - t[0])
-        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, 3 * s**2 - 2 * s**3, s**3 - s**2
-        return h00 * U[0] + h10 * h * S[0] + h01 * U[1] + h11 * h * S[1]
+        return hermite_piece(theta[a], t[0], t[1], U[0], S[0], U[1], S[1])
 
     def node(self, theta, a: int | None, near: list[tuple], method: str | None = None):
         """The game at θ (θ-gain by ``method``, default the options'), started from its solved
@@ -425,19 +429,12 @@ def refine(grid: Grid) -> None:
     else the tests are dropped. Rounds test every axis in turn, until a round keeps no bisection:
     the estimates are then those of the family returned, and the report's error estimate is
     Σ_a e_a (the errors along the axes add up inside a cell). A ConfigError (``grid_max_nodes``)
-    where a bisection would need more nodes than allowed."""
+    where a bisection to be kept would need more nodes than allowed."""
     opt, d = grid.options, len(grid.axes)
     while True:
         kept = False
         for a in range(d):
             shape, old = grid.shape, grid.axes[a]
-            new = shape[:a] + (2 * shape[a] - 1,) + shape[a + 1:]
-            estimate = sum(grid.estimates.values()) if grid.estimates else float("nan")
-            check_grid_size(grid.scenario, opt, math.prod(new),
-                            (time.perf_counter() - grid.t0) / max(grid.solves, 1), grid.where,
-                            f" bisected along {grid.scenario.theta_names[a]} (estimated error "
-                            f"{estimate:.3g}, grid_tolerance = {opt.grid_tolerance:g}, after "
-                            f"{len(grid.rounds)} bisection tests)")
             family, mids = grid.family(), (old[:-1] + old[1:]) / 2
             tests = {}
             for idx in itertools.product(*(range(k) for k in shape)):
@@ -451,6 +448,12 @@ def refine(grid: Grid) -> None:
                                 "bisected": bool(keep), "knots": int(2 * shape[a] - 1 if keep else shape[a])})
             if not keep:
                 continue
+            new = shape[:a] + (2 * shape[a] - 1,) + shape[a + 1:]
+            check_grid_size(grid.scenario, opt, math.prod(new),
+                            (time.perf_counter() - grid.t0) / max(grid.solves, 1), grid.where,
+                            f" bisected along {grid.scenario.theta_names[a]} (its estimated error "
+                            f"{grid.estimates[a]:.3g} > grid_tolerance / d = {opt.grid_tolerance / d:g}, "
+                            f"after {len(grid.rounds)} bisection tests)")
             kept = True
             spread = lambda idx, k: idx[:a] + (2 * idx[a] + k,) + idx[a + 1:]     # noqa: E731
             grid.games = {spread(i, 0): g for i, g in grid.games.items()} | {
