@@ -46,6 +46,7 @@ import numpy as np
 from ..io.errors import ConfigError, SolverError
 from ..solvers.policy import AffinePolicy
 from .equilibrium import game_problem, game_solution, solve_game
+from .sensitivity import fixed_point_problem
 
 
 def mixed_subsets(shape: tuple[int, ...]) -> list[tuple[int, ...]]:
@@ -319,10 +320,11 @@ class Grid:
     def slope(self, idx) -> np.ndarray:
         """dŪ/dθ (T, m, d) at a solved node: its θ-gain's tangent, or one fixed-point tangent."""
         if idx not in self.tangents:
-            game, pr, opt = self.games[idx], self.problem, self.options
+            game, opt = self.games[idx], self.options
             dU = game.gain.dU
             if dU is None:
-                dU = pr.fixed_point_tangent(game.result.X, game.result.U, pr.zero_parameters(),
+                pr, params = fixed_point_problem(self.problem, game.result)
+                dU = pr.fixed_point_tangent(game.result.X, game.result.U, params,
                                             opt.state_regularization, opt.control_regularization
                                             ).dU[:, :, self.scenario.n:]
             self.tangents[idx] = dU
