@@ -35,6 +35,7 @@ from ..io.results import json_safe
 from ..model.scenario import load_scenario
 from ..solvers.ilqr import solve_ilqr
 from .belief_models import check_belief_models
+from .intents_2d import check_intents_2d
 from .claims import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, H4_THETAS, Claim, by_value,
                      exclusion, exclusion_note, furniture_measures, mean_std, run_shipped,
                      shipped_config, sweep_rows)
@@ -63,7 +64,7 @@ def demonstration_cost_of(res: ExperimentResult, model: str) -> float:
     """Player 1's demonstration objective J_demo evaluated at ``model``'s executed controls u¹
     (open loop from z₀, the experiment's own belief system): with ρ2 = 0 and the passive run it
     equals the passive task cost, so the passive controls are a feasible point of the problem."""
-    system = belief_system(res.config, res.scenario, compiles(res.config))
+    system = belief_system(res.config, res.scenario, compiles(res.config), res.families)
     prob, params = system.problem, system.parameters(res.game.policy, res.families)
     T = prob.horizon
     U = res.runs[model].u[:, res.scenario.control_slices()[0]]
@@ -146,7 +147,7 @@ def check_h1_action_time(out: Path, quick: bool) -> Claim:
     cfg.rho2 = cfg.rho1 * 1.0
     res = run_experiment(cfg, where="h1_bimanual_ratio_sweep.yaml (ratio 1)")
     run, sc = res.runs["active"], res.scenario
-    system, gp = belief_system(cfg, sc, compiles(cfg)), game_problem(sc)
+    system, gp = belief_system(cfg, sc, compiles(cfg), res.families), game_problem(sc)
     replans = []
     steps = (0, sc.horizon // 3, 2 * sc.horizon // 3) * (1 if quick else 3)
     for k, t in enumerate((0,) + steps):          # the first re-plan (lazy set-up) is not timed
@@ -440,7 +441,8 @@ def check_prop2(out: Path, quick: bool) -> Claim:
 
 
 CHECKS: list[Callable[[Path, bool], Claim | list[Claim]]] = [
-    check_h1, check_h2, check_h3, check_h4, check_prop1, check_prop2, check_belief_models]
+    check_h1, check_h2, check_h3, check_h4, check_prop1, check_prop2, check_belief_models,
+    check_intents_2d]
 
 
 # -- report ---------------------------------------------------------------------------------------
