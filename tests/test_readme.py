@@ -32,11 +32,8 @@ def commands() -> list[str]:
 
 
 def run_cli(command: str) -> int:
-    """An ``intentdemo …`` command line run in the current folder, its repository-relative file
-    arguments (``configs/x.yaml``) taken from this checkout."""
-    args = [str(REPO / a) if "/" in a and (REPO / a).is_file() else a
-            for a in shlex.split(command)[1:]]
-    return main(args)
+    """An ``intentdemo …`` command line, run in the current folder."""
+    return main(shlex.split(command)[1:])
 
 
 def test_every_snippet_is_checked():
@@ -53,16 +50,21 @@ def test_every_snippet_is_checked():
 
 
 def test_readme_opens_with_the_two_fresh_machine_commands(tmp_path, monkeypatch):
-    """The first block: install and run H2 (run here), install and test (what CI runs)."""
+    """The first block: install and run H2, naming the shipped config by its name (true in a
+    checkout and for a wheel user in any folder: CI runs it from the installed wheel outside the
+    checkout, and here it runs too); install and test (CI runs the README's test command)."""
     first = blocks("bash")[0].strip().splitlines()
     assert len(first) == 2
-    assert first[0].startswith("pip install -e . && intentdemo run configs/")
+    assert first[0].startswith("pip install -e . && intentdemo run ")
     assert first[1].startswith('pip install -e ".[test]" && ')
-    assert first[1].split("&& ")[1] in CI        # CI runs the README's test command
+    run = first[0].split("&& ")[1]
+    name = run.split("intentdemo run ")[1].split()[0]
+    assert name in shipped_configs() and (REPO / "configs" / f"{name}.yaml").is_file()
+    assert run in CI.split("# -- the installed wheel")[1]       # from the wheel, in an empty folder
+    assert first[1].split("&& ")[1] in CI       # CI runs the README's test command
     monkeypatch.chdir(tmp_path)
-    command = first[0].split("&& ")[1]
-    assert run_cli(command) == 0
-    out = tmp_path / command.split("--out ")[1]
+    assert run_cli(run) == 0
+    out = tmp_path / run.split("--out ")[1]
     assert (out / "results.json").is_file() and (out / "trajectory.png").is_file()
 
 
@@ -139,3 +141,18 @@ def test_readme_dask_commands_are_accepted():
                                capture_output=True, text=True, check=True).stdout
         for option in (w for w in words if w.startswith("--")):
             assert option in usage, f"`dask {words[1]}` has no option {option}"
+
+
+def test_every_shown_command_names_a_shipped_config_by_its_name():
+    """Commands shown to users (README, docs, the configs' '# Run:' lines, --help) use the
+    shipped-name form; a path under configs/ appears only where the text is about the checkout."""
+    texts = {p: p.read_text() for p in [REPO / "README.md", *REPO.glob("docs/*.md"),
+                                        *REPO.glob("configs/*.yaml")]}
+    texts["--help"] = parser().format_help()
+    for where, text in texts.items():
+        for command in re.findall(r"intentdemo (?:run|sweep|compare|fit|init) (\S+)", text):
+            assert not command.startswith("configs/"), (where, command)
+    for path in REPO.glob("configs/*.yaml"):
+        for line in path.read_text().splitlines():
+            if line.startswith("# Run: intentdemo"):
+                assert line.split()[4] == path.stem, (path.name, line)
