@@ -1,10 +1,10 @@
 """The site's own rules, as Sphinx warnings (errors under ``-W``), and how it reads what the
 docstrings write.
 
-* A cross-reference resolves inside the package: ``:class:`ILQProblem``` finds the one package
-  object of that name (as ``.ILQProblem`` would), ``:mod:`.result``` a name of the current
-  module, else what a relative import would find (the nearest enclosing package first); a
-  reference to the standard library, numpy, scipy, CasADi or matplotlib stays text (no
+* A cross-reference resolves inside the package: a docstring's ``:func:`run``` is its own
+  module's (or class's) ``run`` if there is one, ``:mod:`.result``` also what a relative import
+  would find (the nearest enclosing package first), ``:class:`ILQProblem``` else the one package
+  object of that name (as ``.ILQProblem`` would); a reference to the standard library, numpy, scipy, CasADi or matplotlib stays text (no
   intersphinx offline), and so does one to a private name (``_execute``: no entry by design).
   Anything else is a broken reference.
 * A public name (docs/api/index.rst, with every method, property and field of a class listed
@@ -74,22 +74,20 @@ def _lookup(name: str):
 
 
 def _canonical(candidate: str) -> str | None:
-    """Where a name that exists is documented: a class or function under its own module (not
-    where it was imported into), anything else as named."""
+    """Where a module, class or function that exists is documented: a class or function under
+    its own module (not where it was imported into). None for anything else (a constant or field
+    cannot say where it was defined: Sphinx resolves those)."""
     obj = _lookup(candidate)
-    if obj is None:
-        return None
     if inspect.ismodule(obj):
         return obj.__name__
     if inspect.isclass(obj) or inspect.isroutine(obj):
         module, qualname = getattr(obj, "__module__", None), getattr(obj, "__qualname__", None)
-        if module and qualname and module.startswith("intentdemo"):
+        if module and qualname and module.startswith("intentdemo") and "<" not in qualname:
             return f"{module}.{qualname}"
-        return None
-    return candidate
+    return None
 
 
-_RELATIVE = re.compile(r":(?:py:)?(mod|func|class|meth|attr|data|obj|exc|const):`(~?)\.([\w.]+)`")
+_REFERENCE = re.compile(r":(?:py:)?(mod|func|class|meth|attr|data|obj|exc|const):`(~?)(\.?)([\w.]+)`")
 
 
 def _module_of(name: str) -> str:
@@ -100,24 +98,32 @@ def _module_of(name: str) -> str:
     return parts[0]
 
 
-def relative_references(app, what, name, obj, options, lines):
-    """``:mod:`.result``` is a name of the current module, else what ``from .result import``
-    would find: the nearest enclosing package that has it (Sphinx would otherwise take any module
-    called ``result``, and give up when there are two)."""
+def absolute_references(app, what, name, obj, options, lines):
+    """A docstring's references made absolute where it was written, so that they resolve wherever
+    it is shown (an autosummary table too): ``:func:`run``` is the current class's or module's
+    ``run`` if it has one; ``:mod:`.result``` a name of the current module, else what
+    ``from .result import`` would find, the nearest enclosing package first (Sphinx would take
+    any module called ``result``, and give up when there are two). A class or function is named
+    where it is defined, not where it was imported. Anything else is left to Sphinx."""
     module = name if what == "module" else _module_of(name)
+    scopes = [name if what in ("class", "exception") else name.rpartition(".")[0]] \
+        if what not in ("module", "function", "data") and name != module else []
 
     def rewrite(m):
-        role, tilde, target = m.groups()
+        role, tilde, dot, target = m.groups()
         prefix = module
-        while prefix:
-            found = _canonical(f"{prefix}.{target}")
+        candidates = [f"{scope}.{target}" for scope in scopes] + [f"{module}.{target}"]
+        while dot and prefix.rpartition(".")[0]:
+            prefix = prefix.rpartition(".")[0]
+            candidates.append(f"{prefix}.{target}")
+        for candidate in candidates:
+            found = _canonical(candidate)
             if found:
                 title = target.rsplit(".", 1)[-1] if tilde else target
                 return f":py:{role}:`{title} <{found}>`"
-            prefix = prefix.rpartition(".")[0]
         return m.group(0)
 
-    lines[:] = [_RELATIVE.sub(rewrite, line) for line in lines]
+    lines[:] = [_REFERENCE.sub(rewrite, line) for line in lines]
 
 
 def missing_reference(app, env, node, contnode):
@@ -246,7 +252,7 @@ def setup(app):
     app.connect("builder-inited", read_public_api)
     app.connect("builder-inited", check_public_api)
     app.connect("builder-inited", check_yaml_reference)
-    app.connect("autodoc-process-docstring", relative_references)
+    app.connect("autodoc-process-docstring", absolute_references)
     app.connect("autodoc-process-docstring", plain_pipes)
     app.connect("object-description-transform", require_docstring)
     app.connect("autodoc-process-bases", plain_bases)

@@ -3,9 +3,9 @@
 Each check returns :class:`Diagnostic` entries (``level`` info | warning | error, a ``code``, a
 message naming the model, player and step t where it applies, and the number it is about):
 
-============================  =======  ==========================================================
+============================= =======  ==========================================================
 code                          level    check
-============================  =======  ==========================================================
+============================= =======  ==========================================================
 ``nonconvex_cost``            error    a player's stage cost has a negative eigenvalue of its Hessian
                                        in the player's own controls on the nominal (the zero-control
                                        rollout from x₀ at θ̄), checked before the game solve; the
@@ -40,7 +40,7 @@ code                          level    check
                                        its reference scale (a cost: the factor squared)
 ``non_finite``                error    a stage cost is not finite (model and step named)
 ``no_uncertain_player``       info     no player is uncertain: the three models coincide
-============================  =======  ==========================================================
+============================= =======  ==========================================================
 
 The contraction factor of uncertain player j at step t is that of the estimate-error map
 θ̂⁺ − θ* = J_t (θ̂ − θ*), J_t = ∂mean(b⁺)/∂mean(b) at the executed (x_t, u¹_t) (:func:`error_maps`):

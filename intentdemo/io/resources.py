@@ -6,8 +6,9 @@ The estimate counts what a run stores per step t = 0..T−1, in doubles::
             + JSON
 
 with ñ = n + d the game state (x, θ), m the joint control size, N players, K the game solves
-kept (``solver.game.grid_nodes``ᵈ for the grid expansion, else 1), n_z = n + Σⱼ |bʲ| + d the
-demonstration state (x, beliefs, θ*) and m¹ player 1's control size; the factors 16 (iLQ
+kept (``solver.game.grid_nodes`` to the power d for the grid expansion, else 1),
+n_z = n + Σⱼ |bʲ| + d the demonstration state (x, beliefs, θ*) and m¹ player 1's control size;
+the factors 16 (iLQ
 solvers: linearisations, quadratisations, policies, value functions, trial copies) and 60
 (Ipopt's KKT system) were measured on the shipped scenarios (docs/errors.md), 4 is the
 self-verification's Nash test (:mod:`~intentdemo.experiment.verify`: the game's LQ approximations at the equilibrium
