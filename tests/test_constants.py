@@ -31,8 +31,8 @@ def weighted_problem(w, symbolic: bool, jit: bool = False, name: str = "weighted
                       name=name, jit=jit, **constants)
 
 
-MAPS = ("_lq_eval", "_backward_eval", "_rollout_eval", "_clamped_rollout_eval", "_costs_eval",
-        "_feedforward")
+MAPS = ("_lq_eval", "_backward_eval", "_open_loop_backward_eval", "_rollout_eval",
+        "_clamped_rollout_eval", "_costs_eval", "_feedforward", "_open_loop_feedforward")
 W1, W2 = [1.0, 2.0, 0.1], [1.7, 0.35, 0.23]
 
 
@@ -55,6 +55,8 @@ def test_problems_differing_in_constants_share_maps_and_equal_baked_numbers():
         assert all(close(lq[k], ref[k]) for k in ref)
         g, gr = pr.feedback_nash(X, U, Pm, 0.1, 0.2), baked.feedback_nash(X, U, Pm, 0.1, 0.2)
         assert close(g.P, gr.P) and close(g.alpha, gr.alpha)
+        o, orf = pr.open_loop_nash(X, U, Pm, 0.1, 0.2), baked.open_loop_nash(X, U, Pm, 0.1, 0.2)
+        assert close(o.P, orf.P) and close(o.alpha, orf.alpha)
         assert close(pr.costs(X, U, Pm), baked.costs(X, U, Pm))
         assert close(pr.inlined().costs(X, U, Pm), baked.costs(X, U, Pm))
         rollout = [q.rollout(X[0], U, X, g.P, g.alpha, Pm, lower=-0.5, upper=0.5) for q in (pr, baked)]

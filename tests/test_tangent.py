@@ -67,35 +67,42 @@ CASES = {
 }
 
 
+@pytest.mark.parametrize("information", ["feedback", "open_loop"])
 @pytest.mark.parametrize("case", CASES)
-def test_sweep_gain_equals_fd_and_gmres(case):
+def test_sweep_gain_equals_fd_and_gmres(case, information):
+    """For the feedback and the open-loop fixed point alike (each differentiated through its own
+    recursion; platooning's OLNE does not depend on θ: every method gives exactly zero)."""
     sc, opt, pr = CASES[case]()
-    pr = pr or game_problem(sc)
+    pr, opt.information = pr or game_problem(sc), information
     sol = {m: solve_game(sc, options=opt, problem=pr, theta_gain_method=m)
            for m in ("implicit", "implicit_gmres", "fd")}
-    assert all(s.result.converged for s in sol.values())
+    assert all(s.result.converged and s.result.information == information for s in sol.values())
     K = {m: s.gain.K for m, s in sol.items()}
     d = sc.theta_true.size
     assert K["implicit"].shape == (pr.horizon, pr.m, d)
+    assert sol["implicit"].gain.residual < 1e-9 and sol["implicit"].gain.products == 0
+    lq = -sol["implicit"].result.policy.P[:, :, sc.n:]
+    if case == "platooning" and information == "open_loop":
+        assert all(np.all(k == 0) for k in (*K.values(), lq))
+        return
     assert rel(K["implicit"], K["fd"]) < 1e-6
     assert rel(K["implicit"], K["implicit_gmres"]) < 1e-6
-    assert sol["implicit"].gain.residual < 1e-9 and sol["implicit"].gain.products == 0
-    lq = -sol["implicit"].result.policy.P[:, :, sc.n:]           # the LQ step's −P_θ differs
-    assert rel(lq, K["fd"]) > 1e-3
+    assert rel(lq, K["fd"]) > 1e-3                   # the LQ step's −P_θ differs
 
 
-def test_the_sweep_is_the_derivative_in_every_direction_of_x0():
+@pytest.mark.parametrize("information", ["feedback", "open_loop"])
+def test_the_sweep_is_the_derivative_in_every_direction_of_x0(information):
     """Column k of ∂Ū/∂x̃₀ is the central difference of re-solves from x̃₀ ± h e_k, for a
     physical state as for θ (furniture)."""
     sc = load_scenario("furniture")
     pr, opt = game_problem(sc), GameOptions(**TIGHT)
     x0 = np.concatenate([sc.x0, sc.theta_true])
-    res = solve_ilqgames(pr, x0, options=opt)
-    tangent = pr.fixed_point_tangent(res.X, res.U, pr.zero_parameters())
+    res = solve_ilqgames(pr, x0, options=opt, information=information)
+    tangent = pr.fixed_point_tangent(res.X, res.U, pr.zero_parameters(), information=information)
     h = 1e-5
     for k in range(pr.n):
-        ends = [solve_ilqgames(pr, x0 + s * h * np.eye(pr.n)[k], init=res.U, options=opt)
-                for s in (1, -1)]
+        ends = [solve_ilqgames(pr, x0 + s * h * np.eye(pr.n)[k], init=res.U, options=opt,
+                               information=information) for s in (1, -1)]
         dU, dX = ((a - b) / (2 * h) for a, b in ((ends[0].U, ends[1].U), (ends[0].X, ends[1].X)))
         assert rel(tangent.dU[:, :, k], dU) < 1e-6 and rel(tangent.dX[:, :, k], dX) < 1e-6
 
@@ -126,13 +133,15 @@ def test_sx_and_mx_steps_agree_and_the_size_rule():
         assert np.max(np.abs(a - b)) <= 1e-11 * max(1.0, np.max(np.abs(b)))
 
 
+@pytest.mark.parametrize("information", ["feedback", "open_loop"])
 @pytest.mark.parametrize("name", ["furniture", "three_two"])
-def test_compiled_sweep_equals_interpreted(name):
+def test_compiled_sweep_equals_interpreted(name, information):
     """furniture's SX step and the three-player game's MX step, compiled: bit for bit."""
     sc = load_scenario(name) if name == "furniture" else three_players_two_intents()
     plain = game_problem(sc, jit=False)
-    res = solve_game(sc, options=GameOptions(**TIGHT), problem=plain).result
-    a, b = (pr.fixed_point_tangent(res.X, res.U, pr.zero_parameters(), 0.1, 0.0)
+    res = solve_game(sc, options=GameOptions(**TIGHT, information=information),
+                     problem=plain).result
+    a, b = (pr.fixed_point_tangent(res.X, res.U, pr.zero_parameters(), 0.1, 0.0, information)
             for pr in (plain, dataclasses.replace(plain, jit=True)))
     for field in ("dX", "dU", "alpha"):
         assert np.array_equal(getattr(a, field), getattr(b, field)), field

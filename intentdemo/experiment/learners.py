@@ -141,7 +141,8 @@ def model_setup(setup, estimators: dict[str, Estimator], cfg, where: str):
     sc = with_estimators(setup.scenario, estimators)
     system = BeliefSystem(sc, cfg.rho1, cfg.rho2, jit=setup.system.jit,
                           family_nodes=setup.system.family_nodes)
-    families = learner_families(sc, cfg.solver.game, where=f"{where}: key 'solver.game.expansion'")
+    families = setup.families if cfg.solver.game.expansion == "truth" else \
+        learner_families(sc, cfg.solver.game, where=where)
     return dataclasses.replace(setup, scenario=sc, system=system, families=families)
 
 

@@ -57,8 +57,11 @@ class Setup:
 
 def belief_system(cfg: ExperimentConfig, scenario: Scenario, jit: bool) -> BeliefSystem:
     """The config's belief system of ``scenario``: (ρ1, ρ2), the learners' family size of
-    ``solver.game.expansion`` and the compile flags."""
-    nodes = {"truth": None, "prior": 1, "grid": cfg.solver.game.grid_nodes}[cfg.solver.game.expansion]
+    ``solver.game.expansion`` (``truth`` with the learners assuming another information
+    structure than the one played: a family of one node) and the compile flags."""
+    opt = cfg.solver.game
+    nodes = {"truth": 1 if opt.mismatched else None, "prior": 1,
+             "grid": opt.grid_nodes}[opt.expansion]
     return BeliefSystem(scenario, cfg.rho1, cfg.rho2, jit=jit, family_nodes=nodes,
                         fast_math=cfg.solver.fast_math)
 
@@ -66,9 +69,9 @@ def belief_system(cfg: ExperimentConfig, scenario: Scenario, jit: bool) -> Belie
 def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool | None = None) -> Setup:
     """Validate the config (again: it may have changed since it was built) and against the
     scenario (no solve before that), then solve the game at θ* (player 1's laws) and the
-    learners' policy families (``solver.game.expansion``). The run's memory estimate
-    (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is solved whatever the
-    demonstration method) is checked before anything is built. ``jit``: whether to compile
+    learners' policy families (``solver.game.expansion``, ``learners_information``). The run's
+    memory estimate (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is solved
+    whatever the demonstration method) is checked before anything is built. ``jit``: whether to compile
     where ``solver.jit`` is unset (:func:`.config.compiles`)."""
     validate(cfg, where)
     scenario = build_scenario(cfg, where)
@@ -90,7 +93,7 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     if not game.result.converged:
         raise SolverError(f"{where}: the complete-information game did not converge "
                           f"({game.result.reason})")
-    families = learner_families(scenario, opt, problem, where)
+    families = learner_families(scenario, opt, problem, where, theta=schedule[0])
     t_game = time.perf_counter() - t0
     t0 = time.perf_counter()
     diagnostics += verify.nash(scenario, problem, game)

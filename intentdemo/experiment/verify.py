@@ -16,6 +16,14 @@ code                          level    check
                                        player lowers its cost by more than ``NASH_TOLERANCE``
                                        (relative) by re-optimising alone (:mod:`~intentdemo.solvers.nash_check`)
 ``local_nash``                info     the same numbers when the test passes
+``not_local_open_loop_nash``  error    an open-loop Nash equilibrium (``solver.game.information:
+                                       open_loop``) fails its test: a player's Hessian of its cost
+                                       in its own control sequence (the others' sequences fixed)
+                                       is not positive definite (a pivot Rᵢᵢ + BᵢᵀVᵢBᵢ of its own
+                                       LQ problem), or the player lowers its cost by more than
+                                       ``NASH_TOLERANCE`` by changing its own sequence alone
+                                       (:mod:`~intentdemo.solvers.open_loop_check`)
+``local_open_loop_nash``      info     the same numbers when the open-loop test passes
 ``not_converged``             warning  a solver inside a check (a best response) did not converge
 ``bound_violation``           warning  an executed closed loop leaves a declared control bound or
                                        path constraint by more than ``BOUND_TOLERANCE``
@@ -40,6 +48,7 @@ and the CLI exits with 1.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -48,6 +57,7 @@ from ..model.interaction import MODELS
 from ..model.scenario import Scenario, load_scenario
 from ..solvers.compiled import Evaluator, contiguous
 from ..solvers.nash_check import verify_equilibrium
+from ..solvers.open_loop_check import verify_open_loop_equilibrium
 
 LEVELS = ("info", "warning", "error")
 NASH_TOLERANCE = 1e-6        #: largest relative unilateral gain (Jⁱ_eq − Jⁱ_br)/max(1, |Jⁱ_eq|)
@@ -147,12 +157,48 @@ def _parameters_of(scenario: Scenario, i: int, x, u, theta, H) -> str:
     return ", ".join(name for _, name in sorted(found, key=lambda f: f[0]))
 
 
-# -- the feedback-Nash equilibrium -----------------------------------------------------------------
+# -- the Nash equilibrium --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class NashWording:
+    """What the Nash test of one information structure says (codes and message pieces)."""
+
+    check: Callable              #: (game problem, policy, x₀, X, U) → EquilibriumCheck
+    kind: str                    #: "feedback Nash", "open-loop Nash"
+    failed: str                  #: the error's code
+    passed: str                  #: the info's code
+    hessian: str                 #: the player's second-order condition that failed, at t = {t}
+    others: str                  #: what the best response plays against
+    best_response: str           #: the best response's solve
+    gradient: str                #: the first-order residual
+    curvature: str               #: the smallest curvature reported
+
+
+NASH = {
+    "feedback": NashWording(
+        verify_equilibrium, "feedback Nash", "not_local_nash", "local_nash",
+        "own-control Hessian Rᵢᵢ + BᵢᵀZᵢBᵢ of its LQ subproblem is not positive definite at t = {t}",
+        "by re-optimising alone against the others' feedback laws",
+        "iLQR against the others' feedback laws", "max|∂Qᵢ/∂uⁱ|", "own-control Hessian eigenvalue"),
+    "open_loop": NashWording(
+        lambda game, _policy, x0, X, U: verify_open_loop_equilibrium(game, x0, X, U),
+        "open-loop Nash", "not_local_open_loop_nash", "local_open_loop_nash",
+        "Hessian of its cost in its own control sequence (the others' fixed) is not positive "
+        "definite: its pivot Rᵢᵢ + BᵢᵀVᵢBᵢ at t = {t}",
+        "by changing its own control sequence alone, the others' sequences fixed",
+        "iLQR over its own sequence, the others' sequences fixed", "max|∂Jᵢ/∂uⁱ_t|",
+        "own-sequence Hessian pivot eigenvalue"),
+}
+
+
 def nash(scenario: Scenario, game_problem, game) -> list[Diagnostic]:
-    """The second-order local feedback-Nash test of the game solution (one solve serves the
-    passive and complete models, which play its policies): ``not_local_nash`` or ``local_nash``."""
+    """The second-order local Nash test of the game solution in its information structure
+    (:data:`NASH`: feedback, :mod:`~intentdemo.solvers.nash_check`; open loop,
+    :mod:`~intentdemo.solvers.open_loop_check`; one solve serves the passive and complete
+    models, which play its policies): ``not_local_nash`` or ``local_nash`` (open loop:
+    ``not_local_open_loop_nash`` or ``local_open_loop_nash``)."""
     res = game.result
-    v = verify_equilibrium(game_problem, game.policy, res.X[0], res.X, res.U)
+    w = NASH[res.information]
+    v = w.check(game_problem, game.policy, res.X[0], res.X, res.U)
     names = [p.name for p in scenario.players]
     out = []
     for i, name in enumerate(names):
@@ -160,30 +206,29 @@ def nash(scenario: Scenario, game_problem, game) -> list[Diagnostic]:
         g = v.gains[i]
         if not v.positive_definite[i]:
             out.append(Diagnostic(
-                "error", "not_local_nash",
-                f"not a local feedback Nash equilibrium: player '{name}''s own-control Hessian "
-                f"Rᵢᵢ + BᵢᵀZᵢBᵢ of its LQ subproblem is not positive definite at t = {t} (smallest "
-                f"eigenvalue {lam:.4g}); the equilibrium conditions hold there at a saddle, not a "
-                "minimum", player=name, t=t, value=lam))
+                "error", w.failed,
+                f"not a local {w.kind} equilibrium: player '{name}''s {w.hessian.format(t=t)} "
+                f"(smallest eigenvalue {lam:.4g}); the equilibrium conditions hold there at a "
+                "saddle, not a minimum", player=name, t=t, value=lam))
         if g.relative_gain > NASH_TOLERANCE:
             out.append(Diagnostic(
-                "error", "not_local_nash",
-                f"not a local feedback Nash equilibrium: player '{name}' lowers its cost from "
+                "error", w.failed,
+                f"not a local {w.kind} equilibrium: player '{name}' lowers its cost from "
                 f"{g.equilibrium_cost:.6g} to {g.best_response_cost:.6g} (relative gain "
-                f"{g.relative_gain:.3g} > {NASH_TOLERANCE:g}) by re-optimising alone against the "
-                "others' feedback laws", player=name, value=g.relative_gain))
+                f"{g.relative_gain:.3g} > {NASH_TOLERANCE:g}) {w.others}", player=name,
+                value=g.relative_gain))
         if not g.converged:
             out.append(Diagnostic(
                 "warning", "not_converged",
-                f"player '{name}''s best response (iLQR against the others' feedback laws) did not "
+                f"player '{name}''s best response ({w.best_response}) did not "
                 f"converge ({g.reason}); its gain {g.relative_gain:.3g} is a lower bound",
                 player=name, value=g.relative_gain))
-    if not any(d.code == "not_local_nash" for d in out):
+    if not any(d.code == w.failed for d in out):
         i = int(np.argmin(v.min_curvature))
         out.append(Diagnostic(
-            "info", "local_nash",
-            f"local feedback Nash equilibrium: first-order residual max|∂Qᵢ/∂uⁱ| = "
-            f"{v.first_order_residual:.2e}; smallest own-control Hessian eigenvalue "
+            "info", w.passed,
+            f"local {w.kind} equilibrium: first-order residual {w.gradient} = "
+            f"{v.first_order_residual:.2e}; smallest {w.curvature} "
             f"{v.min_curvature[i]:.4g} (player '{names[i]}', t = {int(v.curvature_step[i])}); "
             f"largest unilateral gain {max(g.relative_gain for g in v.gains):.2e} (relative)",
             player=names[i], t=int(v.curvature_step[i]), value=float(v.min_curvature[i])))

@@ -1,4 +1,12 @@
-"""Step 1 of Algorithm 1: the complete-information feedback Nash game, solved over x̃ = (x, θ).
+"""Step 1 of Algorithm 1: the complete-information Nash game, solved over x̃ = (x, θ).
+
+``solver.game.information`` chooses the equilibrium: ``feedback`` (FNE, the paper's: the
+coupled Riccati recursion) or ``open_loop`` (OLNE: each player commits to a control sequence
+from x̃₀; the coupled open-loop recursion of :mod:`~intentdemo.solvers.lq.open_loop`). Either
+way the solution is one affine law per player, for the OLNE its feedback realisation (the
+subgame OLNE from every (t, x̃), so its θ-columns are the OLNE's θ-derivative; docs/information.md),
+and everything below holds for both. ``learners_information`` lets the uncertain players assume
+the other structure (their policy family, :mod:`.family`).
 
 θ is appended to the state with constant dynamics θ⁺ = θ, so every player's policy is a feedback
 law in x̃: πⁱ_t(x; θ) = ūⁱ_t − Pⁱ_t (x̃ − x̃̄_t), and ∂πⁱ/∂θ = −Pⁱ_t[:, θ] is read off the gains.
@@ -42,7 +50,7 @@ from ..model.scenario import Scenario
 from .sensitivity import THETA_GAINS, ThetaGain, theta_gain
 from ..solvers.ilqgames import ILQGamesOptions, ILQGamesResult, solve_ilqgames
 from ..solvers.compiled import jit_default
-from ..solvers.problem import ILQProblem
+from ..solvers.problem import INFORMATION, ILQProblem
 
 
 EXPANSIONS = ("truth", "prior", "grid")
@@ -50,8 +58,11 @@ EXPANSIONS = ("truth", "prior", "grid")
 
 @dataclass
 class GameOptions(ILQGamesOptions):
-    """``solver.game``: the iLQGames settings, the θ-gain and the learners' policy family."""
+    """``solver.game``: the iLQGames settings, the information structure, the θ-gain and the
+    learners' policy family."""
 
+    information: str = "feedback"      #: the equilibrium the players play: feedback (FNE: the coupled Riccati recursion, the paper's) or open_loop (OLNE: each player commits to a control sequence from x₀; its policy is the OLNE's feedback realisation, docs/information.md)
+    learners_information: str | None = None  #: the equilibrium the uncertain players assume (their policy family: what they act with and read player 1's actions through): feedback or open_loop; unset (null): the same as information
     theta_gain: str = "lq"             #: ∂π/∂θ of the equilibrium: lq (−P_θ of the local LQ game, the paper's), implicit (exact derivative of the iLQGames fixed point, by the tangent sweep), implicit_gmres (the same by GMRES: the fallback), fd (central differences of warm-started re-solves)
     expansion: str = "truth"           #: where the learners' policies πʲ(x; θ̂) are expanded: truth (the equilibrium at θ*, the paper's), prior (at each uncertain player's prior mean), grid (cubic Hermite in θ between grid_nodes equilibria)
     grid_nodes: int = 9                #: K, the number of θ-nodes of the grid expansion (≥ 2)
@@ -60,7 +71,9 @@ class GameOptions(ILQGamesOptions):
 
     def validate(self, where: str = "solver.game") -> None:
         """A ConfigError naming the key for a setting outside its range."""
-        for key, value, known in (("theta_gain", self.theta_gain, THETA_GAINS),
+        for key, value, known in (("information", self.information, INFORMATION),
+                                  ("learners_information", self.learners_structure, INFORMATION),
+                                  ("theta_gain", self.theta_gain, THETA_GAINS),
                                   ("expansion", self.expansion, EXPANSIONS)):
             if value not in known:
                 raise ConfigError(f"{where}: key 'solver.game.{key}': unknown value '{value}' "
@@ -69,6 +82,21 @@ class GameOptions(ILQGamesOptions):
         if self.grid_range and not (len(self.grid_range) == 2 and self.grid_range[0] < self.grid_range[1]):
             raise ConfigError(f"{where}: key 'solver.game.grid_range' must be [lo, hi] with lo < hi, "
                               f"got {self.grid_range}")
+
+    @property
+    def learners_structure(self) -> str:
+        """The information structure of the learners' policy family (``learners_information``,
+        unset: ``information``)."""
+        return self.information if self.learners_information is None else self.learners_information
+
+    @property
+    def mismatched(self) -> bool:
+        """Whether the learners assume another information structure than the one played."""
+        return self.learners_structure != self.information
+
+    def for_learners(self) -> GameOptions:
+        """These options with the learners' information structure played (their family's solves)."""
+        return replace(self, information=self.learners_structure, learners_information=None)
 
 
 def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | None = None,
@@ -88,7 +116,8 @@ def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | Non
 
 @dataclass
 class GameSolution:
-    """The players' FNE feedback laws over x̃ = (x, θ) and the equilibrium trajectory at θ̄."""
+    """The players' equilibrium laws over x̃ = (x, θ) (FNE, or the OLNE's feedback realisation:
+    ``result.information``) and the equilibrium trajectory at θ̄."""
 
     policy: AffinePolicy  # joint control u = (u¹, …, uᴺ) as a function of x̃ (θ-columns −K)
     theta: np.ndarray     # the nominal θ̄ the game was solved at
@@ -106,9 +135,10 @@ class GameSolution:
 def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions | None = None,
                problem: ILQProblem | None = None, *, theta_gain_method: str | None = None,
                init=None) -> GameSolution:
-    """Solve the complete-information game at θ̄ (default θ*) from x₀ (default the scenario's),
-    optionally warm-started from ``init`` (controls or a result, see ``solve_ilqgames``); the
-    θ-gain by ``theta_gain_method`` (default ``options.theta_gain``, else ``lq``)."""
+    """Solve the complete-information game at θ̄ (default θ*) from x₀ (default the scenario's)
+    for the equilibrium of ``options.information`` (default feedback), optionally warm-started
+    from ``init`` (controls or a result, see ``solve_ilqgames``); the θ-gain by
+    ``theta_gain_method`` (default ``options.theta_gain``, else ``lq``)."""
     theta = scenario.theta_true if theta is None else np.asarray(theta, float).ravel()
     x0 = scenario.x0 if x0 is None else np.asarray(x0, float).ravel()
     options = options or GameOptions()
@@ -116,7 +146,8 @@ def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions
     if method not in THETA_GAINS:
         raise ConfigError(f"solve_game: unknown theta_gain '{method}' (use {', '.join(THETA_GAINS)})")
     problem = problem or game_problem(scenario)
-    result = solve_ilqgames(problem, np.concatenate([x0, theta]), init=init, options=options)
+    result = solve_ilqgames(problem, np.concatenate([x0, theta]), init=init, options=options,
+                            information=getattr(options, "information", "feedback"))
     gain = theta_gain(problem, result, scenario.n, method, options)
     P = result.policy.P.copy()
     P[:, :, scenario.n:] = -gain.K

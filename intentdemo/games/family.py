@@ -16,7 +16,10 @@ Expansions: ``truth`` — one node at θ* (the paper's; it leaks θ* into the le
 ``prior`` — one node at each learner's prior mean; ``grid`` — K = ``grid_nodes`` nodes spanning
 the learners' priors (mean ± ``grid_sigmas``·σ₀, union over learners, or ``grid_range``), solved
 from the node nearest the priors' mean outwards, each warm-started from its neighbour. The grid
-needs a one-dimensional θ (tensor grids are not implemented).
+needs a one-dimensional θ (tensor grids are not implemented). Every node is an equilibrium of
+the structure the learners assume (``solver.game.learners_information``, default the one
+played); where that is not the one played, ``truth`` too is a family of its own: one node, the
+learners' equilibrium at θ*.
 
 The per-step data of a family is its nodes' :meth:`AffinePolicy.flat` rows side by side, so the
 family's expression is a CasADi function of (x, θ̂, p_t) that the belief system, its demonstration
@@ -128,25 +131,34 @@ def grid_thetas(scenario, uncertain: list[int], options, where: str = "config") 
     return np.linspace(lo, hi, options.grid_nodes)[:, None]
 
 
-def learner_families(scenario, options, problem=None, where: str = "config"):
+def learner_families(scenario, options, problem=None, where: str = "config", theta=None):
     """Each uncertain player's family for ``options.expansion`` (a list in the order of the
     uncertain players; None for ``truth``: the learners use the game solved at θ*). Every node is
-    solved from the scenario's x₀ with ``options`` (iLQGames settings and θ-gain)."""
-    if options.expansion == "truth":
-        return None
+    solved from the scenario's x₀ with ``options`` (iLQGames settings and θ-gain) in the
+    learners' information structure (``learners_information``). Where that is not the one played
+    (``options.mismatched``), ``truth`` is a family of its own too: one node at θ* (``theta``,
+    default the scenario's), the learners' equilibrium there."""
     uncertain = [j for j, p in enumerate(scenario.players) if p.uncertain]
+    if options.expansion == "truth" and not options.mismatched:
+        return None
     if not uncertain:
         return []
     problem = problem or game_problem(scenario)
+    options = options.for_learners()
+
+    key = "learners_information" if options.expansion == "truth" else "expansion"
 
     def solve(theta, init):
         game = solve_game(scenario, theta=theta, options=options, problem=problem, init=init)
         if not game.result.converged:
-            raise SolverError(f"{where}: key 'solver.game.expansion': the game at the expansion "
-                              f"node θ = {np.round(theta, 6).tolist()} did not converge "
-                              f"({game.result.reason})")
+            raise SolverError(f"{where}: key 'solver.game.{key}': the {options.information} game "
+                              f"at the expansion node θ = {np.round(theta, 6).tolist()} did not "
+                              f"converge ({game.result.reason})")
         return game
 
+    if options.expansion == "truth":
+        theta = scenario.theta_true if theta is None else np.asarray(theta, float).ravel()
+        return [PolicyFamily([solve(theta, None).policy], scenario.n)] * len(uncertain)
     if options.expansion == "prior":
         solved = {}
         for j in uncertain:

@@ -27,6 +27,13 @@ at the nominal state x̄_t(θ̄), is πᵢ_t(x̄_t; θ) = ū_t(θ) + Pˣ_t(θ) (
   sweep eliminates δu step by step, GMRES needs only the whole system to be regular.
 * ``fd`` — central differences of re-solves at θ̄ ± h (h = 1e-4·max(1, |θ̄_k|)), warm-started from
   Ū and converged to 1e-12: the reference (2d extra solves).
+
+Every method differentiates the equilibrium of the solve's information structure
+(``ILQGamesResult.information``): for an open-loop Nash equilibrium the law is its feedback
+realisation, ``lq`` reads its θ-columns (exact for LQ games, where the realisation is the OLNE
+of every subgame), ``implicit`` and ``implicit_gmres`` differentiate the open-loop iteration's
+fixed point (the tangent of the open-loop recursion, :mod:`~intentdemo.solvers.lq.tangent`, and
+its feed-forward) and ``fd`` re-solves for the open-loop equilibrium.
 """
 
 from __future__ import annotations
@@ -86,7 +93,8 @@ def _regularization(options) -> tuple[float, float]:
 def _implicit(problem: ILQProblem, result: ILQGamesResult, n: int, eps):
     T = problem.horizon
     try:
-        tangent = problem.fixed_point_tangent(result.X, result.U, problem.zero_parameters(), *eps)
+        tangent = problem.fixed_point_tangent(result.X, result.U, problem.zero_parameters(), *eps,
+                                              information=result.information)
     except SolverError as err:
         raise SolverError(f"theta_gain implicit: {err} (solver.game.theta_gain: implicit_gmres "
                           "solves the same linear system by GMRES, fd by re-solves)") from err
@@ -99,7 +107,7 @@ def _implicit_gmres(problem: ILQProblem, result: ILQGamesResult, n: int, eps):
     T, nt, m = problem.horizon, problem.n, problem.m
     d = nt - n
     x0, U, params = result.X[0], result.U.T, problem.zero_parameters().T
-    feedforward, forward = problem.regularized_feedforward(*eps)
+    feedforward, forward = problem.regularized_feedforward(*eps, information=result.information)
     alpha, X = feedforward(x0, U, params)
     zero_p = np.zeros(params.shape)
 
@@ -158,7 +166,8 @@ def _finite_differences(problem: ILQProblem, result: ILQGamesResult, n: int, opt
         for sign in (1.0, -1.0):
             xs = x0.copy()
             xs[n + k] += sign * h
-            res = solve_ilqgames(problem, xs, init=result.U, options=tight)
+            res = solve_ilqgames(problem, xs, init=result.U, options=tight,
+                                 information=result.information)
             if not res.converged:
                 raise SolverError(f"{problem.name}: theta_gain fd: the re-solve at θ[{k}] "
                                   f"{'+' if sign > 0 else '−'} {h:g} did not converge ({res.reason})")

@@ -6,7 +6,8 @@ The estimate counts what a run stores per step t = 0..T−1, in doubles::
             + JSON
 
 with ñ = n + d the game state (x, θ), m the joint control size, N players, K the game solves
-kept (``solver.game.grid_nodes`` for the grid expansion, else 1), n_z = n + Σⱼ |bʲ| + d the
+kept (``solver.game.grid_nodes`` for the grid expansion, else 1; 2 for the truth expansion
+when the learners assume another information structure than the one played), n_z = n + Σⱼ |bʲ| + d the
 demonstration state (x, beliefs, θ*) and m¹ player 1's control size; the factors 16 (iLQ
 solvers: linearisations, quadratisations, policies, value functions, trial copies) and 60
 (Ipopt's KKT system) were measured on the shipped scenarios (docs/errors.md), 4 is the
@@ -54,7 +55,8 @@ def check_memory(cfg, scenario, where: str, *, nlp: bool = False) -> None:
     """ConfigError (with the estimate) when the run of ``cfg`` would need more memory than
     ``resources.max_memory_gib``; called before the belief system or any solver is built."""
     nlp = nlp or cfg.solver.demonstration_method != "ilqr"
-    solves = cfg.solver.game.grid_nodes if cfg.solver.game.expansion == "grid" else 1
+    opt = cfg.solver.game
+    solves = {"grid": opt.grid_nodes, "prior": 1, "truth": 2 if opt.mismatched else 1}[opt.expansion]
     need = estimate_bytes(scenario, models=len(cfg.models), nlp=nlp, game_solves=solves)
     limit = cfg.resources.max_memory_gib
     if need > limit * GIB:

@@ -66,6 +66,7 @@ class ILQGamesResult(SolverResult):
     feedback realisation of the OLNE (:mod:`.lq.open_loop`)."""
 
     policy: AffinePolicy               #: u = ū − P(x − x̄) with the gains of the last step
+    information: str = "feedback"      #: the information structure solved for (feedback, open_loop)
 
 
 def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None = None,
@@ -158,4 +159,5 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
     return ILQGamesResult(X=X, U=U, cost=problem.costs(X, U, Pm), converged=converged,
                           status=status, reason=reason, iterations=it,
                           time_s=time.perf_counter() - t0, history=history,
-                          policy=AffinePolicy(X[:T].copy(), U.copy(), ws.P[gains].copy()))
+                          policy=AffinePolicy(X[:T].copy(), U.copy(), ws.P[gains].copy()),
+                          information=information)

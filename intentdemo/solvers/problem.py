@@ -41,9 +41,9 @@ from .compiled import Evaluator, compile_function, compile_library, contiguous, 
 from .constraints import Augmentation, augment, check_constraints
 from .lq.kernels import backward_loop_kernel, open_loop_propagate_kernel, propagate_kernel
 from .lq.open_loop import (check_open_loop_gains, open_loop_gains, open_loop_stage_terms,
-                        open_loop_step)
+                           open_loop_step)
 from .lq.riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, reverse_columns,
-                      riccati_step, stage_terms, value_symbols)
+                         riccati_step, stage_terms, value_products, value_symbols)
 from .lq.tangent import Tangent, check_tangent, tangent_step, tangent_sweep, tangent_terminal
 
 #: The fixed-point tangent's step is one SX Function when N·n⁴ (the size of its dense products)
@@ -55,6 +55,13 @@ SX_TANGENT_SIZE = 10_000
 #: The information structures of the LQ game in the backward pass: feedback Nash (the coupled
 #: Riccati recursion, :mod:`.lq.riccati`) or open-loop Nash (:mod:`.lq.open_loop`).
 INFORMATION = ("feedback", "open_loop")
+
+
+def check_information(information: str, where: str) -> None:
+    """A ValueError naming ``where`` for an information structure not in :data:`INFORMATION`."""
+    if information not in INFORMATION:
+        raise ValueError(f"{where}: information structure {information!r} is not one of "
+                         f"{', '.join(INFORMATION)}")
 
 
 #: Horizon maps shared, within a process, by problems of the same fingerprint (the least recently
@@ -315,7 +322,7 @@ class ILQProblem:
                          [values for _, _, values in data])
         A, B, Q, l, R, r, S = _split([M for M, _, _ in data], N)
         if information == "feedback":
-            ZB = [z @ B for z in Zl]
+            ZB = value_products(Zl, B)
             P, alpha = coupled_gains(ZB, zl, A, B, R, r, S, sizes)
             terms = [stage_terms(P, alpha, Q[i], l[i], R[i], r[i], S[i]) for i in range(N)]
             prefix, propagate = "", propagate_kernel(f"{self.name}_propagate", A, m, N)
@@ -344,9 +351,7 @@ class ILQProblem:
 
     def backward_map(self, information: str) -> Evaluator:
         """The LQ game's backward pass for this information structure (:data:`INFORMATION`)."""
-        if information not in INFORMATION:
-            raise ValueError(f"{self.name}: information structure {information!r} is not one of "
-                             f"{', '.join(INFORMATION)}")
+        check_information(information, self.name)
         return self._backward_eval if information == "feedback" else self._open_loop_backward_eval
 
     def _backward_function(self, information: str) -> Evaluator:
@@ -440,22 +445,41 @@ class ILQProblem:
 
     @shared_map
     def _feedforward(self) -> ca.Function:
-        """(x₀, U, Pm, κ, ε) → (α, X), built from the default (interpreted) maps, whatever ``jit``
-        says, so CasADi can differentiate it."""
+        """The feedback feed-forward (:meth:`_feedforward_function`)."""
+        return self._feedforward_function("feedback")
+
+    @shared_map
+    def _open_loop_feedforward(self) -> ca.Function:
+        """The open-loop feed-forward (:meth:`_feedforward_function`)."""
+        return self._feedforward_function("open_loop")
+
+    def _feedforward_function(self, information: str) -> ca.Function:
+        """(x₀, U, Pm, κ, ε) → (α, X): the backward pass of ``information`` about the rollout X
+        of U, built from the default (interpreted) maps, whatever ``jit`` says, so CasADi can
+        differentiate it."""
         plain = self if not self.jit else dataclasses.replace(self, jit=False)
         T, n, m = self.horizon, self.n, self.m
         x0, (_, U, Pm, K), e = ca.MX.sym("x0", n), self._symbols(), ca.MX.sym("eps", 2)
         X, _ = plain._rollout_eval.function(x0, U, ca.MX.zeros(n, T), ca.MX.zeros(n, T * m),
                                             ca.MX.zeros(m, T), Pm, K, 1)
         X = ca.horzcat(x0, X)
-        _, alpha = plain._backward_eval.function(X, U, Pm, K, e)
-        return ca.Function(f"{self.name}_feedforward", [x0, U, Pm, K, e], [alpha, X])
+        _, alpha = plain.backward_map(information).function(X, U, Pm, K, e)
+        tag = "" if information == "feedback" else "_open_loop"
+        return ca.Function(f"{self.name}{tag}_feedforward", [x0, U, Pm, K, e], [alpha, X])
 
     @shared_map
     def _feedforward_jvp(self) -> ca.Function:
         """The forward derivative of :attr:`_feedforward` in one direction; compiled C when
         ``jit``."""
-        jvp = self._feedforward.forward(1)
+        return self._jvp(self._feedforward)
+
+    @shared_map
+    def _open_loop_feedforward_jvp(self) -> ca.Function:
+        """The same of :attr:`_open_loop_feedforward`."""
+        return self._jvp(self._open_loop_feedforward)
+
+    def _jvp(self, feedforward: ca.Function) -> ca.Function:
+        jvp = feedforward.forward(1)
         return compile_function(jvp) if self.jit else jvp
 
     @cached_property
@@ -472,39 +496,57 @@ class ILQProblem:
         return self.regularized_feedforward()[1]
 
     def regularized_feedforward(self, state_regularization: float = 0.0,
-                                control_regularization: float = 0.0):
+                                control_regularization: float = 0.0,
+                                information: str = "feedback"):
         """(:attr:`feedforward`, :attr:`feedforward_jvp`) of the LQ game regularised as
-        :meth:`feedback_nash` is (the residual of iLQGames run with these ε)."""
+        :meth:`feedback_nash` is (the residual of iLQGames run with these ε), for the
+        ``information`` structure (:data:`INFORMATION`: with ``"open_loop"`` the feed-forward of
+        the open-loop recursion, zero at an open-loop fixed point)."""
+        check_information(information, self.name)
         kappa, eps = self.constant_values, np.array([state_regularization, control_regularization])
-        return (fix_inputs(self._feedforward, {3: kappa, 4: eps}),
-                fix_inputs(self._feedforward_jvp, {3: kappa, 4: eps, 10: np.zeros_like(kappa),
-                                                   11: np.zeros(2)}))
+        ff, jvp = ((self._feedforward, self._feedforward_jvp) if information == "feedback" else
+                   (self._open_loop_feedforward, self._open_loop_feedforward_jvp))
+        return (fix_inputs(ff, {3: kappa, 4: eps}),
+                fix_inputs(jvp, {3: kappa, 4: eps, 10: np.zeros_like(kappa), 11: np.zeros(2)}))
 
     @shared_map
     def _tangent_eval(self) -> Evaluator:
+        """The feedback fixed point's tangent sweeps (:meth:`_tangent_function`)."""
+        return self._tangent_function("feedback")
+
+    @shared_map
+    def _open_loop_tangent_eval(self) -> Evaluator:
+        """The open-loop fixed point's tangent sweeps (:meth:`_tangent_function`)."""
+        return self._tangent_function("open_loop")
+
+    def _tangent_function(self, information: str) -> Evaluator:
         """(X, U, Pm, κ, ε) → (∂X̄/∂x₀, ∂Ū/∂x₀, α): the fixed-point tangent's backward and
-        forward sweeps (:mod:`.lq.tangent`), compiled as one library when ``jit``."""
+        forward sweeps of the ``information`` structure's recursion (:mod:`.lq.tangent`),
+        compiled as one library when ``jit``."""
         (Z, zeta, _, _), eps, lq_data, term = self._backward_data()
         kind = ca.SX if self.n_costs * self.n ** 4 <= SX_TANGENT_SIZE else ca.MX
-        step = tangent_step(self.name, self.x, self.u, self.p, self.constants, eps, (Z, zeta),
-                            lq_data, self.control_sizes, kind)
-        f = tangent_sweep(self.name, step, tangent_terminal(self.name, self.x, self.constants, eps,
-                                                            term),
+        name = self.name if information == "feedback" else f"{self.name}_open_loop"
+        step = tangent_step(name, self.x, self.u, self.p, self.constants, eps, (Z, zeta),
+                            lq_data, self.control_sizes, kind, information)
+        f = tangent_sweep(name, step, tangent_terminal(name, self.x, self.constants, eps, term),
                           self.horizon, self.n, self.m, self.n_p, self.constants.numel())
         return Evaluator(compile_library([f], self.fast_math) if self.jit else f)
 
     def fixed_point_tangent(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray,
                             state_regularization: float = 0.0,
-                            control_regularization: float = 0.0) -> Tangent:
+                            control_regularization: float = 0.0,
+                            information: str = "feedback") -> Tangent:
         """The derivative of the iLQGames fixed point (X, U) (regularised by ε as
-        :meth:`feedback_nash`) with respect to x₀, in every direction: one backward and one
-        forward sweep (:mod:`.lq.tangent`). Raises a SolverError naming the step where the
-        tangent's step system is singular."""
+        :meth:`feedback_nash`; of the open-loop iteration with ``information="open_loop"``)
+        with respect to x₀, in every direction: one backward and one forward sweep
+        (:mod:`.lq.tangent`). Raises a SolverError naming the step where the tangent's step
+        system is singular."""
+        check_information(information, self.name)
         T, n, m = self.horizon, self.n, self.m
         out = Tangent(np.empty((T + 1, n, n)), np.empty((T, m, n)), np.empty((T, m)))
         eps = np.array([state_regularization, control_regularization], float)
-        self._tangent_eval([*self._check(X, U, Pm), self.constant_values, eps],
-                           [out.dX, out.dU, out.alpha])
+        sweep = self._tangent_eval if information == "feedback" else self._open_loop_tangent_eval
+        sweep([*self._check(X, U, Pm), self.constant_values, eps], [out.dX, out.dU, out.alpha])
         check_tangent(out, f"{self.name}: ")
         return out
 

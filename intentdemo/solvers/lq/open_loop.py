@@ -67,11 +67,16 @@ from .riccati import (Gains, breakdown_step, closed_loop, coupled_gains, lq_recu
 MAX_CONDITION = 1e12
 
 
+def costate_products(M, B) -> list:
+    """[MᵢᵀB]: the products whose rows (BᵀMᵢ) enter player i's first-order condition (the
+    coupled solve of :func:`~.riccati.coupled_gains` reads rows of BᵀZᵢ from columns of ZᵢB)."""
+    return [Mi.T @ B for Mi in M]
+
+
 def open_loop_gains(M, m, A, B, R, r, S, sizes):
     """(P, α, [MᵢB]) from every player's first-order condition on its own rows of u, given the
-    costate maps (Mᵢ, mᵢ) of step t + 1 (the coupled solve of :func:`~.riccati.coupled_gains`,
-    which reads the rows of BᵀMᵢ from the columns of MᵢᵀB)."""
-    P, alpha = coupled_gains([Mi.T @ B for Mi in M], m, A, B, R, r, S, sizes)
+    costate maps (Mᵢ, mᵢ) of step t + 1 (:func:`costate_products`)."""
+    P, alpha = coupled_gains(costate_products(M, B), m, A, B, R, r, S, sizes)
     return P, alpha, [Mi @ B for Mi in M]
 
 

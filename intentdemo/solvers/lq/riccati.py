@@ -52,7 +52,7 @@ def riccati_step(Z, zeta, A, B, Q, l, R, r, S, sizes):
     (:func:`stage_terms`) and the propagation of its value through the closed loop
     (:func:`propagate`).
     """
-    ZB = [z @ B for z in Z]
+    ZB = value_products(Z, B)
     P, alpha = coupled_gains(ZB, zeta, A, B, R, r, S, sizes)
     F, beta = closed_loop(A, B, P, alpha)
     Z_new, zeta_new = [], []
@@ -61,6 +61,11 @@ def riccati_step(Z, zeta, A, B, Q, l, R, r, S, sizes):
         Zi, zi = propagate(Z[i], ZB[i], zeta[i], A, F, beta, P, C, c)
         Z_new.append(Zi), zeta_new.append(zi)
     return Z_new, zeta_new, P, alpha
+
+
+def value_products(Z, B) -> list:
+    """[ZᵢB]: the products whose rows (BᵀZᵢ, Zᵢ symmetric) enter player i's first-order condition."""
+    return [z @ B for z in Z]
 
 
 def coupled_gains(ZB, zeta, A, B, R, r, S, sizes):

@@ -38,7 +38,13 @@ import casadi as ca
 import numpy as np
 
 from ...io.errors import SolverError
-from .riccati import first_order_conditions, reverse_columns, riccati_step
+from .open_loop import costate_products, open_loop_step
+from .riccati import first_order_conditions, reverse_columns, riccati_step, value_products
+
+#: The backward step of each information structure and the products (ZᵢB or MᵢᵀB) whose rows
+#: enter its players' first-order conditions (:func:`~.riccati.first_order_conditions`).
+STEPS = {"feedback": (riccati_step, value_products),
+         "open_loop": (open_loop_step, costate_products)}
 
 
 @dataclass
@@ -64,13 +70,16 @@ def check_tangent(tangent: Tangent, where: str = "") -> None:
 
 
 def tangent_step(name: str, x: ca.SX, u: ca.SX, p: ca.SX, kappa: ca.SX, eps: ca.SX, value,
-                 lq_data, sizes, kind=ca.MX) -> ca.Function:
+                 lq_data, sizes, kind=ca.MX, information: str = "feedback") -> ca.Function:
     """(Z, ζ, 𝒩, M, x, u, p, κ, ε) → (Z⁻, ζ⁻, 𝒩⁻, M⁻, K̂ᵀ, F̂ᵀ, α): one step of the backward sweep.
 
     ``value`` is (Z, ζ) of :func:`~.riccati.value_symbols` (n × N·n, n × N) and ``lq_data`` the
     LQ game's (A, B, [Q], [l], [R], [r], [S]) as SX expressions of (x, u, p, κ, ε). 𝒩 (N·n² × n)
     holds ∂vec(Z)/∂x and M (N·n × n) ∂vec(ζ)/∂x, column k the direction e_k. ``kind`` ca.SX
-    builds one SX Function, ca.MX a matrix-level one over the SX LQ data."""
+    builds one SX Function, ca.MX a matrix-level one over the SX LQ data. ``information``
+    (:data:`STEPS`): the tangent of the feedback recursion's fixed point, or with
+    ``"open_loop"`` of the open-loop one (Z, ζ the costate maps Mᵢ, mᵢ of
+    :func:`~.open_loop.open_loop_step`: the sweep is the same, only the step differs)."""
     Z, zeta = value
     n, N, m = x.numel(), zeta.shape[1], u.numel()
     if kind is ca.SX:
@@ -85,12 +94,13 @@ def tangent_step(name: str, x: ca.SX, u: ca.SX, p: ca.SX, kappa: ca.SX, eps: ca.
         per_player = [data[k * N:(k + 1) * N] for k in range(5)]
     Zs, zs = syms[:2]
     Zl, zl = [Zs[:, i * n:(i + 1) * n] for i in range(N)], [zs[:, i] for i in range(N)]
-    Zn, zn, _, alpha = riccati_step(Zl, zl, A, B, *per_player, tuple(sizes))
+    one_step, products = STEPS[information]
+    Zn, zn, _, alpha = one_step(Zl, zl, A, B, *per_player, tuple(sizes))
     value_map = ca.Function(f"{name}_value_step", syms, [ca.horzcat(*Zn), ca.horzcat(*zn)])
     alpha_map = ca.Function(f"{name}_alpha_step", syms, [alpha])
     # δα = G⁻¹(δh − δG ᾱ): δα = 0 is δρ = 0 for ρ = h − G ᾱ, ᾱ held at the step's α (no
     # derivative of the solve for α is needed)
-    G, Y = first_order_conditions([z @ B for z in Zl], zl, A, B, *per_player[2:], tuple(sizes))
+    G, Y = first_order_conditions(products(Zl, B), zl, A, B, *per_player[2:], tuple(sizes))
     abar = kind.sym("alpha", m)
     residual_map = ca.Function(f"{name}_condition_residual", [*syms, abar], [Y[:, n] - G @ abar])
 
