@@ -151,9 +151,9 @@ def cmd_run(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from .studies.reproduce import reproduce
+    from .studies.reproduce import named_checks, reproduce
     out = Path(args.out)
-    claims = reproduce(out, quick=args.quick)
+    claims = reproduce(out, quick=args.quick, checks=named_checks(args.only))
     print(f"{sum(c.holds for c in claims)} of {len(claims)} claims hold; report: {out / 'report.md'}")
     return 0
 
@@ -379,6 +379,8 @@ def parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("reproduce", help="check every claim of the paper; write a report")
     rep.add_argument("--out", default="runs/reproduce", help="report folder (default runs/reproduce)")
     rep.add_argument("--quick", action="store_true", help="fewer sweep points (< 2 minutes)")
+    rep.add_argument("--only", nargs="+", metavar="CHECK", help="run only these checks (h1 h2 h3 "
+                     "h4 prop1 prop2 belief_models information; the report has their claims)")
     rep.set_defaults(func=cmd_reproduce)
     sw = sub.add_parser("sweep", help="run (or resume) the sweep of a config with a 'sweep:' block")
     _config_arguments(sw, "a config with a 'sweep:' block")

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from intentdemo import ConfigError, SolverError, api
+from intentdemo.cli import main
 from intentdemo.experiment import verify
 from intentdemo.experiment.config import load_config
 from intentdemo.experiment.pipeline import prepare, run_experiment
@@ -199,3 +200,9 @@ def test_an_open_loop_game_without_equilibrium_names_the_step(tmp_path):
                                           r"non-finite gains at step t = 9"):
         api.run({"scenario": str(tmp_path / "parallel.py"), "models": ["passive"],
                  "plots": False}, **{"solver.game.information": "open_loop"})
+
+
+def test_reproduce_runs_named_checks_and_names_an_unknown_one(tmp_path, capsys):
+    assert main(["reproduce", "--only", "information", "nope", "--out", str(tmp_path)]) == 2
+    assert ("--only: unknown check 'nope' (checks: h1, h2, h3, h4, prop1, prop2, belief_models, "
+            "information)") in capsys.readouterr().err

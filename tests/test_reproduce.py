@@ -19,7 +19,7 @@ def test_reproduce_quick_writes_report_with_computed_verdicts(tmp_path):
     claims = report["claims"]
     ids = [c["id"] for c in claims]
     assert {"H1", "H1-noise", "H1-time", "H2", "H3", "H3-noise", "H4", "H4-angle", "H4-belief",
-            "H4-noise", "P1", "P2"} <= set(ids)
+            "H4-noise", "P1", "P2", "BM", "IS"} <= set(ids)
     for c in claims:
         assert set(c) == FIELDS and isinstance(c["holds"], bool) and isinstance(c["by_construction"], bool)
         assert c["paper_statement"].startswith("Sec. ") and "“" in c["paper_statement"], c["id"]
@@ -49,6 +49,19 @@ def test_reproduce_quick_writes_report_with_computed_verdicts(tmp_path):
                              and all(b > a for a, b in zip(h1["path_deviation_m"], h1["path_deviation_m"][1:])))
     t = by["H1-time"]
     assert verdict["H1-time"] == (t["action_time_max_s"] < t["limit_s"]) and t["replan_time_median_s"] > 0
+    info = by["IS"]           # the information structures: verdicts per pair from their numbers
+    assert verdict["IS"] == all(all(v.values()) for k, v in info.items() if k.endswith(" holds"))
+    pairs = ["feedback/feedback", "feedback/open_loop", "open_loop/feedback", "open_loop/open_loop"]
+    assert list(info["H1 holds"]) == pairs
+    for pair, s in info["H2 steps to θ* after t = 0 and the switch"].items():
+        assert info["H2 holds"][pair] == all(a is not None and (p is None or a < p)
+                                             for a, p in zip(s["active"], s["passive"]))
+    regret = info["H3 player 1's mean regret per θ*"]
+    for pair in pairs:
+        assert info["H3 holds"][pair] == all(a < p for env in regret.values()
+                                             for a, p in zip(env[pair]["active"], env[pair]["passive"]))
+        assert set(info["solve times s (median)"]["platooning"][pair]) == {
+            "game_s", "demonstration_s", "game_iterations"}
     belief = by["H4-belief"]
     assert verdict["H4-belief"] == (belief["θ*=0.3"]["active"] > belief["θ*=0.3"]["passive"]
                                     and belief["θ*=1.1"]["active"] < belief["θ*=1.1"]["passive"])

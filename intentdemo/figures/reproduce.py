@@ -14,7 +14,9 @@ points and the claims' values — so ``intentdemo plot REPORT_DIR`` re-draws the
 * ``h4_geometry``     — H4-belief: active/passive belief error against the robot's start;
 * ``prop1``           — P1: ‖θ̂_t − θ*‖ (log scale) with the bound Π c_t, and each step's
   contraction against c_t;
-* ``prop2``           — P2: player 1's cumulative cost, active minus complete information.
+* ``prop2``           — P2: player 1's cumulative cost, active minus complete information;
+* ``information``     — IS: H1's steps to θ*, H3's regret in both environments and the learners'
+  belief errors, one colour per pair (information structure played/assumed).
 """
 
 from __future__ import annotations
@@ -228,9 +230,53 @@ def figure_prop2(out: Path, claims: dict) -> "Figure":
     return fig
 
 
+PAIR_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd")
+
+
+def figure_information(out: Path, claims: dict) -> "Figure":
+    """From the IS claim's values: per pair played/assumed (a colour each; active solid, passive
+    dashed) the right arm's steps to θ* against the ratio (H1), player 1's mean regret against θ*
+    in both H3 environments, and the passive learners' belief error per hypothesis (bars)."""
+    v = claims["IS"]
+    h1, h3 = v["H1 steps to θ* per ratio"], v["H3 player 1's mean regret per θ*"]
+    errors = v["belief error Σ‖θ̂ − θ*‖² (active, passive)"]
+    pairs = [k for k in h1 if k != "ratio"]
+    fig, axes = pyplot().subplots(1, 2 + len(h3), figsize=(5.0 * (2 + len(h3)), 4.2))
+    for k, pair in enumerate(pairs):
+        color = PAIR_COLORS[k % len(PAIR_COLORS)]
+        for model in ("active", "passive"):
+            style = {"color": color, "ls": model_style(model)[1], "marker": "o", "ms": 3}
+            steps = [np.nan if s is None else s for s in h1[pair][model]]
+            axes[0].plot(h1["ratio"], steps, label=f"{model}: {pair}", **style)
+            for ax, (env, table) in zip(axes[1:], h3.items()):
+                ax.plot(table["theta"], table[pair][model], **style)
+    axes[0].set(xscale="log", xlabel="ratio ρ2/ρ1", ylabel="steps to reach θ* (right arm)",
+                title="H1 (bimanual)")
+    axes[0].set_xticks(h1["ratio"], [f"{r:g}" for r in h1["ratio"]])
+    axes[0].xaxis.set_minor_formatter(null_formatter())
+    axes[0].legend(fontsize=7)
+    for ax, env in zip(axes[1:], h3):
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set(xlabel="θ*", ylabel="player 1's mean regret", title=f"H3 ({env})")
+    hypotheses = list(errors[pairs[0]])
+    width = 0.8 / len(pairs)
+    for k, pair in enumerate(pairs):
+        axes[-1].bar(np.arange(len(hypotheses)) + (k - (len(pairs) - 1) / 2) * width,
+                     [errors[pair][h][1] for h in hypotheses], width,
+                     color=PAIR_COLORS[k % len(PAIR_COLORS)], label=pair)
+    axes[-1].set_xticks(np.arange(len(hypotheses)), hypotheses, rotation=30, fontsize=7)
+    axes[-1].set(yscale="log", xlabel="hypothesis", ylabel="passive Σ‖θ̂ − θ*‖²",
+                 title="learners' belief error")
+    axes[-1].legend(fontsize=7, title="played/assumed", title_fontsize=7)
+    fig.suptitle("Information structures: feedback or open-loop Nash, played/assumed by the "
+                 "learners", fontsize=11)
+    return fig
+
+
 FIGURES = {"h1_bimanual": figure_h1, "h1_noise": figure_h1_noise, "h2_lunar_lander": figure_h2,
            "h3_regret": figure_h3, "h3_regret_noise": figure_h3_noise, "h4_furniture": figure_h4,
-           "h4_geometry": figure_h4_geometry, "prop1": figure_prop1, "prop2": figure_prop2}
+           "h4_geometry": figure_h4_geometry, "prop1": figure_prop1, "prop2": figure_prop2,
+           "information": figure_information}
 
 
 def draw(name: str, out: Path, claims: dict | None = None, fmt: str = "png") -> str:

@@ -15,17 +15,14 @@ docs/belief_models.md has the tables of a full run.
 
 from __future__ import annotations
 
+from itertools import product
 from pathlib import Path
 
 import numpy as np
 
-from ..experiment.config import ExperimentConfig, from_dict
-from ..experiment.pipeline import run_experiment
 from ..figures.belief_models import plot_belief_models_h3
-from .claims import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, Claim,
-                     exclusion, exclusion_note, furniture_measures, mean_std, shipped_config,
-                     sweep_rows)
-from .sweep import plan
+from .claims import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, Claim, exclusion_note,
+                     furniture_table, regret_table)
 
 THETA_GAINS, EXPANSIONS = ("lq", "implicit"), ("truth", "prior", "grid")
 H3_CONFIG, H4_CONFIG = "belief_models_h3_platooning.yaml", "belief_models_h4_furniture.yaml"
@@ -34,42 +31,16 @@ TG, EX = "solver.game.theta_gain", "solver.game.expansion"
 
 def h3_table(out: Path, quick: bool) -> tuple[dict, dict]:
     """({(θ-gain, expansion): {theta, active/passive mean and std of player 1's regret, n,
-    game_time_s}}, the invalid points left out (:func:`.claims.exclusion`)) from the H3 sweep
-    (quick: θ* ∈ {0.1, 0.9}, one start)."""
+    game_time_s, …}}, the invalid points left out (:func:`.claims.exclusion`)) from the H3 sweep
+    (quick: θ* ∈ {0.1, 0.9}, one start; :func:`.claims.regret_table`)."""
     grid = {"parameters.theta": [0.1, 0.9], "parameters.start_seed": [0]} if quick else None
-    rows, _, excluded = sweep_rows(H3_CONFIG, out, grid)
-    table = {}
-    for tg in THETA_GAINS:
-        for ex in EXPANSIONS:
-            mine = [r for r in rows if r[TG] == tg and r[EX] == ex]
-            stats = {m: mean_std(mine, "parameters.theta", "regret.human", m) for m in ("active", "passive")}
-            entry = {"theta": stats["active"]["x"], "n": stats["active"]["n"]}
-            for model, s in stats.items():
-                entry[model], entry[f"{model}_std"] = s["mean"], s["std"]
-            entry["game_time_s"] = float(np.mean([r["solve_time_s"] for r in mine if r["model"] == "passive"]))
-            entry["holds"] = all(a < p for a, p in zip(entry["active"], entry["passive"]))
-            table[tg, ex] = entry
-    return table, exclusion(excluded, rows)
+    return regret_table(H3_CONFIG, out, (TG, EX), product(THETA_GAINS, EXPANSIONS), grid)
 
 
 def h4_table() -> dict:
-    """{(θ-gain, expansion): {θ*: human's cost, Σ(ψ − θ*)², Σ(μ − θ*)² per model}, verdicts}."""
-    cfg = shipped_config(H4_CONFIG)
-    table: dict = {}
-    for point in plan(cfg, H4_CONFIG):
-        run_cfg = from_dict(ExperimentConfig, point.config, point.where)
-        res = run_experiment(run_cfg, point.where)
-        entry = table.setdefault((point.values[TG], point.values[EX]), {})
-        entry[float(res.scenario.theta_true[0])] = {m: v for m, v in furniture_measures(res).items()
-                                                    if m != "complete"}
-        entry.setdefault("game_time_s", []).append(res.timing["game_solve_s"])
-    for entry in table.values():
-        a, p = ({th: v[m] for th, v in entry.items() if th != "game_time_s"} for m in ("active", "passive"))
-        entry["holds"] = all(a[th]["cost"] < p[th]["cost"] and a[th]["angle"] < p[th]["angle"] for th in a)
-        entry["belief_observation"] = (a[0.3]["belief"] > p[0.3]["belief"]
-                                       and a[1.1]["belief"] < p[1.1]["belief"])
-        entry["game_time_s"] = float(np.mean(entry["game_time_s"]))
-    return table
+    """{(θ-gain, expansion): {θ*: human's cost, Σ(ψ − θ*)², Σ(μ − θ*)² per model, verdicts}}
+    (:func:`.claims.furniture_table`)."""
+    return furniture_table(H4_CONFIG, (TG, EX))
 
 
 def check_belief_models(out: Path, quick: bool) -> Claim:

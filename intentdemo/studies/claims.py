@@ -1,6 +1,8 @@
 """What every check of ``intentdemo reproduce`` is made of: the :class:`Claim` it returns, the
 shipped configs it runs (never a same-named file in the working folder), its sweeps and their
-statistics, the record of the sweep points it leaves out, and the paper's statements it quotes."""
+statistics, the record of the sweep points it leaves out, the paper's statements it quotes, and
+the measures of H1, H3 and H4 that the robustness checks (belief models, information
+structures) take per combination of the settings they vary."""
 
 from __future__ import annotations
 
@@ -9,13 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..experiment.config import load_config
+from ..experiment.config import ExperimentConfig, from_dict, load_config
 from ..experiment.pipeline import run_experiment
 from ..experiment.result import ExperimentResult
 from ..io.catalog import config_folder
 from ..io.errors import SolverError
 from ..io.sweep_table import read_table, valid_rows
-from .sweep import run_sweep
+from .sweep import plan, run_sweep
 
 BY_CONSTRUCTION_RHO2_0 = (
     "ρ2 = 0: the passive run's controls u¹ = π¹(x; θ*) are a feasible point of player 1's "
@@ -120,3 +122,88 @@ def furniture_measures(res: ExperimentResult) -> dict:
     return {m: {"cost": float(r.total_cost[0]), "angle": float(np.sum((r.x[:, 2] - target) ** 2)),
                 "belief": res.metrics[m]["estimates"]["robot"]["cumulative_squared_error"]}
             for m, r in res.runs.items()}
+
+
+def h1_numbers(rows: list[dict]) -> dict:
+    """H1's measures from the rows of a bimanual ratio sweep (one run per ratio): the right arm's
+    steps to reach θ* per ratio (active, passive, complete) and the left arm's largest distance
+    from its passive path."""
+    col = "steps_to_reach.right"
+    act, pas, com = (by_value(rows, "ratio", m) for m in ("active", "passive", "complete"))
+    ratios = list(act)
+    return {"ratio": ratios, "active": [act[r][0][col] for r in ratios],
+            "passive": [pas[r][0][col] for r in ratios],
+            "path_deviation_m": [act[r][0]["path_deviation"] for r in ratios],
+            "complete": [com[r][0][col] for r in ratios]}
+
+
+def h1_verdicts(numbers: dict) -> tuple[bool, bool, bool]:
+    """(faster than passive at every ratio, steps non-increasing in the ratio, deviation
+    increasing in the ratio) of :func:`h1_numbers`."""
+    steps_a, deviation = numbers["active"], numbers["path_deviation_m"]
+    return (all(a < p for a, p in zip(steps_a, numbers["passive"])),
+            all(b <= a for a, b in zip(steps_a, steps_a[1:])),
+            all(b > a for a, b in zip(deviation, deviation[1:])))
+
+
+def regret_table(name: str, out: Path, keys: tuple[str, ...], combinations, grid: dict | None,
+                 player: str = "human", folder: str | None = None) -> tuple[dict, dict]:
+    """({combination of the values of ``keys``: {theta, n, active/passive mean and std of
+    ``player``'s regret per θ*, game_time_s (mean), belief_error (the mean Σ_t‖θ̂ − θ*‖² per
+    model, summed over the uncertain players), holds (H3: the active mean below passive at every
+    θ*)}}, the invalid points left out) of config ``name``'s regret sweep (its grid updated by
+    ``grid``)."""
+    rows, _, excluded = sweep_rows(name, out, grid, folder)
+    table = {}
+    for combination in combinations:
+        mine = [r for r in rows if tuple(r[k] for k in keys) == tuple(combination)]
+        stats = {m: mean_std(mine, "parameters.theta", f"regret.{player}", m)
+                 for m in ("active", "passive")}
+        entry = {"theta": stats["active"]["x"], "n": stats["active"]["n"]}
+        for model, st in stats.items():
+            entry[model], entry[f"{model}_std"] = st["mean"], st["std"]
+        entry["game_time_s"] = float(np.mean([r["solve_time_s"] for r in mine
+                                              if r["model"] == "passive"]))
+        entry["belief_error"] = {m: belief_error(mine, m) for m in ("active", "passive")}
+        entry["holds"] = all(a < p for a, p in zip(entry["active"], entry["passive"]))
+        table[tuple(combination)] = entry
+    return table, exclusion(excluded, rows)
+
+
+def belief_error(rows: list[dict], model: str) -> float:
+    """The mean over ``model``'s rows of Σ_t‖θ̂ − θ*‖², summed over the uncertain players."""
+    return float(np.mean([sum(v for k, v in r.items() if k.startswith("cumulative_squared_error."))
+                          for r in rows if r["model"] == model]))
+
+
+def planned_results(name: str, keys: tuple[str, ...], grid: dict | None = None):
+    """(values of ``keys``, result) of every point of config ``name``'s sweep (its grid updated
+    by ``grid``), run one after the other in this process."""
+    cfg = shipped_config(name)
+    if grid:
+        cfg.sweep.grid.update(grid)
+    for point in plan(cfg, name):
+        run_cfg = from_dict(ExperimentConfig, point.config, point.where)
+        yield tuple(point.values[k] for k in keys), run_experiment(run_cfg, point.where)
+
+
+def furniture_table(name: str, keys: tuple[str, ...], grid: dict | None = None) -> dict:
+    """{values of ``keys``: {θ*: the human's cost, Σ(ψ − θ*)² and Σ(μ − θ*)² per model, holds
+    (H4: cost and angle lower under active at every θ*), belief_observation (the paper's: the
+    belief error higher under active at 0.3, lower at 1.1), game_time_s (mean)}} of the
+    furniture points of config ``name`` (θ* = 0.3 and 1.1 among them)."""
+    table: dict = {}
+    for key, res in planned_results(name, keys, grid):
+        entry = table.setdefault(key, {})
+        entry[float(res.scenario.theta_true[0])] = {m: v for m, v in furniture_measures(res).items()
+                                                    if m != "complete"}
+        entry.setdefault("game_time_s", []).append(res.timing["game_solve_s"])
+    for entry in table.values():
+        a, p = ({th: v[m] for th, v in entry.items() if th != "game_time_s"}
+                for m in ("active", "passive"))
+        entry["holds"] = all(a[th]["cost"] < p[th]["cost"] and a[th]["angle"] < p[th]["angle"]
+                             for th in a)
+        entry["belief_observation"] = (a[0.3]["belief"] > p[0.3]["belief"]
+                                       and a[1.1]["belief"] < p[1.1]["belief"])
+        entry["game_time_s"] = float(np.mean(entry["game_time_s"]))
+    return table

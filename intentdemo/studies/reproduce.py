@@ -30,14 +30,16 @@ from ..experiment.result import ExperimentResult
 from ..figures.reproduce import RUNS, draw
 from ..games.equilibrium import game_problem, solve_game
 from ..io.catalog import shipped_configs
+from ..io.errors import ConfigError
 from ..io.provenance import config_sha256, provenance
 from ..io.results import json_safe
 from ..model.scenario import load_scenario
 from ..solvers.ilqr import solve_ilqr
 from .belief_models import check_belief_models
+from .information import check_information
 from .claims import (BY_CONSTRUCTION_RHO2_0, H3_STATEMENT, H4_STATEMENT, H4_THETAS, Claim, by_value,
-                     exclusion, exclusion_note, furniture_measures, mean_std, run_shipped,
-                     shipped_config, sweep_rows)
+                     exclusion, exclusion_note, furniture_measures, h1_numbers, h1_verdicts,
+                     mean_std, run_shipped, shipped_config, sweep_rows)
 
 # Actuation noise σ of the companion checks (per control component and step, every player),
 # chosen once as about 10 % of the scenario's RMS passive control (platooning 0.03–0.6,
@@ -83,23 +85,15 @@ def check_h1(out: Path, quick: bool) -> list[Claim]:
     rows, folder, excluded = sweep_rows("h1_bimanual_ratio_sweep.yaml", out,
                                     {"ratio": [0.5, 2.0, 8.0]} if quick else None)
     left_out = exclusion(excluded, rows)
-    col = "steps_to_reach.right"
-    act, pas, com = (by_value(rows, "ratio", m) for m in ("active", "passive", "complete"))
-    ratios = list(act)
-    steps_a = [act[r][0][col] for r in ratios]
-    steps_p = [pas[r][0][col] for r in ratios]
-    deviation = [act[r][0]["path_deviation"] for r in ratios]
-    faster = all(a < p for a, p in zip(steps_a, steps_p))
-    monotone = all(b <= a for a, b in zip(steps_a, steps_a[1:]))
-    exaggerates = all(b > a for a, b in zip(deviation, deviation[1:]))
+    numbers = h1_numbers(rows)
+    faster, monotone, exaggerates = h1_verdicts(numbers)
     claims = [Claim(
         "H1", "Under Algorithm 1 the uncertain arm's estimate converges faster than under "
         "passive for every ratio ρ2/ρ1 > 0, no slower as the ratio grows, while the certain "
         "arm exaggerates its motion more (larger deviation from its passive path).",
         "steps until |θ̂ − θ*| ≤ 10 % of its initial value, per ratio ρ2/ρ1; max distance of the "
         "left arm's path from passive",
-        {"ratio": ratios, "active": steps_a, "passive": steps_p, "path_deviation_m": deviation,
-         "complete": [com[r][0][col] for r in ratios], "excluded_invalid_points": left_out},
+        {**numbers, "excluded_invalid_points": left_out},
         faster and monotone and exaggerates, draw("h1_bimanual", out),
         notes=[f"faster than passive at every ratio: {faster}; step count non-increasing in the "
                f"ratio: {monotone}; deviation increasing in the ratio: {exaggerates}",
@@ -440,7 +434,20 @@ def check_prop2(out: Path, quick: bool) -> Claim:
 
 
 CHECKS: list[Callable[[Path, bool], Claim | list[Claim]]] = [
-    check_h1, check_h2, check_h3, check_h4, check_prop1, check_prop2, check_belief_models]
+    check_h1, check_h2, check_h3, check_h4, check_prop1, check_prop2, check_belief_models,
+    check_information]
+
+
+def named_checks(names: list[str] | None, where: str = "--only") -> list:
+    """The checks called ``names`` (their function names without ``check_``: h1, …, belief_models,
+    information), in :data:`CHECKS` order; all of them for None. ConfigError for an unknown name."""
+    if names is None:
+        return list(CHECKS)
+    known = {c.__name__.removeprefix("check_"): c for c in CHECKS}
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ConfigError(f"{where}: unknown check '{unknown[0]}' (checks: {', '.join(known)})")
+    return [c for name, c in known.items() if name in names]
 
 
 # -- report ---------------------------------------------------------------------------------------
@@ -507,6 +514,7 @@ def write_report(claims: list[Claim], out: Path, elapsed_s: float, quick: bool) 
 
 
 def reproduce(out: Path, quick: bool = False, checks=None) -> list[Claim]:
+    """Run ``checks`` (default :data:`CHECKS`) into ``out`` and write the report."""
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     claims = []
