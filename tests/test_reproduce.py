@@ -58,8 +58,8 @@ def test_reproduce_quick_writes_report_with_computed_verdicts(tmp_path):
                                              for a, p in zip(s["active"], s["passive"]))
     regret = info["H3 player 1's mean regret per θ*"]
     for pair in pairs:
-        assert info["H3 holds"][pair] == all(a < p for env in regret.values()
-                                             for a, p in zip(env[pair]["active"], env[pair]["passive"]))
+        assert info["H3 holds"][pair] == all(
+            a < p for env in regret.values() for a, p in zip(env[pair]["active"], env[pair]["passive"]))
         assert set(info["solve times s (median)"]["platooning"][pair]) == {
             "game_s", "demonstration_s", "game_iterations"}
     belief = by["H4-belief"]

@@ -71,8 +71,8 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     scenario (no solve before that), then solve the game at θ* (player 1's laws) and the
     learners' policy families (``solver.game.expansion``, ``learners_information``). The run's
     memory estimate (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is solved
-    whatever the demonstration method) is checked before anything is built. ``jit``: whether to compile
-    where ``solver.jit`` is unset (:func:`.config.compiles`)."""
+    whatever the demonstration method) is checked before anything is built. ``jit``: whether to
+    compile where ``solver.jit`` is unset (:func:`.config.compiles`)."""
     validate(cfg, where)
     scenario = build_scenario(cfg, where)
     schedule = theta_schedule(cfg, scenario, where)

@@ -7,8 +7,8 @@ The estimate counts what a run stores per step t = 0..T−1, in doubles::
 
 with ñ = n + d the game state (x, θ), m the joint control size, N players, K the game solves
 kept (``solver.game.grid_nodes`` for the grid expansion, else 1; 2 for the truth expansion
-when the learners assume another information structure than the one played), n_z = n + Σⱼ |bʲ| + d the
-demonstration state (x, beliefs, θ*) and m¹ player 1's control size; the factors 16 (iLQ
+when the learners assume another information structure than the one played),
+n_z = n + Σⱼ |bʲ| + d the demonstration state (x, beliefs, θ*) and m¹ player 1's control size; the factors 16 (iLQ
 solvers: linearisations, quadratisations, policies, value functions, trial copies) and 60
 (Ipopt's KKT system) were measured on the shipped scenarios (docs/errors.md), 4 is the
 self-verification's Nash test (:mod:`~intentdemo.experiment.verify`: the game's LQ approximations at the equilibrium
@@ -56,7 +56,8 @@ def check_memory(cfg, scenario, where: str, *, nlp: bool = False) -> None:
     ``resources.max_memory_gib``; called before the belief system or any solver is built."""
     nlp = nlp or cfg.solver.demonstration_method != "ilqr"
     opt = cfg.solver.game
-    solves = {"grid": opt.grid_nodes, "prior": 1, "truth": 2 if opt.mismatched else 1}[opt.expansion]
+    solves = {"grid": opt.grid_nodes, "prior": 1,
+              "truth": 2 if opt.mismatched else 1}[opt.expansion]
     need = estimate_bytes(scenario, models=len(cfg.models), nlp=nlp, game_solves=solves)
     limit = cfg.resources.max_memory_gib
     if need > limit * GIB:

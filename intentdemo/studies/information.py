@@ -168,9 +168,9 @@ def check_information(out: Path, quick: bool) -> Claim:
         "active at every ratio, no slower as it grows, the motion exaggerated more), H2, H3 and H4 "
         "hold whether the players play a feedback or an open-loop Nash equilibrium and whether the "
         "learners assume the one played or the other (their policy family, θ-gain and likelihood).",
-        f"the H1–H4 verdicts per pair played/assumed; steps to θ*, player 1's regret, the learners' "
-        f"belief error Σ‖θ̂ − θ*‖²; the game (with the learners' family) and demonstration "
-        f"solve times per scenario (H3: {runs})",
+        "the H1–H4 verdicts per pair played/assumed; steps to θ*, player 1's regret, the "
+        "learners' belief error Σ‖θ̂ − θ*‖²; the game (with the learners' family) and "
+        f"demonstration solve times per scenario (H3: {runs})",
         values, holds, draw("information", out, {"IS": values}),
         paper_statement=f"{FNE_STATEMENT}; {H3_STATEMENT}; {H4_STATEMENT}", by_construction=True,
         by_construction_reason=BY_CONSTRUCTION_RHO2_0 + " (H3, H4, under every pair: the "

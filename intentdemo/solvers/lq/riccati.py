@@ -64,7 +64,8 @@ def riccati_step(Z, zeta, A, B, Q, l, R, r, S, sizes):
 
 
 def value_products(Z, B) -> list:
-    """[ZᵢB]: the products whose rows (BᵀZᵢ, Zᵢ symmetric) enter player i's first-order condition."""
+    """[ZᵢB]: the products whose rows (BᵀZᵢ, Zᵢ symmetric) enter player i's first-order
+    condition."""
     return [z @ B for z in Z]
 
 
