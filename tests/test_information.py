@@ -202,6 +202,15 @@ def test_an_open_loop_game_without_equilibrium_names_the_step(tmp_path):
                  "plots": False}, **{"solver.game.information": "open_loop"})
 
 
+@pytest.mark.parametrize("key", ["information", "learners_information"])
+def test_open_loop_under_hard_constraints_is_refused_naming_the_key(key):
+    """The augmented-Lagrangian iLQGames solves for feedback Nash equilibria only."""
+    with pytest.raises(ConfigError, match=rf"constrained_intersection.yaml: key 'solver\.game\.{key}': "
+                                          r"the game .* has hard constraints, which are solved for a "
+                                          r"feedback Nash equilibrium only"):
+        api.run("constrained_intersection.yaml", **{f"solver.game.{key}": "open_loop"})
+
+
 def test_reproduce_runs_named_checks_and_names_an_unknown_one(tmp_path, capsys):
     assert main(["reproduce", "--only", "information", "nope", "--out", str(tmp_path)]) == 2
     assert ("--only: unknown check 'nope' (checks: h1, h2, h3, h4, prop1, prop2, belief_models, "

@@ -9,7 +9,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..games.belief_system import BeliefSystem
-from ..games.equilibrium import GameSolution, game_problem, solve_game
+from ..games.equilibrium import (GameSolution, check_constrained_structures, game_problem,
+                                 solve_game)
 from ..games.family import PolicyFamily, grid_thetas, learner_families
 from ..io.errors import SolverError
 from ..io.resources import check_memory
@@ -85,18 +86,19 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
         grid_thetas(scenario, [j for j, p in enumerate(scenario.players) if p.uncertain], opt, where)
     system = belief_system(cfg, scenario, jit)
     problem = game_problem(scenario, jit=jit, fast_math=cfg.solver.fast_math)
+    check_constrained_structures(opt, problem, where)
     t0 = time.perf_counter()
     diagnostics = verify.cost_convexity(scenario, problem, schedule[0])
     t_verify = time.perf_counter() - t0
     t0 = time.perf_counter()
     game = solve_game(scenario, theta=schedule[0], options=opt, problem=problem)
-    if not game.result.converged:
+    if not (game.result.converged or game.result.status == "infeasible"):
         raise SolverError(f"{where}: the complete-information game did not converge "
                           f"({game.result.reason})")
     families = learner_families(scenario, opt, problem, where, theta=schedule[0])
     t_game = time.perf_counter() - t0
     t0 = time.perf_counter()
-    diagnostics += verify.nash(scenario, problem, game)
+    diagnostics += verify.nash(scenario, problem, game, opt.constraint_tolerance)
     return Setup(scenario, schedule, sigma, system, game, t_game, families, diagnostics=diagnostics,
                  verify_time_s=t_verify + time.perf_counter() - t0)
 
@@ -137,6 +139,9 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
         demo = demonstrate(setup, cfg, where)
         law = teaching_law(setup, cfg, demo, where)
         t_demo = time.perf_counter() - t0
+        setup.diagnostics += verify.violations(
+            setup.scenario, demo.constraints, cfg.solver.demonstration.constraint_tolerance,
+            "player 1's demonstration plan")
     runs, laws = {}, {}
     for model in cfg.models:
         runs[model], laws[model] = simulate_model(model, setup, truth, law, t_demo, cfg, where)
@@ -144,7 +149,8 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
     t0 = time.perf_counter()
     checked = truth or setup          # the learners' true belief dynamics
     diagnostics = setup.diagnostics + verify.closed_loops(
-        setup.scenario, checked.system, setup.game, checked.params, runs, cfg.solver.demonstration_method)
+        setup.scenario, checked.system, setup.game, checked.params, runs,
+        cfg.solver.demonstration_method, cfg.solver.game.constraint_tolerance)
     t_verify = setup.verify_time_s + time.perf_counter() - t0
     names = [p.name for p in setup.scenario.players]
     metrics = run_metrics(runs, names, [names[j] for j in setup.system.uncertain],

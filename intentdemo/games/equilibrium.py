@@ -4,9 +4,9 @@
 coupled Riccati recursion) or ``open_loop`` (OLNE: each player commits to a control sequence
 from x̃₀; the coupled open-loop recursion of :mod:`~intentdemo.solvers.lq.open_loop`). Either
 way the solution is one affine law per player, for the OLNE its feedback realisation (the
-subgame OLNE from every (t, x̃), so its θ-columns are the OLNE's θ-derivative; docs/information.md),
-and everything below holds for both. ``learners_information`` lets the uncertain players assume
-the other structure (their policy family, :mod:`.family`).
+subgame OLNE from every (t, x̃), so its θ-columns are the OLNE's θ-derivative;
+docs/information.md), and everything below holds for both. ``learners_information`` lets the
+uncertain players assume the other structure (their policy family, :mod:`.family`).
 
 θ is appended to the state with constant dynamics θ⁺ = θ, so every player's policy is a feedback
 law in x̃: πⁱ_t(x; θ) = ūⁱ_t − Pⁱ_t (x̃ − x̃̄_t), and ∂πⁱ/∂θ = −Pⁱ_t[:, θ] is read off the gains.
@@ -29,6 +29,12 @@ construction. Where that expansion is exact, and where not (tests/test_ilqgames.
   68 % (θ* = 1.1) and 27 % (θ* = 0.3) of max |P_θ|, with the same sign at every step;
 * beyond first order the expansion's error is O(|θ̂ − θ̄|²) in every case but the LQ one.
 
+Hard constraints (``sc.constraint``, docs/constraints.md) are constraints of this problem on
+x̃ = (x, θ); with any, the game is solved by the augmented-Lagrangian iLQGames
+(:func:`~intentdemo.solvers.augmented_lagrangian.solve_constrained_ilqgames`): the AL feedback
+equilibrium at the result's final penalties μ, whose gains are those of the augmented LQ game
+(feedback only: an open-loop game under hard constraints is refused, naming the key).
+
 ``solver.game.theta_gain`` chooses the θ-columns: ``lq`` (default, −P_θ as above), ``implicit``
 (the exact derivative of the iLQGames fixed point; ``implicit_gmres`` the same by GMRES) or
 ``fd`` (finite differences of re-solves),
@@ -39,12 +45,14 @@ the chosen gain. ``solver.game.expansion`` chooses where the learners' family is
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import casadi as ca
 import numpy as np
 
 from ..io.errors import ConfigError
+from ..solvers.augmented_lagrangian import (ALSettings, ConstrainedGameOptions,
+                                            ConstrainedGameResult, solve_constrained_ilqgames)
 from ..solvers.policy import AffinePolicy
 from ..model.scenario import Scenario
 from .sensitivity import THETA_GAINS, ThetaGain, theta_gain
@@ -57,13 +65,14 @@ EXPANSIONS = ("truth", "prior", "grid")
 
 
 @dataclass
-class GameOptions(ILQGamesOptions):
-    """``solver.game``: the iLQGames settings, the information structure, the θ-gain and the
-    learners' policy family."""
+class GameOptions(ConstrainedGameOptions):
+    """``solver.game``: the iLQGames settings, those of the augmented-Lagrangian outer loop
+    (used when the scenario declares hard constraints), the information structure, the θ-gain
+    and the learners' policy family."""
 
     information: str = "feedback"      #: the equilibrium the players play: feedback (FNE: the coupled Riccati recursion, the paper's) or open_loop (OLNE: each player commits to a control sequence from x₀; its policy is the OLNE's feedback realisation, docs/information.md)
     learners_information: str | None = None  #: the equilibrium the uncertain players assume (their policy family: what they act with and read player 1's actions through): feedback or open_loop; unset (null): the same as information
-    theta_gain: str = "lq"             #: ∂π/∂θ of the equilibrium: lq (−P_θ of the local LQ game, the paper's), implicit (exact derivative of the iLQGames fixed point, by the tangent sweep), implicit_gmres (the same by GMRES: the fallback), fd (central differences of warm-started re-solves)
+    theta_gain: str = "lq"             #: ∂π/∂θ of the equilibrium: lq (−P_θ of the local LQ game, the paper's), implicit (exact derivative of the iLQGames fixed point, by the tangent sweep), implicit_gmres (the same by GMRES: the fallback), fd (central differences of warm-started re-solves); under hard constraints each of the augmented-Lagrangian fixed point with its multipliers and penalties fixed (docs/constraints.md)
     expansion: str = "truth"           #: where the learners' policies πʲ(x; θ̂) are expanded: truth (the equilibrium at θ*, the paper's), prior (at each uncertain player's prior mean), grid (cubic Hermite in θ between grid_nodes equilibria)
     grid_nodes: int = 9                #: K, the number of θ-nodes of the grid expansion (≥ 2)
     grid_sigmas: float = 3.0           #: the grid spans prior mean ± grid_sigmas·σ₀ (Gaussian beliefs; union over the uncertain players)
@@ -82,6 +91,7 @@ class GameOptions(ILQGamesOptions):
         if self.grid_range and not (len(self.grid_range) == 2 and self.grid_range[0] < self.grid_range[1]):
             raise ConfigError(f"{where}: key 'solver.game.grid_range' must be [lo, hi] with lo < hi, "
                               f"got {self.grid_range}")
+        check_penalties(self, where, "solver.game")
 
     @property
     def learners_structure(self) -> str:
@@ -99,6 +109,27 @@ class GameOptions(ILQGamesOptions):
         return replace(self, information=self.learners_structure, learners_information=None)
 
 
+def check_penalties(options: ALSettings, where: str, block: str) -> None:
+    """A ConfigError naming the keys when ``penalty_max`` < ``initial_penalty``."""
+    if options.penalty_max < options.initial_penalty:
+        raise ConfigError(f"{where}: keys '{block}.initial_penalty' and '{block}.penalty_max': "
+                          f"the penalty starts at {options.initial_penalty:g} above its maximum "
+                          f"{options.penalty_max:g}")
+
+
+def check_constrained_structures(options, problem: ILQProblem, where: str) -> None:
+    """A ConfigError naming the key when a game with hard constraints is to be solved (or
+    assumed by the learners) for an open-loop Nash equilibrium: the augmented-Lagrangian
+    iLQGames solves for a feedback one only."""
+    for key, value in (("information", getattr(options, "information", "feedback")),
+                       ("learners_information", getattr(options, "learners_information", None))):
+        if problem.constraints and value == "open_loop":
+            raise ConfigError(f"{where}: key 'solver.game.{key}': the game {problem.name} has hard "
+                              "constraints, which are solved for a feedback Nash equilibrium only "
+                              "(the augmented-Lagrangian iLQGames); open loop under hard "
+                              "constraints is not implemented")
+
+
 def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | None = None,
                  fast_math: bool = False) -> ILQProblem:
     """The N-player problem over x̃ = (x, θ) with θ⁺ = θ and the players' declared costs, the
@@ -111,7 +142,8 @@ def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | Non
         terminal_costs=[p.terminal_cost for p in scenario.players],
         control_sizes=scenario.control_sizes, horizon=horizon or scenario.horizon,
         name=f"{scenario.name}_game", jit=jit_default() if jit is None else jit,
-        fast_math=fast_math, constants=scenario.constants, constant_values=scenario.constant_values)
+        fast_math=fast_math, constants=scenario.constants, constant_values=scenario.constant_values,
+        constraints=tuple(scenario.constraints))
 
 
 @dataclass
@@ -121,8 +153,9 @@ class GameSolution:
 
     policy: AffinePolicy  # joint control u = (u¹, …, uᴺ) as a function of x̃ (θ-columns −K)
     theta: np.ndarray     # the nominal θ̄ the game was solved at
-    result: ILQGamesResult
+    result: ILQGamesResult  # (a ConstrainedGameResult with hard constraints)
     gain: ThetaGain       # K = ∂u/∂θ at (x̄, θ̄), its method and fixed-point residual
+    problem: ILQProblem | None = None   # the game solved (over x̃, with its constraints)
 
     def player_policy(self, scenario: Scenario, player: int) -> AffinePolicy:
         return self.policy.rows(scenario.control_slices()[player])
@@ -137,8 +170,10 @@ def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions
                init=None) -> GameSolution:
     """Solve the complete-information game at θ̄ (default θ*) from x₀ (default the scenario's)
     for the equilibrium of ``options.information`` (default feedback), optionally warm-started
-    from ``init`` (controls or a result, see ``solve_ilqgames``); the θ-gain by
-    ``theta_gain_method`` (default ``options.theta_gain``, else ``lq``)."""
+    from ``init`` (controls or a result, see ``solve_ilqgames``; a constrained result also
+    starts the multipliers and penalties); the θ-gain by ``theta_gain_method`` (default
+    ``options.theta_gain``, else ``lq``). With hard constraints the augmented-Lagrangian
+    iLQGames solves it (module docstring; feedback only)."""
     theta = scenario.theta_true if theta is None else np.asarray(theta, float).ravel()
     x0 = scenario.x0 if x0 is None else np.asarray(x0, float).ravel()
     options = options or GameOptions()
@@ -146,9 +181,20 @@ def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions
     if method not in THETA_GAINS:
         raise ConfigError(f"solve_game: unknown theta_gain '{method}' (use {', '.join(THETA_GAINS)})")
     problem = problem or game_problem(scenario)
-    result = solve_ilqgames(problem, np.concatenate([x0, theta]), init=init, options=options,
-                            information=getattr(options, "information", "feedback"))
+    x0 = np.concatenate([x0, theta])
+    if problem.constraints:
+        check_constrained_structures(options, problem, "solve_game")
+        if not isinstance(options, ALSettings):
+            options = ConstrainedGameOptions(**{f.name: getattr(options, f.name)
+                                                for f in fields(ILQGamesOptions)})
+        start = (init.multipliers, init.penalties) if isinstance(init, ConstrainedGameResult) \
+            else (None, None)
+        result = solve_constrained_ilqgames(problem, x0, init=init, options=options,
+                                            multipliers=start[0], penalties=start[1])
+    else:
+        result = solve_ilqgames(problem, x0, init=init, options=options,
+                                information=getattr(options, "information", "feedback"))
     gain = theta_gain(problem, result, scenario.n, method, options)
     P = result.policy.P.copy()
     P[:, :, scenario.n:] = -gain.K
-    return GameSolution(replace(result.policy, P=P), theta, result, gain)
+    return GameSolution(replace(result.policy, P=P), theta, result, gain, problem)
