@@ -214,4 +214,4 @@ def test_open_loop_under_hard_constraints_is_refused_naming_the_key(key):
 def test_reproduce_runs_named_checks_and_names_an_unknown_one(tmp_path, capsys):
     assert main(["reproduce", "--only", "information", "nope", "--out", str(tmp_path)]) == 2
     assert ("--only: unknown check 'nope' (checks: h1, h2, h3, h4, prop1, prop2, belief_models, "
-            "information)") in capsys.readouterr().err
+            "intents_2d, information)") in capsys.readouterr().err

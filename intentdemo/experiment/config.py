@@ -48,7 +48,7 @@ RANGES = {
     "solver.game.max_backtracking": "[0, inf)", "solver.game.trust_region": "(0, inf]",
     "solver.game.state_regularization": "[0, inf)", "solver.game.control_regularization": "[0, inf)",
     "solver.game.grid_nodes": "[2, inf)", "solver.game.grid_sigmas": "(0, inf)",
-    "solver.game.grid_range": "(-inf, inf)",
+    "solver.game.grid_tolerance": "[0, 1)", "solver.game.grid_max_nodes": "[1, inf)",
     "solver.game.damping": "(0, 1)", "solver.game.min_initial_step": "(0, 1]",
     "solver.demonstration.max_iterations": "[1, inf)", "solver.demonstration.tolerance": "(0, inf)",
     "solver.demonstration.step_tolerance": "(0, inf)", "solver.demonstration.max_backtracking": "[0, inf)",
@@ -82,12 +82,24 @@ def in_range(value: float, interval: str) -> bool:
         (value < hi or (m.group(4) == "]" and value == hi))
 
 
-class _DuplicateKey(yaml.YAMLError):
-    pass
+class _Refused(yaml.YAMLError):
+    """A document the rules of :class:`_Loader` refuse (the message names the line)."""
 
 
 class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader, refusing duplicate keys and reading ``1e7`` as a number."""
+    """PyYAML's safe loader, refusing duplicate keys and recursive aliases and reading ``1e7``
+    as a number."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            node = self.anchors.get(event.anchor)
+            if isinstance(node, yaml.CollectionNode) and node.end_mark is None:   # still open
+                raise _Refused(f"line {event.start_mark.line + 1}: the alias *{event.anchor} "
+                               f"refers to the block it is inside (&{event.anchor}, line "
+                               f"{node.start_mark.line + 1}): a recursive structure is no "
+                               "config value")
+        return super().compose_node(parent, index)
 
     def construct_mapping(self, node, deep=False):
         seen = {}
@@ -97,8 +109,8 @@ class _Loader(yaml.SafeLoader):
             key = self.construct_object(key_node, deep=True)
             line = key_node.start_mark.line + 1
             if isinstance(key, typing.Hashable) and key in seen:
-                raise _DuplicateKey(f"line {line}: key '{key}' is given twice "
-                                    f"(lines {seen[key]} and {line}); give it once")
+                raise _Refused(f"line {line}: key '{key}' is given twice "
+                               f"(lines {seen[key]} and {line}); give it once")
             seen[key] = line
         return super().construct_mapping(node, deep)
 
@@ -112,7 +124,7 @@ def parse_yaml(text: str, where: str) -> Any:
     """The YAML document ``text`` with the rules above (``where`` names it in errors)."""
     try:
         return yaml.load(text, Loader=_Loader)
-    except _DuplicateKey as exc:
+    except _Refused as exc:
         raise ConfigError(f"{where}, {exc}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{where}: not valid YAML: {exc}") from None
@@ -135,9 +147,10 @@ def read_yaml(path: Path) -> Any:
 
 @dataclass
 class ScheduleEntry:
-    """θ* from step ``t`` on (piecewise-constant schedule)."""
+    """θ* from step ``t`` on (piecewise-constant schedule). ``t`` is a step index, like every t
+    of a config, results.json and the messages; the figures' time axes are in seconds, t·dt."""
 
-    t: int = 0                       #: first step at which this θ* holds
+    t: int = 0                       #: first step index t at which this θ* holds (a step, not seconds: at time t·dt; the figures label a switch with both, e.g. "step 20 (4 s)")
     theta: list[float] = field(default_factory=list)  #: θ* value (length d)
 
 
@@ -214,7 +227,7 @@ class ResourcesConfig:
 class ExperimentConfig:
     """One experiment: a scenario, player 1's weights, the models to run and their settings."""
 
-    scenario: str = ""               #: scenario: a shipped name (intentdemo scenarios) or a path to a .py file (relative: beside the config file)
+    scenario: str = ""               #: scenario: a shipped name (intentdemo scenarios: always the installed package's file, never one in the current folder) or a path to a .py file, which runs when the config is loaded (relative: beside the config file; in a --set override, in the current folder)
     parameters: dict[str, Any] = field(default_factory=dict)  #: overrides of the scenario's PARAMETERS
     rho1: float = 1.0                #: ρ1, weight of player 1's task cost
     rho2: float = 0.0                #: ρ2, weight of the demonstration cost Σⱼ‖θ̂ʲ − θ*‖²
@@ -388,7 +401,11 @@ def make_config(config, overrides: dict[str, Any] | None = None, *,
 
 
 def _with_overrides(data: dict, path: Path, where: str, overrides, origin: str) -> ExperimentConfig:
-    """The config of ``data`` (read from ``path``), then with each override set and checked."""
+    """The config of ``data`` (read from ``path``), then with each override set and checked. A
+    scenario file given by a relative path is beside ``path`` in the file, in the current folder
+    in an override (never looked up anywhere else)."""
+    if isinstance(data.get("scenario"), str):
+        data["scenario"] = _scenario_path(data["scenario"], path.parent)
     cfg = _config(data, path, where)
     for key, value in (overrides or {}).items():
         where = f"{origin} {key}={value if isinstance(value, str) else json.dumps(value, default=str)}"
@@ -401,12 +418,17 @@ def _config(data: dict, path: Path, where: str) -> ExperimentConfig:
     cfg = from_dict(ExperimentConfig, data, where)
     if not cfg.scenario:
         raise ConfigError(f"{where}: key 'scenario' is required (a name or a path to a .py file)")
-    if cfg.scenario.endswith(".py") and not Path(cfg.scenario).is_absolute():
-        local = path.parent / cfg.scenario
-        if local.is_file():
-            cfg.scenario = str(local.resolve())
+    cfg.scenario = _scenario_path(cfg.scenario, Path.cwd())
     validate(cfg, where)
     return cfg
+
+
+def _scenario_path(scenario: str, folder: Path) -> str:
+    """A scenario given as a relative path to a .py file, made absolute in ``folder``; a name
+    (a shipped scenario) or an absolute path as it is."""
+    if scenario.endswith(".py") and not Path(scenario).is_absolute():
+        return str((folder / scenario).resolve())
+    return scenario
 
 
 def set_dotted(data: dict, key: str, value, where: str = "config") -> None:
@@ -439,8 +461,8 @@ def validate(cfg: ExperimentConfig, where: str) -> None:
     for k in range(1, len(cfg.theta_schedule)):
         t_prev, t = cfg.theta_schedule[k - 1].t, cfg.theta_schedule[k].t
         if t <= t_prev:
-            raise ConfigError(f"{where}: key 'theta_schedule[{k}].t': t = {t} does not follow the "
-                              f"previous entry's t = {t_prev} (list the entries in increasing t, "
+            raise ConfigError(f"{where}: key 'theta_schedule[{k}].t': step t = {t} does not follow "
+                              f"the previous entry's t = {t_prev} (list the entries in increasing t, "
                               "each t once)")
     for key, values, known in (("starts", cfg.compare.starts, STARTS),
                                ("closed_loop", cfg.compare.closed_loop, CLOSED_LOOP)):
@@ -473,7 +495,8 @@ def theta_schedule(cfg: ExperimentConfig, scenario, where: str) -> np.ndarray:
         if len(e.theta) != d:
             raise ConfigError(f"{key}: theta has {len(e.theta)} entries, the scenario's θ has {d}")
         if not 0 <= e.t <= T:
-            raise ConfigError(f"{key}: t = {e.t} is outside the horizon 0..{T}")
+            raise ConfigError(f"{key}: step t = {e.t} is outside the horizon 0..{T} (t is a step "
+                              f"index; time t·dt, dt = {scenario.dt:g} s)")
         out[e.t:] = e.theta
     return out
 
