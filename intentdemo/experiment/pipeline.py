@@ -9,7 +9,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..games.belief_system import BeliefSystem
-from ..games.equilibrium import GameSolution, game_problem, solve_game
+from ..games.equilibrium import (GameSolution, check_constrained_structures, game_problem,
+                                 solve_game)
 from ..games.family import PolicyFamily, family_shape, grid_thetas, learner_families
 from ..io.errors import SolverError
 from ..io.resources import check_memory
@@ -67,10 +68,10 @@ def belief_system(cfg: ExperimentConfig, scenario: Scenario, jit: bool,
 def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool | None = None) -> Setup:
     """Validate the config (again: it may have changed since it was built) and against the
     scenario (no solve before that), then solve the game at θ* (player 1's laws) and the
-    learners' policy families (``solver.game.expansion``). The run's memory estimate
-    (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is solved whatever the
-    demonstration method) is checked before anything is built. ``jit``: whether to compile
-    where ``solver.jit`` is unset (:func:`.config.compiles`)."""
+    learners' policy families (``solver.game.expansion``, ``learners_information``). The run's
+    memory estimate (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is solved
+    whatever the demonstration method) is checked before anything is built. ``jit``: whether to
+    compile where ``solver.jit`` is unset (:func:`.config.compiles`)."""
     validate(cfg, where)
     scenario = build_scenario(cfg, where)
     schedule = theta_schedule(cfg, scenario, where)
@@ -82,6 +83,7 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     if opt.expansion == "grid" and any(p.uncertain for p in scenario.players):
         grid_thetas(scenario, [j for j, p in enumerate(scenario.players) if p.uncertain], opt, where)
     problem = game_problem(scenario, jit=jit, fast_math=cfg.solver.fast_math)
+    check_constrained_structures(opt, problem, where)
     t0 = time.perf_counter()
     diagnostics = verify.cost_convexity(scenario, problem, schedule[0], where)
     t_verify = time.perf_counter() - t0
@@ -94,7 +96,8 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
         raise SolverError(f"{where}: the complete-information game did not converge "
                           f"({game.result.reason})")
     families = learner_families(scenario, opt, problem, where,
-                                node_time_s=game.result.time_s + game.gain.time_s)
+                                node_time_s=game.result.time_s + game.gain.time_s,
+                                theta=schedule[0])
     t_game = time.perf_counter() - t0
     system = belief_system(cfg, scenario, jit, families)
     t0 = time.perf_counter()
