@@ -250,6 +250,7 @@ class NashWording:
     curvature: str               #: the smallest curvature reported
 
 
+#: the Nash test and its wording for each information structure (``ILQGamesResult.information``)
 NASH = {
     "feedback": NashWording(
         verify_equilibrium, "feedback Nash", "not_local_nash", "local_nash",

@@ -48,6 +48,7 @@ GRID = {IN: list(INFORMATION), LI: list(INFORMATION)}
 H3_REGRET = {"platooning": ("h3_platooning_regret.yaml",
                             {"parameters.theta": [0.9], "parameters.start_seed": [0]}),
              "lunar_lander": ("h3_lunar_lander_regret.yaml", {"parameters.theta": [5.0, 50.0]})}
+#: the configs whose solves are timed (environment → the shipped config of its hypothesis)
 TIMED = {"bimanual": "h1_bimanual_ratio_sweep.yaml", "lunar_lander": "h2_lunar_lander.yaml",
          "platooning": "h3_platooning.yaml", "furniture": "h4_furniture_theta_1.1.yaml"}
 FNE_STATEMENT = ("Sec. III: “Specifically, in our work, we consider feedback Nash equilibrium "

@@ -434,6 +434,7 @@ def check_prop2(out: Path, quick: bool) -> Claim:
                      "tests/test_lunar_lander.py checks against an independent dense QP"))
 
 
+#: the checks of ``intentdemo reproduce`` in report order (``--only`` names them without ``check_``)
 CHECKS: list[Callable[[Path, bool], Claim | list[Claim]]] = [
     check_h1, check_h2, check_h3, check_h4, check_prop1, check_prop2, check_belief_models,
     check_intents_2d, check_information]
