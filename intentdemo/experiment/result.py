@@ -28,7 +28,7 @@ class ExperimentResult:
 
     config: ExperimentConfig          #: the resolved config, overrides included
     scenario: Scenario                #: the scenario, built with the config's parameters
-    game: GameSolution                #: step 1: the feedback-Nash equilibrium over (x, θ)
+    game: GameSolution                #: step 1: the equilibrium over (x, θ), feedback or open-loop Nash
     demonstration: ILQRResult | None  #: step 2: player 1's demonstration solve (None: no model teaches)
     runs: dict[str, Run]              #: interaction model -> its closed-loop run
     metrics: dict                     #: model -> steps to reach θ*, costs, regret, action times
