@@ -83,7 +83,6 @@ sphinx_gallery_conf = {
     "subsection_order": [f"../examples/{topic}" for topic in TOPICS],
     "within_subsection_order": "FileNameSortKey",
     "abort_on_example_error": True,     # a failing example fails the build
-    "reference_url": {"intentdemo": None},  # names in the examples' code link to the API pages
     "doc_module": ("intentdemo",),
     "backreferences_dir": "api/generated/backreferences",
     "download_all_examples": False,
