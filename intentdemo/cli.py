@@ -7,8 +7,10 @@ lists the shipped scenarios; ``intentdemo reference`` prints the table of every 
 type, default and meaning (the generated part of docs/yaml_reference.md).
 
 ``intentdemo sweep CONFIG [--out DIR] [--workers N] [--scheduler ADDRESS] [--strict]`` runs (or
-resumes) the sweep of a config with a ``sweep:`` block (docs/sweeps.md); it exits with 1 if any
-point failed or is invalid (the others still run), with 3 under ``--strict`` if any has warnings.
+resumes) the sweep of a config with a ``sweep:`` block (docs/sweeps.md); it exits with 4 when it
+finished but some points failed or are not valid (the others still run; its last line says how
+many and why), with 3 under ``--strict`` if any has warnings, with 1 when it stopped (a lost
+cluster, a dead worker: docs/errors.md).
 
 ``intentdemo plot DIR [--format png|pdf|svg]`` re-draws the figures of a run folder (its
 results.json), a sweep folder (config.yaml and points/), a reproduce report (claims.json, runs/
@@ -18,11 +20,12 @@ and its sweep folders) or any folder of such folders from the saved JSON alone, 
 uncertain players' estimator parameters from an observed interaction (docs/inference.md) and
 writes fit.json and fit.png.
 
-Exit codes: 0 success, 2 invalid config or scenario (nothing solved), 1 a solver failed
+Exit codes: 0 success, 2 invalid config or scenario (nothing solved), 1 a solver broke down
 (no results.json is written; the error goes to ``error.txt`` in the output folder) or the result
-failed its own verification (results.json is written with ``"valid": false``; the errors are
-printed before the summary), 3 with ``--strict`` when the verification gave warnings (printed
-after the summary). See :mod:`~intentdemo.experiment.verify`.
+failed its own verification (results.json is written with ``"valid": false``, also for a game that
+did not converge, then without closed loops; the errors are printed before the summary), 3 with
+``--strict`` when the verification gave warnings (printed after the summary), 4 a sweep finished
+with points that failed or are not valid. See :mod:`~intentdemo.experiment.verify`.
 130 interrupted; any other failure 1. The output folder is replaced atomically (docs/errors.md).
 
 Logging (:mod:`~intentdemo.io.log`, on stderr): ``-v`` one line per solve, ``-vv`` every solver's
@@ -57,7 +60,8 @@ def _summary(res) -> str:
     lines = [f"scenario {res.scenario.name}: T = {res.scenario.horizon}, ρ1 = {res.config.rho1}, "
              f"ρ2 = {res.config.rho2}; game {res.timing['game_solve_s'] * 1e3:.1f} ms, "
              f"demonstration {res.timing['demonstration_solve_s'] * 1e3:.1f} ms, "
-             f"total {res.timing['total_s']:.2f} s", head]
+             f"total {res.timing['total_s']:.2f} s", head if res.metrics else
+             "no closed loops: the complete-information game did not converge"]
     for model, m in res.metrics.items():
         row = f"{model:<16}" + "".join(f"{m['total_cost'][n]:>18.6g}" for n in names)
         for n in uncertain:
@@ -146,7 +150,7 @@ def cmd_run(args) -> int:
                        lambda saved, folder: save_figures(saved, folder, plots=cfg.plots,
                                                           animate=args.animate))
     code = _print_verdict(res.diagnostics, args.strict, _summary(res))
-    print(f"wrote {out / 'results.json'}" + (" and plots" if cfg.plots else ""))
+    print(f"wrote {out / 'results.json'}" + (" and plots" if cfg.plots and res.runs else ""))
     return code
 
 
@@ -175,7 +179,9 @@ def cmd_sweep(args) -> int:
         return 130
     print(report.summary)
     print(f"wrote {report.table} and {out / 'points'}/ in {report.elapsed_s:.1f} s")
-    return 1 if report.failed or report.invalid else 3 if args.strict and report.warned else 0
+    code, last = report.verdict(args.strict)
+    print(last, file=sys.stderr if code else sys.stdout)
+    return code
 
 
 def plot_folder(folder: Path, fmt: str = "png") -> list[Path]:
@@ -183,7 +189,7 @@ def plot_folder(folder: Path, fmt: str = "png") -> list[Path]:
     (config.yaml and points/), a reproduce report (claims.json: its figures, then its runs and
     sweeps), or any folder holding such folders."""
     written = _plot_tree(folder, fmt)
-    if not written:
+    if not written and not (folder / "results.json").is_file():
         raise ConfigError(f"{folder}: nothing to plot (no results.json, no sweep points/ with its "
                           "config.yaml, no claims.json, and no sub-folder with any of them)")
     return written
@@ -208,7 +214,9 @@ def _plot_tree(folder: Path, fmt: str) -> list[Path]:
 
 def cmd_plot(args) -> int:
     written = plot_folder(Path(args.folder), args.format)
-    print(f"wrote {len(written)} figures: " + ", ".join(str(p) for p in written))
+    print(f"wrote {len(written)} figures: " + ", ".join(str(p) for p in written) if written else
+          f"wrote no figures: {Path(args.folder) / 'results.json'} holds no closed loops (the "
+          "game did not converge)")
     return 0
 
 

@@ -9,8 +9,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..games.belief_system import BeliefSystem
-from ..games.equilibrium import GameSolution, game_problem, solve_game
+from ..games.equilibrium import GameSolution, game_problem
 from ..games.family import PolicyFamily, grid_thetas, learner_families
+from ..games.verified import solve_verified_game
 from ..io.errors import SolverError
 from ..io.resources import check_memory
 from ..model.interaction import MODELS
@@ -46,6 +47,11 @@ class Setup:
     verify_time_s: float = 0.0
 
     @property
+    def converged(self) -> bool:
+        """Whether the game at θ* converged (else there is nothing to demonstrate or simulate)."""
+        return self.game.result.converged
+
+    @property
     def z0(self) -> np.ndarray:
         return self.system.z0(theta_star=self.schedule[0])
 
@@ -63,13 +69,17 @@ def belief_system(cfg: ExperimentConfig, scenario: Scenario, jit: bool) -> Belie
                         fast_math=cfg.solver.fast_math)
 
 
-def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool | None = None) -> Setup:
+def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool | None = None,
+            require_convergence: bool = True) -> Setup:
     """Validate the config (again: it may have changed since it was built) and against the
-    scenario (no solve before that), then solve the game at θ* (player 1's laws) and the
-    learners' policy families (``solver.game.expansion``). The run's memory estimate
+    scenario (no solve before that), then solve the game at θ* (player 1's laws; verified,
+    escaped and chosen among its starts: :func:`~intentdemo.games.verified.solve_verified_game`)
+    and the learners' policy families (``solver.game.expansion``). The run's memory estimate
     (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is solved whatever the
     demonstration method) is checked before anything is built. ``jit``: whether to compile
-    where ``solver.jit`` is unset (:func:`.config.compiles`)."""
+    where ``solver.jit`` is unset (:func:`.config.compiles`). A game that does not converge
+    raises SolverError, or with ``require_convergence`` False is returned with its
+    ``not_converged`` error and no families (:attr:`Setup.converged`)."""
     validate(cfg, where)
     scenario = build_scenario(cfg, where)
     schedule = theta_schedule(cfg, scenario, where)
@@ -86,14 +96,19 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     diagnostics = verify.cost_convexity(scenario, problem, schedule[0])
     t_verify = time.perf_counter() - t0
     t0 = time.perf_counter()
-    game = solve_game(scenario, theta=schedule[0], options=opt, problem=problem)
+    game = solve_verified_game(scenario, schedule[0], opt, problem, where)
+    t_verify += game.search.check_time_s          # the Nash checks: verification, not solving
     if not game.result.converged:
-        raise SolverError(f"{where}: the complete-information game did not converge "
-                          f"({game.result.reason})")
+        if require_convergence:
+            raise SolverError(f"{where}: the complete-information game did not converge "
+                              f"({game.result.reason})")
+        return Setup(scenario, schedule, sigma, system, game,
+                     time.perf_counter() - t0 - game.search.check_time_s, None,
+                     diagnostics + verify.game_convergence(game), t_verify)
     families = learner_families(scenario, opt, problem, where)
-    t_game = time.perf_counter() - t0
+    t_game = time.perf_counter() - t0 - game.search.check_time_s
     t0 = time.perf_counter()
-    diagnostics += verify.nash(scenario, problem, game)
+    diagnostics += verify.equilibrium_search(scenario, game) + verify.nash(scenario, problem, game)
     return Setup(scenario, schedule, sigma, system, game, t_game, families, diagnostics=diagnostics,
                  verify_time_s=t_verify + time.perf_counter() - t0)
 
@@ -122,10 +137,18 @@ def simulate_model(model: str, setup: Setup, truth: Setup | None, law, t_demo: f
 def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
                    jit: bool | None = None) -> ExperimentResult:
     """Run every model of ``cfg``. Raises ConfigError before any solve, SolverError on failure.
-    ``jit``: whether to compile the Functions where ``solver.jit`` is unset (a sweep's choice;
-    default ``$INTENTDEMO_JIT``); the results are the same either way."""
+    A game at θ* that does not converge is a result: no runs, its ``not_converged`` error
+    (``valid`` false). ``jit``: whether to compile the Functions where ``solver.jit`` is unset
+    (a sweep's choice; default ``$INTENTDEMO_JIT``); the results are the same either way."""
     t_start, build_start = time.perf_counter(), build_seconds()
-    setup = prepare(cfg, where, jit=jit)
+    setup = prepare(cfg, where, jit=jit, require_convergence=False)
+    if not setup.converged:
+        timing = {"game_solve_s": setup.game_time_s, "demonstration_solve_s": 0.0,
+                  "game_iterations": setup.game.result.iterations, "demonstration_iterations": 0,
+                  "verification_s": setup.verify_time_s, "build_s": build_seconds() - build_start,
+                  "total_s": time.perf_counter() - t_start}
+        return ExperimentResult(cfg, setup.scenario, setup.game, None, {}, {}, timing, None,
+                                setup.diagnostics)
     truth = learner_setup(setup, cfg, where)
     demo, law, t_demo = None, None, 0.0
     # the models that teach with the config's law (not those planning with the learners' true model)

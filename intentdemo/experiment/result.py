@@ -57,9 +57,7 @@ class ExperimentResult:
             "provenance": provenance(self.config.to_dict()),
             "models": {m: r.to_dict() for m, r in self.runs.items()},
             "metrics": self.metrics,
-            "solver": {"game": {"status": self.game.result.status,
-                                "iterations": self.game.result.iterations,
-                                "reason": self.game.result.reason},
+            "solver": {"game": self.game_block(names),
                        "demonstration": None if self.demonstration is None else
                        {"status": self.demonstration.status,
                         "iterations": self.demonstration.iterations,
@@ -69,6 +67,16 @@ class ExperimentResult:
             "diagnostics": [d.to_dict() for d in self.diagnostics],
             **({"fits": json_safe(self.fits)} if self.fits else {}),
         }
+
+    def game_block(self, names: list[str]) -> dict:
+        """results.json's ``solver.game``: the solve's status, the escapes that led to its
+        profile and, with several starts, the equilibria found (docs/results.md)."""
+        res, found = self.game.result, self.game.search
+        block = {"status": res.status, "iterations": res.iterations, "reason": res.reason,
+                 "escapes": [] if found is None else [e.to_dict(names) for e in found.escapes]}
+        if found is not None and len(found.starts) > 1:
+            block["equilibria"] = found.to_dict(names)
+        return json_safe(block)
 
     def save_data(self, out: str | Path) -> Results:
         """config.yaml and results.json in ``out`` (:func:`intentdemo.io.results.save_data`)."""
@@ -85,8 +93,9 @@ class ExperimentResult:
 
 
 def save_figures(results: Results, out: Path, *, plots: bool, animate: bool) -> None:
-    """The plots (``plots``) and animation.gif (``animate``) of saved results."""
+    """The plots (``plots``) and animation.gif (``animate``) of saved results (none for a result
+    without closed loops)."""
     if plots:
         plot_run(results, out)
-    if animate:
+    if animate and results.runs:
         write_animation(results, out / "animation.gif")

@@ -16,6 +16,13 @@ code                          level    check
                                        player lowers its cost by more than ``NASH_TOLERANCE``
                                        (relative) by re-optimising alone (:mod:`~intentdemo.solvers.nash_check`)
 ``local_nash``                info     the same numbers when the test passes
+``nash_escape``               info     an escape from a profile that failed the test (the player,
+                                       its best response's gain, where iLQGames restarted from it
+                                       ended: :mod:`~intentdemo.games.verified`)
+``equilibria``                info     with ``solver.game.starts`` > 1: the distinct verified
+                                       equilibria found, their costs and distances, the one chosen
+``not_converged``             error    the game at θ* did not converge from any start (iterations,
+                                       last step, residual): no closed loops are run
 ``not_converged``             warning  a solver inside a check (a best response) did not converge
 ``bound_violation``           warning  an executed closed loop leaves a declared control bound or
                                        path constraint by more than ``BOUND_TOLERANCE``
@@ -47,11 +54,9 @@ import numpy as np
 from ..model.interaction import MODELS
 from ..model.scenario import Scenario, load_scenario
 from ..solvers.compiled import Evaluator, contiguous
-from ..solvers.nash_check import verify_equilibrium
+from ..solvers.nash_check import NASH_TOLERANCE, verify_equilibrium
 
 LEVELS = ("info", "warning", "error")
-NASH_TOLERANCE = 1e-6        #: largest relative unilateral gain (Jⁱ_eq − Jⁱ_br)/max(1, |Jⁱ_eq|)
-CURVATURE_TOLERANCE = 1e-9   #: positive definite: λ_min > this × max(1, max|H|)
 CONVEXITY_TOLERANCE = 1e-9   #: convex: λ_min ≥ −this × max(1, max|H|)
 BOUND_TOLERANCE = 1e-6       #: absolute tolerance of control bounds and path constraints
 CONTRACTION_TOLERANCE = 1e-9  #: a factor above 1 + this is expanding
@@ -148,12 +153,66 @@ def _parameters_of(scenario: Scenario, i: int, x, u, theta, H) -> str:
 
 
 # -- the feedback-Nash equilibrium -----------------------------------------------------------------
+def game_convergence(game) -> list[Diagnostic]:
+    """``not_converged`` (an error) when the game at θ* converged from no start."""
+    res = game.result
+    if res.converged:
+        return []
+    tried = len(game.search.starts) if game.search is not None else 1
+    return [Diagnostic(
+        "error", "not_converged",
+        f"the complete-information game did not converge ({tried} start{'s' * (tried > 1)} "
+        f"tried): {res.iterations} iterations, last step {res.step:.3g}, residual (state change "
+        f"of a full step) {res.residual:.3g}; {res.reason}. No closed loop was run",
+        value=float(res.residual))]
+
+
+def equilibrium_search(scenario: Scenario, game) -> list[Diagnostic]:
+    """``nash_escape`` for every escape (of every start) and, with several starts,
+    ``equilibria``: what :func:`~intentdemo.games.verified.solve_verified_game` did."""
+    found, names, out = game.search, [p.name for p in scenario.players], []
+    if found is None:
+        return out
+    for start, e in ((s, e) for s in found.starts for e in s.escapes):
+        br = e.best_response
+        after = "" if e.costs_after is None else \
+            " (costs " + ", ".join(f"{n} {c:.6g}" for n, c in zip(names, e.costs_after)) + ")"
+        out.append(Diagnostic(
+            "info", "nash_escape",
+            (f"start '{start.name}', " if len(found.starts) > 1 else "")
+            + f"escape {e.attempt}: player '{names[e.player]}' left a profile that is not a local "
+            f"Nash equilibrium: its best response (from {br.start or 'nowhere'}) lowers its cost "
+            f"from {br.equilibrium_cost:.6g} to {br.cost:.6g} (relative gain "
+            f"{br.relative_gain:.3g}); {e.outcome}{after}", player=names[e.player],
+            value=br.relative_gain))
+    if len(found.starts) > 1:
+        costs = "; ".join(f"{k + 1}: " + ", ".join(
+            f"{n} {c:.6g}" for n, c in zip(names, found.starts[ks[0]].result.cost))
+            + f" (starts: {', '.join(found.starts[j].name for j in ks)})"
+            for k, ks in enumerate(found.equilibria))
+        spread = float(found.distances.max()) if found.distances.size else 0.0
+        chosen = found.starts[found.chosen].name
+        out.append(Diagnostic(
+            "info", "equilibria",
+            f"{len(found.starts)} starts found {len(found.equilibria)} distinct verified local "
+            f"Nash equilibri{'um' if len(found.equilibria) == 1 else 'a'}"
+            + (f" ({costs}; largest L∞ state distance between them {spread:.3g})" if costs else "")
+            + (f"; chosen by rule {found.rule}: the one of start '{chosen}'" if found.equilibria
+               else ""), value=float(len(found.equilibria))))
+    return out
+
+
 def nash(scenario: Scenario, game_problem, game) -> list[Diagnostic]:
     """The second-order local feedback-Nash test of the game solution (one solve serves the
-    passive and complete models, which play its policies): ``not_local_nash`` or ``local_nash``."""
+    passive and complete models, which play its policies): ``not_local_nash`` or ``local_nash``
+    (the check the solve made, :attr:`GameSolution.check`, when it made one)."""
     res = game.result
-    v = verify_equilibrium(game_problem, game.policy, res.X[0], res.X, res.U)
+    v = game.check or verify_equilibrium(game_problem, game.policy, res.X[0], res.X, res.U)
     names = [p.name for p in scenario.players]
+    tried = sum(len(s.escapes) for s in game.search.starts) if game.search is not None else 0
+    after = (f" (after {tried} escape attempt{'s' * (tried > 1)} from "
+             f"{len(game.search.starts)} start{'s' * (len(game.search.starts) > 1)}, none reaching "
+             "a verified equilibrium: see nash_escape; the best profile found)") if tried else ""
     out = []
     for i, name in enumerate(names):
         lam, t = v.min_curvature[i], int(v.curvature_step[i])
@@ -164,14 +223,14 @@ def nash(scenario: Scenario, game_problem, game) -> list[Diagnostic]:
                 f"not a local feedback Nash equilibrium: player '{name}''s own-control Hessian "
                 f"Rᵢᵢ + BᵢᵀZᵢBᵢ of its LQ subproblem is not positive definite at t = {t} (smallest "
                 f"eigenvalue {lam:.4g}); the equilibrium conditions hold there at a saddle, not a "
-                "minimum", player=name, t=t, value=lam))
+                "minimum" + after, player=name, t=t, value=lam))
         if g.relative_gain > NASH_TOLERANCE:
             out.append(Diagnostic(
                 "error", "not_local_nash",
                 f"not a local feedback Nash equilibrium: player '{name}' lowers its cost from "
                 f"{g.equilibrium_cost:.6g} to {g.best_response_cost:.6g} (relative gain "
                 f"{g.relative_gain:.3g} > {NASH_TOLERANCE:g}) by re-optimising alone against the "
-                "others' feedback laws", player=name, value=g.relative_gain))
+                "others' feedback laws" + after, player=name, value=g.relative_gain))
         if not g.converged:
             out.append(Diagnostic(
                 "warning", "not_converged",

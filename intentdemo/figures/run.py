@@ -246,7 +246,10 @@ RUN_FIGURES = {"scene": figure_scene, "trajectory": figure_trajectory, "controls
 
 
 def run_figures(results: Results) -> dict[str, "Figure"]:
-    """Every figure of one run; a figure with nothing to show is left out."""
+    """Every figure of one run; a figure with nothing to show is left out (all of them for a
+    result without closed loops: a game that did not converge)."""
+    if not results.runs:
+        return {}
     run = PlotData(results)
     figures = {name: make(run) for name, make in RUN_FIGURES.items()}
     return {name: fig for name, fig in figures.items() if fig is not None}

@@ -197,7 +197,7 @@ def counts_text(ok: list[dict], key: str | None, incomplete: bool) -> str:
 
 def figure_metrics(rows: list[dict], sweep, symbols: dict):
     key = sweep.group_key
-    ok = [r for r in rows if r["status"] == "ok"]
+    ok = [r for r in rows if r["status"] == "ok" and r["model"]]    # (model "": no closed loops)
     if not ok:
         return None
     cols = list(dict.fromkeys(c for r in ok for c in r))

@@ -21,6 +21,11 @@ construction. Where that expansion is exact, and where not (tests/test_ilqgames.
   68 % (θ* = 1.1) and 27 % (θ* = 0.3) of max |P_θ|, with the same sign at every step;
 * beyond first order the expansion's error is O(|θ̂ − θ̄|²) in every case but the LQ one.
 
+:func:`solve_game` is one iLQGames solve; the experiment's game at θ* is solved by
+:func:`.verified.solve_verified_game`: verified by the second-order Nash check, saddle points
+escaped (``solver.game.escape_attempts``), several starts (``solver.game.starts``) and one of the
+distinct verified equilibria chosen by ``solver.game.selection``.
+
 ``solver.game.theta_gain`` chooses the θ-columns: ``lq`` (default, −P_θ as above), ``implicit``
 (the exact derivative of the iLQGames fixed point; ``implicit_gmres`` the same by GMRES) or
 ``fd`` (finite differences of re-solves),
@@ -42,10 +47,13 @@ from ..model.scenario import Scenario
 from .sensitivity import THETA_GAINS, ThetaGain, theta_gain
 from ..solvers.ilqgames import ILQGamesOptions, ILQGamesResult, solve_ilqgames
 from ..solvers.compiled import jit_default
+from ..solvers.nash_check import EquilibriumCheck
 from ..solvers.problem import ILQProblem
 
 
 EXPANSIONS = ("truth", "prior", "grid")
+#: the rules choosing one of several verified equilibria (:mod:`.verified`)
+SELECTIONS = ("lowest_total_cost", "first", "closest_to_warm_start")
 
 
 @dataclass
@@ -57,14 +65,27 @@ class GameOptions(ILQGamesOptions):
     grid_nodes: int = 9                #: K, the number of θ-nodes of the grid expansion (≥ 2)
     grid_sigmas: float = 3.0           #: the grid spans prior mean ± grid_sigmas·σ₀ (Gaussian beliefs; union over the uncertain players)
     grid_range: list[float] = field(default_factory=list)  #: [lo, hi] of the grid (overrides grid_sigmas; needed for point estimates)
+    escape_attempts: int = 3           #: where the second-order Nash check fails (a saddle point, a profitable unilateral deviation), at most this many escapes: the failing player's best response to its local optimum, iLQGames restarted from it, verified again (0: report the failure)
+    starts: int = 1                    #: iLQGames starts, each verified (and escaped): zero controls, then the warm start (warm_start_theta), then perturbed ones; the distinct verified equilibria are reported and one is chosen by ``selection``
+    selection: str = "lowest_total_cost"  #: which verified equilibrium the run uses when the starts find several: lowest_total_cost (Σᵢ Jⁱ), first (the first start's: zero controls), closest_to_warm_start (the smallest L∞ state distance to the warm start's equilibrium)
+    warm_start_theta: list[float] = field(default_factory=list)  #: θ̄ of a game solved from zero controls whose equilibrium is the second start (e.g. the previous θ* of a sweep: continuation); needs starts ≥ 2
+    perturbation_scale: float = 1.0    #: σ of the perturbed starts, relative to the RMS of the first start's equilibrium controls per control component
+    perturbation_seed: int = 0         #: seed of the perturbed starts
 
     def validate(self, where: str = "solver.game") -> None:
         """A ConfigError naming the key for a setting outside its range."""
         for key, value, known in (("theta_gain", self.theta_gain, THETA_GAINS),
-                                  ("expansion", self.expansion, EXPANSIONS)):
+                                  ("expansion", self.expansion, EXPANSIONS),
+                                  ("selection", self.selection, SELECTIONS)):
             if value not in known:
                 raise ConfigError(f"{where}: key 'solver.game.{key}': unknown value '{value}' "
                                   f"(use {', '.join(known)})")
+        if self.warm_start_theta and self.starts < 2:
+            raise ConfigError(f"{where}: key 'solver.game.warm_start_theta' is the second start: "
+                              f"set solver.game.starts ≥ 2 (got {self.starts})")
+        if self.selection == "closest_to_warm_start" and not self.warm_start_theta:
+            raise ConfigError(f"{where}: key 'solver.game.selection': closest_to_warm_start needs "
+                              "the warm start's θ̄ in solver.game.warm_start_theta")
         # grid_nodes ≥ 2 and grid_sigmas > 0: config.RANGES
         if self.grid_range and not (len(self.grid_range) == 2 and self.grid_range[0] < self.grid_range[1]):
             raise ConfigError(f"{where}: key 'solver.game.grid_range' must be [lo, hi] with lo < hi, "
@@ -93,7 +114,9 @@ class GameSolution:
     policy: AffinePolicy  # joint control u = (u¹, …, uᴺ) as a function of x̃ (θ-columns −K)
     theta: np.ndarray     # the nominal θ̄ the game was solved at
     result: ILQGamesResult
-    gain: ThetaGain       # K = ∂u/∂θ at (x̄, θ̄), its method and fixed-point residual
+    gain: ThetaGain | None  # K = ∂u/∂θ at (x̄, θ̄), its method and fixed-point residual (None: not converged)
+    check: EquilibriumCheck | None = None  # the Nash check of the profile (solve_verified_game)
+    search: object = None   # how it was found: starts, escapes, alternatives (.verified.EquilibriumSearch)
 
     def player_policy(self, scenario: Scenario, player: int) -> AffinePolicy:
         return self.policy.rows(scenario.control_slices()[player])
@@ -117,7 +140,15 @@ def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions
         raise ConfigError(f"solve_game: unknown theta_gain '{method}' (use {', '.join(THETA_GAINS)})")
     problem = problem or game_problem(scenario)
     result = solve_ilqgames(problem, np.concatenate([x0, theta]), init=init, options=options)
+    return game_solution(scenario, problem, result, method, options)
+
+
+def game_solution(scenario: Scenario, problem: ILQProblem, result: ILQGamesResult,
+                  method: str, options, **found) -> GameSolution:
+    """The solution of an iLQGames ``result`` with the θ-gain of ``method`` as its θ-columns;
+    ``found``: its ``check`` and ``search`` (:class:`GameSolution`)."""
     gain = theta_gain(problem, result, scenario.n, method, options)
     P = result.policy.P.copy()
     P[:, :, scenario.n:] = -gain.K
-    return GameSolution(replace(result.policy, P=P), theta, result, gain)
+    return GameSolution(replace(result.policy, P=P), result.X[0, scenario.n:].copy(), result, gain,
+                        **found)

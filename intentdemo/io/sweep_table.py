@@ -50,6 +50,11 @@ def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
     head = {"point": point.index, "id": point.id} | {k: cell(v) for k, v in point.values.items()}
     if "error" in data:
         return [head | {"model": "", "status": "failed", "error": data["error"]}]
+    head |= game_columns(data)
+    if not data["metrics"]:                 # no closed loops (the game did not converge)
+        return [head | {"model": "", "status": "ok", "point_time_s": data["timing"]["total_s"],
+                        "valid": data.get("valid"),
+                        "diagnostics": diagnostic_codes(data.get("diagnostics", []), "")}]
     names = data["scenario"]["state_names"]
     idx = [names.index(s) for s in path_states] if path_states else list(range(len(names)))
     passive = data["models"].get("passive")
@@ -77,6 +82,17 @@ def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
         row["diagnostics"] = diagnostic_codes(data.get("diagnostics", []), model)
         rows.append(row | fit_columns(data.get("fits", {}), model))
     return rows
+
+
+def game_columns(data: dict) -> dict:
+    """The game's columns of every row of a point: ``escapes`` (saddle-point escapes taken on the
+    way to its equilibrium) and, with several starts, ``equilibria`` (distinct verified
+    equilibria found); none for a file written before escapes existed."""
+    game = (data.get("solver") or {}).get("game") or {}
+    out = {"escapes": len(game["escapes"])} if "escapes" in game else {}
+    if "equilibria" in game:
+        out["equilibria"] = len(game["equilibria"]["found"])
+    return out
 
 
 def diagnostic_codes(diagnostics: list[dict], model: str) -> str:

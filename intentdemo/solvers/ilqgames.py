@@ -66,6 +66,8 @@ class ILQGamesResult(SolverResult):
     feedback realisation of the OLNE (:mod:`.lq.open_loop`)."""
 
     policy: AffinePolicy               #: u = ū − P(x − x̄) with the gains of the last step
+    step: float = float("nan")         #: ε of the last iteration (line search failed: the smallest tried)
+    residual: float = float("inf")     #: the last accepted step's state change scaled to a full step (L∞)
 
 
 def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | None = None,
@@ -113,7 +115,7 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
         ws.P[c], ws.alpha[c], f"{problem.name}: ")
     gains = c                            # the slot whose gains the returned policy uses
     history, status, converged, reason = [], "iteration limit", False, ""
-    it, step, change, full_change = 0, opt.initial_step, np.inf, np.inf
+    it, step, change, full_change, residual = 0, opt.initial_step, np.inf, np.inf, np.inf
     for it in range(1, opt.max_iterations + 1):
         step, accepted = opt.initial_step, False
         for _ in range(opt.max_backtracking + 1):
@@ -137,7 +139,7 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
                       f"{step / opt.step_decrease:.2e} kept the rollout finite, within the trust "
                       f"region ({opt.trust_region}) and its LQ game solvable (nominal kept)")
             break
-        c = 1 - c
+        c, residual = 1 - c, full_change
         history.append(dict(iteration=it, step=step, change=change))
         if table.enabled:
             costs = problem.costs(ws.X[c], ws.U[c], Pm)
@@ -158,4 +160,6 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
     return ILQGamesResult(X=X, U=U, cost=problem.costs(X, U, Pm), converged=converged,
                           status=status, reason=reason, iterations=it,
                           time_s=time.perf_counter() - t0, history=history,
-                          policy=AffinePolicy(X[:T].copy(), U.copy(), ws.P[gains].copy()))
+                          policy=AffinePolicy(X[:T].copy(), U.copy(), ws.P[gains].copy()),
+                          step=step / opt.step_decrease if status == "line search failed" else step,
+                          residual=residual)

@@ -42,6 +42,13 @@ from .problem import ILQProblem
 #: iterations of the best response started off a saddle: enough to show the gain (the player's
 #: LQ subproblem is then unbounded below), not to follow it to −∞
 OFF_SADDLE_ITERATIONS = 30
+NASH_TOLERANCE = 1e-6        #: largest relative unilateral gain (Jⁱ_eq − Jⁱ_br)/max(1, |Jⁱ_eq|)
+CURVATURE_TOLERANCE = 1e-9   #: positive definite: λ_min > this × max(1, max|H|)
+#: a best response whose cost falls below Jⁱ_eq − UNBOUNDED_DECREASE·max(1, |Jⁱ_eq|) within
+#: OFF_SADDLE_ITERATIONS is taken to be unbounded below and not followed further (the lander with
+#: a negative effort weight falls by 2.5·10⁴ × |Jⁱ_eq| in 30 iterations; a bounded deviation
+#: of the shipped games gains at most 11 %)
+UNBOUNDED_DECREASE = 1e3
 
 
 @dataclass
@@ -162,10 +169,7 @@ def unilateral_gains(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray,
         problem, own = UnilateralView(game, policy, i), U[:, starts[i]:starts[i + 1]]
         inits = [own]
         if directions and i in directions:
-            t, v = directions[i]
-            moved = own.copy()
-            moved[t] += max(1.0, np.max(np.abs(own))) * np.asarray(v)
-            inits.append(moved)
+            inits.append(off_saddle_start(own, *directions[i]))
         opt = options or ILQROptions()
         off_saddle = replace(opt, max_iterations=min(opt.max_iterations, OFF_SADDLE_ITERATIONS))
         results, failures = [], []
@@ -185,6 +189,77 @@ def unilateral_gains(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray,
     return out
 
 
+def off_saddle_start(own: np.ndarray, t: int, v, sign: float = 1.0) -> np.ndarray:
+    """A player's controls ``own`` (T, mᵢ) moved at step t along ``sign``·v by max(1, max|own|)."""
+    moved = own.copy()
+    moved[t] += sign * max(1.0, np.max(np.abs(own))) * np.asarray(v)
+    return moved
+
+
+@dataclass
+class BestResponse:
+    """A player's best response against the others' fixed laws, followed to its local optimum."""
+
+    player: int
+    equilibrium_cost: float          #: Jⁱ at the profile it deviates from
+    cost: float                      #: Jⁱ of the best response (Jⁱ_eq when no start lowered it)
+    start: str                       #: the start it came from: equilibrium, +v or −v at step t
+    converged: bool                  #: box iLQR converged (False: iteration limit, or unbounded)
+    bounded: bool                    #: its cost did not fall by UNBOUNDED_DECREASE·max(1, |Jⁱ_eq|)
+    reason: str                      #: why each start stopped (and the starts that broke down)
+    U: np.ndarray | None = None      #: the joint controls along it (the others' laws), (T, m)
+
+    @property
+    def relative_gain(self) -> float:
+        return (self.equilibrium_cost - self.cost) / max(1.0, abs(self.equilibrium_cost))
+
+
+def best_response(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray, player: int,
+                  direction: tuple | None = None,
+                  options: ILQROptions | None = None) -> BestResponse:
+    """Player ``player``'s best response against the others' laws in ``policy``, to its local
+    optimum: box iLQR from the equilibrium controls or, given its direction of negative curvature
+    (t, v) (a saddle, where a descent method started at the equilibrium does not move), from both
+    off-saddle starts ±v at step t; the lowest cost wins. Each start runs OFF_SADDLE_ITERATIONS
+    iterations and, unless converged or unbounded below (UNBOUNDED_DECREASE), continues to the
+    iteration limit of ``options``."""
+    opt = options or ILQROptions()
+    zero = game.zero_parameters()
+    X, U = game.rollout(x0, policy.u_ref, policy.x_ref, policy.P, np.zeros_like(policy.u_ref), zero)
+    J = float(game.costs(X, U, zero)[player])
+    floor = J - UNBOUNDED_DECREASE * max(1.0, abs(J))
+    view = UnilateralView(game, policy, player)
+    own = U[:, view.own]
+    if direction is None:
+        inits = {"the equilibrium": own}
+    else:
+        t, v = direction
+        inits = {f"{'+' if s > 0 else '−'}v at t = {t}": off_saddle_start(own, t, v, s) for s in (1.0, -1.0)}
+    first = replace(opt, max_iterations=min(opt.max_iterations, OFF_SADDLE_ITERATIONS))
+    rest = replace(opt, max_iterations=max(1, opt.max_iterations - first.max_iterations))
+    found, reasons = [], []
+    for name, init in inits.items():
+        try:
+            r = solve_box_ilqr(view, x0, init=init, options=first)
+            bounded = r.cost >= floor
+            if not r.converged and bounded and opt.max_iterations > first.max_iterations:
+                r = solve_box_ilqr(view, x0, init=r, options=rest)
+                bounded = r.cost >= floor
+        except SolverError as exc:        # a start that breaks down finds nothing
+            reasons.append(f"from {name}: {exc}")
+            continue
+        reasons.append(f"from {name}: {r.reason}" + ("" if bounded else
+                       f"; its cost {r.cost:.4g} fell below {floor:.4g}: unbounded below"))
+        found.append((r, name, bounded))
+    if not found:
+        return BestResponse(player, J, J, "", False, True, "; ".join(reasons))
+    r, name, bounded = min(found, key=lambda f: f[0].cost)
+    if r.cost >= J:
+        return BestResponse(player, J, J, name, r.converged, bounded, "; ".join(reasons))
+    return BestResponse(player, J, r.cost, name, r.converged and bounded, bounded,
+                        "; ".join(reasons), view.joint(r.X, r.U))
+
+
 @dataclass
 class EquilibriumCheck:
     """First- and second-order Nash conditions and the unilateral gains of a solution (feedback:
@@ -195,6 +270,15 @@ class EquilibriumCheck:
     curvature: np.ndarray           # (N, T): λ_min(Rᵢᵢ + BᵢᵀZᵢ_{t+1}Bᵢ) (Zᵢ: see the verifier)
     positive_definite: list[bool]   # per player: λ_min > tolerance × max(1, max|H|) at every t
     gains: list[UnilateralGain]
+    #: {player: (t, v)}: the step and unit direction of its most negative curvature, where its
+    #: Hessian is not positive definite
+    directions: dict = field(default_factory=dict)
+
+    def deviators(self, tolerance: float = NASH_TOLERANCE) -> list[int]:
+        """The players that fail the test: a Hessian not positive definite, or a relative gain
+        above ``tolerance``."""
+        return [i for i, (pd, g) in enumerate(zip(self.positive_definite, self.gains))
+                if not pd or g.relative_gain > tolerance]
 
     @property
     def min_curvature(self) -> np.ndarray:
@@ -232,7 +316,7 @@ def policy_evaluation(lq: dict, P: np.ndarray, sizes) -> tuple[list[np.ndarray],
 
 
 def verify_equilibrium(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray, X: np.ndarray,
-                       U: np.ndarray, *, tolerance: float = 1e-9,
+                       U: np.ndarray, *, tolerance: float = CURVATURE_TOLERANCE,
                        options: ILQROptions | None = None) -> EquilibriumCheck:
     """The conditions of the module docstring at the equilibrium nominal (X, U) with ``policy``
     (a policy evaluation of its gains, independent of the solver's Riccati recursion)."""
@@ -255,7 +339,8 @@ def equilibrium_check(game: ILQProblem, policy: AffinePolicy, x0: np.ndarray, gr
             directions[i] = (t, np.linalg.eigh(h[t])[1][:, 0])
     residual = max(float(np.max(np.abs(g))) for g in grads)
     return EquilibriumCheck(residual, curvature, pd,
-                            unilateral_gains(game, policy, x0, options, directions=directions))
+                            unilateral_gains(game, policy, x0, options, directions=directions),
+                            directions)
 
 
 @dataclass

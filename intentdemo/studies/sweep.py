@@ -61,6 +61,8 @@ from ..io.sweep_table import (RATIO, Point, collect, columns, make_point, read_f
 from ..model.scenario import scenario_module
 from ..solvers.compiled import compiler_available
 
+#: ``intentdemo sweep``'s exit code when it finished but some points failed or are not valid
+EXIT_INVALID_POINTS = 4
 TIMING_COLUMNS = ("action_time_median_ms", "action_time_p99_ms", "solve_time_s", "point_time_s",
                   "build_time_s")
 
@@ -405,6 +407,27 @@ class SweepReport:
     elapsed_s: float
     invalid: list[int] = dataclasses.field(default_factory=list)  # points with valid: false
     warned: list[int] = dataclasses.field(default_factory=list)   # valid points with warnings
+    invalid_codes: dict = dataclasses.field(default_factory=dict)  # error code -> invalid points with it
+
+    def verdict(self, strict: bool = False) -> tuple[int, str]:
+        """(exit code, last line) of ``intentdemo sweep`` (docs/errors.md): 0 every point valid;
+        4 the sweep finished but some points failed or are not valid (their results, or errors,
+        are in the folder); 3 with ``strict``, some valid points have warnings."""
+        if self.failed or self.invalid:
+            parts = []
+            if self.invalid:
+                codes = ", ".join(f"{c}: {len(p)}" for c, p in sorted(self.invalid_codes.items()))
+                parts.append(f"{len(self.invalid)} of {self.points} points are not valid"
+                             + (f" ({codes})" if codes else ""))
+            if self.failed:
+                parts.append(f"{len(self.failed)} of {self.points} points failed (points "
+                             f"{', '.join(str(p) for p, _ in self.failed)}: see their .error.json)")
+            return EXIT_INVALID_POINTS, (f"error: {'; '.join(parts)}; see {self.table.parent / 'summary.txt'} "
+                                         f"(exit {EXIT_INVALID_POINTS}: the sweep finished)")
+        if strict and self.warned:
+            return 3, (f"warning: {len(self.warned)} of {self.points} valid points have warnings; "
+                       f"see {self.table.parent / 'summary.txt'} (exit 3: --strict)")
+        return 0, f"all {self.points} points are valid"
 
 
 def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", workers: int | None = None,
@@ -463,7 +486,18 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
     invalid = sorted({r["point"] for r in ok if r.get("valid") is False})
     warned = sorted({r["point"] for r in ok if r.get("diagnostics")} - set(invalid))
     return SweepReport(len(points), len(pending), len(points) - len(pending), failed, table,
-                       summary, time.perf_counter() - t0, invalid, warned)
+                       summary, time.perf_counter() - t0, invalid, warned,
+                       error_codes(folder, [p for p in points if p.index in set(invalid)]))
+
+
+def error_codes(folder: Path, points: list[Point]) -> dict[str, list[int]]:
+    """{error code: the points among ``points`` with it} from their point files."""
+    out: dict[str, list[int]] = {}
+    for p in points:
+        diagnostics = json.loads((folder / f"{p.id}.json").read_text()).get("diagnostics", [])
+        for code in dict.fromkeys(d["code"] for d in diagnostics if d["level"] == "error"):
+            out.setdefault(code, []).append(p.index)
+    return out
 
 
 def _plot(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str = "png", *,
@@ -536,7 +570,8 @@ def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int
                    or c.startswith("fit.") and c.endswith((".error", ".within_2std"))]
     groups: dict[tuple, list[dict]] = {}
     for r in ok:
-        groups.setdefault((r.get(key, "") if key else "", r["model"]), []).append(r)
+        if r["model"]:                       # (a point without closed loops has no metrics)
+            groups.setdefault((r.get(key, "") if key else "", r["model"]), []).append(r)
     head = [key or "", "model", "n"] + metric_cols
     table = [head]
     for (g, model), rs in groups.items():
@@ -561,4 +596,16 @@ def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int
                      f"and problem structure)")
     lines.append(f"verification: {len(invalid)} invalid points"
                  + "".join(f"; {code}: {len(pts)} points" for code, pts in sorted(counts.items())))
+    escapes = {r["point"]: r["escapes"] for r in ok if r.get("escapes")}
+    if any("escapes" in r for r in ok):
+        lines.append(f"escapes: {len(escapes)} points reached their equilibrium by escaping a "
+                     f"saddle point ({sum(escapes.values())} escapes"
+                     + (f": points {', '.join(map(str, sorted(escapes)))}" if escapes else "")
+                     + "; docs/results.md)")
+    found = {r["point"]: r["equilibria"] for r in ok if r.get("equilibria") is not None}
+    if found:
+        tally = {k: sum(v == k for v in found.values()) for k in sorted(set(found.values()))}
+        lines.append("equilibria: " + ", ".join(f"{n} points with {k} distinct verified equilibri"
+                                                f"{'um' if k == 1 else 'a'}"
+                                                for k, n in tally.items()))
     return "\n".join(lines)
