@@ -21,3 +21,13 @@ TINY_GAME = """\
     sc.cost("b", stage=(x - th) ** 2 + b ** 2)
     return sc.build(x0=[0.0], theta=[1.0])
 """
+
+#: a scenario file whose game breaks down at its first rollout (NaN dynamics): a solver failure,
+#: raised, where a game that merely does not converge is an invalid result
+BROKEN_GAME = """\
+import casadi as ca
+from intentdemo import GradientMLE, ScenarioBuilder
+PARAMETERS = {}
+def build(p):
+    sc = ScenarioBuilder("broken", dt=0.1, horizon=6)
+""" + TINY_GAME.replace("x + a + b", "x + a + b + ca.sqrt(-1 - x ** 2)")

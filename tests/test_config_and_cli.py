@@ -12,7 +12,7 @@ from intentdemo import ConfigError, ScenarioBuilder, ScenarioError
 from intentdemo.cli import main
 from intentdemo.experiment.config import load_config
 
-from conftest import REPO
+from conftest import BROKEN_GAME, REPO
 
 
 def write(tmp_path, text, name="cfg.yaml"):
@@ -54,11 +54,14 @@ def test_run_stops_before_solving_on_bad_scenario_input(tmp_path, capsys, text, 
 
 
 def test_failed_solve_exits_nonzero_without_results(tmp_path, capsys):
-    cfg = write(tmp_path, "scenario: lunar_lander\nsolver: {game: {max_iterations: 1}}\n")
+    """A solver that breaks down: error.txt, no results (a game that does not converge is an
+    invalid result instead: tests/test_escape.py)."""
+    write(tmp_path, BROKEN_GAME, "broken.py")
+    cfg = write(tmp_path, "scenario: broken.py\n")
     assert main(["run", str(cfg), "--out", str(tmp_path / "out")]) == 1
-    assert "did not converge" in capsys.readouterr().err
+    assert "the initial rollout is not finite" in capsys.readouterr().err
     assert not (tmp_path / "out" / "results.json").exists()
-    assert "did not converge" in (tmp_path / "out" / "error.txt").read_text()
+    assert "the initial rollout is not finite" in (tmp_path / "out" / "error.txt").read_text()
 
 
 def test_h2_run_writes_results_and_plots(tmp_path):

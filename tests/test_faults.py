@@ -16,7 +16,7 @@ import pytest
 from intentdemo.cli import main
 from intentdemo.io.sweep_table import read_table
 
-from conftest import TINY_GAME
+from conftest import BROKEN_GAME, TINY_GAME
 
 CLI = [sys.executable, "-m", "intentdemo.cli"]
 
@@ -133,10 +133,11 @@ def test_failed_run_replaces_the_previous_output_as_a_whole(tmp_path, capsys):
     out.mkdir()
     for name in ("results.json", "trajectory.png", "estimates.png"):
         (out / name).write_text("previous run")
+    (tmp_path / "broken.py").write_text(BROKEN_GAME)
     cfg = tmp_path / "cfg.yaml"
-    cfg.write_text("scenario: lunar_lander\nsolver: {game: {max_iterations: 1}}\n")
+    cfg.write_text("scenario: broken.py\n")
     assert main(["run", str(cfg), "--out", str(out)]) == 1
-    assert "did not converge" in capsys.readouterr().err
+    assert "the initial rollout is not finite" in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == ["config.yaml", "error.txt"]
     no_partial(tmp_path)
 

@@ -18,7 +18,7 @@ from intentdemo.solvers.box_ilqr import box_qp, solve_box_ilqr
 from intentdemo.solvers.nash_check import policy_evaluation
 from intentdemo.solvers.nlp import DemonstrationNLP, NLPOptions, solve_nlp
 from intentdemo.io.sweep_table import read_table
-from intentdemo.studies.sweep import plan, run_sweep
+from intentdemo.studies.sweep import EXIT_INVALID_POINTS, plan, run_sweep
 from intentdemo.experiment.verify import Diagnostic, divergence, valid
 
 from conftest import REPO
@@ -264,7 +264,7 @@ def test_sweep_table_and_summary_carry_the_diagnostics(tmp_path):
     assert set(rows[(1, "passive")]["diagnostics"].split(";")) >= {"estimator_unstable", "diverging"}
     assert rows[(1, "passive")]["valid"] == "False" and report.invalid == [1]
     assert "verification: 1 invalid points" in report.summary and "diverging: 1 points" in report.summary
-    assert main(["sweep", str(cfg), "--out", str(tmp_path / "out")]) == 1   # resumed: same verdict
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "out")]) == EXIT_INVALID_POINTS  # resumed: same verdict
 
 
 def test_the_best_response_view_is_the_built_unilateral_problem():

@@ -32,7 +32,7 @@ rollout, singular gains) counts as tried; if every start breaks down, the first 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -83,6 +83,7 @@ class StartOutcome:
     check: EquilibriumCheck | None = None  #: None: not converged, nothing to check
     escapes: list[Escape] = field(default_factory=list)
     error: str = ""
+    solution: GameSolution | None = None   #: the profile's laws with their θ-gain (converged)
 
     @property
     def converged(self) -> bool:
@@ -144,16 +145,22 @@ def badness(check: EquilibriumCheck) -> tuple[int, float]:
 
 
 class _Search:
-    """One game's search: the problem, x̃₀, options, and the time spent in checks."""
+    """One game's search: the scenario, problem, x̃₀, options, and the time spent in checks."""
 
-    def __init__(self, problem: ILQProblem, x0: np.ndarray, options: GameOptions):
-        self.problem, self.x0, self.options, self.check_time_s = problem, x0, options, 0.0
+    def __init__(self, scenario: Scenario, problem: ILQProblem, x0: np.ndarray,
+                 options: GameOptions):
+        self.scenario, self.problem, self.x0, self.options = scenario, problem, x0, options
+        self.check_time_s = 0.0
 
-    def check(self, result: ILQGamesResult) -> EquilibriumCheck:
+    def verified(self, result: ILQGamesResult) -> tuple[GameSolution, EquilibriumCheck]:
+        """The converged ``result``'s solution (its θ-gain in the laws) and the check of those
+        laws: the policy the run plays is the one checked."""
+        game = game_solution(self.scenario, self.problem, result, self.options.theta_gain,
+                             self.options)
         t0 = time.perf_counter()
-        out = verify_equilibrium(self.problem, result.policy, self.x0, result.X, result.U)
+        check = verify_equilibrium(self.problem, game.policy, self.x0, result.X, result.U)
         self.check_time_s += time.perf_counter() - t0
-        return out
+        return game, check
 
     def start(self, name: str, init) -> StartOutcome:
         """Solve from ``init``, check, and escape while the check fails."""
@@ -163,24 +170,25 @@ class _Search:
             return StartOutcome(name, error=str(exc))
         if not result.converged:
             return StartOutcome(name, result)
-        check = self.check(result)
-        escapes, best = [], (result, check)
+        game, check = self.verified(result)
+        escapes, best = [], (game, check)
         for attempt in range(1, self.options.escape_attempts + 1):
             if not check.deviators():
                 break
-            escape, restart = self.escape(attempt, result, check)
+            escape, restart = self.escape(attempt, game, check)
             escapes.append(escape)
             if restart is None:
                 break
-            result, check = restart
+            game, check = restart
             if badness(check) < badness(best[1]):
                 best = restart
-        return StartOutcome(name, *((result, check) if not check.deviators() else best), escapes)
+        game, check = (game, check) if not check.deviators() else best
+        return StartOutcome(name, game.result, check, escapes, solution=game)
 
-    def escape(self, attempt: int, result: ILQGamesResult, check: EquilibriumCheck):
-        """(the :class:`Escape`, the restart's (result, check) or None where it ends)."""
-        p, x0 = self.problem, self.x0
-        responses = [best_response(p, result.policy, x0, i, check.directions.get(i))
+    def escape(self, attempt: int, game: GameSolution, check: EquilibriumCheck):
+        """(the :class:`Escape`, the restart's (solution, check) or None where it ends)."""
+        p, x0, result = self.problem, self.x0, game.result
+        responses = [best_response(p, game.policy, x0, i, check.directions.get(i))
                      for i in check.deviators()]
         br = max(responses, key=lambda r: (r.U is not None and r.bounded, r.relative_gain))
         i, before = br.player, result.cost
@@ -203,12 +211,12 @@ class _Search:
         if same_profile(restart, result):
             return ended("the restart from the best response returned to the profile it left",
                          restart.cost), None
-        new = self.check(restart)
-        failing = new.deviators()
+        new = self.verified(restart)
+        failing = new[1].deviators()
         outcome = ("the restart converged to a verified local Nash equilibrium" if not failing else
                    f"the restart converged to a profile that again fails the check (players "
                    f"{', '.join(str(j + 1) for j in failing)})")
-        return ended(outcome, restart.cost, not failing), (restart, new)
+        return ended(outcome, restart.cost, not failing), new
 
 
 def lowest_total_cost(outcomes: list[StartOutcome], candidates: list[int], warm, n: int) -> int:
@@ -246,7 +254,7 @@ def solve_verified_game(scenario: Scenario, theta: np.ndarray, options: GameOpti
     if options.warm_start_theta and len(options.warm_start_theta) != scenario.d:
         raise ConfigError(f"{where}: key 'solver.game.warm_start_theta' has "
                           f"{len(options.warm_start_theta)} entries, the scenario's θ has {scenario.d}")
-    search = _Search(problem, np.concatenate([scenario.x0, theta]), options)
+    search = _Search(scenario, problem, np.concatenate([scenario.x0, theta]), options)
     T, m = problem.horizon, problem.m
     outcomes, warm = [search.start("zero controls", None)], None
     if options.warm_start_theta:
@@ -285,5 +293,4 @@ def solve_verified_game(scenario: Scenario, theta: np.ndarray, options: GameOpti
     o = outcomes[chosen]
     if not o.converged:
         return GameSolution(o.result.policy, theta, o.result, None, None, found)
-    return game_solution(scenario, problem, o.result, options.theta_gain, options, check=o.check,
-                         search=found)
+    return replace(o.solution, check=o.check, search=found)
