@@ -289,3 +289,18 @@ def test_a_warm_start_of_the_wrong_size_is_named_before_any_solve(monkeypatch):
     monkeypatch.setattr(verified, "solve_ilqgames", lambda *a, **k: pytest.fail("solved"))
     with pytest.raises(ConfigError, match="'solver.game.warm_start_theta' has 2 entries"):
         run_experiment(cfg, "test")
+
+
+def test_continuation_starts_each_point_from_the_previous_theta():
+    from intentdemo.studies.sweep import plan
+    cfg = load_config(REPO / "configs" / "h3_platooning_regret.yaml")
+    cfg.sweep.grid = {"parameters.theta": [0.1, 0.5, 0.9], "parameters.start_seed": [0, 1]}
+    cfg.sweep.continuation = True
+    with pytest.raises(ConfigError, match="sweep.continuation.*starts ≥ 2"):
+        plan(cfg, "test")
+    cfg.solver.game.starts = 2
+    points = plan(cfg, "test")
+    warm = {(p.values["parameters.theta"], p.values["parameters.start_seed"]):
+            p.config["solver"]["game"]["warm_start_theta"] for p in points}
+    assert warm == {(0.1, 0): [], (0.1, 1): [], (0.5, 0): [0.1], (0.5, 1): [0.1],
+                    (0.9, 0): [0.5], (0.9, 1): [0.5]}

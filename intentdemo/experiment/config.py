@@ -177,6 +177,7 @@ class SweepConfig:
     seed: int = 0                    #: seed of the random draws (draw k is the same at every grid point)
     uniform: dict[str, list[Any]] = field(default_factory=dict)  #: dotted key -> [low, high] drawn uniformly (element-wise for list values)
     path_states: list[str] = field(default_factory=list)  #: states whose max distance to the passive run is tabulated as path_deviation (default: all)
+    continuation: bool = False       #: with solver.game.starts ≥ 2: each point's game also starts from the equilibrium at the θ* of the point before it along the first grid key (its solver.game.warm_start_theta; e.g. selection: closest_to_warm_start for equilibria continuous in θ*)
 
     @property
     def active(self) -> bool:

@@ -137,12 +137,15 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
     defaults = scenario_module(cfg.scenario, where=f"{where}: key 'scenario'").PARAMETERS
     scenarios: dict[str, Any] = {}
     draws = [_draw(np.random.default_rng([sw.seed, k]), bounds) for k in range(sw.samples)] or [{}]
-    points = []
+    if sw.continuation and not (sw.grid and cfg.solver.game.starts >= 2):
+        raise ConfigError(f"{where}: key 'sweep.continuation' starts each point's game from the "
+                          "previous point's θ* along the first grid key: it needs a sweep.grid and "
+                          f"solver.game.starts ≥ 2 (got starts = {cfg.solver.game.starts})")
+    planned = []                              # (values, config mapping, where, θ*₀)
     for combo in itertools.product(*sw.grid.values()):
         for draw in draws:
             values = dict(zip(sw.grid, combo)) | draw
-            index = len(points)
-            at = f"{where}: sweep point {index} ({_label(values)})"
+            at = f"{where}: sweep point {len(planned)} ({_label(values)})"
             data = copy.deepcopy(base)
             for key, value in values.items():
                 if key == RATIO:
@@ -156,22 +159,39 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
                 if isinstance(ratio, bool) or not isinstance(ratio, (int, float)):
                     raise ConfigError(f"{at}: 'ratio' must be a number, got {ratio!r}")
                 data["rho2"] = float(ratio) * float(data["rho1"])
+            theta0 = check_point(from_dict(ExperimentConfig, data, at), at, scenarios)
+            planned.append((values, data, at, theta0))
+    if sw.continuation:
+        _continue(planned, list(sw.grid)[0], scenarios)
+    return [make_point(k, values, data, at) for k, (values, data, at, _) in enumerate(planned)]
+
+
+def _continue(planned: list, first_key: str, scenarios: dict) -> None:
+    """``sweep.continuation``: each point's ``solver.game.warm_start_theta`` is the θ*₀ of the
+    point before it along ``first_key`` (the same values of every other key); the first value's
+    points keep theirs."""
+    previous: dict[str, np.ndarray] = {}
+    for values, data, at, theta0 in planned:
+        others = json.dumps({k: v for k, v in values.items() if k != first_key}, sort_keys=True,
+                            default=str)
+        if others in previous:
+            data["solver"]["game"]["warm_start_theta"] = previous[others].tolist()
             check_point(from_dict(ExperimentConfig, data, at), at, scenarios)
-            points.append(make_point(index, values, data, at))
-    return points
+        previous[others] = theta0
 
 
-def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> None:
+def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> np.ndarray:
     """Every check a run of ``cfg`` makes before its first solve: the config, the scenario's own
     checks with the point's parameters (``scenarios`` caches one build per parameter set), the
-    θ* schedule, the noise players and the memory estimate."""
+    θ* schedule, the noise players and the memory estimate; returns θ*₀, the θ̄ of its game."""
     validate(cfg, where)
     key = json.dumps(cfg.parameters, sort_keys=True, default=str)
     if key not in scenarios:
         scenarios[key] = build_scenario(cfg, where)
-    theta_schedule(cfg, scenarios[key], where)
+    schedule = theta_schedule(cfg, scenarios[key], where)
     noise_sigma(cfg, scenarios[key], where)
     check_memory(cfg, scenarios[key], where)
+    return schedule[0]
 
 
 def _draw(rng: np.random.Generator, bounds: dict) -> dict:
