@@ -26,7 +26,8 @@ With one start whose check passes this is one solve and one check, as a run did 
 start ends at a verified equilibrium, the best profile found (fewest failing players, then the
 smallest largest unilateral gain) is returned with its failing check; when no start converges,
 the first start's last iterate (no θ-gain). A start that breaks down (a SolverError: a non-finite
-rollout, singular gains) counts as tried; if every start breaks down, the first error is raised.
+rollout, singular gains) counts as tried; if every start breaks down, a SolverError names them
+(the solver's own, for a single start).
 """
 
 from __future__ import annotations
@@ -272,6 +273,8 @@ def solve_verified_game(scenario: Scenario, theta: np.ndarray, options: GameOpti
         outcomes.append(search.start(f"perturbed {k}", perturbed(
             base, options.perturbation_scale, options.perturbation_seed, k)))
     solved = [k for k, o in enumerate(outcomes) if o.result is not None]
+    if not solved and len(outcomes) == 1:
+        raise SolverError(outcomes[0].error)      # (as a single solve raises it)
     if not solved:
         raise SolverError(f"{where}: the complete-information game broke down from every start: "
                           + "; ".join(f"{o.name}: {o.error}" for o in outcomes))
