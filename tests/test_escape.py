@@ -107,7 +107,7 @@ def test_a_passing_check_costs_one_solve_and_changes_nothing(monkeypatch):
     """starts = 1 and a check that passes: one iLQGames solve, one check, no best response, and
     the laws of a plain solve bit for bit (also with the implicit θ-gain)."""
     calls = {"solve": 0, "check": 0}
-    real_solve, real_check = verified.solve_ilqgames, verified.verify_equilibrium
+    real_solve, real_check = verified.solve_profile, verified.verify_equilibrium
 
     def counting(name, real):
         def wrapped(*a, **k):
@@ -115,7 +115,7 @@ def test_a_passing_check_costs_one_solve_and_changes_nothing(monkeypatch):
             return real(*a, **k)
         return wrapped
 
-    monkeypatch.setattr(verified, "solve_ilqgames", counting("solve", real_solve))
+    monkeypatch.setattr(verified, "solve_profile", counting("solve", real_solve))
     monkeypatch.setattr(verified, "verify_equilibrium", counting("check", real_check))
     monkeypatch.setattr(verified, "best_response", lambda *a, **k: pytest.fail("best response"))
     for gain in ("lq", "implicit"):
@@ -286,7 +286,7 @@ def test_bad_search_settings_are_named(game, message):
 
 def test_a_warm_start_of_the_wrong_size_is_named_before_any_solve(monkeypatch):
     cfg = h3_point(0.1, 0, starts=2, warm_start_theta=[0.1, 0.2])
-    monkeypatch.setattr(verified, "solve_ilqgames", lambda *a, **k: pytest.fail("solved"))
+    monkeypatch.setattr(verified, "solve_profile", lambda *a, **k: pytest.fail("solved"))
     with pytest.raises(ConfigError, match="'solver.game.warm_start_theta' has 2 entries"):
         run_experiment(cfg, "test")
 

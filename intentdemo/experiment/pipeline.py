@@ -11,7 +11,7 @@ import numpy as np
 from ..games.belief_system import BeliefSystem
 from ..games.equilibrium import GameSolution, game_problem
 from ..games.family import PolicyFamily, grid_thetas, learner_families
-from ..games.verified import solve_verified_game
+from ..games.verified import solve_verified_game, solved
 from ..io.errors import SolverError
 from ..io.resources import check_memory
 from ..model.interaction import MODELS
@@ -48,8 +48,9 @@ class Setup:
 
     @property
     def converged(self) -> bool:
-        """Whether the game at θ* converged (else there is nothing to demonstrate or simulate)."""
-        return self.game.result.converged
+        """Whether the game at θ* has a profile to play (:func:`~intentdemo.games.verified.solved`;
+        else there is nothing to demonstrate or simulate)."""
+        return solved(self.game.result)
 
     @property
     def z0(self) -> np.ndarray:
@@ -98,7 +99,7 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     t0 = time.perf_counter()
     game = solve_verified_game(scenario, schedule[0], opt, problem, where)
     t_verify += game.search.check_time_s          # the Nash checks: verification, not solving
-    if not game.result.converged:
+    if not solved(game.result):
         if require_convergence:
             raise SolverError(f"{where}: the complete-information game did not converge "
                               f"({game.result.reason})")
@@ -108,7 +109,8 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     families = learner_families(scenario, opt, problem, where)
     t_game = time.perf_counter() - t0 - game.search.check_time_s
     t0 = time.perf_counter()
-    diagnostics += verify.equilibrium_search(scenario, game) + verify.nash(scenario, problem, game)
+    diagnostics += verify.equilibrium_search(scenario, game) + \
+        verify.nash(scenario, problem, game, opt.constraint_tolerance)
     return Setup(scenario, schedule, sigma, system, game, t_game, families, diagnostics=diagnostics,
                  verify_time_s=t_verify + time.perf_counter() - t0)
 
@@ -157,6 +159,9 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
         demo = demonstrate(setup, cfg, where)
         law = teaching_law(setup, cfg, demo, where)
         t_demo = time.perf_counter() - t0
+        setup.diagnostics += verify.violations(
+            setup.scenario, demo.constraints, cfg.solver.demonstration.constraint_tolerance,
+            "player 1's demonstration plan")
     runs, laws = {}, {}
     for model in cfg.models:
         runs[model], laws[model] = simulate_model(model, setup, truth, law, t_demo, cfg, where)
@@ -164,7 +169,8 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
     t0 = time.perf_counter()
     checked = truth or setup          # the learners' true belief dynamics
     diagnostics = setup.diagnostics + verify.closed_loops(
-        setup.scenario, checked.system, setup.game, checked.params, runs, cfg.solver.demonstration_method)
+        setup.scenario, checked.system, setup.game, checked.params, runs,
+        cfg.solver.demonstration_method, cfg.solver.game.constraint_tolerance)
     t_verify = setup.verify_time_s + time.perf_counter() - t0
     names = [p.name for p in setup.scenario.players]
     metrics = run_metrics(runs, names, [names[j] for j in setup.system.uncertain],

@@ -27,7 +27,10 @@ start ends at a verified equilibrium, the best profile found (fewest failing pla
 smallest largest unilateral gain) is returned with its failing check; when no start converges,
 the first start's last iterate (no θ-gain). A start that breaks down (a SolverError: a non-finite
 rollout, singular gains) counts as tried; if every start breaks down, a SolverError names them
-(the solver's own, for a single start).
+(the solver's own, for a single start). A game with hard constraints is solved once by the
+augmented-Lagrangian iLQGames and not checked here: its check is the constrained best responses
+(:func:`~intentdemo.experiment.verify.constrained_nash`), which have no second-order test to
+escape by.
 """
 
 from __future__ import annotations
@@ -39,10 +42,10 @@ import numpy as np
 
 from ..io.errors import ConfigError, SolverError
 from ..model.scenario import Scenario
-from ..solvers.ilqgames import ILQGamesResult, solve_ilqgames
+from ..solvers.ilqgames import ILQGamesResult
 from ..solvers.nash_check import BestResponse, EquilibriumCheck, best_response, verify_equilibrium
 from ..solvers.problem import ILQProblem
-from .equilibrium import SELECTIONS, GameOptions, GameSolution, game_solution
+from .equilibrium import SELECTIONS, GameOptions, GameSolution, game_solution, solve_profile
 
 #: two profiles are one equilibrium when their state trajectories (x̃ = (x, θ), L∞ over all knots)
 #: differ by less than this × max(1, max|x̄|); iLQGames stops when a full step moves no state by
@@ -88,7 +91,7 @@ class StartOutcome:
 
     @property
     def converged(self) -> bool:
-        return self.result is not None and self.result.converged
+        return self.result is not None and solved(self.result)
 
     @property
     def verified(self) -> bool:
@@ -129,6 +132,12 @@ class EquilibriumSearch:
                 "starts": [s.to_dict(names) for s in self.starts]}
 
 
+def solved(result: ILQGamesResult) -> bool:
+    """Whether a solve ended at a profile to play: converged, or (hard constraints) at an
+    augmented-Lagrangian equilibrium that stays infeasible (its violations are the run's errors)."""
+    return result.converged or result.status == "infeasible"
+
+
 def distance(a: np.ndarray, b: np.ndarray) -> float:
     """L∞ distance of two state trajectories."""
     return float(np.max(np.abs(a - b)))
@@ -153,11 +162,14 @@ class _Search:
         self.scenario, self.problem, self.x0, self.options = scenario, problem, x0, options
         self.check_time_s = 0.0
 
-    def verified(self, result: ILQGamesResult) -> tuple[GameSolution, EquilibriumCheck]:
-        """The converged ``result``'s solution (its θ-gain in the laws) and the check of those
-        laws: the policy the run plays is the one checked."""
+    def verified(self, result: ILQGamesResult) -> tuple[GameSolution, EquilibriumCheck | None]:
+        """The solved ``result``'s solution (its θ-gain in the laws) and the check of those laws:
+        the policy the run plays is the one checked (None under hard constraints: their check is
+        the constrained best responses, :func:`~intentdemo.experiment.verify.constrained_nash`)."""
         game = game_solution(self.scenario, self.problem, result, self.options.theta_gain,
                              self.options)
+        if self.problem.constraints:
+            return game, None
         t0 = time.perf_counter()
         check = verify_equilibrium(self.problem, game.policy, self.x0, result.X, result.U)
         self.check_time_s += time.perf_counter() - t0
@@ -166,12 +178,14 @@ class _Search:
     def start(self, name: str, init) -> StartOutcome:
         """Solve from ``init``, check, and escape while the check fails."""
         try:
-            result = solve_ilqgames(self.problem, self.x0, init=init, options=self.options)
+            result = solve_profile(self.problem, self.x0, self.options, init)
         except SolverError as exc:
             return StartOutcome(name, error=str(exc))
-        if not result.converged:
+        if not solved(result):
             return StartOutcome(name, result)
         game, check = self.verified(result)
+        if check is None:
+            return StartOutcome(name, result, solution=game)
         escapes, best = [], (game, check)
         for attempt in range(1, self.options.escape_attempts + 1):
             if not check.deviators():
@@ -203,7 +217,7 @@ class _Search:
             return ended("no restart: the best response is unbounded below (no local optimum to "
                          "go to)"), None
         try:
-            restart = solve_ilqgames(p, x0, init=br.U, options=self.options)
+            restart = solve_profile(p, x0, self.options, br.U)
         except SolverError as exc:
             return ended(f"the restart from the best response broke down: {exc}"), None
         if not restart.converged:
@@ -249,9 +263,14 @@ def perturbed(U: np.ndarray, scale: float, seed: int, k: int) -> np.ndarray:
 def solve_verified_game(scenario: Scenario, theta: np.ndarray, options: GameOptions,
                         problem: ILQProblem, where: str = "config") -> GameSolution:
     """The game at θ̄ from the scenario's x₀ by the search of the module docstring; the θ-gain by
-    ``options.theta_gain`` at the chosen profile. ``result.converged`` False: no start converged
-    (the solution then has no θ-gain); ``check.deviators()`` not empty: none is verified."""
+    ``options.theta_gain`` at the chosen profile. ``solved(result)`` False: no start converged
+    (the solution then has no θ-gain); ``check.deviators()`` not empty: none is verified; with
+    hard constraints one start, no check (``check`` None) and no escape."""
     theta = np.asarray(theta, float).ravel()
+    if problem.constraints and options.starts > 1:
+        raise ConfigError(f"{where}: key 'solver.game.starts': several starts are told apart by "
+                          "the second-order Nash check, which a game with hard constraints does "
+                          "not have (use starts: 1)")
     if options.warm_start_theta and len(options.warm_start_theta) != scenario.d:
         raise ConfigError(f"{where}: key 'solver.game.warm_start_theta' has "
                           f"{len(options.warm_start_theta)} entries, the scenario's θ has {scenario.d}")
@@ -261,8 +280,8 @@ def solve_verified_game(scenario: Scenario, theta: np.ndarray, options: GameOpti
     if options.warm_start_theta:
         name = f"warm start (the equilibrium at θ̄ = {list(options.warm_start_theta)})"
         try:
-            warm = solve_ilqgames(problem, np.concatenate([scenario.x0, options.warm_start_theta]),
-                                  options=options)
+            warm = solve_profile(problem, np.concatenate([scenario.x0, options.warm_start_theta]),
+                                 options)
         except SolverError as exc:
             outcomes.append(StartOutcome(name, error=f"the warm-start game broke down: {exc}"))
         else:
