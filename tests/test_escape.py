@@ -304,3 +304,17 @@ def test_continuation_starts_each_point_from_the_previous_theta():
             p.config["solver"]["game"]["warm_start_theta"] for p in points}
     assert warm == {(0.1, 0): [], (0.1, 1): [], (0.5, 0): [0.1], (0.5, 1): [0.1],
                     (0.9, 0): [0.5], (0.9, 1): [0.5]}
+
+
+def test_a_constrained_game_is_solved_once_and_refuses_several_starts():
+    """Hard constraints: one augmented-Lagrangian solve, no second-order check or escape (the
+    constrained best responses check it, experiment.verify.constrained_nash); starts > 1 named."""
+    cfg = load_config(REPO / "configs" / "h3_platooning_min_gap.yaml")
+    sc, problem = game_of(cfg)
+    assert problem.constraints
+    game = solve_verified_game(sc, sc.theta_true, cfg.solver.game, problem)
+    plain = solve_game(sc, options=cfg.solver.game, problem=problem)
+    assert game.check is None and game.search.escapes == [] and len(game.search.starts) == 1
+    assert np.array_equal(game.policy.P, plain.policy.P) and np.array_equal(game.result.X, plain.result.X)
+    with pytest.raises(ConfigError, match="'solver.game.starts'.*hard constraints"):
+        solve_verified_game(sc, sc.theta_true, dataclasses.replace(cfg.solver.game, starts=2), problem)
