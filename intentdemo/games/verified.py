@@ -314,5 +314,5 @@ def solve_verified_game(scenario: Scenario, theta: np.ndarray, options: GameOpti
                               search.check_time_s)
     o = outcomes[chosen]
     if not o.converged:
-        return GameSolution(o.result.policy, theta, o.result, None, None, found)
+        return GameSolution(o.result.policy, theta, o.result, None, problem, search=found)
     return replace(o.solution, check=o.check, search=found)
