@@ -43,6 +43,7 @@ the chosen gain. ``solver.game.expansion`` chooses where the learners' family is
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -60,6 +61,7 @@ from ..solvers.problem import ILQProblem
 
 
 EXPANSIONS = ("truth", "prior", "grid")
+GRID_PREDICTORS = ("neighbour", "tangent")
 #: the rules choosing one of several verified equilibria (:mod:`.verified`)
 SELECTIONS = ("lowest_total_cost", "first", "closest_to_warm_start")
 
@@ -71,10 +73,13 @@ class GameOptions(ConstrainedGameOptions):
     family."""
 
     theta_gain: str = "lq"             #: ∂π/∂θ of the equilibrium: lq (−P_θ of the local LQ game, the paper's), implicit (exact derivative of the iLQGames fixed point, by the tangent sweep), implicit_gmres (the same by GMRES: the fallback), fd (central differences of warm-started re-solves); under hard constraints each of the augmented-Lagrangian fixed point with its multipliers and penalties fixed (docs/constraints.md)
-    expansion: str = "truth"           #: where the learners' policies πʲ(x; θ̂) are expanded: truth (the equilibrium at θ*, the paper's), prior (at each uncertain player's prior mean), grid (cubic Hermite in θ between grid_nodes equilibria)
-    grid_nodes: int = 9                #: K, the number of θ-nodes of the grid expansion (≥ 2)
-    grid_sigmas: float = 3.0           #: the grid spans prior mean ± grid_sigmas·σ₀ (Gaussian beliefs; union over the uncertain players)
-    grid_range: list[float] = field(default_factory=list)  #: [lo, hi] of the grid (overrides grid_sigmas; needed for point estimates)
+    expansion: str = "truth"           #: where the learners' policies πʲ(x; θ̂) are expanded: truth (the equilibrium at θ*, the paper's), prior (at each uncertain player's prior mean), grid (tensor-product cubic Hermite in θ between equilibria on a grid of grid_nodes knots per component)
+    grid_nodes: int = 9                #: K, the grid's knots per θ component (≥ 2; K^d nodes); with grid_tolerance the start of its bisections
+    grid_sigmas: float = 3.0           #: the grid spans prior mean ± grid_sigmas·σ₀ in every component (Gaussian beliefs; union over the uncertain players)
+    grid_range: list[Any] = field(default_factory=list)  #: the grid's [lo, hi] (d = 1) or one [lo, hi] per θ component ([[lo₁, hi₁], [lo₂, hi₂]]); overrides grid_sigmas; needed for point estimates
+    grid_tolerance: float = 0.0        #: bisect the grid's axes until the family's estimated action error (relative to the uncertain players' largest control, against the games solved at the new knots) is below this; 0: the grid_nodes as given. The estimate is in results.json (timing.expansion_grid)
+    grid_max_nodes: int = 100          #: refuse a grid (before its solves, or a bisection) that would need more nodes than this
+    grid_predictor: str = "neighbour"  #: how a grid node's solve starts: neighbour (its neighbour's controls, the grid of before), tangent (continuation: the neighbours' controls extrapolated, or interpolated between two, along their fixed-point tangents dŪ/dθ; iLQGames corrects)
     escape_attempts: int = 3           #: where the second-order Nash check fails (a saddle point, a profitable unilateral deviation), at most this many escapes: the failing player's best response to its local optimum, iLQGames restarted from it, verified again (0: report the failure)
     starts: int = 1                    #: iLQGames starts, each verified (and escaped): zero controls, then the warm start (warm_start_theta), then perturbed ones; the distinct verified equilibria are reported and one is chosen by ``selection``
     selection: str = "lowest_total_cost"  #: which verified equilibrium the run uses when the starts find several: lowest_total_cost (Σᵢ Jⁱ), first (the first start's: zero controls), closest_to_warm_start (the smallest L∞ state distance to the warm start's equilibrium)
@@ -86,6 +91,7 @@ class GameOptions(ConstrainedGameOptions):
         """A ConfigError naming the key for a setting outside its range."""
         for key, value, known in (("theta_gain", self.theta_gain, THETA_GAINS),
                                   ("expansion", self.expansion, EXPANSIONS),
+                                  ("grid_predictor", self.grid_predictor, GRID_PREDICTORS),
                                   ("selection", self.selection, SELECTIONS)):
             if value not in known:
                 raise ConfigError(f"{where}: key 'solver.game.{key}': unknown value '{value}' "
@@ -96,10 +102,14 @@ class GameOptions(ConstrainedGameOptions):
         if self.selection == "closest_to_warm_start" and not self.warm_start_theta:
             raise ConfigError(f"{where}: key 'solver.game.selection': closest_to_warm_start needs "
                               "the warm start's θ̄ in solver.game.warm_start_theta")
-        # grid_nodes ≥ 2 and grid_sigmas > 0: config.RANGES
-        if self.grid_range and not (len(self.grid_range) == 2 and self.grid_range[0] < self.grid_range[1]):
-            raise ConfigError(f"{where}: key 'solver.game.grid_range' must be [lo, hi] with lo < hi, "
-                              f"got {self.grid_range}")
+        # grid_nodes ≥ 2, grid_sigmas > 0, grid_tolerance in [0, 1), grid_max_nodes ≥ 1: config.RANGES
+        ranges = self.grid_range
+        for pair in (ranges if all(isinstance(r, list) for r in ranges) else [ranges]) if ranges else []:
+            if not (isinstance(pair, list) and len(pair) == 2 and all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in pair)
+                    and pair[0] < pair[1]):
+                raise ConfigError(f"{where}: key 'solver.game.grid_range' must be [lo, hi] with lo < hi "
+                                  f"(or one such pair per θ component), got {self.grid_range}")
         check_penalties(self, where, "solver.game")
 
 
@@ -181,10 +191,10 @@ def solve_profile(problem: ILQProblem, x0: np.ndarray, options, init=None) -> IL
                                       multipliers=start[0], penalties=start[1])
 
 
-def game_solution(scenario: Scenario, problem: ILQProblem, result: ILQGamesResult,
-                  method: str, options, **found) -> GameSolution:
-    """The solution of a solve's ``result`` with the θ-gain of ``method`` as its θ-columns;
-    ``found``: its ``check`` and ``search`` (:class:`GameSolution`)."""
+def game_solution(scenario: Scenario, problem: ILQProblem, result: ILQGamesResult, method: str,
+                  options=None, **found) -> GameSolution:
+    """The equilibrium ``result`` of ``problem`` with its θ-gain K by ``method``: the policy's
+    θ-columns −K; ``found``: its ``check`` and ``search`` (:class:`GameSolution`)."""
     gain = theta_gain(problem, result, scenario.n, method, options)
     P = result.policy.P.copy()
     P[:, :, scenario.n:] = -gain.K

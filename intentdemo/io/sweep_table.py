@@ -45,6 +45,25 @@ def cell(value):
     return value if isinstance(value, (int, float, str)) else json.dumps(value)
 
 
+#: largest relative error of a swept number as printed (:func:`value_labels`)
+LABEL_TOLERANCE = 5e-3
+
+
+def value_labels(values) -> dict:
+    """Each distinct swept value → how summaries and figures print it: numbers with the fewest
+    significant digits that keep the values apart and each within :data:`LABEL_TOLERANCE`
+    (relative) of its value (2.0 → '2'; linspace(0.1, 0.9, 10)'s 0.18888888888888888 → '0.189'),
+    anything else as it is."""
+    distinct = list(dict.fromkeys(values))
+    numbers = [v for v in distinct if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    for digits in range(1, 18):
+        labels = {v: f"{v:.{digits}g}" for v in numbers}
+        if len(set(labels.values())) == len(labels) and all(
+                abs(float(t) - v) <= LABEL_TOLERANCE * abs(v) for v, t in labels.items()):
+            break
+    return {v: labels[v] if v in labels else str(v) for v in distinct}
+
+
 def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
     """The table rows of one finished point (one per interaction model)."""
     head = {"point": point.index, "id": point.id} | {k: cell(v) for k, v in point.values.items()}
@@ -66,10 +85,14 @@ def point_rows(point: Point, data: dict, path_states: list[str]) -> list[dict]:
         for player, v in m.get("regret", {}).items():
             row[f"regret.{player}"] = v
         for player, e in m["estimates"].items():
-            for start, steps in zip(e["segment_starts"], e["steps_to_reach"]):
-                row[f"steps_to_reach.{player}" + (f"@t{start}" if start else "")] = steps
-            row[f"cumulative_squared_error.{player}"] = e["cumulative_squared_error"]
-            row[f"final_error.{player}"] = e["final_error"]
+            row |= error_columns(player, e)
+            for q, c in e.get("components", {}).items():
+                row |= error_columns(f"{player}.{q}", c)
+                for start, worst, end in zip(c["segment_starts"], c["max_error"], c["end_error"]):
+                    row[f"max_error.{player}.{q}" + (f"@t{start}" if start else "")] = worst
+                    row[f"end_error.{player}.{q}" + (f"@t{start}" if start else "")] = end
+                if "final_std" in c:
+                    row[f"final_std.{player}.{q}"] = c["final_std"]
         if passive is not None:
             x, xp = np.asarray(data["models"][model]["x"])[:, idx], np.asarray(passive["x"])[:, idx]
             row["path_deviation"] = float(np.max(np.linalg.norm(x - xp, axis=1)))
@@ -93,6 +116,15 @@ def game_columns(data: dict) -> dict:
     if "equilibria" in game:
         out["equilibria"] = len(game["equilibria"]["found"])
     return out
+
+
+def error_columns(name: str, e: dict) -> dict:
+    """steps_to_reach.<name>(@t<start>), cumulative_squared_error.<name>, final_error.<name> of
+    one estimate's metrics (a player's, or one of its components': <player>.<θ name>)."""
+    row = {f"steps_to_reach.{name}" + (f"@t{start}" if start else ""): steps
+           for start, steps in zip(e["segment_starts"], e["steps_to_reach"])}
+    return row | {f"cumulative_squared_error.{name}": e["cumulative_squared_error"],
+                  f"final_error.{name}": e["final_error"]}
 
 
 def diagnostic_codes(diagnostics: list[dict], model: str) -> str:

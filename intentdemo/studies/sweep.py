@@ -39,6 +39,7 @@ import json
 import logging
 import math
 import os
+import re
 import sys
 import time
 import traceback
@@ -57,7 +58,8 @@ from ..io.errors import ConfigError, IntentDemoError
 from ..io.output import locked, write_text
 from ..io.resources import check_memory
 from ..io.results import write_config, write_json
-from ..io.sweep_table import (RATIO, Point, collect, columns, make_point, read_folder, write_table)
+from ..io.sweep_table import (RATIO, Point, collect, columns, make_point, read_folder, value_labels,
+                               write_table)
 from ..model.scenario import scenario_module
 from ..solvers.compiled import compiler_available
 
@@ -151,7 +153,10 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
                 if key == RATIO:
                     continue
                 name = key.removeprefix("parameters.")
-                if name != key and np.shape(defaults.get(name, 0)) == (1,) and np.ndim(value) == 0:
+                element = re.fullmatch(r"(\w+)\[(\d+)\]", name) if name != key else None
+                if element:               # parameters.<list>[k]: one entry of a list parameter
+                    key, value = parameter_entry(data, defaults, *element.groups(), value, at)
+                elif name != key and np.shape(defaults.get(name, 0)) == (1,) and np.ndim(value) == 0:
                     value = [value]
                 set_dotted(data, key, value, at)
             if RATIO in values:
@@ -178,6 +183,19 @@ def _continue(planned: list, first_key: str, scenarios: dict) -> None:
             data["solver"]["game"]["warm_start_theta"] = previous[others].tolist()
             check_point(from_dict(ExperimentConfig, data, at), at, scenarios)
         previous[others] = theta0
+
+
+def parameter_entry(data: dict, defaults: dict, name: str, k: str, value, where: str):
+    """(``parameters.<name>``, the point's list) for the swept key ``parameters.<name>[k]``: the
+    config's (or the scenario's default) list with entry k set to ``value``."""
+    current = data.get("parameters", {}).get(name, defaults.get(name))
+    if not isinstance(current, (list, tuple)) or not int(k) < len(current):
+        raise ConfigError(f"{where}: key 'parameters.{name}[{k}]': scenario parameter '{name}' is "
+                          + (f"not a list (its value: {current!r})" if not isinstance(current, (list, tuple))
+                             else f"a list of {len(current)} entries (indices 0..{len(current) - 1})"))
+    entries = list(current)
+    entries[int(k)] = value
+    return f"parameters.{name}", entries
 
 
 def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> np.ndarray:
@@ -593,9 +611,9 @@ def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int
         if r["model"]:                       # (a point without closed loops has no metrics)
             groups.setdefault((r.get(key, "") if key else "", r["model"]), []).append(r)
     head = [key or "", "model", "n"] + metric_cols
-    table = [head]
+    table, labels = [head], value_labels(g for g, _ in groups)
     for (g, model), rs in groups.items():
-        table.append([str(g), model, str(len(rs))] + [_mean_std(r.get(c) for r in rs) for c in metric_cols])
+        table.append([labels[g], model, str(len(rs))] + [_mean_std(r.get(c) for r in rs) for c in metric_cols])
     widths = [max(len(row[k]) for row in table) for k in range(len(head))]
     lines = [f"sweep: {n_points} points ({computed} computed now, {n_points - computed} resumed, "
              f"{len(failed)} failed); mean±std over the n points of each group, "
