@@ -139,7 +139,8 @@ def model_setup(setup, estimators: dict[str, Estimator], cfg, where: str):
     """The experiment :class:`~intentdemo.experiment.pipeline.Setup` with another learner model: its belief
     system and its policy families (re-solved only where the expansion depends on the prior)."""
     sc = with_estimators(setup.scenario, estimators)
-    families = learner_families(sc, cfg.solver.game, where=f"{where}: key 'solver.game.expansion'")
+    families = setup.families if cfg.solver.game.expansion == "truth" else \
+        learner_families(sc, cfg.solver.game, where=f"{where}: key 'solver.game.expansion'")
     system = BeliefSystem(sc, cfg.rho1, cfg.rho2, jit=setup.system.jit,
                           family_shape=family_shape(families))
     return dataclasses.replace(setup, scenario=sc, system=system, families=families)

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..games.belief_system import BeliefSystem
-from ..games.equilibrium import GameSolution, game_problem
+from ..games.equilibrium import GameSolution, check_constrained_structures, game_problem
 from ..games.family import PolicyFamily, family_shape, grid_thetas, learner_families
 from ..games.verified import solve_verified_game, solved
 from ..io.errors import SolverError
@@ -76,12 +76,12 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     """Validate the config (again: it may have changed since it was built) and against the
     scenario (no solve before that), then solve the game at θ* (player 1's laws; verified,
     escaped and chosen among its starts: :func:`~intentdemo.games.verified.solve_verified_game`)
-    and the learners' policy families (``solver.game.expansion``). The run's memory estimate
-    (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is solved whatever the
-    demonstration method) is checked before anything is built. ``jit``: whether to compile
-    where ``solver.jit`` is unset (:func:`.config.compiles`). A game that does not converge
-    raises SolverError, or with ``require_convergence`` False is returned with its
-    ``not_converged`` error and no families (:attr:`Setup.converged`)."""
+    and the learners' policy families (``solver.game.expansion``, ``learners_information``). The
+    run's memory estimate (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is
+    solved whatever the demonstration method) is checked before anything is built. ``jit``:
+    whether to compile where ``solver.jit`` is unset (:func:`.config.compiles`). A game that
+    does not converge raises SolverError, or with ``require_convergence`` False is returned with
+    its ``not_converged`` error and no families (:attr:`Setup.converged`)."""
     validate(cfg, where)
     scenario = build_scenario(cfg, where)
     schedule = theta_schedule(cfg, scenario, where)
@@ -93,6 +93,7 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     if opt.expansion == "grid" and any(p.uncertain for p in scenario.players):
         grid_thetas(scenario, [j for j, p in enumerate(scenario.players) if p.uncertain], opt, where)
     problem = game_problem(scenario, jit=jit, fast_math=cfg.solver.fast_math)
+    check_constrained_structures(opt, problem, where)
     t0 = time.perf_counter()
     diagnostics = verify.cost_convexity(scenario, problem, schedule[0], where)
     t_verify = time.perf_counter() - t0
@@ -110,7 +111,8 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
                      time.perf_counter() - t0 - game.search.check_time_s, None,
                      diagnostics + verify.game_convergence(game), t_verify)
     families = learner_families(scenario, opt, problem, where,
-                                node_time_s=game.result.time_s + game.gain.time_s)
+                                node_time_s=game.result.time_s + game.gain.time_s,
+                                theta=schedule[0])
     t_game = time.perf_counter() - t0 - game.search.check_time_s
     system = belief_system(cfg, scenario, jit, families)
     t0 = time.perf_counter()

@@ -1,4 +1,12 @@
-"""Step 1 of Algorithm 1: the complete-information feedback Nash game, solved over x̃ = (x, θ).
+"""Step 1 of Algorithm 1: the complete-information Nash game, solved over x̃ = (x, θ).
+
+``solver.game.information`` chooses the equilibrium: ``feedback`` (FNE, the paper's: the
+coupled Riccati recursion) or ``open_loop`` (OLNE: each player commits to a control sequence
+from x̃₀; the coupled open-loop recursion of :mod:`~intentdemo.solvers.lq.open_loop`). Either
+way the solution is one affine law per player, for the OLNE its feedback realisation (the
+subgame OLNE from every (t, x̃), so its θ-columns are the OLNE's θ-derivative;
+docs/information.md), and everything below holds for both. ``learners_information`` lets the
+uncertain players assume the other structure (their policy family, :mod:`.family`).
 
 θ is appended to the state with constant dynamics θ⁺ = θ, so every player's policy is a feedback
 law in x̃: πⁱ_t(x; θ) = ūⁱ_t − Pⁱ_t (x̃ − x̃̄_t), and ∂πⁱ/∂θ = −Pⁱ_t[:, θ] is read off the gains.
@@ -24,7 +32,8 @@ construction. Where that expansion is exact, and where not (tests/test_ilqgames.
 Hard constraints (``sc.constraint``, docs/constraints.md) are constraints of this problem on
 x̃ = (x, θ); with any, the game is solved by the augmented-Lagrangian iLQGames
 (:func:`~intentdemo.solvers.augmented_lagrangian.solve_constrained_ilqgames`): the AL feedback
-equilibrium at the result's final penalties μ, whose gains are those of the augmented LQ game.
+equilibrium at the result's final penalties μ, whose gains are those of the augmented LQ game
+(feedback only: an open-loop game under hard constraints is refused, naming the key).
 
 :func:`solve_game` is one solve; the experiment's game at θ* is solved by
 :func:`.verified.solve_verified_game`: verified by the second-order Nash check, saddle points
@@ -57,7 +66,7 @@ from .sensitivity import THETA_GAINS, ThetaGain, theta_gain
 from ..solvers.ilqgames import ILQGamesOptions, ILQGamesResult, solve_ilqgames
 from ..solvers.compiled import jit_default
 from ..solvers.nash_check import EquilibriumCheck
-from ..solvers.problem import ILQProblem
+from ..solvers.problem import INFORMATION, ILQProblem
 
 
 EXPANSIONS = ("truth", "prior", "grid")
@@ -69,9 +78,11 @@ SELECTIONS = ("lowest_total_cost", "first", "closest_to_warm_start")
 @dataclass
 class GameOptions(ConstrainedGameOptions):
     """``solver.game``: the iLQGames settings, those of the augmented-Lagrangian outer loop
-    (used when the scenario declares hard constraints), the θ-gain and the learners' policy
-    family."""
+    (used when the scenario declares hard constraints), the information structure, the θ-gain
+    and the learners' policy family."""
 
+    information: str = "feedback"      #: the equilibrium the players play: feedback (FNE: the coupled Riccati recursion, the paper's) or open_loop (OLNE: each player commits to a control sequence from x₀; its policy is the OLNE's feedback realisation, docs/information.md)
+    learners_information: str | None = None  #: the equilibrium the uncertain players assume (their policy family: what they act with and read player 1's actions through): feedback or open_loop; unset (null): the same as information
     theta_gain: str = "lq"             #: ∂π/∂θ of the equilibrium: lq (−P_θ of the local LQ game, the paper's), implicit (exact derivative of the iLQGames fixed point, by the tangent sweep), implicit_gmres (the same by GMRES: the fallback), fd (central differences of warm-started re-solves); under hard constraints each of the augmented-Lagrangian fixed point with its multipliers and penalties fixed (docs/constraints.md)
     expansion: str = "truth"           #: where the learners' policies πʲ(x; θ̂) are expanded: truth (the equilibrium at θ*, the paper's), prior (at each uncertain player's prior mean), grid (tensor-product cubic Hermite in θ between equilibria on a grid of grid_nodes knots per component)
     grid_nodes: int = 9                #: K, the grid's knots per θ component (≥ 2; K^d nodes); with grid_tolerance the start of its bisections
@@ -89,7 +100,9 @@ class GameOptions(ConstrainedGameOptions):
 
     def validate(self, where: str = "solver.game") -> None:
         """A ConfigError naming the key for a setting outside its range."""
-        for key, value, known in (("theta_gain", self.theta_gain, THETA_GAINS),
+        for key, value, known in (("information", self.information, INFORMATION),
+                                  ("learners_information", self.learners_structure, INFORMATION),
+                                  ("theta_gain", self.theta_gain, THETA_GAINS),
                                   ("expansion", self.expansion, EXPANSIONS),
                                   ("grid_predictor", self.grid_predictor, GRID_PREDICTORS),
                                   ("selection", self.selection, SELECTIONS)):
@@ -112,6 +125,21 @@ class GameOptions(ConstrainedGameOptions):
                                   f"(or one such pair per θ component), got {self.grid_range}")
         check_penalties(self, where, "solver.game")
 
+    @property
+    def learners_structure(self) -> str:
+        """The information structure of the learners' policy family (``learners_information``,
+        unset: ``information``)."""
+        return self.information if self.learners_information is None else self.learners_information
+
+    @property
+    def mismatched(self) -> bool:
+        """Whether the learners assume another information structure than the one played."""
+        return self.learners_structure != self.information
+
+    def for_learners(self) -> GameOptions:
+        """These options with the learners' information structure played (their family's solves)."""
+        return replace(self, information=self.learners_structure, learners_information=None)
+
 
 def check_penalties(options: ALSettings, where: str, block: str) -> None:
     """A ConfigError naming the keys when ``penalty_max`` < ``initial_penalty``."""
@@ -119,6 +147,19 @@ def check_penalties(options: ALSettings, where: str, block: str) -> None:
         raise ConfigError(f"{where}: keys '{block}.initial_penalty' and '{block}.penalty_max': "
                           f"the penalty starts at {options.initial_penalty:g} above its maximum "
                           f"{options.penalty_max:g}")
+
+
+def check_constrained_structures(options, problem: ILQProblem, where: str) -> None:
+    """A ConfigError naming the key when a game with hard constraints is to be solved (or
+    assumed by the learners) for an open-loop Nash equilibrium: the augmented-Lagrangian
+    iLQGames solves for a feedback one only."""
+    for key, value in (("information", getattr(options, "information", "feedback")),
+                       ("learners_information", getattr(options, "learners_information", None))):
+        if problem.constraints and value == "open_loop":
+            raise ConfigError(f"{where}: key 'solver.game.{key}': the game {problem.name} has hard "
+                              "constraints, which are solved for a feedback Nash equilibrium only "
+                              "(the augmented-Lagrangian iLQGames); open loop under hard "
+                              "constraints is not implemented")
 
 
 def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | None = None,
@@ -139,7 +180,8 @@ def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | Non
 
 @dataclass
 class GameSolution:
-    """The players' FNE feedback laws over x̃ = (x, θ) and the equilibrium trajectory at θ̄."""
+    """The players' equilibrium laws over x̃ = (x, θ) (FNE, or the OLNE's feedback realisation:
+    ``result.information``) and the equilibrium trajectory at θ̄."""
 
     policy: AffinePolicy  # joint control u = (u¹, …, uᴺ) as a function of x̃ (θ-columns −K)
     theta: np.ndarray     # the nominal θ̄ the game was solved at
@@ -160,11 +202,12 @@ class GameSolution:
 def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions | None = None,
                problem: ILQProblem | None = None, *, theta_gain_method: str | None = None,
                init=None) -> GameSolution:
-    """Solve the complete-information game at θ̄ (default θ*) from x₀ (default the scenario's),
-    optionally warm-started from ``init`` (controls or a result, see ``solve_ilqgames``; a
-    constrained result also starts the multipliers and penalties); the θ-gain by
-    ``theta_gain_method`` (default ``options.theta_gain``, else ``lq``). With hard constraints
-    the augmented-Lagrangian iLQGames solves it (module docstring)."""
+    """Solve the complete-information game at θ̄ (default θ*) from x₀ (default the scenario's)
+    for the equilibrium of ``options.information`` (default feedback), optionally warm-started
+    from ``init`` (controls or a result, see ``solve_ilqgames``; a constrained result also
+    starts the multipliers and penalties); the θ-gain by ``theta_gain_method`` (default
+    ``options.theta_gain``, else ``lq``). With hard constraints the augmented-Lagrangian
+    iLQGames solves it (module docstring; feedback only)."""
     theta = scenario.theta_true if theta is None else np.asarray(theta, float).ravel()
     x0 = scenario.x0 if x0 is None else np.asarray(x0, float).ravel()
     options = options or GameOptions()
@@ -172,16 +215,20 @@ def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions
     if method not in THETA_GAINS:
         raise ConfigError(f"solve_game: unknown theta_gain '{method}' (use {', '.join(THETA_GAINS)})")
     problem = problem or game_problem(scenario)
-    result = solve_profile(problem, np.concatenate([x0, theta]), options, init)
+    result = solve_profile(problem, np.concatenate([x0, theta]), options, init, "solve_game")
     return game_solution(scenario, problem, result, method, options)
 
 
-def solve_profile(problem: ILQProblem, x0: np.ndarray, options, init=None) -> ILQGamesResult:
-    """One solve of the game ``problem`` from x̃₀: iLQGames, or with hard constraints the
-    augmented-Lagrangian iLQGames (``init``: controls or a result; a constrained result also
-    starts the multipliers and penalties)."""
+def solve_profile(problem: ILQProblem, x0: np.ndarray, options, init=None,
+                  where: str = "solve_game") -> ILQGamesResult:
+    """One solve of the game ``problem`` from x̃₀: iLQGames in ``options.information`` (default
+    feedback), or with hard constraints the augmented-Lagrangian iLQGames (feedback only;
+    ``init``: controls or a result; a constrained result also starts the multipliers and
+    penalties)."""
     if not problem.constraints:
-        return solve_ilqgames(problem, x0, init=init, options=options)
+        return solve_ilqgames(problem, x0, init=init, options=options,
+                              information=getattr(options, "information", "feedback"))
+    check_constrained_structures(options, problem, where)
     if not isinstance(options, ALSettings):
         options = ConstrainedGameOptions(**{f.name: getattr(options, f.name)
                                             for f in fields(ILQGamesOptions)})

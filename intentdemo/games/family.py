@@ -25,7 +25,10 @@ spanning the learners' priors (mean ± ``grid_sigmas``·σ₀ per component, uni
 ``grid_range``), solved along a tree through the grid from the node nearest the priors' mean
 outwards, each node started from its parent's solution (:meth:`Grid.solve`). With
 ``grid_tolerance`` the axes are bisected until the family's action error, estimated at the new
-knots against the games solved there, is below it (:func:`refine`).
+knots against the games solved there, is below it (:func:`refine`). Every node is an equilibrium
+of the structure the learners assume (``solver.game.learners_information``, default the one
+played); where that is not the one played, ``truth`` too is a family of its own: one node, the
+learners' equilibrium at θ*.
 
 The per-step data of a family is its nodes' :meth:`AffinePolicy.flat` rows, each followed by its
 mixed derivatives, side by side, so the family's expression is a CasADi function of (x, θ̂, p_t)
@@ -260,17 +263,26 @@ def family_shape(families: list[PolicyFamily] | None) -> tuple[int, ...] | None:
     return families[0].shape if families else (1,)
 
 
-def learner_families(scenario, options, problem=None, where: str = "config", node_time_s=None):
+def learner_families(scenario, options, problem=None, where: str = "config", node_time_s=None,
+                     theta=None):
     """Each uncertain player's family for ``options.expansion`` (a list in the order of the
     uncertain players; None for ``truth``: the learners use the game solved at θ*). Every node is
-    solved from the scenario's x₀ with ``options`` (iLQGames settings and θ-gain).
-    ``node_time_s``: the time of one game solve, for the estimate of a refused grid's time."""
-    if options.expansion == "truth":
+    solved from the scenario's x₀ with ``options`` (iLQGames settings and θ-gain) in the
+    learners' information structure (``learners_information``). Where that is not the one played
+    (``options.mismatched``), ``truth`` is a family of its own too: one node at θ* (``theta``,
+    default the scenario's), the learners' equilibrium there. ``node_time_s``: the time of one
+    game solve, for the estimate of a refused grid's time."""
+    if options.expansion == "truth" and not options.mismatched:
         return None
     uncertain = [j for j, p in enumerate(scenario.players) if p.uncertain]
     if not uncertain:
         return []
     problem = problem or game_problem(scenario)
+    options = options.for_learners()
+    if options.expansion == "truth":
+        theta = scenario.theta_true if theta is None else np.asarray(theta, float).ravel()
+        return [PolicyFamily([node_solve(scenario, options, problem, theta, None, where).policy],
+                             scenario.n)] * len(uncertain)
     if options.expansion == "prior":
         solved = {}
         for j in uncertain:
@@ -291,12 +303,14 @@ def learner_families(scenario, options, problem=None, where: str = "config", nod
 
 def node_solve(scenario, options, problem, theta, init, where: str, method: str | None = None):
     """The game at the node θ from x₀, started from ``init`` (θ-gain by ``method``, default the
-    options'); a SolverError naming the node when it does not converge."""
+    options'); a SolverError naming the node (and, for the learners' own ``truth`` node, the key
+    ``learners_information``) when it does not converge."""
     game = solve_game(scenario, theta=theta, options=options, problem=problem, init=init,
                       theta_gain_method=method)
     if not game.result.converged:
-        raise SolverError(f"{where}: key 'solver.game.expansion': the game at the expansion "
-                          f"node θ = {np.round(theta, 6).tolist()} did not converge "
+        key = "learners_information" if options.expansion == "truth" else "expansion"
+        raise SolverError(f"{where}: key 'solver.game.{key}': the {options.information} game at "
+                          f"the expansion node θ = {np.round(theta, 6).tolist()} did not converge "
                           f"({game.result.reason})")
     return game
 
@@ -325,8 +339,8 @@ class Grid:
             if dU is None:
                 pr, params = fixed_point_problem(self.problem, game.result)
                 dU = pr.fixed_point_tangent(game.result.X, game.result.U, params,
-                                            opt.state_regularization, opt.control_regularization
-                                            ).dU[:, :, self.scenario.n:]
+                                            opt.state_regularization, opt.control_regularization,
+                                            game.result.information).dU[:, :, self.scenario.n:]
             self.tangents[idx] = dU
         return self.tangents[idx]
 

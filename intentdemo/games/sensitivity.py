@@ -37,6 +37,13 @@ differentiates that fixed point *with λ and μ fixed*: ``lq`` is −P_θ of the
 loop). As θ moves, an active constraint is then held by its penalty, to O(1/μ), not exactly: the
 derivative of the KKT point with λ(θ) (the active constraints' linearisation kept exactly) is
 not computed; it is the limit of these as μ → ∞.
+
+Every method differentiates the equilibrium of the solve's information structure
+(``ILQGamesResult.information``): for an open-loop Nash equilibrium the law is its feedback
+realisation, ``lq`` reads its θ-columns (exact for LQ games, where the realisation is the OLNE
+of every subgame), ``implicit`` and ``implicit_gmres`` differentiate the open-loop iteration's
+fixed point (the tangent of the open-loop recursion, :mod:`~intentdemo.solvers.lq.tangent`, and
+its feed-forward) and ``fd`` re-solves for the open-loop equilibrium.
 """
 
 from __future__ import annotations
@@ -109,7 +116,8 @@ def _regularization(options) -> tuple[float, float]:
 def _implicit(problem: ILQProblem, params: np.ndarray, result: ILQGamesResult, n: int, eps):
     T = problem.horizon
     try:
-        tangent = problem.fixed_point_tangent(result.X, result.U, params, *eps)
+        tangent = problem.fixed_point_tangent(result.X, result.U, params, *eps,
+                                              information=result.information)
     except SolverError as err:
         raise SolverError(f"theta_gain implicit: {err} (solver.game.theta_gain: implicit_gmres "
                           "solves the same linear system by GMRES, fd by re-solves)") from err
@@ -123,7 +131,7 @@ def _implicit_gmres(problem: ILQProblem, Pm: np.ndarray, result: ILQGamesResult,
     T, nt, m = problem.horizon, problem.n, problem.m
     d = nt - n
     x0, U, params = result.X[0], result.U.T, np.ascontiguousarray(Pm.T)
-    feedforward, forward = problem.regularized_feedforward(*eps)
+    feedforward, forward = problem.regularized_feedforward(*eps, information=result.information)
     alpha, X = feedforward(x0, U, params)
     zero_p = np.zeros(params.shape)
 
@@ -183,7 +191,8 @@ def _finite_differences(problem: ILQProblem, params: np.ndarray, result: ILQGame
         for sign in (1.0, -1.0):
             xs = x0.copy()
             xs[n + k] += sign * h
-            res = solve_ilqgames(problem, xs, params=params, init=result.U, options=tight)
+            res = solve_ilqgames(problem, xs, params=params, init=result.U, options=tight,
+                                 information=result.information)
             if not res.converged:
                 raise SolverError(f"{problem.name}: theta_gain fd: the re-solve at θ[{k}] "
                                   f"{'+' if sign > 0 else '−'} {h:g} did not converge ({res.reason})")

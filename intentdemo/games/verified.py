@@ -4,13 +4,14 @@ iLQGames stops at a fixed point of its iteration, and a fixed point need not be 
 Nash equilibrium: a player's own-control Hessian Rᵢᵢ + BᵢᵀZᵢBᵢ may be indefinite there (a saddle
 of its cost-to-go: platooning's collision penalty is not convex) and the player lowers its cost
 by deviating alone. :func:`solve_verified_game` checks every profile it finds
-(:func:`~intentdemo.solvers.nash_check.verify_equilibrium`) and
+(:func:`check_profile`: feedback or open-loop Nash, as the game is solved) and
 
 1. **escapes** where the check fails: the failing player's best response to its local optimum
    (:func:`~intentdemo.solvers.nash_check.best_response`: from both sides of its direction of
    negative curvature, to convergence; the one that gains most if several players fail), iLQGames
-   restarted from the joint controls along it (the others' laws fixed) and checked again, at most
-   ``solver.game.escape_attempts`` times. It stops early, with the reason recorded, when the best
+   restarted from the joint controls along it (the others' laws, or sequences in open loop,
+   fixed) and checked again, at most ``solver.game.escape_attempts`` times. It stops early, with
+   the reason recorded, when the best
    response gains nothing, breaks down or is unbounded below (no local optimum to go to), when the
    restart does not converge or breaks down, or when it returns to the profile it left (iLQGames
    is deterministic: it would do so again);
@@ -44,6 +45,8 @@ from ..io.errors import ConfigError, SolverError
 from ..model.scenario import Scenario
 from ..solvers.ilqgames import ILQGamesResult
 from ..solvers.nash_check import BestResponse, EquilibriumCheck, best_response, verify_equilibrium
+from ..solvers.open_loop_check import committed_sequences, verify_open_loop_equilibrium
+from ..solvers.policy import AffinePolicy
 from ..solvers.problem import ILQProblem
 from .equilibrium import SELECTIONS, GameOptions, GameSolution, game_solution, solve_profile
 
@@ -138,6 +141,24 @@ def solved(result: ILQGamesResult) -> bool:
     return result.converged or result.status == "infeasible"
 
 
+def check_profile(problem: ILQProblem, policy: AffinePolicy,
+                  result: ILQGamesResult) -> EquilibriumCheck:
+    """The second-order Nash test of a profile in its information structure: feedback, against
+    the others' laws ``policy`` (:func:`~intentdemo.solvers.nash_check.verify_equilibrium`);
+    open loop, against the others' sequences
+    (:func:`~intentdemo.solvers.open_loop_check.verify_open_loop_equilibrium`)."""
+    X, U = result.X, result.U
+    if result.information == "open_loop":
+        return verify_open_loop_equilibrium(problem, X[0], X, U)
+    return verify_equilibrium(problem, policy, X[0], X, U)
+
+
+def others_play(policy: AffinePolicy, result: ILQGamesResult) -> AffinePolicy:
+    """What a player's best response plays against: the others' feedback laws, or in open loop
+    their control sequences (u = ū, P = 0)."""
+    return committed_sequences(result.X, result.U) if result.information == "open_loop" else policy
+
+
 def distance(a: np.ndarray, b: np.ndarray) -> float:
     """L∞ distance of two state trajectories."""
     return float(np.max(np.abs(a - b)))
@@ -171,7 +192,7 @@ class _Search:
         if self.problem.constraints:
             return game, None
         t0 = time.perf_counter()
-        check = verify_equilibrium(self.problem, game.policy, self.x0, result.X, result.U)
+        check = check_profile(self.problem, game.policy, result)
         self.check_time_s += time.perf_counter() - t0
         return game, check
 
@@ -203,7 +224,8 @@ class _Search:
     def escape(self, attempt: int, game: GameSolution, check: EquilibriumCheck):
         """(the :class:`Escape`, the restart's (solution, check) or None where it ends)."""
         p, x0, result = self.problem, self.x0, game.result
-        responses = [best_response(p, game.policy, x0, i, check.directions.get(i))
+        others = others_play(game.policy, result)
+        responses = [best_response(p, others, x0, i, check.directions.get(i))
                      for i in check.deviators()]
         br = max(responses, key=lambda r: (r.U is not None and r.bounded, r.relative_gain))
         i, before = br.player, result.cost

@@ -66,6 +66,7 @@ class ILQGamesResult(SolverResult):
     feedback realisation of the OLNE (:mod:`.lq.open_loop`)."""
 
     policy: AffinePolicy               #: u = ū − P(x − x̄) with the gains of the last step
+    information: str = "feedback"      #: the information structure solved for (feedback, open_loop)
     step: float = float("nan")         #: ε of the last iteration (line search failed: the smallest tried)
     residual: float = float("inf")     #: the last accepted step's state change scaled to a full step (L∞)
 
@@ -162,5 +163,6 @@ def solve_ilqgames(problem: ILQProblem, x0: np.ndarray, *, params: np.ndarray | 
                           status=status, reason=reason, iterations=it,
                           time_s=time.perf_counter() - t0, history=history,
                           policy=AffinePolicy(X[:T].copy(), U.copy(), ws.P[gains].copy()),
+                          information=information,
                           step=step / opt.step_decrease if status == "line search failed" else step,
                           residual=residual)
