@@ -318,3 +318,27 @@ def test_a_constrained_game_is_solved_once_and_refuses_several_starts():
     assert np.array_equal(game.policy.P, plain.policy.P) and np.array_equal(game.result.X, plain.result.X)
     with pytest.raises(ConfigError, match="'solver.game.starts'.*hard constraints"):
         solve_verified_game(sc, sc.theta_true, dataclasses.replace(cfg.solver.game, starts=2), problem)
+
+
+def test_an_open_loop_saddle_point_is_escaped_against_the_others_sequences():
+    """In open loop (solver.game.information) the second saddle point is one too (av3's
+    own-sequence Hessian indefinite): the escape's best response plays against the others'
+    control sequences, the restart is an open-loop solve, and at its profile Ipopt over each
+    player's own sequence (the others' fixed) gains nothing."""
+    from intentdemo.solvers.open_loop_check import committed_sequences, verify_open_loop_equilibrium
+    cfg = h3_point(*SADDLES[25], information="open_loop")
+    sc, problem = game_of(cfg)
+    x0 = np.concatenate([sc.x0, sc.theta_true])
+    plain = solve_game(sc, options=cfg.solver.game, problem=problem)
+    first = verify_open_loop_equilibrium(problem, x0, plain.result.X, plain.result.U)
+    assert plain.result.information == "open_loop" and first.deviators()
+    game = solve_verified_game(sc, sc.theta_true, cfg.solver.game, problem)
+    (escape,) = game.search.escapes
+    assert escape.verified and game.result.information == "open_loop" and not game.check.deviators()
+    sequences = committed_sequences(game.result.X, game.result.U)
+    for i, sl in enumerate(sc.control_slices()):
+        ref = ipopt_best_response(problem, sequences, x0, i, game.result.U[:, sl])
+        J = game.result.cost[i]
+        assert (J - ref.cost) / max(1.0, abs(J)) < NASH_TOLERANCE, (i, J, ref.cost)
+    res = run_experiment(cfg)
+    assert res.valid and "local_open_loop_nash" in {d.code for d in res.diagnostics}
