@@ -13,7 +13,6 @@ from intentdemo.experiment import verify
 from intentdemo.experiment.config import load_config
 from intentdemo.experiment.pipeline import prepare, run_experiment
 from intentdemo.games.equilibrium import GameOptions, GameSolution, game_problem
-from intentdemo.model.scenario import load_scenario
 from intentdemo.solvers.ilqgames import solve_ilqgames
 from intentdemo.solvers.lq.open_loop import lq_open_loop_nash
 from intentdemo.solvers.lq.riccati import lq_feedback_nash

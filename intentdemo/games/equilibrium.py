@@ -239,11 +239,11 @@ def solve_profile(problem: ILQProblem, x0: np.ndarray, options, init=None,
 
 
 def game_solution(scenario: Scenario, problem: ILQProblem, result: ILQGamesResult, method: str,
-                  options=None, **found) -> GameSolution:
+                  options=None) -> GameSolution:
     """The equilibrium ``result`` of ``problem`` with its θ-gain K by ``method``: the policy's
-    θ-columns −K; ``found``: its ``check`` and ``search`` (:class:`GameSolution`)."""
+    θ-columns −K."""
     gain = theta_gain(problem, result, scenario.n, method, options)
     P = result.policy.P.copy()
     P[:, :, scenario.n:] = -gain.K
     return GameSolution(replace(result.policy, P=P), result.X[0, scenario.n:].copy(), result, gain,
-                        problem, **found)
+                        problem)

@@ -313,10 +313,10 @@ def solve_verified_game(scenario: Scenario, theta: np.ndarray, options: GameOpti
     for k in range(len(outcomes), options.starts):
         outcomes.append(search.start(f"perturbed {k}", perturbed(
             base, options.perturbation_scale, options.perturbation_seed, k)))
-    solved = [k for k, o in enumerate(outcomes) if o.result is not None]
-    if not solved and len(outcomes) == 1:
+    finished = [k for k, o in enumerate(outcomes) if o.result is not None]
+    if not finished and len(outcomes) == 1:
         raise SolverError(outcomes[0].error)      # (as a single solve raises it)
-    if not solved:
+    if not finished:
         raise SolverError(f"{where}: the complete-information game broke down from every start: "
                           + "; ".join(f"{o.name}: {o.error}" for o in outcomes))
     equilibria = []
@@ -330,8 +330,8 @@ def solve_verified_game(scenario: Scenario, theta: np.ndarray, options: GameOpti
     if reps:
         chosen = SELECTION_RULES[options.selection](outcomes, reps, warm, scenario.n)
     else:
-        checked = [k for k in solved if outcomes[k].check is not None]
-        chosen = min(checked, key=lambda k: badness(outcomes[k].check)) if checked else solved[0]
+        checked = [k for k in finished if outcomes[k].check is not None]
+        chosen = min(checked, key=lambda k: badness(outcomes[k].check)) if checked else finished[0]
     found = EquilibriumSearch(outcomes, equilibria, distances, options.selection, chosen,
                               search.check_time_s)
     o = outcomes[chosen]
