@@ -16,6 +16,13 @@ code                          level    check
                                        player lowers its cost by more than ``NASH_TOLERANCE``
                                        (relative) by re-optimising alone (:mod:`~intentdemo.solvers.nash_check`)
 ``local_nash``                info     the same numbers when the test passes
+``nash_escape``               info     an escape from a profile that failed the test (the player,
+                                       its best response's gain, where iLQGames restarted from it
+                                       ended: :mod:`~intentdemo.games.verified`)
+``equilibria``                info     with ``solver.game.starts`` > 1: the distinct verified
+                                       equilibria found, their costs and distances, the one chosen
+``not_converged``             error    the game at θ* did not converge from any start (iterations,
+                                       last step, residual): no closed loops are run
 ``singular_cost``             info     a player's stage-cost Hessian in its own controls is singular
                                        at every step of that rollout: only its terminal cost (through
                                        the dynamics) can make its subproblem definite; named by the
@@ -69,26 +76,25 @@ from zero multipliers a best response can leave for another local minimum (docs/
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Callable
 
 import casadi as ca
 import numpy as np
 
+from ..games.verified import check_profile, solved
 from ..io.errors import SolverError
 from ..model.interaction import MODELS
 from ..model.scenario import Scenario, load_scenario
 from ..solvers.augmented_lagrangian import ConstrainedILQROptions
 from ..solvers.compiled import Evaluator, contiguous
 from ..solvers.constraints import ConstraintReport, report
-from ..solvers.nash_check import constrained_gains, policy_evaluation, verify_equilibrium
-from ..solvers.open_loop_check import verify_open_loop_equilibrium
+from ..solvers.nash_check import (CURVATURE_TOLERANCE, NASH_TOLERANCE, constrained_gains,
+                                   policy_evaluation)
 
 LEVELS = ("info", "warning", "error")
-NASH_TOLERANCE = 1e-6        #: largest relative unilateral gain (Jⁱ_eq − Jⁱ_br)/max(1, |Jⁱ_eq|)
-#: the same under hard constraints: the equilibrium meets them to constraint_tolerance only, and a
-#: best response may use that slack (a gain of about λ·tolerance); the issue's 1e-3
+#: the largest relative gain under hard constraints: the equilibrium meets them to
+#: constraint_tolerance only, and a best response may use that slack (a gain of about
+#: λ·tolerance); the issue's 1e-3 (NASH_TOLERANCE, without constraints: solvers.nash_check)
 CONSTRAINED_NASH_TOLERANCE = 1e-3
-CURVATURE_TOLERANCE = 1e-9   #: positive definite: λ_min > this × max(1, max|H|)
 CONVEXITY_TOLERANCE = 1e-9   #: convex: λ_min ≥ −this × max(1, max|H|)
 BOUND_TOLERANCE = 1e-6       #: absolute tolerance of control bounds and path constraints
 CONTRACTION_TOLERANCE = 1e-9  #: a factor above 1 + this is expanding
@@ -239,7 +245,6 @@ def _estimator_source(scenario: Scenario, system, name: str) -> str:
 class NashWording:
     """What the Nash test of one information structure says (codes and message pieces)."""
 
-    check: Callable              #: (game problem, policy, x₀, X, U) → EquilibriumCheck
     kind: str                    #: "feedback Nash", "open-loop Nash"
     failed: str                  #: the error's code
     passed: str                  #: the info's code
@@ -253,12 +258,11 @@ class NashWording:
 #: the Nash test and its wording for each information structure (``ILQGamesResult.information``)
 NASH = {
     "feedback": NashWording(
-        verify_equilibrium, "feedback Nash", "not_local_nash", "local_nash",
+        "feedback Nash", "not_local_nash", "local_nash",
         "own-control Hessian Rᵢᵢ + BᵢᵀZᵢBᵢ of its LQ subproblem is not positive definite at t = {t}",
         "by re-optimising alone against the others' feedback laws",
         "iLQR against the others' feedback laws", "max|∂Qᵢ/∂uⁱ|", "own-control Hessian eigenvalue"),
     "open_loop": NashWording(
-        lambda game, _policy, x0, X, U: verify_open_loop_equilibrium(game, x0, X, U),
         "open-loop Nash", "not_local_open_loop_nash", "local_open_loop_nash",
         "Hessian of its cost in its own control sequence (the others' fixed) is not positive "
         "definite: its pivot Rᵢᵢ + BᵢᵀVᵢBᵢ at t = {t}",
@@ -268,20 +272,74 @@ NASH = {
 }
 
 
+def game_convergence(game) -> list[Diagnostic]:
+    """``not_converged`` (an error) when the game at θ* converged from no start."""
+    res = game.result
+    if solved(res):
+        return []
+    tried = len(game.search.starts) if game.search is not None else 1
+    return [Diagnostic(
+        "error", "not_converged",
+        f"the complete-information game did not converge ({tried} start{'s' * (tried > 1)} "
+        f"tried): {res.iterations} iterations, last step {res.step:.3g}, residual (state change "
+        f"of a full step) {res.residual:.3g}; {res.reason}. No closed loop was run",
+        value=float(res.residual))]
+
+
+def equilibrium_search(scenario: Scenario, game) -> list[Diagnostic]:
+    """``nash_escape`` for every escape (of every start) and, with several starts,
+    ``equilibria``: what :func:`~intentdemo.games.verified.solve_verified_game` did."""
+    found, names, out = game.search, [p.name for p in scenario.players], []
+    if found is None:
+        return out
+    for start, e in ((s, e) for s in found.starts for e in s.escapes):
+        br = e.best_response
+        after = "" if e.costs_after is None else \
+            " (costs " + ", ".join(f"{n} {c:.6g}" for n, c in zip(names, e.costs_after)) + ")"
+        out.append(Diagnostic(
+            "info", "nash_escape",
+            (f"start '{start.name}', " if len(found.starts) > 1 else "")
+            + f"escape {e.attempt}: player '{names[e.player]}' left a profile that is not a local "
+            f"Nash equilibrium: its best response (from {br.start or 'nowhere'}) lowers its cost "
+            f"from {br.equilibrium_cost:.6g} to {br.cost:.6g} (relative gain "
+            f"{br.relative_gain:.3g}); {e.outcome}{after}", player=names[e.player],
+            value=br.relative_gain))
+    if len(found.starts) > 1:
+        costs = "; ".join(f"{k + 1}: " + ", ".join(
+            f"{n} {c:.6g}" for n, c in zip(names, found.starts[ks[0]].result.cost))
+            + f" (starts: {', '.join(found.starts[j].name for j in ks)})"
+            for k, ks in enumerate(found.equilibria))
+        spread = float(found.distances.max()) if found.distances.size else 0.0
+        chosen = found.starts[found.chosen].name
+        out.append(Diagnostic(
+            "info", "equilibria",
+            f"{len(found.starts)} starts found {len(found.equilibria)} distinct verified local "
+            f"Nash equilibri{'um' if len(found.equilibria) == 1 else 'a'}"
+            + (f" ({costs}; largest L∞ state distance between them {spread:.3g})" if costs else "")
+            + (f"; chosen by rule {found.rule}: the one of start '{chosen}'" if found.equilibria
+               else ""), value=float(len(found.equilibria))))
+    return out
+
+
 def nash(scenario: Scenario, game_problem, game, constraint_tolerance: float = 1e-4
          ) -> list[Diagnostic]:
     """The second-order local Nash test of the game solution in its information structure
     (:data:`NASH`: feedback, :mod:`~intentdemo.solvers.nash_check`; open loop,
     :mod:`~intentdemo.solvers.open_loop_check`; one solve serves the passive and complete
-    models, which play its policies): ``not_local_nash`` or ``local_nash`` (open loop:
+    models, which play its policies; the check the solve made, :attr:`GameSolution.check`,
+    when it made one): ``not_local_nash`` or ``local_nash`` (open loop:
     ``not_local_open_loop_nash`` or ``local_open_loop_nash``); with hard constraints
     :func:`constrained_nash` (feedback only)."""
     if game_problem.constraints:
         return constrained_nash(scenario, game_problem, game, constraint_tolerance)
     res = game.result
     w = NASH[res.information]
-    v = w.check(game_problem, game.policy, res.X[0], res.X, res.U)
+    v = game.check or check_profile(game_problem, game.policy, res)
     names = [p.name for p in scenario.players]
+    tried = sum(len(s.escapes) for s in game.search.starts) if game.search is not None else 0
+    after = (f" (after {tried} escape attempt{'s' * (tried > 1)} from "
+             f"{len(game.search.starts)} start{'s' * (len(game.search.starts) > 1)}, none reaching "
+             "a verified equilibrium: see nash_escape; the best profile found)") if tried else ""
     out = []
     for i, name in enumerate(names):
         lam, t = v.min_curvature[i], int(v.curvature_step[i])
@@ -291,13 +349,13 @@ def nash(scenario: Scenario, game_problem, game, constraint_tolerance: float = 1
                 "error", w.failed,
                 f"not a local {w.kind} equilibrium: player '{name}''s {w.hessian.format(t=t)} "
                 f"(smallest eigenvalue {lam:.4g}); the equilibrium conditions hold there at a "
-                "saddle, not a minimum", player=name, t=t, value=lam))
+                "saddle, not a minimum" + after, player=name, t=t, value=lam))
         if g.relative_gain > NASH_TOLERANCE:
             out.append(Diagnostic(
                 "error", w.failed,
                 f"not a local {w.kind} equilibrium: player '{name}' lowers its cost from "
                 f"{g.equilibrium_cost:.6g} to {g.best_response_cost:.6g} (relative gain "
-                f"{g.relative_gain:.3g} > {NASH_TOLERANCE:g}) {w.others}", player=name,
+                f"{g.relative_gain:.3g} > {NASH_TOLERANCE:g}) {w.others}" + after, player=name,
                 value=g.relative_gain))
         if not g.converged:
             out.append(Diagnostic(

@@ -35,6 +35,12 @@ x̃ = (x, θ); with any, the game is solved by the augmented-Lagrangian iLQGames
 equilibrium at the result's final penalties μ, whose gains are those of the augmented LQ game
 (feedback only: an open-loop game under hard constraints is refused, naming the key).
 
+:func:`solve_game` is one solve; the experiment's game at θ* is solved by
+:func:`.verified.solve_verified_game`: verified by the second-order Nash check, saddle points
+escaped (``solver.game.escape_attempts``), several starts (``solver.game.starts``) and one of the
+distinct verified equilibria chosen by ``solver.game.selection`` (without hard constraints: a
+constrained game is solved once and checked by its constrained best responses).
+
 ``solver.game.theta_gain`` chooses the θ-columns: ``lq`` (default, −P_θ as above), ``implicit``
 (the exact derivative of the iLQGames fixed point; ``implicit_gmres`` the same by GMRES) or
 ``fd`` (finite differences of re-solves),
@@ -59,11 +65,14 @@ from ..model.scenario import Scenario
 from .sensitivity import THETA_GAINS, ThetaGain, theta_gain
 from ..solvers.ilqgames import ILQGamesOptions, ILQGamesResult, solve_ilqgames
 from ..solvers.compiled import jit_default
+from ..solvers.nash_check import EquilibriumCheck
 from ..solvers.problem import INFORMATION, ILQProblem
 
 
 EXPANSIONS = ("truth", "prior", "grid")
 GRID_PREDICTORS = ("neighbour", "tangent")
+#: the rules choosing one of several verified equilibria (:mod:`.verified`)
+SELECTIONS = ("lowest_total_cost", "first", "closest_to_warm_start")
 
 
 @dataclass
@@ -82,6 +91,12 @@ class GameOptions(ConstrainedGameOptions):
     grid_tolerance: float = 0.0        #: bisect the grid's axes until the family's estimated action error (relative to the uncertain players' largest control, against the games solved at the new knots) is below this; 0: the grid_nodes as given. The estimate is in results.json (timing.expansion_grid)
     grid_max_nodes: int = 100          #: refuse a grid (before its solves, or a bisection) that would need more nodes than this
     grid_predictor: str = "neighbour"  #: how a grid node's solve starts: neighbour (its neighbour's controls, the grid of before), tangent (continuation: the neighbours' controls extrapolated, or interpolated between two, along their fixed-point tangents dŪ/dθ; iLQGames corrects)
+    escape_attempts: int = 3           #: where the second-order Nash check fails (a saddle point, a profitable unilateral deviation), at most this many escapes: the failing player's best response to its local optimum, iLQGames restarted from it, verified again (0: report the failure)
+    starts: int = 1                    #: iLQGames starts, each verified (and escaped): zero controls, then the warm start (warm_start_theta), then perturbed ones; the distinct verified equilibria are reported and one is chosen by ``selection``
+    selection: str = "lowest_total_cost"  #: which verified equilibrium the run uses when the starts find several: lowest_total_cost (Σᵢ Jⁱ), first (the first start's: zero controls), closest_to_warm_start (the smallest L∞ state distance to the warm start's equilibrium)
+    warm_start_theta: list[float] = field(default_factory=list)  #: θ̄ of a game solved from zero controls whose equilibrium is the second start (e.g. the previous θ* of a sweep: continuation); needs starts ≥ 2
+    perturbation_scale: float = 1.0    #: σ of the perturbed starts, relative to the RMS of the first start's equilibrium controls per control component
+    perturbation_seed: int = 0         #: seed of the perturbed starts
 
     def validate(self, where: str = "solver.game") -> None:
         """A ConfigError naming the key for a setting outside its range."""
@@ -89,10 +104,17 @@ class GameOptions(ConstrainedGameOptions):
                                   ("learners_information", self.learners_structure, INFORMATION),
                                   ("theta_gain", self.theta_gain, THETA_GAINS),
                                   ("expansion", self.expansion, EXPANSIONS),
-                                  ("grid_predictor", self.grid_predictor, GRID_PREDICTORS)):
+                                  ("grid_predictor", self.grid_predictor, GRID_PREDICTORS),
+                                  ("selection", self.selection, SELECTIONS)):
             if value not in known:
                 raise ConfigError(f"{where}: key 'solver.game.{key}': unknown value '{value}' "
                                   f"(use {', '.join(known)})")
+        if self.warm_start_theta and self.starts < 2:
+            raise ConfigError(f"{where}: key 'solver.game.warm_start_theta' is the second start: "
+                              f"set solver.game.starts ≥ 2 (got {self.starts})")
+        if self.selection == "closest_to_warm_start" and not self.warm_start_theta:
+            raise ConfigError(f"{where}: key 'solver.game.selection': closest_to_warm_start needs "
+                              "the warm start's θ̄ in solver.game.warm_start_theta")
         # grid_nodes ≥ 2, grid_sigmas > 0, grid_tolerance in [0, 1), grid_max_nodes ≥ 1: config.RANGES
         ranges = self.grid_range
         for pair in (ranges if all(isinstance(r, list) for r in ranges) else [ranges]) if ranges else []:
@@ -164,8 +186,12 @@ class GameSolution:
     policy: AffinePolicy  #: joint control u = (u¹, …, uᴺ) as a function of x̃ (θ-columns −K)
     theta: np.ndarray     #: the nominal θ̄ the game was solved at
     result: ILQGamesResult  #: the iLQGames solve (a ConstrainedGameResult with hard constraints)
-    gain: ThetaGain       #: K = ∂u/∂θ at (x̄, θ̄), its method and fixed-point residual
+    #: K = ∂u/∂θ at (x̄, θ̄), its method and fixed-point residual (None: not converged)
+    gain: ThetaGain | None
     problem: ILQProblem | None = None   #: the game solved (over x̃, with its constraints)
+    check: EquilibriumCheck | None = None  #: the Nash check of its laws (solve_verified_game)
+    #: how it was found: starts, escapes, alternatives (:class:`.verified.EquilibriumSearch`)
+    search: object = None
 
     def player_policy(self, scenario: Scenario, player: int) -> AffinePolicy:
         """Player ``player``'s feedback law πⁱ_t(x̃): its rows of the joint policy."""
@@ -192,20 +218,27 @@ def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions
     if method not in THETA_GAINS:
         raise ConfigError(f"solve_game: unknown theta_gain '{method}' (use {', '.join(THETA_GAINS)})")
     problem = problem or game_problem(scenario)
-    x0 = np.concatenate([x0, theta])
-    if problem.constraints:
-        check_constrained_structures(options, problem, "solve_game")
-        if not isinstance(options, ALSettings):
-            options = ConstrainedGameOptions(**{f.name: getattr(options, f.name)
-                                                for f in fields(ILQGamesOptions)})
-        start = (init.multipliers, init.penalties) if isinstance(init, ConstrainedGameResult) \
-            else (None, None)
-        result = solve_constrained_ilqgames(problem, x0, init=init, options=options,
-                                            multipliers=start[0], penalties=start[1])
-    else:
-        result = solve_ilqgames(problem, x0, init=init, options=options,
-                                information=getattr(options, "information", "feedback"))
+    result = solve_profile(problem, np.concatenate([x0, theta]), options, init, "solve_game")
     return game_solution(scenario, problem, result, method, options)
+
+
+def solve_profile(problem: ILQProblem, x0: np.ndarray, options, init=None,
+                  where: str = "solve_game") -> ILQGamesResult:
+    """One solve of the game ``problem`` from x̃₀: iLQGames in ``options.information`` (default
+    feedback), or with hard constraints the augmented-Lagrangian iLQGames (feedback only;
+    ``init``: controls or a result; a constrained result also starts the multipliers and
+    penalties)."""
+    if not problem.constraints:
+        return solve_ilqgames(problem, x0, init=init, options=options,
+                              information=getattr(options, "information", "feedback"))
+    check_constrained_structures(options, problem, where)
+    if not isinstance(options, ALSettings):
+        options = ConstrainedGameOptions(**{f.name: getattr(options, f.name)
+                                            for f in fields(ILQGamesOptions)})
+    start = (init.multipliers, init.penalties) if isinstance(init, ConstrainedGameResult) \
+        else (None, None)
+    return solve_constrained_ilqgames(problem, x0, init=init, options=options,
+                                      multipliers=start[0], penalties=start[1])
 
 
 def game_solution(scenario: Scenario, problem: ILQProblem, result: ILQGamesResult, method: str,

@@ -63,6 +63,8 @@ from ..io.sweep_table import (RATIO, Point, collect, columns, make_point, read_f
 from ..model.scenario import scenario_module
 from ..solvers.compiled import compiler_available
 
+#: ``intentdemo sweep``'s exit code when it finished but some points failed or are not valid
+EXIT_INVALID_POINTS = 4
 TIMING_COLUMNS = ("action_time_median_ms", "action_time_p99_ms", "solve_time_s", "point_time_s",
                   "build_time_s")
 
@@ -137,12 +139,15 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
     defaults = scenario_module(cfg.scenario, where=f"{where}: key 'scenario'").PARAMETERS
     scenarios: dict[str, Any] = {}
     draws = [_draw(np.random.default_rng([sw.seed, k]), bounds) for k in range(sw.samples)] or [{}]
-    points = []
+    if sw.continuation and not (sw.grid and cfg.solver.game.starts >= 2):
+        raise ConfigError(f"{where}: key 'sweep.continuation' starts each point's game from the "
+                          "previous point's θ* along the first grid key: it needs a sweep.grid and "
+                          f"solver.game.starts ≥ 2 (got starts = {cfg.solver.game.starts})")
+    planned = []                              # (values, config mapping, where, θ*₀)
     for combo in itertools.product(*sw.grid.values()):
         for draw in draws:
             values = dict(zip(sw.grid, combo)) | draw
-            index = len(points)
-            at = f"{where}: sweep point {index} ({_label(values)})"
+            at = f"{where}: sweep point {len(planned)} ({_label(values)})"
             data = copy.deepcopy(base)
             for key, value in values.items():
                 if key == RATIO:
@@ -159,9 +164,25 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
                 if isinstance(ratio, bool) or not isinstance(ratio, (int, float)):
                     raise ConfigError(f"{at}: 'ratio' must be a number, got {ratio!r}")
                 data["rho2"] = float(ratio) * float(data["rho1"])
+            theta0 = check_point(from_dict(ExperimentConfig, data, at), at, scenarios)
+            planned.append((values, data, at, theta0))
+    if sw.continuation:
+        _continue(planned, list(sw.grid)[0], scenarios)
+    return [make_point(k, values, data, at) for k, (values, data, at, _) in enumerate(planned)]
+
+
+def _continue(planned: list, first_key: str, scenarios: dict) -> None:
+    """``sweep.continuation``: each point's ``solver.game.warm_start_theta`` is the θ*₀ of the
+    point before it along ``first_key`` (the same values of every other key); the first value's
+    points keep theirs."""
+    previous: dict[str, np.ndarray] = {}
+    for values, data, at, theta0 in planned:
+        others = json.dumps({k: v for k, v in values.items() if k != first_key}, sort_keys=True,
+                            default=str)
+        if others in previous:
+            data["solver"]["game"]["warm_start_theta"] = previous[others].tolist()
             check_point(from_dict(ExperimentConfig, data, at), at, scenarios)
-            points.append(make_point(index, values, data, at))
-    return points
+        previous[others] = theta0
 
 
 def parameter_entry(data: dict, defaults: dict, name: str, k: str, value, where: str):
@@ -177,17 +198,18 @@ def parameter_entry(data: dict, defaults: dict, name: str, k: str, value, where:
     return f"parameters.{name}", entries
 
 
-def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> None:
+def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> np.ndarray:
     """Every check a run of ``cfg`` makes before its first solve: the config, the scenario's own
     checks with the point's parameters (``scenarios`` caches one build per parameter set), the
-    θ* schedule, the noise players and the memory estimate."""
+    θ* schedule, the noise players and the memory estimate; returns θ*₀, the θ̄ of its game."""
     validate(cfg, where)
     key = json.dumps(cfg.parameters, sort_keys=True, default=str)
     if key not in scenarios:
         scenarios[key] = build_scenario(cfg, where)
-    theta_schedule(cfg, scenarios[key], where)
+    schedule = theta_schedule(cfg, scenarios[key], where)
     noise_sigma(cfg, scenarios[key], where)
     check_memory(cfg, scenarios[key], where)
+    return schedule[0]
 
 
 def _draw(rng: np.random.Generator, bounds: dict) -> dict:
@@ -414,7 +436,7 @@ def _execute(points: list[Point], folder: Path, executor, slots: int, progress: 
 # -- the sweep ---------------------------------------------------------------------------------------
 @dataclass
 class SweepReport:
-    """What a sweep did: how many points, which failed, where its table is."""
+    """What a sweep did: how many points, which failed or are not valid, where its table is."""
 
     points: int                      #: points in the sweep
     computed: int                    #: points computed by this call
@@ -425,6 +447,28 @@ class SweepReport:
     elapsed_s: float                 #: wall time of the call
     invalid: list[int] = dataclasses.field(default_factory=list)  #: points with valid: false
     warned: list[int] = dataclasses.field(default_factory=list)   #: valid points with warnings
+    #: error code -> the invalid points with it
+    invalid_codes: dict = dataclasses.field(default_factory=dict)
+
+    def verdict(self, strict: bool = False) -> tuple[int, str]:
+        """(exit code, last line) of ``intentdemo sweep`` (docs/errors.md): 0 every point valid;
+        4 the sweep finished but some points failed or are not valid (their results, or errors,
+        are in the folder); 3 with ``strict``, some valid points have warnings."""
+        if self.failed or self.invalid:
+            parts = []
+            if self.invalid:
+                codes = ", ".join(f"{c}: {len(p)}" for c, p in sorted(self.invalid_codes.items()))
+                parts.append(f"{len(self.invalid)} of {self.points} points are not valid"
+                             + (f" ({codes})" if codes else ""))
+            if self.failed:
+                parts.append(f"{len(self.failed)} of {self.points} points failed (points "
+                             f"{', '.join(str(p) for p, _ in self.failed)}: see their .error.json)")
+            return EXIT_INVALID_POINTS, (f"error: {'; '.join(parts)}; see {self.table.parent / 'summary.txt'} "
+                                         f"(exit {EXIT_INVALID_POINTS}: the sweep finished)")
+        if strict and self.warned:
+            return 3, (f"warning: {len(self.warned)} of {self.points} valid points have warnings; "
+                       f"see {self.table.parent / 'summary.txt'} (exit 3: --strict)")
+        return 0, f"all {self.points} points are valid"
 
 
 def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", workers: int | None = None,
@@ -483,7 +527,18 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
     invalid = sorted({r["point"] for r in ok if r.get("valid") is False})
     warned = sorted({r["point"] for r in ok if r.get("diagnostics")} - set(invalid))
     return SweepReport(len(points), len(pending), len(points) - len(pending), failed, table,
-                       summary, time.perf_counter() - t0, invalid, warned)
+                       summary, time.perf_counter() - t0, invalid, warned,
+                       error_codes(folder, [p for p in points if p.index in set(invalid)]))
+
+
+def error_codes(folder: Path, points: list[Point]) -> dict[str, list[int]]:
+    """{error code: the points among ``points`` with it} from their point files."""
+    out: dict[str, list[int]] = {}
+    for p in points:
+        diagnostics = json.loads((folder / f"{p.id}.json").read_text()).get("diagnostics", [])
+        for code in dict.fromkeys(d["code"] for d in diagnostics if d["level"] == "error"):
+            out.setdefault(code, []).append(p.index)
+    return out
 
 
 def _plot(rows: list[dict], series, sweep: SweepConfig, out: Path, fmt: str = "png", *,
@@ -556,7 +611,8 @@ def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int
                    or c.startswith("fit.") and c.endswith((".error", ".within_2std"))]
     groups: dict[tuple, list[dict]] = {}
     for r in ok:
-        groups.setdefault((r.get(key, "") if key else "", r["model"]), []).append(r)
+        if r["model"]:                       # (a point without closed loops has no metrics)
+            groups.setdefault((r.get(key, "") if key else "", r["model"]), []).append(r)
     head = [key or "", "model", "n"] + metric_cols
     table, labels = [head], value_labels(g for g, _ in groups)
     for (g, model), rs in groups.items():
@@ -581,4 +637,16 @@ def summarize(rows: list[dict], sweep: SweepConfig, n_points: int, computed: int
                      f"and problem structure)")
     lines.append(f"verification: {len(invalid)} invalid points"
                  + "".join(f"; {code}: {len(pts)} points" for code, pts in sorted(counts.items())))
+    escapes = {r["point"]: r["escapes"] for r in ok if r.get("escapes")}
+    if any("escapes" in r for r in ok):
+        lines.append(f"escapes: {len(escapes)} points reached their equilibrium by escaping a "
+                     f"saddle point ({sum(escapes.values())} escapes"
+                     + (f": points {', '.join(map(str, sorted(escapes)))}" if escapes else "")
+                     + "; docs/results.md)")
+    found = {r["point"]: r["equilibria"] for r in ok if r.get("equilibria") is not None}
+    if found:
+        tally = {k: sum(v == k for v in found.values()) for k in sorted(set(found.values()))}
+        lines.append("equilibria: " + ", ".join(f"{n} points with {k} distinct verified equilibri"
+                                                f"{'um' if k == 1 else 'a'}"
+                                                for k, n in tally.items()))
     return "\n".join(lines)
