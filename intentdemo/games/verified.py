@@ -112,7 +112,7 @@ class StartOutcome:
 class EquilibriumSearch:
     """Every start's outcome, the distinct verified equilibria and the one chosen."""
 
-    starts: list[StartOutcome]
+    starts: list[StartOutcome]    #: where each start ended, in the order tried
     equilibria: list[list[int]]   #: per distinct verified equilibrium, the starts that found it
     distances: np.ndarray         #: (E, E) L∞ distance between their state trajectories
     rule: str                     #: ``solver.game.selection``
