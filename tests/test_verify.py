@@ -102,7 +102,7 @@ def test_negative_effort_weight_is_invalid_and_names_the_parameter(tmp_path, cap
     assert curvature.value < 0                         # own-control Hessian eigenvalue
     gain = next(x for x in nash if x.t is None)
     assert gain.value > 1.0                            # the human gains by deviating
-    assert "not_converged" in codes(diags, "warning")  # its cost is unbounded below
+    assert "check_not_converged" in codes(diags, "warning")  # its cost is unbounded below
     # the shipped weight: convex, a local Nash equilibrium, nothing to warn about
     cfg.write_text("scenario: lunar_lander\nrho1: 1.0\nrho2: 4.0\nplots: false\n")
     assert main(["run", str(cfg), "--out", str(tmp_path / "ok"), "--strict"]) == 0
@@ -290,7 +290,7 @@ def test_the_best_response_view_is_the_built_unilateral_problem():
 
 def test_comparison_carries_the_verification(tmp_path):
     """comparison.json: valid and diagnostics; an NLP start that stops at its iteration limit while
-    another converges is a not_converged warning, not an error."""
+    another converges is a check_not_converged warning, not an error."""
     cfg = write(tmp_path, "cmp.yaml", "scenario: furniture\nparameters: {theta: [1.1]}\nplots: false\n"
                 "compare:\n  starts: [cold, warm_primal_dual]\n  closed_loop: []\n"
                 "solver:\n  nlp: {max_iterations: 2}\n")
@@ -298,5 +298,5 @@ def test_comparison_carries_the_verification(tmp_path):
     d = json.loads((tmp_path / "out" / "comparison.json").read_text())
     assert d["valid"] and "local_nash" in {x["code"] for x in d["diagnostics"]}
     (warn,) = [x for x in d["diagnostics"] if x["level"] == "warning"]
-    assert warn["code"] == "not_converged" and warn["model"] == "nlp cold"
+    assert warn["code"] == "check_not_converged" and warn["model"] == "nlp cold"
     assert main(["compare", str(cfg), "--out", str(tmp_path / "out"), "--strict"]) == 3

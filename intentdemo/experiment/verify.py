@@ -45,7 +45,7 @@ code                          level    check
                                        ``NASH_TOLERANCE`` by changing its own sequence alone
                                        (:mod:`~intentdemo.solvers.open_loop_check`)
 ``local_open_loop_nash``      info     the same numbers when the open-loop test passes
-``not_converged``             warning  a solver inside a check (a best response) did not converge
+``check_not_converged``       warning  a solver inside a check (a best response) did not converge
 ``bound_violation``           warning  an executed closed loop leaves a declared control bound or
                                        path constraint by more than ``BOUND_TOLERANCE``
 ``estimator_unstable``        warning  an estimator's per-step contraction factor of the estimate
@@ -358,7 +358,7 @@ def nash(scenario: Scenario, game_problem, game, constraint_tolerance: float = 1
                 value=g.relative_gain))
         if not g.converged:
             out.append(Diagnostic(
-                "warning", "not_converged",
+                "warning", "check_not_converged",
                 f"player '{name}''s best response ({w.best_response}) did not "
                 f"converge ({g.reason}); its gain {g.relative_gain:.3g} is a lower bound",
                 player=name, value=g.relative_gain))
@@ -395,7 +395,7 @@ def constrained_nash(scenario: Scenario, game_problem, game, tolerance: float) -
                 "response against the others' feedback laws", player=name, value=g.relative_gain))
         if not (g.converged and g.feasible):
             out.append(Diagnostic(
-                "warning", "not_converged",
+                "warning", "check_not_converged",
                 f"player '{name}''s constrained best response (AL iLQR against the others' "
                 f"feedback laws) did not converge{'' if g.feasible else ' to a feasible point'} "
                 f"({g.reason}); it counts as no gain", player=name, value=g.relative_gain))

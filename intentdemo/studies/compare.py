@@ -118,7 +118,7 @@ def run_comparison(cfg: ExperimentConfig, where: str = "config") -> Comparison:
                                           noise_sigma=sigma, rng=np.random.default_rng(cfg.noise.seed),
                                           families=setup.families)
     comp.diagnostics = checks + [
-        Diagnostic("warning", "not_converged", r.reason, model=f"nlp {s}", value=r.iterations)
+        Diagnostic("warning", "check_not_converged", r.reason, model=f"nlp {s}", value=r.iterations)
         for s, r in results.items() if not r.converged]
     comp.diagnostics += divergence(scenario, game, comp.closed_loop) + bound_violations(
         scenario, comp.closed_loop, {"ilq": "ilqr", "tvlqr": "nlp", "receding": "nlp_receding"}) \
