@@ -133,6 +133,22 @@ def _load(args):
     return load_config(args.config, overrides, origin="--set")
 
 
+def _in_background(command):
+    """``command`` with its problems compiled in the background where neither the config nor
+    ``$INTENTDEMO_JIT`` says otherwise and a C compiler is on PATH
+    (:data:`~intentdemo.solvers.compiled.BACKGROUND`: a first run does not wait for the
+    compiler; the results are the same)."""
+    def run(args) -> int:
+        from .solvers.compiled import BACKGROUND, compiler_available, set_jit_default
+        previous = set_jit_default(BACKGROUND if compiler_available() else False)
+        try:
+            return command(args)
+        finally:
+            set_jit_default(previous)
+    return run
+
+
+@_in_background
 def cmd_run(args) -> int:
     from .experiment.pipeline import run_experiment
     from .experiment.result import save_figures
@@ -150,6 +166,7 @@ def cmd_run(args) -> int:
     return code
 
 
+@_in_background
 def cmd_reproduce(args) -> int:
     from .studies.reproduce import reproduce
     out = Path(args.out)
@@ -268,6 +285,7 @@ def cmd_init(args) -> int:
     return 0
 
 
+@_in_background
 def cmd_compare(args) -> int:
     """iLQR vs the exact NLP: comparison.json (+ comparison.png) in the output folder."""
     from .figures.comparison import plot_comparison
@@ -314,6 +332,7 @@ def fit_summary(fit) -> str:
     return "\n".join(lines)
 
 
+@_in_background
 def cmd_fit(args) -> int:
     """Learner inference: fit.json (+ fit.png) in the output folder."""
     from .api import fit as fit_learners

@@ -12,6 +12,7 @@ from intentdemo.benchmarks.baseline import DMStepCalls, lq_feedback_nash_numpy, 
 from intentdemo.benchmarks.suite import main, measure, point_mass_lq
 from intentdemo import SolverError, load_scenario
 from intentdemo.model.scenario import scenario_module
+from intentdemo.io import build_cache
 from intentdemo.solvers import compiled
 from intentdemo.solvers.compiled import compile_function
 from intentdemo.solvers.ilqgames import solve_ilqgames
@@ -231,7 +232,7 @@ def test_compile_cache_is_reused(tmp_path, monkeypatch):
     def no_compiler(*args, **kwargs):
         raise AssertionError("compiled again")
 
-    monkeypatch.setattr(compiled.subprocess, "run", no_compiler)  # a cache hit compiles nothing
+    monkeypatch.setattr(build_cache.subprocess, "Popen", no_compiler)  # a cache hit compiles nothing
     assert np.allclose(compile_function(f)([1.0, 2.0]).full(), f([1.0, 2.0]).full())
     assert libs[0].stat().st_mtime_ns == mtime
     monkeypatch.setenv("CC", "/nonexistent/cc")

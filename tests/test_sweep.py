@@ -185,53 +185,14 @@ def test_scheduler_without_distributed_is_a_clear_error(tmp_path, monkeypatch):
                   progress_stream=io.StringIO())
 
 
-def test_compile_first_protocol_first_point_compiles_the_others_wait_for_it(monkeypatch, tmp_path):
-    """With ``compile_first`` the first point runs compiled while the other slots run uncompiled;
-    the points submitted after it finished run compiled. When the compiled first point fails and
-    its uncompiled re-run succeeds (compiling failed), it is recorded once and the rest run
-    uncompiled; when both fail alike (the point's own failure) the rest compile."""
-    import concurrent.futures as cf
-    import importlib
-    import threading
-    sw = importlib.import_module("intentdemo.studies.sweep")    # (intentdemo.sweep is also the API call)
-    points = plan(bimanual(grid={"ratio": [0.5, 1, 2, 4, 8, 16]}), "t")
-
-    def run(compile_fails=False, point_fails=False):
-        calls, release = [], threading.Event()
-
-        def fake_run_point(config, where, jit):
-            index = next(p.index for p in points if p.where == where)
-            calls.append((index, jit))
-            if index == 0:
-                release.wait(5)          # the compiling point finishes after the others started
-                if (compile_fails and jit) or point_fails:
-                    return {"ok": False, "error": "compiling failed" if jit and compile_fails
-                            else "SolverError: no", "traceback": ""}
-            else:
-                release.set()
-                time.sleep(0.1)          # the first point's outcome arrives while this runs
-            return {"ok": True, "result": {"metrics": {}}}
-        monkeypatch.setattr(sw, "run_point", fake_run_point)
-        folder = tmp_path / f"{compile_fails}{point_fails}"
-        folder.mkdir()
-        with cf.ThreadPoolExecutor(2) as pool:
-            sw._execute(points, folder, pool, 2, sw._Progress(6, 0, io.StringIO()), compile_first=True)
-        assert len(list(folder.glob("0000-*"))) == 1                 # the first point's one record
-        return calls
-
-    calls = run()
-    assert calls[0] == (0, True) and calls[1] == (1, False)
-    assert dict(calls)[5] is True and len(calls) == 6
-    calls = run(compile_fails=True)
-    assert (0, True) in calls and (0, False) in calls and len(calls) == 7
-    assert all(jit is False for i, jit in calls if i > 0)
-    calls = run(point_fails=True)
-    assert calls.count((0, True)) == 1 and (0, False) in calls and dict(calls)[5] is True
-
-
 def test_sweep_compiles_unless_told_not_to_with_the_same_rows(tmp_path, monkeypatch):
-    """An unset ``solver.jit`` compiles a local sweep (the C cache fills), ``solver.jit: false``
-    does not; both give the same rows; a compiler that fails leaves every point computed."""
+    """An unset ``solver.jit`` compiles a local sweep in the background (the C cache fills; here
+    every map counts as hot at once), ``solver.jit: false`` does not; both give the same rows; a
+    compiler that fails leaves every point computed."""
+    from intentdemo.solvers import compiled
+    monkeypatch.setattr(compiled, "CHECK_SECONDS", 0.0)       # the pool's workers inherit these
+    monkeypatch.setattr(compiled, "COMPILE_SHARE", 0.0)
+    monkeypatch.delenv("INTENTDEMO_JIT", raising=False)
     (tmp_path / "flaky.py").write_text(FLAKY)
     cfg = ExperimentConfig(scenario=str(tmp_path / "flaky.py"), rho2=1.0, plots=False,
                            sweep=SweepConfig(grid={"parameters.goal": [0.5, 1.0, 1.5]}))
@@ -248,6 +209,10 @@ def test_sweep_compiles_unless_told_not_to_with_the_same_rows(tmp_path, monkeypa
         assert report.failed == [] and report.computed == 3
         rows[name] = strip(read_table(report.table))
         cache = tmp_path / f"cache-{name}"
+        for _ in range(600 if name == "auto" else 0):   # the compiles land after the sweep, maybe
+            if any(cache.glob("*.so")):
+                break
+            time.sleep(0.1)
         assert any(cache.glob("*.so")) == (name == "auto"), name
     for name, r in rows.items():
         for a, b in zip(r, rows["broken"], strict=True):

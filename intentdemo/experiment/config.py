@@ -30,7 +30,7 @@ from ..inference.learner_fit import FitOptions
 from ..io.catalog import resolve_config
 from ..io.errors import ConfigError
 from ..model.interaction import MODELS
-from ..solvers.compiled import jit_default
+from ..solvers.compiled import BACKGROUND, jit_default
 from ..solvers.ilqr import ILQROptions
 from ..solvers.nlp import CLOSED_LOOP, STARTS, NLPOptions, check_options
 from .demonstration import DEMONSTRATION_METHODS
@@ -149,7 +149,7 @@ class SolverConfig:
     demonstration: ILQROptions = field(default_factory=ILQROptions)  #: LQR / iLQR of player 1
     demonstration_method: str = "ilqr"  #: teaching law of the teaching models: ilqr (iLQR's law), nlp (Ipopt warm-started from iLQR, TV-LQR about its plan), nlp_receding (NLP re-solved at every step) or another registered DemonstrationMethod
     nlp: NLPOptions = field(default_factory=NLPOptions)  #: Ipopt settings (demonstration_method nlp*, and intentdemo compare)
-    jit: bool | None = None          #: compile the solvers' CasADi Functions to C (gcc, cached on disk; the same results bit for bit): true or false; unset (null), a run compiles with INTENTDEMO_JIT=1 only and a sweep on the local pool whenever a C compiler is on PATH (docs/sweeps.md)
+    jit: bool | None = None          #: compile the solvers' CasADi Functions to C (gcc, cached on disk; the same results bit for bit): true (before their first call) or false; unset (null): INTENTDEMO_JIT where set (0, 1 or background), else the commands (run, reproduce, a sweep on the local pool, …) compile in the background when a C compiler is on PATH, each Function interpreted until it is used enough (docs/performance.md)
     fast_math: bool = False          #: with jit: compile with fused multiply-adds (faster; the last digits differ from the default's, loosely converged solves by more)
 
 
@@ -341,12 +341,15 @@ def from_dict(cls, data: dict, file: str, prefix: str = "", ref: str | None = No
         _CONVERTED.reset(converted)
 
 
-def compiles(cfg: ExperimentConfig, unset: bool | None = None) -> bool:
-    """Whether a run of ``cfg`` compiles its Functions: ``solver.jit`` where set, else ``unset``
-    (what the caller, e.g. a sweep, decided for an unset key), else ``$INTENTDEMO_JIT``."""
-    if cfg.solver.jit is not None:
-        return cfg.solver.jit
-    return jit_default() if unset is None else unset
+def compiles(cfg: ExperimentConfig, unset=None):
+    """Whether (and how) a run of ``cfg`` compiles its Functions, the ``jit`` of its problems:
+    ``solver.jit`` where set, else ``unset`` (what the caller, e.g. a sweep, decided for an
+    unset key), else ``$INTENTDEMO_JIT`` or the process default
+    (:func:`~intentdemo.solvers.compiled.jit_default`). With ``solver.fast_math`` never
+    :data:`~intentdemo.solvers.compiled.BACKGROUND` but compiled from the first call (its
+    results differ from the interpreted ones in the last digits)."""
+    jit = cfg.solver.jit if cfg.solver.jit is not None else jit_default() if unset is None else unset
+    return True if jit == BACKGROUND and cfg.solver.fast_math else jit
 
 
 def load_config(source: str | Path, overrides: dict[str, Any] | None = None, *,

@@ -8,29 +8,37 @@
   (``$CC``, default gcc) into a shared library cached on disk under
   ``$INTENTDEMO_CACHE`` (default ``~/.cache/intentdemo``), keyed by a hash of the source and
   flags, and loads it as an external Function: a second run does not recompile.
+  :func:`compile_library` does it for several Functions and hand-written :class:`Kernel` s,
+  each its own object file. The files land atomically and are compiled under a lock shared by
+  every process (:mod:`~intentdemo.io.build_cache`): two processes never compile one source.
 
-Compilation is optional (``jit=True`` in the solvers, or ``INTENTDEMO_JIT=1`` in the environment
-for every problem that does not say); the default path needs no compiler and evaluates the same
-Functions in CasADi's virtual machine.
+Compilation is optional (a problem's ``jit``; ``INTENTDEMO_JIT`` in the environment for every
+problem that does not say, :func:`jit_default`); the default path needs no compiler and
+evaluates the same Functions in CasADi's virtual machine. ``jit=True`` compiles (or loads) a
+map before its first call; ``jit=BACKGROUND`` (:data:`BACKGROUND`, what the commands use when
+a compiler is on PATH) runs it interpreted, times it, and once it is hot loads its library from
+the cache or compiles it on a background thread, switching to it when it is ready
+(:class:`Evaluator`): a first run does not wait for the compiler, and compiles only what it uses.
+The compiled code rounds like the virtual machine, so every mode gives the same results.
 """
 
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import platform
 import re
-import shutil
-import subprocess
-import tempfile
 import threading
+import time
 from pathlib import Path
 from typing import Callable, NamedTuple, Sequence
 
 import casadi as ca
 import numpy as np
 
-from ..io.errors import SolverError
+from ..io.build_cache import (Job, cache_dir, compiler, compiler_available, in_background,  # noqa: F401
+                              run_jobs)
 
 #: -O2 with the host's vector units: 1.2× faster than -O1 on the unicycle backward pass and as
 #: fast as -O3, which compiles slower. No fused multiply-adds (-ffp-contract=off) and no
@@ -91,23 +99,101 @@ def c_name(f) -> str:
     return f.name if isinstance(f, Kernel) else f.name()
 
 
-def jit_default() -> bool:
-    """Whether problems compile by default: ``$INTENTDEMO_JIT`` set to anything but '' or '0'."""
-    return os.environ.get("INTENTDEMO_JIT", "0") not in ("", "0")
+#: ``jit`` of a problem (besides True and False): interpreted until the map is hot, then compiled
+#: in the background and switched to when ready (:class:`Evaluator`); the same results.
+BACKGROUND = "background"
+_process_default: list = [False]
 
 
-def cache_dir() -> Path:
-    return Path(os.environ.get("INTENTDEMO_CACHE", Path.home() / ".cache" / "intentdemo"))
+def jit_default():
+    """Whether problems compile by default: ``$INTENTDEMO_JIT`` — '' or '0': no; 'background':
+    :data:`BACKGROUND`; anything else: yes (before the first call). Unset: this process's
+    default (:func:`set_jit_default`; the commands set :data:`BACKGROUND`), else no."""
+    value = os.environ.get("INTENTDEMO_JIT")
+    if value is None:
+        return _process_default[0]
+    return False if value in ("", "0") else BACKGROUND if value == BACKGROUND else True
+
+
+def set_jit_default(jit):
+    """Set this process's :func:`jit_default` where ``$INTENTDEMO_JIT`` is unset; the previous."""
+    previous, _process_default[0] = _process_default[0], jit
+    return previous
+
+
+class Plan(NamedTuple):
+    """How the compiled form of a map is made: its compiler jobs (each its own process) and the
+    library of the external Function ``name`` they make (the last job's target)."""
+
+    name: str
+    jobs: tuple[Job, ...]
+
+    @property
+    def library(self) -> Path:
+        return self.jobs[-1].target
+
+    def ready(self) -> bool:
+        """Whether the library is in the disk cache."""
+        return self.library.is_file()
+
+    def compile_seconds(self) -> float:
+        """The compiler CPU its missing files need, estimated from their sources' sizes
+        (:data:`COMPILE_SECONDS_PER_BYTE`)."""
+        return COMPILE_SECONDS_PER_BYTE * sum(len(job.source or "") for job in self.jobs
+                                              if not job.target.is_file())
+
+    def build(self) -> Path:
+        """Compile what is missing (objects in parallel, then the link; waiting for files
+        another process is compiling); the library."""
+        *objects, link = self.jobs
+        run_jobs(objects)
+        run_jobs([link])
+        return self.library
+
+    def load(self) -> ca.Function:
+        return ca.external(self.name, str(self.library))
+
+
+#: Compiler CPU per byte of generated C at -O2 (measured on this machine's chunks of 4000
+#: statements, 40–130 kB: 1.9–2.1 s per 100 kB at load 12, about 1.5 on a quieter machine; it
+#: grows faster than linearly beyond the chunks' size).
+COMPILE_SECONDS_PER_BYTE = 1.5e-5
+
+
+def function_plan(f: ca.Function, fast_math: bool = False) -> Plan:
+    """The plan of ``f`` as one compiled file (:func:`compile_function`)."""
+    f, source = _source(f)
+    flags = _flags(fast_math)
+    so = cache_dir() / f"{f.name()}_{_key(source, flags)}.so"
+    return Plan(f.name(), (Job(f.name(), source, so, (*flags, "-shared", "-Wl,-Bsymbolic")),))
+
+
+def library_plan(functions: Sequence[ca.Function | Kernel], fast_math: bool = False) -> Plan:
+    """The plan of the last of ``functions`` in one library with the others
+    (:func:`compile_library`): an object file per Function, Kernel and chunk, then the link."""
+    flags = (*_flags(fast_math), *PIECE_FLAGS)
+    jobs = []
+    for f in functions:
+        f, source = _source(f)
+        name = c_name(f)
+        own, units = flags, [(name, source)]
+        if isinstance(f, Kernel):
+            own = _kernel_flags(flags)
+        else:
+            source, chunks = _chunked(name, _unchecked(source))
+            units = [(name, source), *chunks]
+        for unit, text in units:
+            jobs.append(Job(unit, text, cache_dir() / f"{unit}_{_key(text, own)}.o", (*own, "-c")))
+    objects = tuple(job.target for job in jobs)
+    so = cache_dir() / f"{name}_{_key('', flags, *(obj.name for obj in objects))}.so"
+    return Plan(name, (*jobs, Job(name, None, so, (*flags, "-shared", "-Wl,-Bsymbolic"), objects)))
 
 
 def compile_function(f: ca.Function, fast_math: bool = False) -> ca.Function:
     """``f`` as compiled C code (a CasADi external), built once and cached on disk."""
-    f, source = _source(f)
-    flags = _flags(fast_math)
-    so = cache_dir() / f"{f.name()}_{_key(source, flags)}.so"
-    if not so.is_file():
-        _run_compiler([(f.name(), source, so, [*flags, "-shared", "-Wl,-Bsymbolic"], [])])
-    return ca.external(f.name(), str(so))
+    plan = function_plan(f, fast_math)
+    plan.build()
+    return plan.load()
 
 
 def compile_library(functions: Sequence[ca.Function | Kernel], fast_math: bool = False
@@ -119,28 +205,24 @@ def compile_library(functions: Sequence[ca.Function | Kernel], fast_math: bool =
     faster than the whole, and in parallel; long SX bodies are compiled in chunks, each its
     own file), then linked; objects and library are cached on disk under hashes of their
     sources and flags."""
-    flags = (*_flags(fast_math), *PIECE_FLAGS)
-    jobs, objects = [], []
-    for f in functions:
-        f, source = _source(f)
-        name = c_name(f)
-        own, units = flags, [(name, source)]
-        if isinstance(f, Kernel):
-            own = _kernel_flags(flags)
-        else:
-            source, chunks = _chunked(name, _unchecked(source))
-            units = [(name, source), *chunks]
-        for unit, text in units:
-            obj = cache_dir() / f"{unit}_{_key(text, own)}.o"
-            if not obj.is_file():
-                jobs.append((unit, text, obj, [*own, "-c"], []))
-            objects.append(obj)
-    so = cache_dir() / f"{name}_{_key('', flags, *(obj.name for obj in objects))}.so"
-    if not so.is_file():
-        _run_compiler(jobs)
-        _run_compiler([(name, None, so, [*flags, "-shared", "-Wl,-Bsymbolic"],
-                        [str(obj) for obj in objects])])
-    return ca.external(name, str(so))
+    plan = library_plan(functions, fast_math)
+    plan.build()
+    return plan.load()
+
+
+def evaluator(interpreted: Callable[[], ca.Function], jit, plan: Callable[[], Plan],
+              fast_math: bool = False) -> Evaluator:
+    """The Evaluator of a map whose interpreted Function ``interpreted()`` builds and whose
+    compiled form ``plan()`` plans: interpreted (``jit`` false), compiled before its first call
+    (true), or interpreted until hot and then compiled in the background (:data:`BACKGROUND`;
+    with ``fast_math`` compiled at once: its results differ from the interpreted ones)."""
+    if jit == BACKGROUND and not fast_math:
+        return Evaluator(interpreted(), compiled=plan)
+    if jit:
+        made = plan()
+        made.build()
+        return Evaluator(made.load())
+    return Evaluator(interpreted())
 
 
 def _source(f: ca.Function | Kernel) -> tuple[ca.Function | Kernel, str]:
@@ -274,45 +356,8 @@ def _kernel_flags(flags: tuple[str, ...]) -> tuple[str, ...]:
 
 def _key(source: str, flags, *extra: str) -> str:
     """A hash of everything the compiled file depends on."""
-    text = "\0".join([source, _compiler(), *flags, *extra, ca.__version__, _host()])
+    text = "\0".join([source, compiler(), *flags, *extra, ca.__version__, _host()])
     return hashlib.sha256(text.encode()).hexdigest()[:20]
-
-
-def _compiler() -> str:
-    return os.environ.get("CC", "gcc")
-
-
-def compiler_available() -> bool:
-    """Whether the C compiler (``$CC``, default gcc) is on PATH."""
-    return shutil.which(_compiler()) is not None
-
-
-def _run_compiler(jobs) -> None:
-    """Run the jobs (name, C source or None, target, flags, extra inputs) in parallel; each
-    target appears atomically (a concurrent run sees the old file or the new one)."""
-    if not jobs:
-        return
-    cc = _compiler()
-    if shutil.which(cc) is None:
-        raise SolverError(f"jit=True needs a C compiler: '{cc}' is not on PATH (set $CC, or "
-                          "use the default jit=False, which needs none)")
-    cache_dir().mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
-        running = []
-        for name, source, target, flags, extra in jobs:
-            inputs = list(extra)
-            if source is not None:
-                inputs.insert(0, str(Path(tmp) / f"{name}.c"))
-                Path(inputs[0]).write_text(source)
-            out = Path(tmp) / target.name
-            running.append((name, target, out, subprocess.Popen(
-                [cc, *flags, *inputs, "-o", str(out), "-lm"], stdout=subprocess.PIPE,
-                stderr=subprocess.PIPE, text=True)))
-        for name, target, out, proc in running:
-            _, err = proc.communicate()
-            if proc.returncode != 0:
-                raise SolverError(f"compiling {name} with {cc} failed:\n{err[-2000:]}")
-            os.replace(out, target)
 
 
 def _host() -> str:
@@ -325,36 +370,156 @@ def _host() -> str:
     return f"{platform.machine()} {cpu}"
 
 
-class Evaluator:
-    """``f`` evaluated on numpy arrays in place (inputs read, outputs written, no conversion)."""
+#: A map compiled in the background (:data:`BACKGROUND`) first looks for its library in the disk
+#: cache once it has spent this long in the virtual machine (so maps called rarely never
+#: generate C), and loads it at once if found.
+CHECK_SECONDS = 0.02
+#: ... and, if not found, compiles it (in the background) once its time in the virtual machine
+#: reaches this share of the compiler CPU the library needs (:meth:`Plan.compile_seconds`): the
+#: compiler's work is spent on the maps a run uses enough to gain from it, and the library
+#: serves later runs too (so less than the break-even share of 1).
+COMPILE_SHARE = 0.25
+_log = logging.getLogger("intentdemo.compiled")
+_tier_seconds = [0.0]
 
-    def __init__(self, f: ca.Function):
+
+def tier_seconds() -> float:
+    """Time this process has spent generating and loading the compiled forms of maps compiled in
+    the background (the compiling itself runs beside it)."""
+    return _tier_seconds[0]
+
+
+class _Tier:
+    """The state of a map on its way from the virtual machine to compiled code."""
+
+    def __init__(self, plan: Callable[[], Plan]):
+        self.make, self.plan, self.pending = plan, None, None
+        self.seconds, self.next = 0.0, CHECK_SECONDS
+
+
+class Evaluator:
+    """``f`` evaluated on numpy arrays in place (inputs read, outputs written, no conversion).
+
+    With ``compiled`` (a callable planning its compiled form, :func:`evaluator`), ``f`` is the
+    interpreted Function of a map compiled in the background: its calls are timed, and once
+    hot (:data:`CHECK_SECONDS`, :data:`COMPILE_SHARE`) the library is loaded from the disk cache
+    or compiled on the background thread; the calls after it is ready (bound calls too) run the
+    compiled code, whose results are the interpreted ones bit for bit."""
+
+    def __init__(self, f: ca.Function, compiled: Callable[[], Plan] | None = None):
         self.function = f
         self._buffer, self._eval = f.buffer()
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
         self._n_in = [f.nnz_in(i) for i in range(f.n_in())]
         self._n_out = [f.nnz_out(i) for i in range(f.n_out())]
         for i in range(f.n_out()):
             if not f.sparsity_out(i).is_dense():
                 raise ValueError(f"{f.name()}: output {f.name_out(i)} is not dense (densify it)")
+        self._tier = None if compiled is None else _Tier(compiled)
+
+    @property
+    def compiling(self) -> bool:
+        """Whether the map still runs interpreted on its way to compiled code."""
+        return self._tier is not None
 
     def __call__(self, inputs, outputs) -> None:
         with self._lock:      # one buffer: threads sharing the evaluator (shared maps) take turns
             self._set(self._buffer, inputs, outputs)
-            self._eval()
+            if self._tier is None:
+                self._eval()
+            else:
+                t0 = time.perf_counter()
+                self._eval()
+                self._interpreted(time.perf_counter() - t0)
 
     def bind(self, inputs, outputs) -> Callable[[], None]:
         """A call of f on these arrays, checked and bound once: each call of the returned
         function only evaluates (reading the inputs' and writing the outputs' current memory,
         so update them in place, never rebind the names)."""
-        buffer, evaluate = self.function.buffer()
-        self._set(buffer, inputs, outputs)
-        arrays = (buffer, tuple(inputs), tuple(outputs))  # kept alive with the call
+        inputs, outputs = tuple(inputs), tuple(outputs)
+        bound = []                # [the Function bound, its buffer, its evaluation]
 
-        def call() -> None:
-            evaluate()
-        call.arrays = arrays
+        def rebind():
+            f = self.function
+            buffer, evaluate = f.buffer()
+            self._set(buffer, inputs, outputs)
+            bound[:] = [f, buffer, evaluate]
+        rebind()
+        if self._tier is None:
+            evaluate = bound[2]
+
+            def call() -> None:
+                evaluate()
+        else:
+            def call() -> None:
+                if bound[0] is not self.function:      # compiled since the last call
+                    rebind()
+                if self._tier is None:
+                    bound[2]()
+                    return
+                t0 = time.perf_counter()
+                bound[2]()
+                self._interpreted(time.perf_counter() - t0)
+        call.arrays = (bound, inputs, outputs)  # kept alive with the call
         return call
+
+    def wait_compiled(self, timeout: float | None = None) -> bool:
+        """Wait for a background compile this map started (tests; a run never waits) and switch
+        to it; whether the map now runs compiled code."""
+        tier = self._tier
+        if tier is not None and tier.pending is not None:
+            try:
+                tier.pending.result(timeout)
+            except Exception:  # noqa: BLE001 — reported by _advance
+                pass
+            with self._lock:
+                self._advance()
+        return self._tier is None and self.function.is_a("External")
+
+    def _interpreted(self, seconds: float) -> None:
+        tier = self._tier
+        tier.seconds += seconds
+        if tier.seconds >= tier.next or tier.pending is not None and tier.pending.done():
+            with self._lock:
+                self._advance()
+
+    def _advance(self) -> None:
+        """The next step on the way to compiled code (see the class docstring)."""
+        tier = self._tier
+        if tier is None:
+            return
+        t0 = time.perf_counter()
+        try:
+            if tier.pending is not None:
+                if tier.pending.done():
+                    try:
+                        tier.pending.result()
+                    except Exception as exc:  # noqa: BLE001 — the interpreted map goes on
+                        _log.warning("%s stays interpreted: %s", self.function.name(), exc)
+                        self._tier = None
+                        return
+                    self._adopt(tier.plan)
+                return
+            if tier.plan is None:
+                tier.plan = tier.make()
+                if tier.plan.ready():
+                    self._adopt(tier.plan)
+                    return
+                if not compiler_available():
+                    self._tier = None
+                    return
+                tier.next = max(tier.next, COMPILE_SHARE * tier.plan.compile_seconds())
+            if tier.seconds >= tier.next:
+                tier.pending = in_background(str(tier.plan.library), tier.plan.build)
+                tier.next = float("inf")
+        finally:
+            _tier_seconds[0] += time.perf_counter() - t0
+
+    def _adopt(self, plan: Plan) -> None:
+        """Run the compiled library from now on (bound calls rebind at their next call)."""
+        f = plan.load()
+        self._buffer, self._eval = f.buffer()
+        self.function, self._tier = f, None
 
     def _set(self, buffer, inputs, outputs) -> None:
         if len(inputs) != len(self._n_in) or len(outputs) != len(self._n_out):

@@ -37,7 +37,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .compiled import Evaluator, compile_function, compile_library, contiguous, jit_default
+from .compiled import (Evaluator, compile_function, contiguous, evaluator, jit_default,
+                       library_plan, tier_seconds)
 from .constraints import Augmentation, augment, check_constraints
 from .lq.kernels import backward_loop_kernel, open_loop_propagate_kernel, propagate_kernel
 from .lq.open_loop import (check_open_loop_gains, open_loop_gains, open_loop_stage_terms,
@@ -74,8 +75,9 @@ def clear_shared_maps() -> None:
 
 
 def build_seconds() -> float:
-    """Time this process (all its threads) has spent building (and compiling) horizon maps."""
-    return _build_seconds[0]
+    """Time this process (all its threads) has spent building (and compiling) horizon maps,
+    and generating and loading the compiled forms of maps compiled in the background."""
+    return _build_seconds[0] + tier_seconds()
 
 
 def shared_map(build):
@@ -361,25 +363,29 @@ class ILQProblem:
         each into its own object file, linked into one library."""
         T, n, m = self.horizon, self.n, self.m
         tag = "backward" if information == "feedback" else "open_loop_backward"
-        if self.jit:
-            pieces = self._backward_pieces(information)
+
+        def pieces():
+            parts = self._backward_pieces(information)
             loop = backward_loop_kernel(f"{self.name}_{tag}",
-                                        (n, m, T, self.n_p, self.constants.numel()), *pieces)
-            return Evaluator(compile_library([*pieces, loop], self.fast_math))
-        (Z, zeta, Zl, zl), eps, lq_data, term = self._backward_data()
-        one_step = riccati_step if information == "feedback" else open_loop_step
-        Zn, zn, P, alpha = one_step(Zl, zl, *lq_data, tuple(self.control_sizes))
-        step = ca.Function(f"{tag}_step", [Z, zeta, self.x, self.u, self.p, self.constants, eps],
-                           [ca.horzcat(*Zn), ca.horzcat(*zn), ca.densify(P.T), ca.densify(alpha)])
-        X, U, Pm, K = self._symbols()
-        e = ca.MX.sym("eps", 2)
-        ZT, zT = (ca.densify(v) for v in term(X[:, T], K, e))
-        _, _, Ps, alphas = step.mapaccum(tag, T, 2)(
-            ZT, zT, reverse_columns(X[:, :T], 1), reverse_columns(U, 1), reverse_columns(Pm, 1),
-            ca.repmat(K, 1, T), ca.repmat(e, 1, T))
-        f = ca.Function(f"{self.name}_{tag}", [X, U, Pm, K, e],
-                        [reverse_columns(Ps, m), reverse_columns(alphas, 1)])
-        return Evaluator(f)
+                                        (n, m, T, self.n_p, self.constants.numel()), *parts)
+            return library_plan([*parts, loop], self.fast_math)
+
+        def interpreted():
+            (Z, zeta, Zl, zl), eps, lq_data, term = self._backward_data()
+            one_step = riccati_step if information == "feedback" else open_loop_step
+            Zn, zn, P, alpha = one_step(Zl, zl, *lq_data, tuple(self.control_sizes))
+            step = ca.Function(f"{tag}_step", [Z, zeta, self.x, self.u, self.p, self.constants,
+                                               eps],
+                               [ca.horzcat(*Zn), ca.horzcat(*zn), ca.densify(P.T), ca.densify(alpha)])
+            X, U, Pm, K = self._symbols()
+            e = ca.MX.sym("eps", 2)
+            ZT, zT = (ca.densify(v) for v in term(X[:, T], K, e))
+            _, _, Ps, alphas = step.mapaccum(tag, T, 2)(
+                ZT, zT, reverse_columns(X[:, :T], 1), reverse_columns(U, 1),
+                reverse_columns(Pm, 1), ca.repmat(K, 1, T), ca.repmat(e, 1, T))
+            return ca.Function(f"{self.name}_{tag}", [X, U, Pm, K, e],
+                               [reverse_columns(Ps, m), reverse_columns(alphas, 1)])
+        return evaluator(interpreted, self.jit, pieces, self.fast_math)
 
     @shared_map
     def _rollout_eval(self) -> Evaluator:
@@ -456,7 +462,7 @@ class ILQProblem:
         """The forward derivative of :attr:`_feedforward` in one direction; compiled C when
         ``jit``."""
         jvp = self._feedforward.forward(1)
-        return compile_function(jvp) if self.jit else jvp
+        return compile_function(jvp, self.fast_math) if self.jit is True else jvp
 
     @cached_property
     def feedforward(self) -> ca.Function:
@@ -491,7 +497,8 @@ class ILQProblem:
         f = tangent_sweep(self.name, step, tangent_terminal(self.name, self.x, self.constants, eps,
                                                             term),
                           self.horizon, self.n, self.m, self.n_p, self.constants.numel())
-        return Evaluator(compile_library([f], self.fast_math) if self.jit else f)
+        return evaluator(lambda: f, self.jit, lambda: library_plan([f], self.fast_math),
+                         self.fast_math)
 
     def fixed_point_tangent(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray,
                             state_regularization: float = 0.0,

@@ -22,9 +22,11 @@ and run by :func:`~intentdemo.experiment.pipeline.run_experiment`. The output fo
 Re-running the same sweep into the same folder computes only the points without a result file.
 Points run on a local process pool (``workers``, default = cores) or, with ``scheduler``, on an
 existing Dask distributed cluster; both give the same numbers (each point is deterministic).
-On the local pool, points that leave ``solver.jit`` unset run compiled when a C compiler is on
-PATH: the first point compiles (once; cached on disk) while the others start uncompiled
-(:func:`_execute`); compiled and uncompiled runs give the same results bit for bit.
+On the local pool, points that leave ``solver.jit`` unset compile in the background when a C
+compiler is on PATH (:func:`_local_jit`): every worker runs a map interpreted until it is hot,
+then loads it from the disk cache or compiles it beside the points (one worker compiles a
+library, the others wait for its file, :mod:`~intentdemo.io.build_cache`) and switches to it;
+compiled and uncompiled runs give the same results bit for bit.
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ from ..io.resources import check_memory
 from ..io.results import write_config, write_json
 from ..io.sweep_table import (RATIO, Point, collect, columns, make_point, read_folder, write_table)
 from ..model.scenario import scenario_module
-from ..solvers.compiled import compiler_available
+from ..solvers.compiled import BACKGROUND, compiler_available
 
 TIMING_COLUMNS = ("action_time_median_ms", "action_time_p99_ms", "solve_time_s", "point_time_s",
                   "build_time_s")
@@ -182,9 +184,10 @@ def _label(values: dict) -> str:
 
 
 # -- one point (runs in a worker) --------------------------------------------------------------------
-def run_point(config: dict, where: str, jit: bool | None = None) -> dict:
-    """Run one point; never raises (a failure is returned, so the sweep goes on). ``jit``: whether
-    to compile where the point leaves ``solver.jit`` unset (the results are the same)."""
+def run_point(config: dict, where: str, jit=None) -> dict:
+    """Run one point; never raises (a failure is returned, so the sweep goes on). ``jit``: how
+    to compile where the point leaves ``solver.jit`` unset (False, True or
+    :data:`~intentdemo.solvers.compiled.BACKGROUND`; the results are the same)."""
     try:
         cfg = from_dict(ExperimentConfig, config, where)
         validate(cfg, where)
@@ -324,42 +327,39 @@ class _Progress:
         self.stream.flush()
 
 
+def _local_jit():
+    """How a local sweep's points that leave ``solver.jit`` unset compile: as
+    ``$INTENTDEMO_JIT`` says where set, else in the background
+    (:data:`~intentdemo.solvers.compiled.BACKGROUND`) when a C compiler is on PATH (the points'
+    results are the same either way)."""
+    if "INTENTDEMO_JIT" in os.environ or not compiler_available():
+        return None
+    return BACKGROUND
+
+
 def _local_health(cancelled: bool = False) -> None:
     """The local pool needs no watching (a dead worker breaks the pool: BrokenProcessPool)."""
 
 
 def _execute(points: list[Point], folder: Path, executor, slots: int, progress: _Progress,
-             health=_local_health, compile_first: bool = False) -> None:
+             health=_local_health, jit=None) -> None:
     """Submit with a bounded window (2 per slot) and stream each result to disk as it finishes;
-    ``health()`` is called about once a second and may stop the sweep (ClusterLost).
-
-    ``compile_first`` (points that leave ``solver.jit`` unset, to be compiled): the first point
-    runs compiled, building the C code once into the disk cache, while the others run uncompiled
-    on the other slots; every point submitted after it has finished runs compiled, loading the
-    cache. Should the compiled first point fail, it runs again uncompiled: if that succeeds or
-    fails otherwise (compiling was what failed), the rest run uncompiled too."""
+    ``health()`` is called about once a second and may stop the sweep (ClusterLost). ``jit``:
+    how the points that leave ``solver.jit`` unset compile (:func:`run_point`)."""
     queue, running = iter(points), {}
-    jit = None                       # for the points submitted next (None: as configured)
-    first = first_error = None       # the point that compiles, until its outcome is known
-
-    def submit(p: Point, use_jit) -> None:
-        running[executor.submit(run_point, p.config, p.where, use_jit)] = (p, use_jit)
 
     def submit_next():
         p = next(queue, None)
         if p is not None:
-            submit(p, jit)
+            running[executor.submit(run_point, p.config, p.where, jit)] = p
 
-    if compile_first and points:
-        first, jit = next(queue), False
-        submit(first, True)
-    for _ in range((slots if first else 2 * slots) - len(running)):
+    for _ in range(2 * slots):
         submit_next()
     while running:
         finished, _ = cf.wait(running, timeout=1.0, return_when=cf.FIRST_COMPLETED)
         health()
         for fut in finished:
-            p, used = running.pop(fut)
+            p = running.pop(fut)
             try:
                 out = fut.result()
             except cf.process.BrokenProcessPool:
@@ -372,16 +372,6 @@ def _execute(points: list[Point], folder: Path, executor, slots: int, progress: 
                 health()
                 out = {"ok": False, "error": f"{type(exc).__name__}: {exc}",
                        "traceback": traceback.format_exc()}
-            if p is first:
-                if used and not out["ok"]:          # compiled, it failed: once more uncompiled
-                    first_error = out["error"]
-                    submit(p, False)
-                    continue
-                # compile from now on, unless compiling was what failed (the uncompiled run
-                # succeeded, or failed differently)
-                first, jit = None, used or out.get("error") == first_error
-                for _ in range(2 * slots - len(running) - 1):
-                    submit_next()
             meta, ok = {"sweep": {"index": p.index, "id": p.id, "values": p.values}}, out["ok"]
             if ok:
                 write_json(meta | out["result"], folder / f"{p.id}.json", indent=None)
@@ -443,8 +433,7 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
                             executor.shutdown(wait=False)            # cancels what is still queued
                             client.close(timeout=scheduler_timeout)
                 elif pending:
-                    _execute(pending, folder, pool, slots, progress,
-                             compile_first=cfg.solver.jit is None and compiler_available())
+                    _execute(pending, folder, pool, slots, progress, jit=_local_jit())
             except IntentDemoError as exc:
                 done = sum(_finished(folder, p) for p in points)
                 raise IntentDemoError(f"{exc}; the sweep stopped: {done} of {len(points)} points "

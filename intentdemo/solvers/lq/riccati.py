@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from ...io.errors import SolverError
-from ..compiled import Evaluator, compile_function, compile_library, contiguous, jit_default
+from ..compiled import Evaluator, contiguous, evaluator, function_plan, jit_default, library_plan
 
 
 @dataclass
@@ -134,9 +134,10 @@ def reverse_columns(M: ca.MX, width: int) -> ca.MX:
     return M[:, idx]
 
 
-def finalize(f: ca.Function, jit: bool, fast_math: bool = False) -> Evaluator:
-    """The in-place evaluator of ``f`` (compiled to C first when ``jit``)."""
-    return Evaluator(compile_function(f, fast_math) if jit else f)
+def finalize(f: ca.Function, jit, fast_math: bool = False) -> Evaluator:
+    """The in-place evaluator of ``f``: compiled to C first when ``jit``, on the way there when
+    ``jit`` is :data:`~.compiled.BACKGROUND` (:func:`~.compiled.evaluator`)."""
+    return evaluator(lambda: f, jit, lambda: function_plan(f, fast_math), fast_math)
 
 
 @lru_cache(maxsize=64)
@@ -181,7 +182,7 @@ def lq_recursion(step, tag: str, n: int, sizes: tuple[int, ...], horizon: int, j
     f = ca.Function(f"{tag}_{n}_{'_'.join(map(str, sizes))}_{T}", [A, B, Q, lq, R, rq, S],
                     [reverse_columns(Ps, m), reverse_columns(alphas, 1), reverse_columns(Zs, N * n),
                      reverse_columns(zs, N)])
-    return Evaluator(compile_library([f], fast_math) if jit else f)
+    return evaluator(lambda: f, jit, lambda: library_plan([f], fast_math), fast_math)
 
 
 def solve_recursion(recursion, lq: dict, sizes: list[int], jit: bool | None,
