@@ -437,3 +437,28 @@ def test_compiled_platooning_maps_round_like_the_virtual_machine():
     sizes = [vm.m]
     r_vm, r_cc = (lq_feedback_nash(lq_vm, sizes, jit=jit) for jit in (False, True))
     assert np.array_equal(r_vm.P, r_cc.P) and np.array_equal(r_vm.zeta, r_cc.zeta)
+
+
+@needs_cc
+def test_vectorised_products_round_like_the_virtual_machine(tmp_path, monkeypatch):
+    """CasADi's dense and sparse matrix products, replaced in compiled MX code by vector loops
+    (``compiled._PRODUCTS``: blocks of 8 × 4 entries, contiguous columns), give the virtual
+    machine's results bit for bit, for sizes with and without remainders, sparse and dense
+    factors and a nonzero accumulator."""
+    monkeypatch.setenv("INTENTDEMO_CACHE", str(tmp_path))
+    rng = np.random.default_rng(11)
+    args, outs, values = [], [], []
+    for rows, inner, cols in [(169, 13, 13), (8, 6, 4), (13, 13, 5), (3, 7, 9), (17, 2, 11)]:
+        X, Y, C = ca.MX.sym("X", rows, inner), ca.MX.sym("Y", inner, cols), ca.MX.sym("C", rows, cols)
+        pattern = ca.sparsify(ca.DM((rng.random((inner, cols)) < 0.6).astype(float))).sparsity() if cols > 4 else None
+        Ys = ca.MX.sym("Ys", pattern) if pattern is not None else Y
+        args += [X, Ys, C]
+        outs += [C + X @ Ys, X @ Ys, ca.densify(X @ ca.densify(Ys)) - C]
+        values += [rng.normal(size=(rows, inner)),
+                   ca.DM(Ys.sparsity(), rng.normal(size=Ys.sparsity().nnz())),
+                   rng.normal(size=(rows, cols))]
+    f = ca.Function("products_probe", args, [ca.densify(o) for o in outs])
+    assert "casadi_mtimes_dense(" in compiled._source(f)[1]
+    g = compiled.compile_library([f])
+    for a, b in zip(f(*values), g(*values)):
+        assert np.all(np.isfinite(np.asarray(a))) and np.array_equal(np.asarray(a), np.asarray(b))

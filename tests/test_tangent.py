@@ -17,8 +17,8 @@ from intentdemo.solvers.ilqgames import solve_ilqgames
 from intentdemo.solvers.problem import SX_TANGENT_SIZE
 from intentdemo.io.errors import SolverError
 from intentdemo.solvers.compiled import Evaluator
-from intentdemo.solvers.lq.tangent import (Tangent, check_tangent, tangent_step, tangent_sweep,
-                                           tangent_terminal)
+from intentdemo.solvers.lq.tangent import (Tangent, TangentSweep, check_tangent, tangent_forward,
+                                           tangent_step, tangent_terminal)
 
 TIGHT = dict(tolerance=1e-12, max_iterations=2000)
 
@@ -45,6 +45,26 @@ def three_players_two_intents():
     sc.cost("three", stage=ca.sumsqr(pos[2] - 0.5 * (pos[0] + pos[1])) + ca.sumsqr(acc[2])
             + 0.2 * gx * pos[2][0])
     return sc.build(x0=[1.0, 0.5, -0.5, 1.0, 0.3, -0.8], theta=[0.8, -0.4])
+
+
+def state_dependent_control_costs():
+    """Three players, d = 1, whose control Hessians Rᵢ and cross terms Sᵢ depend on x and u
+    (the batched MX step's δR, δS terms; no shipped scenario has them)."""
+    sc = ScenarioBuilder("control_costs", dt=0.1, horizon=12)
+    p = sc.state("p1 p2 p3 v")
+    g, = sc.intent("g")
+    u = [sc.player("one", "a b")] + [sc.player(name, "a", estimator=GaussianBelief([0.0], 1.0))
+                                     for name in ("two", "three")]
+    (a1, b1), (a2,), (a3,) = u
+    sc.discrete_dynamics([p[0] + 0.1 * p[3] + 0.1 * a1, p[1] + 0.1 * ca.sin(p[0]) + 0.1 * a2,
+                          p[2] + 0.1 * a3 * (1 + 0.1 * p[1]), p[3] + 0.1 * b1 - 0.02 * p[3] ** 3])
+    sc.cost("one", stage=(p[0] - g) ** 2 + (1 + 0.2 * p[1] ** 2) * a1 ** 2 + b1 ** 2
+            + 0.3 * p[2] * a1 * b1 + 0.05 * a1 ** 3 * p[0], terminal=2 * (p[0] - g) ** 2)
+    sc.cost("two", stage=(p[1] - p[0]) ** 2 + (1 + 0.1 * ca.cos(p[2])) * a2 ** 2
+            + 0.2 * p[3] * a2 * a1)
+    sc.cost("three", stage=(p[2] - 0.5 * p[1]) ** 2 + a3 ** 2 + 0.1 * p[0] * p[2] * a3
+            + 0.1 * g * p[2])
+    return sc.build(x0=[0.5, -0.3, 0.2, 0.4], theta=[0.7])
 
 
 def unicycle():
@@ -104,24 +124,27 @@ def _sweep(pr, kind):
     (Z, zeta, _, _), eps, lq_data, term = pr._backward_data()
     step = tangent_step(pr.name, pr.x, pr.u, pr.p, pr.constants, eps, (Z, zeta), lq_data,
                         pr.control_sizes, kind)
-    return Evaluator(tangent_sweep(pr.name, step, tangent_terminal(pr.name, pr.x, pr.constants,
-                                                                   eps, term),
-                                   pr.horizon, pr.n, pr.m, pr.n_p, pr.constants.numel()))
+    parts = (step, tangent_terminal(pr.name, pr.x, pr.constants, eps, term),
+             tangent_forward(pr.name, step, pr.horizon, pr.n, pr.m))
+    return TangentSweep(*map(Evaluator, parts), pr.horizon, pr.n, pr.m, pr.n_p,
+                        pr.constants.numel(), pr.n_costs)
 
 
-def test_sx_and_mx_steps_agree_and_the_size_rule():
-    sc = three_players_two_intents()
+@pytest.mark.parametrize("make", [three_players_two_intents, state_dependent_control_costs])
+def test_sx_and_mx_steps_agree_and_the_size_rule(make):
+    """The step by SX's forward derivatives and the batched MX step (every term of it: the
+    second game's Rᵢ and Sᵢ depend on x and u) give one sweep to round-off."""
+    sc = make()
     pr = game_problem(sc)
-    assert pr.n_costs * pr.n ** 4 > SX_TANGENT_SIZE                   # its sweep is MX
-    assert 2 * game_problem(load_scenario("furniture")).n ** 4 <= SX_TANGENT_SIZE
+    if make is three_players_two_intents:
+        assert pr.n_costs * pr.n ** 4 > SX_TANGENT_SIZE                   # its sweep is MX
+        assert 2 * game_problem(load_scenario("furniture")).n ** 4 <= SX_TANGENT_SIZE
     res = solve_game(sc, options=GameOptions(**TIGHT), problem=pr).result
-    T, n, m = pr.horizon, pr.n, pr.m
     outs = []
     for kind in (ca.SX, ca.MX):
-        out = [np.empty((T + 1, n, n)), np.empty((T, m, n)), np.empty((T, m))]
-        _sweep(pr, kind)([res.X, res.U, pr.zero_parameters(), pr.constant_values,
-                          np.array([0.1, 0.2])], out)
-        outs.append(out)
+        out = _sweep(pr, kind)(res.X, res.U, pr.zero_parameters(), pr.constant_values,
+                               np.array([0.1, 0.2]))
+        outs.append([out.dX, out.dU, out.alpha])
     for a, b in zip(*outs):
         assert np.max(np.abs(a - b)) <= 1e-11 * max(1.0, np.max(np.abs(b)))
 

@@ -174,16 +174,23 @@ def library_plan(functions: Sequence[ca.Function | Kernel], fast_math: bool = Fa
     flags = (*_flags(fast_math), *PIECE_FLAGS)
     jobs = []
     for f in functions:
+        products = False
         f, source = _source(f)
         name = c_name(f)
         own, units = flags, [(name, source)]
         if isinstance(f, Kernel):
             own = _kernel_flags(flags)
         else:
-            source, chunks = _chunked(name, _unchecked(source))
+            source, products = _vector_products(_unchecked(source))
+            # an MX Function's file with products compiles at -O3: its callees' SX bodies go
+            # to files of their own (-O2), so that only its loops meet the slower optimiser
+            source, chunks = _chunked(name, source, SEPARATE_STATEMENTS if products
+                                      else 2 * CHUNK_STATEMENTS)
             units = [(name, source), *chunks]
         for unit, text in units:
-            jobs.append(Job(unit, text, cache_dir() / f"{unit}_{_key(text, own)}.o", (*own, "-c")))
+            unit_flags = _kernel_flags(own) if unit == name and products else own
+            jobs.append(Job(unit, text, cache_dir() / f"{unit}_{_key(text, unit_flags)}.o",
+                            (*unit_flags, "-c")))
     objects = tuple(job.target for job in jobs)
     so = cache_dir() / f"{name}_{_key('', flags, *(obj.name for obj in objects))}.so"
     return Plan(name, (*jobs, Job(name, None, so, (*flags, "-shared", "-Wl,-Bsymbolic"), objects)))
@@ -264,12 +271,136 @@ def _unchecked(code: str) -> str:
     return _BODY.sub(body, code)
 
 
+#: CasADi's matrix products in generated C (``casadi_mtimes_dense``, ``casadi_mtimes``), as loops
+#: over contiguous columns, the dense one over blocks of 8 × 4 entries of z kept in vector
+#: registers: every entry accumulates the same products in the same order (ascending k from its
+#: value before), only independent entries run side by side, so the results are the originals'
+#: bit for bit, and the loops vectorise (:func:`_vector_products`).
+_PRODUCTS = {
+    "void casadi_mtimes_dense(": """typedef casadi_real casadi_v4 __attribute__((vector_size(32), aligned(8)));
+void casadi_mtimes_dense(const casadi_real* x, casadi_int nrow_x, casadi_int ncol_x,
+    const casadi_real* y, casadi_int ncol_y, casadi_real* z, casadi_int tr) {
+  casadi_int i, j, k, c;
+  if (tr) {
+    for (i=0; i<ncol_y; ++i) {
+      for (j=0; j<ncol_x; ++j) {
+        for (k=0; k<nrow_x; ++k) {
+          z[j + i*ncol_x] += x[k + j*nrow_x] * y[k + i*nrow_x];
+        }
+      }
+    }
+    return;
+  }
+  /* z += x y, each z_ji summed over k in ascending order: 8 rows x 4 columns of z at a time in
+     registers, then the remaining rows and columns one by one */
+  for (i=0; i + 4 <= ncol_y; i += 4) {
+    const casadi_real *y0 = y + i*ncol_x, *y1 = y0 + ncol_x, *y2 = y1 + ncol_x, *y3 = y2 + ncol_x;
+    casadi_real *z0 = z + i*nrow_x, *z1 = z0 + nrow_x, *z2 = z1 + nrow_x, *z3 = z2 + nrow_x;
+    for (j=0; j + 8 <= nrow_x; j += 8) {
+      casadi_v4 a0 = *(casadi_v4*)(z0 + j), b0 = *(casadi_v4*)(z0 + j + 4);
+      casadi_v4 a1 = *(casadi_v4*)(z1 + j), b1 = *(casadi_v4*)(z1 + j + 4);
+      casadi_v4 a2 = *(casadi_v4*)(z2 + j), b2 = *(casadi_v4*)(z2 + j + 4);
+      casadi_v4 a3 = *(casadi_v4*)(z3 + j), b3 = *(casadi_v4*)(z3 + j + 4);
+      for (k=0; k<ncol_x; ++k) {
+        casadi_v4 u = *(const casadi_v4*)(x + j + k*nrow_x);
+        casadi_v4 v = *(const casadi_v4*)(x + j + 4 + k*nrow_x);
+        a0 += u * y0[k]; b0 += v * y0[k]; a1 += u * y1[k]; b1 += v * y1[k];
+        a2 += u * y2[k]; b2 += v * y2[k]; a3 += u * y3[k]; b3 += v * y3[k];
+      }
+      *(casadi_v4*)(z0 + j) = a0; *(casadi_v4*)(z0 + j + 4) = b0;
+      *(casadi_v4*)(z1 + j) = a1; *(casadi_v4*)(z1 + j + 4) = b1;
+      *(casadi_v4*)(z2 + j) = a2; *(casadi_v4*)(z2 + j + 4) = b2;
+      *(casadi_v4*)(z3 + j) = a3; *(casadi_v4*)(z3 + j + 4) = b3;
+    }
+    for (; j<nrow_x; ++j) {
+      for (c=0; c<4; ++c) {
+        casadi_real t = z[j + (i + c)*nrow_x];
+        for (k=0; k<ncol_x; ++k) t += x[j + k*nrow_x] * y[k + (i + c)*ncol_x];
+        z[j + (i + c)*nrow_x] = t;
+      }
+    }
+  }
+  for (; i<ncol_y; ++i) {
+    casadi_real* zi = z + i*nrow_x;
+    for (k=0; k<ncol_x; ++k) {
+      const casadi_real* xk = x + k*nrow_x;
+      casadi_real yk = y[k + i*ncol_x];
+      for (j=0; j<nrow_x; ++j) zi[j] += xk[j] * yk;
+    }
+  }
+}
+""",
+    "void casadi_mtimes(": """void casadi_mtimes(const casadi_real* x, const casadi_int* sp_x, const casadi_real* y, const casadi_int* sp_y, casadi_real* z, const casadi_int* sp_z, casadi_real* w, casadi_int tr) {
+  casadi_int nrow_x, ncol_x, ncol_y, ncol_z, cc;
+  const casadi_int *colind_x, *row_x, *colind_y, *row_y, *colind_z, *row_z;
+  nrow_x = sp_x[0]; ncol_x = sp_x[1];
+  colind_x = sp_x+2; row_x = sp_x + 2 + ncol_x+1;
+  ncol_y = sp_y[1];
+  colind_y = sp_y+2; row_y = sp_y + 2 + ncol_y+1;
+  ncol_z = sp_z[1];
+  colind_z = sp_z+2; row_z = sp_z + 2 + ncol_z+1;
+  if (tr) {
+    for (cc=0; cc<ncol_z; ++cc) {
+      casadi_int kk;
+      for (kk=colind_y[cc]; kk<colind_y[cc+1]; ++kk) {
+        w[row_y[kk]] = y[kk];
+      }
+      for (kk=colind_z[cc]; kk<colind_z[cc+1]; ++kk) {
+        casadi_int kk1;
+        casadi_int rr = row_z[kk];
+        for (kk1=colind_x[rr]; kk1<colind_x[rr+1]; ++kk1) {
+          z[kk] += x[kk1] * w[row_x[kk1]];
+        }
+      }
+    }
+  } else {
+    for (cc=0; cc<ncol_y; ++cc) {
+      casadi_int kk;
+      for (kk=colind_z[cc]; kk<colind_z[cc+1]; ++kk) {
+        w[row_z[kk]] = z[kk];
+      }
+      for (kk=colind_y[cc]; kk<colind_y[cc+1]; ++kk) {
+        casadi_int kk1, i, start = colind_x[row_y[kk]], stop = colind_x[row_y[kk]+1];
+        casadi_real yk = y[kk];
+        if (stop - start == nrow_x) {          /* a dense column of x: contiguous */
+          const casadi_real* xc = x + start;
+          for (i=0; i<nrow_x; ++i) w[i] += xc[i] * yk;
+        } else {
+          for (kk1=start; kk1<stop; ++kk1) w[row_x[kk1]] += x[kk1] * yk;
+        }
+      }
+      for (kk=colind_z[cc]; kk<colind_z[cc+1]; ++kk) {
+        z[kk] = w[row_z[kk]];
+      }
+    }
+  }
+}
+""",
+}
+
+
+def _vector_products(code: str) -> tuple[str, bool]:
+    """``code`` with CasADi's product helpers replaced by :data:`_PRODUCTS`, and whether it
+    has any (such a unit compiles at -O3, whose vectoriser takes the loops; the rest of an MX
+    Function's file is small, the SX bodies of its callees being chunks of their own)."""
+    found = False
+    for head, body in _PRODUCTS.items():
+        start = code.find(head)
+        if start >= 0:
+            end = code.index("\n}\n", start) + 3
+            code, found = code[:start] + body + code[end:], True
+    return code, found or "casadi_mtimes_dense_sparse(" in code
+
+
 #: An SX Function's body longer than twice this many statements is compiled as several C
 #: functions of this many statements, each in its own file: gcc's time per function grows
 #: faster than linearly with its length, and the files compile in parallel (N = 5 unicycle
 #: game: 11 → 8 s of compiler CPU for the backward pass, the same run time; the three-player
 #: game's pieces stay whole).
 CHUNK_STATEMENTS = 4000
+#: In the file of an MX Function with matrix products (compiled at -O3, :func:`_vector_products`)
+#: the SX bodies longer than this are compiled in files of their own, at -O2.
+SEPARATE_STATEMENTS = 200
 
 _VAR = re.compile(r"\ba(\d+)\b")
 _ASSIGN = re.compile(r"^  a(\d+)=")
@@ -280,11 +411,12 @@ _BODY_ID = re.compile(r"static int casadi_(f\d+)\(const casadi_real\*\* arg, cas
                       r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n(.*?\n)\}\n", re.S)
 
 
-def _chunked(name: str, code: str) -> tuple[str, list[tuple[str, str]]]:
-    """``code`` with each long SX body cut into chunks of :data:`CHUNK_STATEMENTS` statements
-    and the chunks' sources ``(C name, source)``. A chunk reads the variables it needs from
-    earlier chunks from an array and stores those later chunks need: the same statements, so
-    the same results."""
+def _chunked(name: str, code: str, longer: int = 2 * CHUNK_STATEMENTS
+             ) -> tuple[str, list[tuple[str, str]]]:
+    """``code`` with each SX body of more than ``longer`` statements cut into chunks of at most
+    :data:`CHUNK_STATEMENTS` statements, and the chunks' sources ``(C name, source)``. A chunk
+    reads the variables it needs from earlier chunks from an array and stores those later
+    chunks need: the same statements, so the same results."""
     preamble = code[:code.index("/* Configuration this file was compiled with */")]
     prefix = f"#define CASADI_PREFIX(ID) {name}_ ## ID"
     chunks = []
@@ -301,7 +433,7 @@ def _chunked(name: str, code: str) -> tuple[str, list[tuple[str, str]]]:
                 statements.append(line)
             else:
                 (tail if statements else head).append(line)
-        if len(statements) <= 2 * CHUNK_STATEMENTS or tail != ["  return 0;"]:
+        if len(statements) <= longer or tail != ["  return 0;"]:
             return match.group(0)
         parts = [statements[i:i + CHUNK_STATEMENTS]
                  for i in range(0, len(statements), CHUNK_STATEMENTS)]

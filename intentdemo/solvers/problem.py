@@ -45,12 +45,14 @@ from .lq.open_loop import (check_open_loop_gains, open_loop_gains, open_loop_sta
                         open_loop_step)
 from .lq.riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, reverse_columns,
                       riccati_step, stage_terms, value_symbols)
-from .lq.tangent import Tangent, check_tangent, tangent_step, tangent_sweep, tangent_terminal
+from .lq.tangent import (Tangent, TangentSweep, check_tangent, tangent_forward, tangent_step,
+                        tangent_terminal)
 
 #: The fixed-point tangent's step is one SX Function when N·n⁴ (the size of its dense products)
-#: is at most this, else a matrix-level MX Function (:func:`~.lq.tangent.tangent_step`). Measured
-#: in the virtual machine (interleaved, load 3.5–7): furniture (N·n⁴ = 512) runs 1.4–2× faster
-#: as SX (20 k instructions a step), platooning (85 683) 1.9–2.9× faster as MX (775 k as SX).
+#: is at most this, else the batched MX step (:func:`~.lq.tangent.batched_tangent_step`).
+#: Platooning (N·n⁴ = 85 683) would have 775 k SX instructions a step. Furniture (512), measured
+#: both ways (load 13, CPU time): interpreted 3.9 ms as SX against 1.6 ms as MX, compiled 0.33
+#: against 0.79 ms; SX it stays (its results too, to the last digit).
 SX_TANGENT_SIZE = 10_000
 
 #: The information structures of the LQ game in the backward pass: feedback Nash (the coupled
@@ -487,18 +489,23 @@ class ILQProblem:
                                                    11: np.zeros(2)}))
 
     @shared_map
-    def _tangent_eval(self) -> Evaluator:
+    def _tangent_eval(self) -> TangentSweep:
         """(X, U, Pm, κ, ε) → (∂X̄/∂x₀, ∂Ū/∂x₀, α): the fixed-point tangent's backward and
-        forward sweeps (:mod:`.lq.tangent`), compiled as one library when ``jit``."""
+        forward sweeps (:mod:`.lq.tangent`), their step and forward Functions each compiled as a
+        library as ``jit`` says."""
         (Z, zeta, _, _), eps, lq_data, term = self._backward_data()
         kind = ca.SX if self.n_costs * self.n ** 4 <= SX_TANGENT_SIZE else ca.MX
         step = tangent_step(self.name, self.x, self.u, self.p, self.constants, eps, (Z, zeta),
                             lq_data, self.control_sizes, kind)
-        f = tangent_sweep(self.name, step, tangent_terminal(self.name, self.x, self.constants, eps,
-                                                            term),
-                          self.horizon, self.n, self.m, self.n_p, self.constants.numel())
-        return evaluator(lambda: f, self.jit, lambda: library_plan([f], self.fast_math),
-                         self.fast_math)
+        step, forward = (evaluator(lambda f=f: f, self.jit,
+                                   lambda f=f: library_plan([f], self.fast_math), self.fast_math)
+                         for f in (step, tangent_forward(self.name, step, self.horizon, self.n,
+                                                         self.m)))
+        # the terminal value's derivative (the terminal costs' third derivatives) is evaluated
+        # once per sweep: interpreted (compiling it took 13 s of compiler CPU for platooning)
+        terminal = Evaluator(tangent_terminal(self.name, self.x, self.constants, eps, term))
+        return TangentSweep(step, terminal, forward, self.horizon, self.n, self.m, self.n_p,
+                            self.constants.numel(), self.n_costs)
 
     def fixed_point_tangent(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray,
                             state_regularization: float = 0.0,
@@ -507,11 +514,8 @@ class ILQProblem:
         :meth:`feedback_nash`) with respect to x₀, in every direction: one backward and one
         forward sweep (:mod:`.lq.tangent`). Raises a SolverError naming the step where the
         tangent's step system is singular."""
-        T, n, m = self.horizon, self.n, self.m
-        out = Tangent(np.empty((T + 1, n, n)), np.empty((T, m, n)), np.empty((T, m)))
         eps = np.array([state_regularization, control_regularization], float)
-        self._tangent_eval([*self._check(X, U, Pm), self.constant_values, eps],
-                           [out.dX, out.dU, out.alpha])
+        out = self._tangent_eval(*self._check(X, U, Pm), self.constant_values, eps)
         check_tangent(out, f"{self.name}: ")
         return out
 
