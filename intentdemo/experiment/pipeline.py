@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..games.belief_system import BeliefSystem
+from ..games.belief_system import BeliefSystem, shared_belief_system
 from ..games.equilibrium import GameSolution, game_problem, solve_game
 from ..games.family import PolicyFamily, grid_thetas, learner_families
 from ..io.errors import SolverError
@@ -59,8 +59,8 @@ def belief_system(cfg: ExperimentConfig, scenario: Scenario, jit: bool) -> Belie
     """The config's belief system of ``scenario``: (ρ1, ρ2), the learners' family size of
     ``solver.game.expansion`` and the compile flags."""
     nodes = {"truth": None, "prior": 1, "grid": cfg.solver.game.grid_nodes}[cfg.solver.game.expansion]
-    return BeliefSystem(scenario, cfg.rho1, cfg.rho2, jit=jit, family_nodes=nodes,
-                        fast_math=cfg.solver.fast_math)
+    return shared_belief_system(scenario, cfg.rho1, cfg.rho2, jit=jit, family_nodes=nodes,
+                                fast_math=cfg.solver.fast_math)
 
 
 def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool | None = None) -> Setup:

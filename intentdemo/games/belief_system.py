@@ -25,6 +25,9 @@ them share its maps.
 
 from __future__ import annotations
 
+import copy
+import threading
+from collections import OrderedDict
 from functools import cached_property
 
 import casadi as ca
@@ -186,6 +189,23 @@ class BeliefSystem:
                     path_constraints=path, terminal_constraints=terminal, z_names=self.z_names,
                     u_names=[f"{p1.name}_{c}" for c in p1.control_names])
 
+    def rebound(self, scenario: Scenario, rho1: float, rho2: float) -> BeliefSystem:
+        """This system for ``scenario`` of the same :attr:`~.Scenario.structure` (sharing this
+        one's symbols, :meth:`~.Scenario.with_numbers`) and (ρ1, ρ2): its expressions and
+        Functions, the demonstration problem at the new constants κ; ``observe`` (whose
+        dynamics have the constants' values written in) built again if those differ."""
+        shared = ["problem", "estimates", "learner_actions"]
+        same = np.array_equal(scenario.constant_values, self.scenario.constant_values)
+        for name in shared + ["observe"] * same:
+            getattr(self, name)                     # built once, here, for every copy
+        out = copy.copy(self)
+        out.scenario, out.rho1, out.rho2 = scenario, float(rho1), float(rho2)
+        out.__dict__["problem"] = self.problem.with_constant_values(
+            [out.rho1, out.rho2, *scenario.constant_values])
+        if not same:
+            out.__dict__.pop("observe", None)
+        return out
+
     # -- compiled maps ------------------------------------------------------------------------------
     @cached_property
     def problem(self) -> ILQProblem:
@@ -233,3 +253,35 @@ class BeliefSystem:
             return means, None
         covs = np.asarray(C).reshape(d, Z.shape[0], len(self.uncertain), d).transpose(1, 2, 0, 3)
         return means, covs
+
+
+#: Belief systems kept per (scenario structure, family size, compile flags) in this process (the
+#: least recently used dropped beyond this many; see :func:`shared_belief_system`).
+SHARED_SYSTEMS = 8
+_systems: OrderedDict[tuple, BeliefSystem] = OrderedDict()
+_systems_lock = threading.Lock()
+
+
+def shared_belief_system(scenario: Scenario, rho1: float, rho2: float, jit=None,
+                         family_nodes: int | None = None, fast_math: bool = False) -> BeliefSystem:
+    """``BeliefSystem(scenario, rho1, rho2, …)``, built once per scenario structure
+    (:attr:`~.Scenario.structure`; scenarios of one structure share their symbols,
+    :func:`~.model.scenario.load_scenario`): a later scenario of that structure gets the first
+    system :meth:`~BeliefSystem.rebound` to its numbers and (ρ1, ρ2), so a sweep's points build
+    its expressions and Functions once."""
+    jit = jit_default() if jit is None else jit
+    key = (scenario.structure, family_nodes, jit, fast_math)
+    with _systems_lock:
+        first = _systems.get(key)
+        if first is not None:
+            _systems.move_to_end(key)
+    if first is None or first.scenario.x is not scenario.x:     # (not its symbols: its own)
+        system = BeliefSystem(scenario, rho1, rho2, jit=jit, family_nodes=family_nodes,
+                              fast_math=fast_math)
+        with _systems_lock:
+            _systems[key] = system
+            while len(_systems) > SHARED_SYSTEMS:
+                _systems.popitem(last=False)
+        return system
+    with _systems_lock:
+        return first.rebound(scenario, rho1, rho2)

@@ -36,6 +36,9 @@ the chosen gain. ``solver.game.expansion`` chooses where the learners' family is
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
+
 from dataclasses import dataclass, field, fields, replace
 
 import casadi as ca
@@ -89,19 +92,43 @@ def check_penalties(options: ALSettings, where: str, block: str) -> None:
                           f"{options.penalty_max:g}")
 
 
+#: Game problems kept per (scenario structure, horizon, compile flags) in this process: a scenario
+#: of a structure seen before (sharing its symbols, :func:`~.model.scenario.load_scenario`) gets
+#: that problem at its own constants (its fingerprint not computed again).
+SHARED_PROBLEMS = 8
+_problems: OrderedDict[tuple, tuple] = OrderedDict()
+_problems_lock = threading.Lock()
+
+
 def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | None = None,
                  fast_math: bool = False) -> ILQProblem:
     """The N-player problem over x̃ = (x, θ) with θ⁺ = θ and the players' declared costs, the
     scenario's constants its constants κ (``jit``: compiled Functions, default
-    ``$INTENTDEMO_JIT``; ``fast_math``: with FMA)."""
+    ``$INTENTDEMO_JIT``; ``fast_math``: with FMA); built once per scenario structure
+    (:data:`SHARED_PROBLEMS`)."""
+    jit = jit_default() if jit is None else jit
+    key = (scenario.structure, horizon or scenario.horizon, jit, fast_math)
+    with _problems_lock:
+        symbols, problem = _problems.get(key, (None, None))
+    if symbols is scenario.x:
+        return problem.with_constant_values(scenario.constant_values)
+    problem = _game_problem(scenario, horizon, jit, fast_math)
+    with _problems_lock:
+        _problems[key] = (scenario.x, problem)
+        while len(_problems) > SHARED_PROBLEMS:
+            _problems.popitem(last=False)
+    return problem
+
+
+def _game_problem(scenario: Scenario, horizon: int | None, jit, fast_math: bool) -> ILQProblem:
     xt = ca.vertcat(scenario.x, scenario.theta)
     return ILQProblem(
         x=xt, u=scenario.u, p=ca.SX(0, 1), x_next=ca.vertcat(scenario.x_next, scenario.theta),
         stage_costs=[p.stage_cost for p in scenario.players],
         terminal_costs=[p.terminal_cost for p in scenario.players],
         control_sizes=scenario.control_sizes, horizon=horizon or scenario.horizon,
-        name=f"{scenario.name}_game", jit=jit_default() if jit is None else jit,
-        fast_math=fast_math, constants=scenario.constants, constant_values=scenario.constant_values,
+        name=f"{scenario.name}_game", jit=jit, fast_math=fast_math,
+        constants=scenario.constants, constant_values=scenario.constant_values,
         constraints=tuple(scenario.constraints))
 
 

@@ -35,10 +35,14 @@ number. Everything else sees the expressions at the constants' values
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import sys
+import threading
 import traceback
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -197,11 +201,60 @@ class Scenario:
                        constraints=[replace(c, g=fix(c.g)) for c in self.constraints],
                        constants=ca.SX(0, 1), constant_values=np.zeros(0))
 
+    @cached_property
+    def structure(self) -> str:
+        """A hash of what the scenario's expressions are: the dynamics, costs and constraints
+        (κ as symbols), the names, sizes, dt, the horizon and the estimators' kinds and numbers
+        but their priors (:func:`_estimator_structure`). Not in it: x₀, θ*, the priors, the
+        constants' values, the control bounds, the path constraints' bounds and the parameters,
+        the numbers outside the expressions (:meth:`with_numbers`)."""
+        inputs = [self.x, self.u, self.theta, self.constants]
+        outputs = [self.x_next, *(p.stage_cost for p in self.players),
+                   *(p.terminal_cost for p in self.players),
+                   *(h for _, h, _, _ in self.path_constraints), *(c.g for c in self.constraints)]
+        parts = [ca.Function("structure", inputs, outputs).serialize(), self.name,
+                 repr((self.state_names, self.theta_names, self.dt, self.horizon,
+                       [(p.name, p.control_names) for p in self.players],
+                       [name for name, *_ in self.path_constraints],
+                       [(c.name, c.players, c.when, c.equality) for c in self.constraints]))]
+        parts += [_estimator_structure(p.estimator, self.d) for p in self.players if p.uncertain]
+        return hashlib.sha256("\0".join(parts).encode()).hexdigest()
+
+    def with_numbers(self, other: Scenario) -> Scenario:
+        """This scenario's symbols and expressions with ``other``'s numbers (x₀, θ*, the
+        estimators and their priors, the constants' values, the bounds, the parameters), for
+        ``other`` of the same :attr:`structure`: everything built from the expressions is valid
+        for both."""
+        out = replace(self, x0=other.x0, theta_true=other.theta_true,
+                      parameters=other.parameters, control_bounds=other.control_bounds,
+                      constant_values=other.constant_values, source=other.source,
+                      description=other.description,
+                      players=[replace(p, estimator=q.estimator)
+                               for p, q in zip(self.players, other.players)],
+                      path_constraints=[(name, h, lo, hi) for (name, h, _, _), (*_, lo, hi)
+                                        in zip(self.path_constraints, other.path_constraints)])
+        out.__dict__["structure"] = self.structure
+        return out
+
     def _function(self, name, inputs, names, output, out_name, with_constants):
-        """Function of ``inputs`` and κ (``with_constants``), else of ``inputs`` at κ's values."""
-        if with_constants:
-            return ca.Function(name, [*inputs, self.constants], [output], [*names, "kappa"], [out_name])
-        return ca.Function(name, inputs, [self.fix_constants(output)], names, [out_name])
+        """Function of ``inputs`` and κ (``with_constants``), else of ``inputs`` at κ's values;
+        made once per structure and constants' values (scenarios of one structure share their
+        symbols, :func:`load_scenario`)."""
+        key = (self.structure, name, with_constants,
+               None if with_constants else self.constant_values.tobytes())
+        with _shared_lock:
+            f = _functions.get(key)
+        if f is None:
+            if with_constants:
+                f = ca.Function(name, [*inputs, self.constants], [output], [*names, "kappa"],
+                                [out_name])
+            else:
+                f = ca.Function(name, inputs, [self.fix_constants(output)], names, [out_name])
+            with _shared_lock:
+                _functions[key] = f
+                while len(_functions) > 4 * SHARED_SCENARIOS:
+                    _functions.popitem(last=False)
+        return f
 
     def dynamics_function(self, with_constants: bool = False) -> ca.Function:
         """f(x, u) -> x⁺ as a CasADi Function (``with_constants``: f(x, u, κ))."""
@@ -598,6 +651,40 @@ def _culprits(module, params: dict, path: Path) -> list[str]:
     return alone or changed
 
 
+def _estimator_structure(estimator: Estimator, d: int) -> str:
+    """What of an estimator its expressions depend on: its class and numbers, its prior (the
+    initial state, a number outside the expressions) set to zero where it can be
+    (:meth:`~.estimators.Estimator.with_initial`)."""
+    try:
+        estimator = estimator.with_initial(np.zeros(d))
+    except NotImplementedError:
+        pass
+    numbers = sorted((k, np.asarray(v).tolist()) for k, v in vars(estimator).items())
+    return f"{type(estimator).__module__}.{type(estimator).__qualname__}{numbers!r}"
+
+
+#: Scenarios kept per :attr:`Scenario.structure` in this process (the least recently used
+#: dropped beyond this many): :func:`load_scenario` returns, for a build of the same structure,
+#: the first one's expressions with the new numbers (:meth:`Scenario.with_numbers`), so the
+#: points of a sweep that differ only in numbers outside the expressions (x₀, θ*, priors,
+#: constants) share every Function built from them (belief systems, problems, closed loops).
+SHARED_SCENARIOS = 8
+_shared: OrderedDict[str, Scenario] = OrderedDict()
+_functions: OrderedDict[tuple, ca.Function] = OrderedDict()   # Scenario._function's
+_shared_lock = threading.Lock()
+
+
+def _shared_form(scenario: Scenario) -> Scenario:
+    """``scenario``, or the first scenario of its structure with its numbers."""
+    key = scenario.structure
+    with _shared_lock:
+        first = _shared.setdefault(key, scenario)
+        _shared.move_to_end(key)
+        while len(_shared) > SHARED_SCENARIOS:
+            _shared.popitem(last=False)
+    return scenario if first is scenario else first.with_numbers(scenario)
+
+
 def load_scenario(name_or_path: str, overrides: dict | None = None, *,
                   where: str = "scenario") -> Scenario:
     """Build a scenario from its file with parameter overrides (validated). An error of the
@@ -616,4 +703,4 @@ def load_scenario(name_or_path: str, overrides: dict | None = None, *,
     scenario.source = str(name_or_path)
     if not scenario.description:
         scenario.description = (module.__doc__ or "").strip().split("\n")[0]
-    return scenario
+    return _shared_form(scenario)
