@@ -121,16 +121,20 @@ def set_jit_default(jit):
     return previous
 
 
-class Plan(NamedTuple):
-    """How the compiled form of a map is made: its compiler jobs (each its own process) and the
-    library of the external Function ``name`` they make (the last job's target)."""
+class Plan:
+    """How the compiled form of a map is made: the library of the external Function ``name``,
+    named by a hash of what it is compiled from (:func:`_identity`: the serialised Functions,
+    flags, and this module's code, so that finding it in the cache generates no C), and
+    ``jobs()``, its compiler jobs (each its own process; generated only to be compiled)."""
 
-    name: str
-    jobs: tuple[Job, ...]
+    def __init__(self, name: str, library: Path, jobs: Callable[[], tuple[Job, ...]]):
+        self.name, self.library, self._make = name, library, jobs
+        self._jobs = None
 
-    @property
-    def library(self) -> Path:
-        return self.jobs[-1].target
+    def jobs(self) -> tuple[Job, ...]:
+        if self._jobs is None:
+            self._jobs = self._make()
+        return self._jobs
 
     def ready(self) -> bool:
         """Whether the library is in the disk cache."""
@@ -139,15 +143,16 @@ class Plan(NamedTuple):
     def compile_seconds(self) -> float:
         """The compiler CPU its missing files need, estimated from their sources' sizes
         (:data:`COMPILE_SECONDS_PER_BYTE`)."""
-        return COMPILE_SECONDS_PER_BYTE * sum(len(job.source or "") for job in self.jobs
+        return COMPILE_SECONDS_PER_BYTE * sum(len(job.source or "") for job in self.jobs()
                                               if not job.target.is_file())
 
     def build(self) -> Path:
         """Compile what is missing (objects in parallel, then the link; waiting for files
         another process is compiling); the library."""
-        *objects, link = self.jobs
-        run_jobs(objects)
-        run_jobs([link])
+        if not self.ready():
+            *objects, link = self.jobs()
+            run_jobs(objects)
+            run_jobs([link])
         return self.library
 
     def load(self) -> ca.Function:
@@ -158,42 +163,63 @@ class Plan(NamedTuple):
 #: statements, 40–130 kB: 1.9–2.1 s per 100 kB at load 12, about 1.5 on a quieter machine; it
 #: grows faster than linearly beyond the chunks' size).
 COMPILE_SECONDS_PER_BYTE = 1.5e-5
+_CODE = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()   # how C is made from Functions
+
+
+def _identity(functions, flags) -> str:
+    """A hash of what a library is compiled from: the Functions serialised (a Kernel's source),
+    the flags, compiler, CasADi version, host and this module's code (which generates and
+    rewrites the C)."""
+    parts = [f.source() if isinstance(f, Kernel) else f.serialize() for f in functions]
+    return _key("\0".join(parts), flags, _CODE)
+
+
+def _c_identifier(f: ca.Function | Kernel) -> str:
+    return c_name(f) if isinstance(f, Kernel) else re.sub(r"\W", "_", f.name())
 
 
 def function_plan(f: ca.Function, fast_math: bool = False) -> Plan:
     """The plan of ``f`` as one compiled file (:func:`compile_function`)."""
-    f, source = _source(f)
     flags = _flags(fast_math)
-    so = cache_dir() / f"{f.name()}_{_key(source, flags)}.so"
-    return Plan(f.name(), (Job(f.name(), source, so, (*flags, "-shared", "-Wl,-Bsymbolic")),))
+    name = _c_identifier(f)
+    so = cache_dir() / f"{name}_{_identity([f], flags)}.so"
+
+    def jobs():
+        return (Job(name, _source(f)[1], so, (*flags, "-shared", "-Wl,-Bsymbolic")),)
+    return Plan(name, so, jobs)
 
 
 def library_plan(functions: Sequence[ca.Function | Kernel], fast_math: bool = False) -> Plan:
     """The plan of the last of ``functions`` in one library with the others
-    (:func:`compile_library`): an object file per Function, Kernel and chunk, then the link."""
+    (:func:`compile_library`): an object file per Function, Kernel and chunk (each under a hash
+    of its own source: libraries share what they have in common), then the link."""
     flags = (*_flags(fast_math), *PIECE_FLAGS)
-    jobs = []
-    for f in functions:
-        products = False
-        f, source = _source(f)
-        name = c_name(f)
-        own, units = flags, [(name, source)]
-        if isinstance(f, Kernel):
-            own = _kernel_flags(flags)
-        else:
-            source, products = _vector_products(_unchecked(source))
-            # an MX Function's file with products compiles at -O3: its callees' SX bodies go
-            # to files of their own (-O2), so that only its loops meet the slower optimiser
-            source, chunks = _chunked(name, source, SEPARATE_STATEMENTS if products
-                                      else 2 * CHUNK_STATEMENTS)
-            units = [(name, source), *chunks]
-        for unit, text in units:
-            unit_flags = _kernel_flags(own) if unit == name and products else own
-            jobs.append(Job(unit, text, cache_dir() / f"{unit}_{_key(text, unit_flags)}.o",
-                            (*unit_flags, "-c")))
-    objects = tuple(job.target for job in jobs)
-    so = cache_dir() / f"{name}_{_key('', flags, *(obj.name for obj in objects))}.so"
-    return Plan(name, (*jobs, Job(name, None, so, (*flags, "-shared", "-Wl,-Bsymbolic"), objects)))
+    name = _c_identifier(functions[-1])
+    so = cache_dir() / f"{name}_{_identity(functions, flags)}.so"
+
+    def jobs():
+        out = []
+        for f in functions:
+            products = False
+            f, source = _source(f)
+            unit_name = c_name(f)
+            own, units = flags, [(unit_name, source)]
+            if isinstance(f, Kernel):
+                own = _kernel_flags(flags)
+            else:
+                source, products = _vector_products(_unchecked(source))
+                # an MX Function's file with products compiles at -O3: its callees' SX bodies
+                # go to files of their own (-O2), so that only its loops meet the slower optimiser
+                source, chunks = _chunked(unit_name, source,
+                                          SEPARATE_STATEMENTS if products else None)
+                units = [(unit_name, source), *chunks]
+            for unit, text in units:
+                unit_flags = _kernel_flags(own) if unit == unit_name and products else own
+                out.append(Job(unit, text, cache_dir() / f"{unit}_{_key(text, unit_flags)}.o",
+                               (*unit_flags, "-c")))
+        objects = tuple(job.target for job in out)
+        return (*out, Job(name, None, so, (*flags, "-shared", "-Wl,-Bsymbolic"), objects))
+    return Plan(name, so, jobs)
 
 
 def compile_function(f: ca.Function, fast_math: bool = False) -> ca.Function:
@@ -411,12 +437,13 @@ _BODY_ID = re.compile(r"static int casadi_(f\d+)\(const casadi_real\*\* arg, cas
                       r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n(.*?\n)\}\n", re.S)
 
 
-def _chunked(name: str, code: str, longer: int = 2 * CHUNK_STATEMENTS
+def _chunked(name: str, code: str, longer: int | None = None
              ) -> tuple[str, list[tuple[str, str]]]:
-    """``code`` with each SX body of more than ``longer`` statements cut into chunks of at most
-    :data:`CHUNK_STATEMENTS` statements, and the chunks' sources ``(C name, source)``. A chunk
-    reads the variables it needs from earlier chunks from an array and stores those later
-    chunks need: the same statements, so the same results."""
+    """``code`` with each SX body of more than ``longer`` (default 2 × :data:`CHUNK_STATEMENTS`)
+    statements cut into chunks of at most :data:`CHUNK_STATEMENTS` statements, and the chunks'
+    sources ``(C name, source)``. A chunk reads the variables it needs from earlier chunks from
+    an array and stores those later chunks need: the same statements, so the same results."""
+    longer = 2 * CHUNK_STATEMENTS if longer is None else longer
     preamble = code[:code.index("/* Configuration this file was compiled with */")]
     prefix = f"#define CASADI_PREFIX(ID) {name}_ ## ID"
     chunks = []
