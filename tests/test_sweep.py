@@ -217,3 +217,36 @@ def test_sweep_compiles_unless_told_not_to_with_the_same_rows(tmp_path, monkeypa
     for name, r in rows.items():
         for a, b in zip(r, rows["broken"], strict=True):
             assert a == b, (name, {k: (v, b.get(k)) for k, v in a.items() if v != b.get(k)})
+
+
+def test_a_worker_builds_each_scenario_structure_once_with_the_same_results(monkeypatch):
+    """Points that differ in numbers outside the expressions (here x₀ and θ*): the plan's
+    numbers let a worker skip the scenario build after the first of a structure (a
+    structural parameter, the horizon, builds anew), and every result equals a run that builds
+    its own scenario, bit for bit."""
+    from intentdemo.model import scenario as model
+    from intentdemo.studies.sweep import run_point
+    cfg = bimanual(grid={"parameters.theta": [-0.1, -0.15, -0.2],
+                         "parameters.horizon": [30, 20]})
+    points = plan(cfg, "t")
+    module = model.scenario_module("bimanual")
+    builds = []
+    real_build = module.build
+    monkeypatch.setattr(module, "build", lambda p: builds.append(p["horizon"]) or real_build(p))
+    monkeypatch.setattr(model, "_shared", type(model._shared)())     # a fresh "worker"
+    shared = [run_point(p.config, p.where, False, p.numbers) for p in points]
+    assert sorted(builds) == [20, 30]                         # one build per structure
+    builds.clear()
+    own = [run_point(p.config, p.where, False) for p in points]
+    assert len(builds) == len(points)
+
+    def untimed(value):
+        if isinstance(value, dict):
+            return {k: untimed(v) for k, v in value.items() if "time" not in k}
+        return value
+    for a, b in zip(shared, own, strict=True):
+        assert a["ok"] and b["ok"]
+        ra, rb = a["result"], b["result"]
+        assert untimed(ra["metrics"]) == untimed(rb["metrics"])
+        for key in ("models", "solver", "scenario", "diagnostics", "valid"):
+            assert untimed(ra[key]) == untimed(rb[key]), key

@@ -14,7 +14,7 @@ from ..games.family import PolicyFamily, grid_thetas, learner_families
 from ..io.errors import SolverError
 from ..io.resources import check_memory
 from ..model.interaction import MODELS
-from ..model.scenario import Scenario, load_scenario
+from ..model.scenario import Scenario, ScenarioNumbers, load_scenario, shared_scenario
 from ..solvers.problem import build_seconds
 from . import verify
 from .config import ExperimentConfig, compiles, noise_sigma, theta_schedule, validate
@@ -26,9 +26,13 @@ from .simulate import simulate
 from .verify import Diagnostic
 
 
-def build_scenario(cfg: ExperimentConfig, where: str) -> Scenario:
-    """The config's scenario; errors name the config file and key (``scenario``, ``parameters.<key>``)."""
-    return load_scenario(cfg.scenario, cfg.parameters, where=where)
+def build_scenario(cfg: ExperimentConfig, where: str, numbers: ScenarioNumbers | None = None
+                   ) -> Scenario:
+    """The config's scenario; errors name the config file and key (``scenario``, ``parameters.<key>``).
+    ``numbers``: those of this config's scenario, found before (a sweep's plan): the scenario
+    is then not built again where one of its structure has been (:func:`~.model.scenario.shared_scenario`)."""
+    scenario = None if numbers is None else shared_scenario(numbers)
+    return scenario or load_scenario(cfg.scenario, cfg.parameters, where=where)
 
 
 @dataclass
@@ -63,15 +67,17 @@ def belief_system(cfg: ExperimentConfig, scenario: Scenario, jit: bool) -> Belie
                                 fast_math=cfg.solver.fast_math)
 
 
-def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool | None = None) -> Setup:
+def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool | None = None,
+            numbers: ScenarioNumbers | None = None) -> Setup:
     """Validate the config (again: it may have changed since it was built) and against the
     scenario (no solve before that), then solve the game at θ* (player 1's laws) and the
     learners' policy families (``solver.game.expansion``). The run's memory estimate
     (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is solved whatever the
     demonstration method) is checked before anything is built. ``jit``: whether to compile
-    where ``solver.jit`` is unset (:func:`.config.compiles`)."""
+    where ``solver.jit`` is unset (:func:`.config.compiles`); ``numbers``: of the scenario, found
+    before (:func:`build_scenario`)."""
     validate(cfg, where)
-    scenario = build_scenario(cfg, where)
+    scenario = build_scenario(cfg, where, numbers)
     schedule = theta_schedule(cfg, scenario, where)
     sigma = noise_sigma(cfg, scenario, where)
     check_learner_models(cfg, scenario, where)
@@ -119,13 +125,14 @@ def simulate_model(model: str, setup: Setup, truth: Setup | None, law, t_demo: f
     return run, teaching
 
 
-def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
-                   jit: bool | None = None) -> ExperimentResult:
+def run_experiment(cfg: ExperimentConfig, where: str = "config", *, jit=None,
+                   numbers: ScenarioNumbers | None = None) -> ExperimentResult:
     """Run every model of ``cfg``. Raises ConfigError before any solve, SolverError on failure.
-    ``jit``: whether to compile the Functions where ``solver.jit`` is unset (a sweep's choice;
-    default ``$INTENTDEMO_JIT``); the results are the same either way."""
+    ``jit``: how to compile the Functions where ``solver.jit`` is unset (a sweep's choice;
+    default ``$INTENTDEMO_JIT``); the results are the same either way. ``numbers``: of the
+    scenario, found before (a sweep's plan, :func:`build_scenario`)."""
     t_start, build_start = time.perf_counter(), build_seconds()
-    setup = prepare(cfg, where, jit=jit)
+    setup = prepare(cfg, where, jit=jit, numbers=numbers)
     truth = learner_setup(setup, cfg, where)
     demo, law, t_demo = None, None, 0.0
     # the models that teach with the config's law (not those planning with the learners' true model)

@@ -23,18 +23,22 @@ RATIO = "ratio"  #: the sweep pseudo-key: ρ2 = ratio·ρ1 of the point
 @dataclass(frozen=True)
 class Point:
     """One sweep point: its index, the swept values, its full config mapping and its file id
-    ``<index>-<hash of the config>``."""
+    ``<index>-<hash of the config>``; ``numbers``: its scenario's numbers as the plan built it
+    (:class:`~intentdemo.model.scenario.ScenarioNumbers`: a worker that has built a scenario of
+    that structure needs not build this one)."""
 
     index: int
     values: dict[str, Any]
     config: dict
     where: str
     id: str
+    numbers: Any = None
 
 
-def make_point(index: int, values: dict, config: dict, where: str) -> Point:
+def make_point(index: int, values: dict, config: dict, where: str, numbers=None) -> Point:
     blob = json.dumps(config, sort_keys=True, default=str).encode()
-    return Point(index, values, config, where, f"{index:04d}-{hashlib.sha1(blob).hexdigest()[:10]}")
+    return Point(index, values, config, where, f"{index:04d}-{hashlib.sha1(blob).hexdigest()[:10]}",
+                 numbers)
 
 
 # -- rows -----------------------------------------------------------------------------------------

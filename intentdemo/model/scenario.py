@@ -115,6 +115,24 @@ class Bounds:
     upper: np.ndarray
 
 
+@dataclass(frozen=True)
+class ScenarioNumbers:
+    """A scenario's numbers outside its expressions (:meth:`Scenario.numbers`), and the
+    :attr:`Scenario.structure` they belong to: what a scenario of that structure needs to
+    become this one (:meth:`Scenario.with_numbers`, :func:`shared_scenario`)."""
+
+    structure: str
+    x0: np.ndarray
+    theta_true: np.ndarray
+    parameters: dict
+    control_bounds: dict
+    constant_values: np.ndarray
+    estimators: tuple            # per player (None for a certain one)
+    path_bounds: tuple           # (lower, upper) per path constraint
+    source: str
+    description: str
+
+
 @dataclass
 class Scenario:
     """A declared game: symbols, discrete dynamics, costs, estimators and default numbers.
@@ -220,19 +238,26 @@ class Scenario:
         parts += [_estimator_structure(p.estimator, self.d) for p in self.players if p.uncertain]
         return hashlib.sha256("\0".join(parts).encode()).hexdigest()
 
-    def with_numbers(self, other: Scenario) -> Scenario:
-        """This scenario's symbols and expressions with ``other``'s numbers (x₀, θ*, the
-        estimators and their priors, the constants' values, the bounds, the parameters), for
-        ``other`` of the same :attr:`structure`: everything built from the expressions is valid
-        for both."""
-        out = replace(self, x0=other.x0, theta_true=other.theta_true,
-                      parameters=other.parameters, control_bounds=other.control_bounds,
-                      constant_values=other.constant_values, source=other.source,
-                      description=other.description,
-                      players=[replace(p, estimator=q.estimator)
-                               for p, q in zip(self.players, other.players)],
-                      path_constraints=[(name, h, lo, hi) for (name, h, _, _), (*_, lo, hi)
-                                        in zip(self.path_constraints, other.path_constraints)])
+    def numbers(self) -> ScenarioNumbers:
+        """The scenario's numbers outside its expressions, with its :attr:`structure`."""
+        return ScenarioNumbers(self.structure, self.x0, self.theta_true, self.parameters,
+                               self.control_bounds, self.constant_values,
+                               tuple(p.estimator for p in self.players),
+                               tuple((lo, hi) for *_, lo, hi in self.path_constraints),
+                               self.source, self.description)
+
+    def with_numbers(self, numbers: ScenarioNumbers) -> Scenario:
+        """This scenario's symbols and expressions with the numbers of another scenario of the
+        same :attr:`structure` (x₀, θ*, the estimators and their priors, the constants' values,
+        the bounds, the parameters): everything built from the expressions is valid for both."""
+        out = replace(self, x0=numbers.x0, theta_true=numbers.theta_true,
+                      parameters=numbers.parameters, control_bounds=numbers.control_bounds,
+                      constant_values=numbers.constant_values, source=numbers.source,
+                      description=numbers.description,
+                      players=[replace(p, estimator=e)
+                               for p, e in zip(self.players, numbers.estimators)],
+                      path_constraints=[(name, h, lo, hi) for (name, h, _, _), (lo, hi)
+                                        in zip(self.path_constraints, numbers.path_bounds)])
         out.__dict__["structure"] = self.structure
         return out
 
@@ -510,10 +535,11 @@ class ScenarioBuilder:
     def _check_expr(self, expr, what, shape, *, allow_theta=True, allow_u=True):
         if expr.shape != shape:
             raise ScenarioError(f"scenario '{self.name}': {what} has shape {expr.shape}, expected {shape}")
-        allowed = list(self._x) + (list(self._theta) if allow_theta else []) \
-            + ([self._u()] if allow_u else []) + self._constants
-        allowed_vars = ca.vertcat(*allowed) if allowed else ca.SX(0, 1)
-        free = set(str(s) for s in ca.symvar(expr)) - set(str(s) for s in ca.symvar(allowed_vars))
+        allowed = list(self._x) + (list(self._theta) if allow_theta else []) + self._constants
+        names = {s.name() for s in allowed}
+        if allow_u:
+            names.update(s.name() for p in self._players for s in ca.symvar(p["u"]))
+        free = {s.name() for s in ca.symvar(expr)} - names
         if free:
             extra = "" if allow_theta else " (dynamics may not depend on θ)"
             raise ScenarioError(f"scenario '{self.name}': {what} uses undeclared or disallowed "
@@ -682,7 +708,16 @@ def _shared_form(scenario: Scenario) -> Scenario:
         _shared.move_to_end(key)
         while len(_shared) > SHARED_SCENARIOS:
             _shared.popitem(last=False)
-    return scenario if first is scenario else first.with_numbers(scenario)
+    return scenario if first is scenario else first.with_numbers(scenario.numbers())
+
+
+def shared_scenario(numbers: ScenarioNumbers) -> Scenario | None:
+    """The scenario of these numbers without building it, if this process has built one of
+    their structure (:func:`load_scenario`), else None: a sweep point's scenario from the
+    numbers its plan found (the build is a function of the parameters)."""
+    with _shared_lock:
+        first = _shared.get(numbers.structure)
+    return None if first is None else first.with_numbers(numbers)
 
 
 def load_scenario(name_or_path: str, overrides: dict | None = None, *,

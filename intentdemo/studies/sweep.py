@@ -156,15 +156,15 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
                 if isinstance(ratio, bool) or not isinstance(ratio, (int, float)):
                     raise ConfigError(f"{at}: 'ratio' must be a number, got {ratio!r}")
                 data["rho2"] = float(ratio) * float(data["rho1"])
-            check_point(from_dict(ExperimentConfig, data, at), at, scenarios)
-            points.append(make_point(index, values, data, at))
+            scenario = check_point(from_dict(ExperimentConfig, data, at), at, scenarios)
+            points.append(make_point(index, values, data, at, scenario.numbers()))
     return points
 
 
-def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> None:
+def check_point(cfg: ExperimentConfig, where: str, scenarios: dict):
     """Every check a run of ``cfg`` makes before its first solve: the config, the scenario's own
     checks with the point's parameters (``scenarios`` caches one build per parameter set), the
-    θ* schedule, the noise players and the memory estimate."""
+    θ* schedule, the noise players and the memory estimate; the point's scenario."""
     validate(cfg, where)
     key = json.dumps(cfg.parameters, sort_keys=True, default=str)
     if key not in scenarios:
@@ -172,6 +172,7 @@ def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> None:
     theta_schedule(cfg, scenarios[key], where)
     noise_sigma(cfg, scenarios[key], where)
     check_memory(cfg, scenarios[key], where)
+    return scenarios[key]
 
 
 def _draw(rng: np.random.Generator, bounds: dict) -> dict:
@@ -184,14 +185,16 @@ def _label(values: dict) -> str:
 
 
 # -- one point (runs in a worker) --------------------------------------------------------------------
-def run_point(config: dict, where: str, jit=None) -> dict:
+def run_point(config: dict, where: str, jit=None, numbers=None) -> dict:
     """Run one point; never raises (a failure is returned, so the sweep goes on). ``jit``: how
     to compile where the point leaves ``solver.jit`` unset (False, True or
-    :data:`~intentdemo.solvers.compiled.BACKGROUND`; the results are the same)."""
+    :data:`~intentdemo.solvers.compiled.BACKGROUND`; the results are the same); ``numbers``:
+    its scenario's, from the plan (:attr:`~intentdemo.io.sweep_table.Point.numbers`)."""
     try:
         cfg = from_dict(ExperimentConfig, config, where)
         validate(cfg, where)
-        return {"ok": True, "result": run_experiment(cfg, where, jit=jit).to_dict()}
+        return {"ok": True, "result": run_experiment(cfg, where, jit=jit,
+                                                     numbers=numbers).to_dict()}
     except Exception as exc:  # noqa: BLE001 — any failure of one point is reported, not fatal
         return {"ok": False, "error": f"{type(exc).__name__}: {exc}",
                 "traceback": traceback.format_exc()}
@@ -351,7 +354,7 @@ def _execute(points: list[Point], folder: Path, executor, slots: int, progress: 
     def submit_next():
         p = next(queue, None)
         if p is not None:
-            running[executor.submit(run_point, p.config, p.where, jit)] = p
+            running[executor.submit(run_point, p.config, p.where, jit, p.numbers)] = p
 
     for _ in range(2 * slots):
         submit_next()
