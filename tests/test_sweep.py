@@ -237,7 +237,10 @@ def test_a_worker_builds_each_scenario_structure_once_with_the_same_results(monk
     shared = [run_point(p.config, p.where, False, p.numbers) for p in points]
     assert sorted(builds) == [20, 30]                         # one build per structure
     builds.clear()
-    own = [run_point(p.config, p.where, False) for p in points]
+    own = []
+    for p in points:                  # each its own build, shared with nothing
+        monkeypatch.setattr(model, "_shared", type(model._shared)())
+        own.append(run_point(p.config, p.where, False))
     assert len(builds) == len(points)
 
     def untimed(value):
