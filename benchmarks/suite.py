@@ -483,7 +483,6 @@ def belief_model_rows(runs: int) -> list[Row]:
     compiled solve)."""
     from intentdemo.experiment.config import load_config
     from intentdemo.experiment.pipeline import build_scenario
-    from intentdemo.games.family import learner_families
     from intentdemo.games.equilibrium import game_problem, solve_game
     from intentdemo.games.sensitivity import theta_gain
     from intentdemo.solvers.problem import SX_TANGENT_SIZE
@@ -523,15 +522,63 @@ def belief_model_rows(runs: int) -> list[Row]:
             rows.append(measure(f"belief theta_gain {name} {method} [jit] (the gain alone)",
                                 lambda m=method: theta_gain(jit, res_jit, sc.n, m, opt), solve_jit,
                                 runs, info="baseline: the compiled lq solve"))
-        for method in ("lq", "implicit"):
-            o = dataclasses.replace(opt, expansion="grid", theta_gain=method)
-            fam = learner_families(sc, o, pr)[0]
-            row = measure(f"belief family grid K=9 {name} (slopes {method})",
-                          lambda o=o: learner_families(sc, o, pr), None, max(3, runs // 3),
-                          info=f"nodes θ ∈ [{fam.thetas[0, 0]:.3g}, {fam.thetas[-1, 0]:.3g}], warm-started")
-            row.baseline_s = base.median_s
-            rows.append(row)
+        rows += family_rows(name, sc, pr, base, {
+            "slopes lq, predictor neighbour": dataclasses.replace(opt, theta_gain="lq"),
+            "slopes implicit, predictor neighbour (before)": dataclasses.replace(opt, theta_gain="implicit"),
+            "slopes implicit, predictor tangent (after)": dataclasses.replace(
+                opt, theta_gain="implicit", grid_predictor="tangent"),
+            "slopes implicit, predictor tangent, grid_tolerance 0.02": dataclasses.replace(
+                opt, theta_gain="implicit", grid_predictor="tangent", grid_tolerance=0.02)}, runs)
+    rows += navigation_family_rows(runs)
     return rows
+
+
+def family_rows(game: str, sc, problem, base: Row, variants: dict, runs: int) -> list[Row]:
+    """The learners' grid family (``learner_families``) of every variant of the options, timed
+    interleaved with each other and with the lq game solve (the baseline of every row)."""
+    from intentdemo.games.equilibrium import solve_game
+    from intentdemo.games.family import learner_families
+    lq = dataclasses.replace(next(iter(variants.values())), theta_gain="lq", expansion="truth")
+    fns = {"solve": lambda: solve_game(sc, options=lq, problem=problem)}
+    fns |= {label: (lambda o=dataclasses.replace(o, expansion="grid"): learner_families(sc, o, problem))
+            for label, o in variants.items()}
+    reports = {label: fns[label]()[0].report for label in variants}
+    times: dict = {label: [] for label in fns}
+    for _ in range(max(3, runs // 3)):
+        for label, fn in fns.items():
+            times[label].append(_time(fn))
+    solve = statistics.median(times["solve"])
+    rows = []
+    for label in variants:
+        rep = reports[label]
+        info = (f"{' × '.join(map(str, rep['shape']))} nodes over "
+                + " × ".join(f"[{a[0]:.3g}, {a[-1]:.3g}]" for a in rep["axes"])
+                + f"; {rep['solves']} solves, {rep['iterations']} iterations"
+                + (f"; error estimate {rep['error_estimate']:.2g}" if "error_estimate" in rep else "")
+                + f"; baseline: the lq solve, {solve * 1e3:.3g} ms, interleaved (the solve row: {base.median_s * 1e3:.3g} ms)")
+        rows.append(Row(f"belief family grid {game} ({label})", statistics.median(times[label]), solve,
+                        len(times[label]), info, min(times[label])))
+    return rows
+
+
+def navigation_family_rows(runs: int) -> list[Row]:
+    """d = 2: the grid family of the shipped d2_navigation.yaml (3 × 3, exact slopes, tangent
+    predictor), the same by neighbour warm starts, and bisected from 2 × 2 to grid_tolerance 0.02,
+    each against the navigation game's lq solve (target of issue 24: ≤ 25 solves)."""
+    from intentdemo.experiment.config import load_config
+    from intentdemo.experiment.pipeline import build_scenario
+    from intentdemo.games.equilibrium import game_problem, solve_game
+    cfg = load_config(config_folder() / "d2_navigation.yaml")
+    sc = build_scenario(cfg, "d2_navigation.yaml")
+    pr, opt = game_problem(sc), cfg.solver.game
+    lq = dataclasses.replace(opt, theta_gain="lq", expansion="truth")
+    solve = lambda: solve_game(sc, options=lq, problem=pr)      # noqa: E731
+    base = measure("belief game_solve navigation (theta_gain lq)", solve, None, runs,
+                   info=f"{solve().result.iterations} iterations")
+    return [base] + family_rows("d=2 navigation", sc, pr, base, {
+        "d2_navigation.yaml: slopes implicit, predictor tangent": opt,
+        "slopes implicit, predictor neighbour": dataclasses.replace(opt, grid_predictor="neighbour"),
+        "from 2 × 2, grid_tolerance 0.02": dataclasses.replace(opt, grid_nodes=2, grid_tolerance=0.02)}, runs)
 
 
 SWEEP_CONFIG = "h3_platooning_regret"

@@ -9,8 +9,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..games.belief_system import BeliefSystem, shared_belief_system
-from ..games.equilibrium import GameSolution, game_problem, solve_game
-from ..games.family import PolicyFamily, grid_thetas, learner_families
+from ..games.equilibrium import (GameSolution, check_constrained_structures, game_problem,
+                                 solve_game)
+from ..games.family import PolicyFamily, family_shape, grid_thetas, learner_families
 from ..io.errors import SolverError
 from ..io.resources import check_memory
 from ..model.interaction import MODELS
@@ -59,23 +60,24 @@ class Setup:
         return self.system.parameters(self.game.policy, self.families)
 
 
-def belief_system(cfg: ExperimentConfig, scenario: Scenario, jit: bool) -> BeliefSystem:
-    """The config's belief system of ``scenario``: (ρ1, ρ2), the learners' family size of
-    ``solver.game.expansion`` and the compile flags."""
-    nodes = {"truth": None, "prior": 1, "grid": cfg.solver.game.grid_nodes}[cfg.solver.game.expansion]
-    return shared_belief_system(scenario, cfg.rho1, cfg.rho2, jit=jit, family_nodes=nodes,
-                                fast_math=cfg.solver.fast_math)
+def belief_system(cfg: ExperimentConfig, scenario: Scenario, jit: bool,
+                  families: list[PolicyFamily] | None) -> BeliefSystem:
+    """The config's belief system of ``scenario``: (ρ1, ρ2), the shape of the learners' policy
+    ``families`` (:func:`~intentdemo.games.family.learner_families`; None: the game's) and the
+    compile flags; built once per scenario structure (:func:`~intentdemo.games.belief_system.shared_belief_system`)."""
+    return shared_belief_system(scenario, cfg.rho1, cfg.rho2, jit=jit,
+                                family_shape=family_shape(families), fast_math=cfg.solver.fast_math)
 
 
 def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool | None = None,
             numbers: ScenarioNumbers | None = None) -> Setup:
     """Validate the config (again: it may have changed since it was built) and against the
     scenario (no solve before that), then solve the game at θ* (player 1's laws) and the
-    learners' policy families (``solver.game.expansion``). The run's memory estimate
-    (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is solved whatever the
-    demonstration method) is checked before anything is built. ``jit``: whether to compile
-    where ``solver.jit`` is unset (:func:`.config.compiles`); ``numbers``: of the scenario, found
-    before (:func:`build_scenario`)."""
+    learners' policy families (``solver.game.expansion``, ``learners_information``). The run's
+    memory estimate (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is solved
+    whatever the demonstration method) is checked before anything is built. ``jit``: whether to
+    compile where ``solver.jit`` is unset (:func:`.config.compiles`); ``numbers``: of the
+    scenario, found before (:func:`build_scenario`)."""
     validate(cfg, where)
     scenario = build_scenario(cfg, where, numbers)
     schedule = theta_schedule(cfg, scenario, where)
@@ -86,22 +88,35 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     opt = cfg.solver.game
     if opt.expansion == "grid" and any(p.uncertain for p in scenario.players):
         grid_thetas(scenario, [j for j, p in enumerate(scenario.players) if p.uncertain], opt, where)
-    system = belief_system(cfg, scenario, jit)
     problem = game_problem(scenario, jit=jit, fast_math=cfg.solver.fast_math)
+    check_constrained_structures(opt, problem, where)
     t0 = time.perf_counter()
-    diagnostics = verify.cost_convexity(scenario, problem, schedule[0])
+    diagnostics = verify.cost_convexity(scenario, problem, schedule[0], where)
     t_verify = time.perf_counter() - t0
     t0 = time.perf_counter()
-    game = solve_game(scenario, theta=schedule[0], options=opt, problem=problem)
+    try:
+        game = solve_game(scenario, theta=schedule[0], options=opt, problem=problem)
+    except SolverError as exc:
+        raise verify.game_failure(exc, diagnostics, where) from None
     if not (game.result.converged or game.result.status == "infeasible"):
         raise SolverError(f"{where}: the complete-information game did not converge "
                           f"({game.result.reason})")
-    families = learner_families(scenario, opt, problem, where)
+    families = learner_families(scenario, opt, problem, where,
+                                node_time_s=game.result.time_s + game.gain.time_s,
+                                theta=schedule[0])
     t_game = time.perf_counter() - t0
+    system = belief_system(cfg, scenario, jit, families)
     t0 = time.perf_counter()
     diagnostics += verify.nash(scenario, problem, game, opt.constraint_tolerance)
     return Setup(scenario, schedule, sigma, system, game, t_game, families, diagnostics=diagnostics,
                  verify_time_s=t_verify + time.perf_counter() - t0)
+
+
+def demonstration_check(setup: Setup, demo, cfg: ExperimentConfig) -> list[Diagnostic]:
+    """The second-order check of player 1's demonstration solution (none without one)."""
+    if demo is None:
+        return []
+    return verify.demonstration(setup.scenario, setup.system.problem, demo, setup.params, cfg.rho1)
 
 
 def simulate_model(model: str, setup: Setup, truth: Setup | None, law, t_demo: float,
@@ -123,6 +138,16 @@ def simulate_model(model: str, setup: Setup, truth: Setup | None, law, t_demo: f
                    rng=np.random.default_rng(cfg.noise.seed),
                    solve_time_s=setup.game_time_s + (t_solve if how.teaches else 0.0))
     return run, teaching
+
+
+def expansion_nodes(scenario: Scenario, families: list[PolicyFamily] | None) -> list:
+    """The θ of the learners' families' nodes: sorted numbers (d = 1), else the distinct θ
+    vectors in the families' order."""
+    if families is None:
+        return []
+    if scenario.d == 1:
+        return sorted({float(th) for f in families for th in f.thetas.ravel()})
+    return [list(th) for th in dict.fromkeys(tuple(map(float, th)) for f in families for th in f.thetas)]
 
 
 def run_experiment(cfg: ExperimentConfig, where: str = "config", *, jit=None,
@@ -150,7 +175,7 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config", *, jit=None,
     fits = learner_fits(cfg, setup, truth, runs, laws, where)
     t0 = time.perf_counter()
     checked = truth or setup          # the learners' true belief dynamics
-    diagnostics = setup.diagnostics + verify.closed_loops(
+    diagnostics = setup.diagnostics + demonstration_check(setup, demo, cfg) + verify.closed_loops(
         setup.scenario, checked.system, setup.game, checked.params, runs,
         cfg.solver.demonstration_method, cfg.solver.game.constraint_tolerance)
     t_verify = setup.verify_time_s + time.perf_counter() - t0
@@ -163,9 +188,11 @@ def run_experiment(cfg: ExperimentConfig, where: str = "config", *, jit=None,
               "demonstration_method": cfg.solver.demonstration_method,
               "theta_gain": cfg.solver.game.theta_gain, "theta_gain_s": setup.game.gain.time_s,
               "expansion": cfg.solver.game.expansion,
-              "expansion_nodes": [] if setup.families is None else
-              sorted({float(th) for f in setup.families for th in f.thetas.ravel()}),
+              "expansion_nodes": expansion_nodes(setup.scenario, setup.families),
               "verification_s": t_verify, "build_s": build_seconds() - build_start,
               "total_s": time.perf_counter() - t_start}
+    grid = setup.families[0].report if setup.families else {}
+    if grid and (setup.scenario.d > 1 or cfg.solver.game.grid_tolerance):
+        timing["expansion_grid"] = grid
     return ExperimentResult(cfg, setup.scenario, setup.game, demo, runs, metrics, timing,
                             setup.families, diagnostics, fits)

@@ -1,4 +1,12 @@
-"""Step 1 of Algorithm 1: the complete-information feedback Nash game, solved over x̃ = (x, θ).
+"""Step 1 of Algorithm 1: the complete-information Nash game, solved over x̃ = (x, θ).
+
+``solver.game.information`` chooses the equilibrium: ``feedback`` (FNE, the paper's: the
+coupled Riccati recursion) or ``open_loop`` (OLNE: each player commits to a control sequence
+from x̃₀; the coupled open-loop recursion of :mod:`~intentdemo.solvers.lq.open_loop`). Either
+way the solution is one affine law per player, for the OLNE its feedback realisation (the
+subgame OLNE from every (t, x̃), so its θ-columns are the OLNE's θ-derivative;
+docs/information.md), and everything below holds for both. ``learners_information`` lets the
+uncertain players assume the other structure (their policy family, :mod:`.family`).
 
 θ is appended to the state with constant dynamics θ⁺ = θ, so every player's policy is a feedback
 law in x̃: πⁱ_t(x; θ) = ūⁱ_t − Pⁱ_t (x̃ − x̃̄_t), and ∂πⁱ/∂θ = −Pⁱ_t[:, θ] is read off the gains.
@@ -24,7 +32,8 @@ construction. Where that expansion is exact, and where not (tests/test_ilqgames.
 Hard constraints (``sc.constraint``, docs/constraints.md) are constraints of this problem on
 x̃ = (x, θ); with any, the game is solved by the augmented-Lagrangian iLQGames
 (:func:`~intentdemo.solvers.augmented_lagrangian.solve_constrained_ilqgames`): the AL feedback
-equilibrium at the result's final penalties μ, whose gains are those of the augmented LQ game.
+equilibrium at the result's final penalties μ, whose gains are those of the augmented LQ game
+(feedback only: an open-loop game under hard constraints is refused, naming the key).
 
 ``solver.game.theta_gain`` chooses the θ-columns: ``lq`` (default, −P_θ as above), ``implicit``
 (the exact derivative of the iLQGames fixed point; ``implicit_gmres`` the same by GMRES) or
@@ -40,6 +49,7 @@ import threading
 from collections import OrderedDict
 
 from dataclasses import dataclass, field, fields, replace
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -52,36 +62,64 @@ from ..model.scenario import Scenario
 from .sensitivity import THETA_GAINS, ThetaGain, theta_gain
 from ..solvers.ilqgames import ILQGamesOptions, ILQGamesResult, solve_ilqgames
 from ..solvers.compiled import jit_default
-from ..solvers.problem import ILQProblem
+from ..solvers.problem import INFORMATION, ILQProblem
 
 
 EXPANSIONS = ("truth", "prior", "grid")
+GRID_PREDICTORS = ("neighbour", "tangent")
 
 
 @dataclass
 class GameOptions(ConstrainedGameOptions):
     """``solver.game``: the iLQGames settings, those of the augmented-Lagrangian outer loop
-    (used when the scenario declares hard constraints), the θ-gain and the learners' policy
-    family."""
+    (used when the scenario declares hard constraints), the information structure, the θ-gain
+    and the learners' policy family."""
 
+    information: str = "feedback"      #: the equilibrium the players play: feedback (FNE: the coupled Riccati recursion, the paper's) or open_loop (OLNE: each player commits to a control sequence from x₀; its policy is the OLNE's feedback realisation, docs/information.md)
+    learners_information: str | None = None  #: the equilibrium the uncertain players assume (their policy family: what they act with and read player 1's actions through): feedback or open_loop; unset (null): the same as information
     theta_gain: str = "lq"             #: ∂π/∂θ of the equilibrium: lq (−P_θ of the local LQ game, the paper's), implicit (exact derivative of the iLQGames fixed point, by the tangent sweep), implicit_gmres (the same by GMRES: the fallback), fd (central differences of warm-started re-solves); under hard constraints each of the augmented-Lagrangian fixed point with its multipliers and penalties fixed (docs/constraints.md)
-    expansion: str = "truth"           #: where the learners' policies πʲ(x; θ̂) are expanded: truth (the equilibrium at θ*, the paper's), prior (at each uncertain player's prior mean), grid (cubic Hermite in θ between grid_nodes equilibria)
-    grid_nodes: int = 9                #: K, the number of θ-nodes of the grid expansion (≥ 2)
-    grid_sigmas: float = 3.0           #: the grid spans prior mean ± grid_sigmas·σ₀ (Gaussian beliefs; union over the uncertain players)
-    grid_range: list[float] = field(default_factory=list)  #: [lo, hi] of the grid (overrides grid_sigmas; needed for point estimates)
+    expansion: str = "truth"           #: where the learners' policies πʲ(x; θ̂) are expanded: truth (the equilibrium at θ*, the paper's), prior (at each uncertain player's prior mean), grid (tensor-product cubic Hermite in θ between equilibria on a grid of grid_nodes knots per component)
+    grid_nodes: int = 9                #: K, the grid's knots per θ component (≥ 2; K^d nodes); with grid_tolerance the start of its bisections
+    grid_sigmas: float = 3.0           #: the grid spans prior mean ± grid_sigmas·σ₀ in every component (Gaussian beliefs; union over the uncertain players)
+    grid_range: list[Any] = field(default_factory=list)  #: the grid's [lo, hi] (d = 1) or one [lo, hi] per θ component ([[lo₁, hi₁], [lo₂, hi₂]]); overrides grid_sigmas; needed for point estimates
+    grid_tolerance: float = 0.0        #: bisect the grid's axes until the family's estimated action error (relative to the uncertain players' largest control, against the games solved at the new knots) is below this; 0: the grid_nodes as given. The estimate is in results.json (timing.expansion_grid)
+    grid_max_nodes: int = 100          #: refuse a grid (before its solves, or a bisection) that would need more nodes than this
+    grid_predictor: str = "neighbour"  #: how a grid node's solve starts: neighbour (its neighbour's controls, the grid of before), tangent (continuation: the neighbours' controls extrapolated, or interpolated between two, along their fixed-point tangents dŪ/dθ; iLQGames corrects)
 
     def validate(self, where: str = "solver.game") -> None:
         """A ConfigError naming the key for a setting outside its range."""
-        for key, value, known in (("theta_gain", self.theta_gain, THETA_GAINS),
-                                  ("expansion", self.expansion, EXPANSIONS)):
+        for key, value, known in (("information", self.information, INFORMATION),
+                                  ("learners_information", self.learners_structure, INFORMATION),
+                                  ("theta_gain", self.theta_gain, THETA_GAINS),
+                                  ("expansion", self.expansion, EXPANSIONS),
+                                  ("grid_predictor", self.grid_predictor, GRID_PREDICTORS)):
             if value not in known:
                 raise ConfigError(f"{where}: key 'solver.game.{key}': unknown value '{value}' "
                                   f"(use {', '.join(known)})")
-        # grid_nodes ≥ 2 and grid_sigmas > 0: config.RANGES
-        if self.grid_range and not (len(self.grid_range) == 2 and self.grid_range[0] < self.grid_range[1]):
-            raise ConfigError(f"{where}: key 'solver.game.grid_range' must be [lo, hi] with lo < hi, "
-                              f"got {self.grid_range}")
+        # grid_nodes ≥ 2, grid_sigmas > 0, grid_tolerance in [0, 1), grid_max_nodes ≥ 1: config.RANGES
+        ranges = self.grid_range
+        for pair in (ranges if all(isinstance(r, list) for r in ranges) else [ranges]) if ranges else []:
+            if not (isinstance(pair, list) and len(pair) == 2 and all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in pair)
+                    and pair[0] < pair[1]):
+                raise ConfigError(f"{where}: key 'solver.game.grid_range' must be [lo, hi] with lo < hi "
+                                  f"(or one such pair per θ component), got {self.grid_range}")
         check_penalties(self, where, "solver.game")
+
+    @property
+    def learners_structure(self) -> str:
+        """The information structure of the learners' policy family (``learners_information``,
+        unset: ``information``)."""
+        return self.information if self.learners_information is None else self.learners_information
+
+    @property
+    def mismatched(self) -> bool:
+        """Whether the learners assume another information structure than the one played."""
+        return self.learners_structure != self.information
+
+    def for_learners(self) -> GameOptions:
+        """These options with the learners' information structure played (their family's solves)."""
+        return replace(self, information=self.learners_structure, learners_information=None)
 
 
 def check_penalties(options: ALSettings, where: str, block: str) -> None:
@@ -90,6 +128,19 @@ def check_penalties(options: ALSettings, where: str, block: str) -> None:
         raise ConfigError(f"{where}: keys '{block}.initial_penalty' and '{block}.penalty_max': "
                           f"the penalty starts at {options.initial_penalty:g} above its maximum "
                           f"{options.penalty_max:g}")
+
+
+def check_constrained_structures(options, problem: ILQProblem, where: str) -> None:
+    """A ConfigError naming the key when a game with hard constraints is to be solved (or
+    assumed by the learners) for an open-loop Nash equilibrium: the augmented-Lagrangian
+    iLQGames solves for a feedback one only."""
+    for key, value in (("information", getattr(options, "information", "feedback")),
+                       ("learners_information", getattr(options, "learners_information", None))):
+        if problem.constraints and value == "open_loop":
+            raise ConfigError(f"{where}: key 'solver.game.{key}': the game {problem.name} has hard "
+                              "constraints, which are solved for a feedback Nash equilibrium only "
+                              "(the augmented-Lagrangian iLQGames); open loop under hard "
+                              "constraints is not implemented")
 
 
 #: Game problems kept per (scenario structure, horizon, compile flags) in this process: a scenario
@@ -134,7 +185,8 @@ def _game_problem(scenario: Scenario, horizon: int | None, jit, fast_math: bool)
 
 @dataclass
 class GameSolution:
-    """The players' FNE feedback laws over x̃ = (x, θ) and the equilibrium trajectory at θ̄."""
+    """The players' equilibrium laws over x̃ = (x, θ) (FNE, or the OLNE's feedback realisation:
+    ``result.information``) and the equilibrium trajectory at θ̄."""
 
     policy: AffinePolicy  # joint control u = (u¹, …, uᴺ) as a function of x̃ (θ-columns −K)
     theta: np.ndarray     # the nominal θ̄ the game was solved at
@@ -153,11 +205,12 @@ class GameSolution:
 def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions | None = None,
                problem: ILQProblem | None = None, *, theta_gain_method: str | None = None,
                init=None) -> GameSolution:
-    """Solve the complete-information game at θ̄ (default θ*) from x₀ (default the scenario's),
-    optionally warm-started from ``init`` (controls or a result, see ``solve_ilqgames``; a
-    constrained result also starts the multipliers and penalties); the θ-gain by
-    ``theta_gain_method`` (default ``options.theta_gain``, else ``lq``). With hard constraints
-    the augmented-Lagrangian iLQGames solves it (module docstring)."""
+    """Solve the complete-information game at θ̄ (default θ*) from x₀ (default the scenario's)
+    for the equilibrium of ``options.information`` (default feedback), optionally warm-started
+    from ``init`` (controls or a result, see ``solve_ilqgames``; a constrained result also
+    starts the multipliers and penalties); the θ-gain by ``theta_gain_method`` (default
+    ``options.theta_gain``, else ``lq``). With hard constraints the augmented-Lagrangian
+    iLQGames solves it (module docstring; feedback only)."""
     theta = scenario.theta_true if theta is None else np.asarray(theta, float).ravel()
     x0 = scenario.x0 if x0 is None else np.asarray(x0, float).ravel()
     options = options or GameOptions()
@@ -167,6 +220,7 @@ def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions
     problem = problem or game_problem(scenario)
     x0 = np.concatenate([x0, theta])
     if problem.constraints:
+        check_constrained_structures(options, problem, "solve_game")
         if not isinstance(options, ALSettings):
             options = ConstrainedGameOptions(**{f.name: getattr(options, f.name)
                                                 for f in fields(ILQGamesOptions)})
@@ -175,8 +229,17 @@ def solve_game(scenario: Scenario, theta=None, x0=None, options: ILQGamesOptions
         result = solve_constrained_ilqgames(problem, x0, init=init, options=options,
                                             multipliers=start[0], penalties=start[1])
     else:
-        result = solve_ilqgames(problem, x0, init=init, options=options)
+        result = solve_ilqgames(problem, x0, init=init, options=options,
+                                information=getattr(options, "information", "feedback"))
+    return game_solution(scenario, problem, result, method, options)
+
+
+def game_solution(scenario: Scenario, problem: ILQProblem, result: ILQGamesResult, method: str,
+                  options=None) -> GameSolution:
+    """The equilibrium ``result`` of ``problem`` with its θ-gain K by ``method``: the policy's
+    θ-columns −K."""
     gain = theta_gain(problem, result, scenario.n, method, options)
     P = result.policy.P.copy()
     P[:, :, scenario.n:] = -gain.K
-    return GameSolution(replace(result.policy, P=P), theta, result, gain, problem)
+    return GameSolution(replace(result.policy, P=P), result.X[0, scenario.n:].copy(), result, gain,
+                        problem)

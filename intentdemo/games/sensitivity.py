@@ -37,6 +37,13 @@ differentiates that fixed point *with λ and μ fixed*: ``lq`` is −P_θ of the
 loop). As θ moves, an active constraint is then held by its penalty, to O(1/μ), not exactly: the
 derivative of the KKT point with λ(θ) (the active constraints' linearisation kept exactly) is
 not computed; it is the limit of these as μ → ∞.
+
+Every method differentiates the equilibrium of the solve's information structure
+(``ILQGamesResult.information``): for an open-loop Nash equilibrium the law is its feedback
+realisation, ``lq`` reads its θ-columns (exact for LQ games, where the realisation is the OLNE
+of every subgame), ``implicit`` and ``implicit_gmres`` differentiate the open-loop iteration's
+fixed point (the tangent of the open-loop recursion, :mod:`~intentdemo.solvers.lq.tangent`, and
+its feed-forward) and ``fd`` re-solves for the open-loop equilibrium.
 """
 
 from __future__ import annotations
@@ -67,6 +74,7 @@ class ThetaGain:
     residual: float        # implicit: max_t |α_t| at the nominal, its distance from a fixed point
     time_s: float
     products: int = 0      # Jacobian-vector products (implicit_gmres) or re-solves (fd)
+    dU: np.ndarray | None = None  # implicit: dŪ/dθ (T, m, d), the tangent's θ-columns (a grid's predictor)
 
 
 def theta_gain(problem: ILQProblem, result: ILQGamesResult, n: int, method: str = "lq",
@@ -76,19 +84,27 @@ def theta_gain(problem: ILQProblem, result: ILQGamesResult, n: int, method: str 
     if method not in THETA_GAINS:
         raise ValueError(f"theta_gain: unknown method '{method}' (use {', '.join(THETA_GAINS)})")
     t0 = time.perf_counter()
-    params = problem.zero_parameters()
-    if getattr(result, "inner_problem", None) is not None:
-        problem, params = result.inner_problem, result.inner_params
-    theta, residual, count = result.X[0, n:].copy(), float("nan"), 0
+    problem, params = fixed_point_problem(problem, result)
+    theta, residual, count, dU = result.X[0, n:].copy(), float("nan"), 0, None
     if method == "lq":
         K = -result.policy.P[:, :, n:]
     elif method == "implicit":
-        K, residual = _implicit(problem, params, result, n, _regularization(options))
+        K, dU, residual = _implicit(problem, params, result, n, _regularization(options))
     elif method == "implicit_gmres":
         K, count, residual = _implicit_gmres(problem, params, result, n, _regularization(options))
     else:
         K, count = _finite_differences(problem, params, result, n, options)
-    return ThetaGain(np.ascontiguousarray(K), method, theta, residual, time.perf_counter() - t0, count)
+    return ThetaGain(np.ascontiguousarray(K), method, theta, residual, time.perf_counter() - t0, count,
+                     dU)
+
+
+def fixed_point_problem(problem: ILQProblem, result: ILQGamesResult) -> tuple[ILQProblem, np.ndarray]:
+    """The problem and parameters whose iLQGames fixed point ``result`` is: ``problem`` itself, or
+    with hard constraints the augmented-Lagrangian inner problem at its final multipliers and
+    penalties."""
+    if getattr(result, "inner_problem", None) is not None:
+        return result.inner_problem, result.inner_params
+    return problem, problem.zero_parameters()
 
 
 def _regularization(options) -> tuple[float, float]:
@@ -100,20 +116,22 @@ def _regularization(options) -> tuple[float, float]:
 def _implicit(problem: ILQProblem, params: np.ndarray, result: ILQGamesResult, n: int, eps):
     T = problem.horizon
     try:
-        tangent = problem.fixed_point_tangent(result.X, result.U, params, *eps)
+        tangent = problem.fixed_point_tangent(result.X, result.U, params, *eps,
+                                              information=result.information)
     except SolverError as err:
         raise SolverError(f"theta_gain implicit: {err} (solver.game.theta_gain: implicit_gmres "
                           "solves the same linear system by GMRES, fd by re-solves)") from err
     P = result.policy.P
-    K = tangent.dU[:, :, n:] + np.einsum("tij,tjk->tik", P[:, :, :n], tangent.dX[:T, :n, n:])
-    return K, float(np.max(np.abs(tangent.alpha)))
+    dU = tangent.dU[:, :, n:]
+    K = dU + np.einsum("tij,tjk->tik", P[:, :, :n], tangent.dX[:T, :n, n:])
+    return K, dU.copy(), float(np.max(np.abs(tangent.alpha)))
 
 
 def _implicit_gmres(problem: ILQProblem, Pm: np.ndarray, result: ILQGamesResult, n: int, eps):
     T, nt, m = problem.horizon, problem.n, problem.m
     d = nt - n
     x0, U, params = result.X[0], result.U.T, np.ascontiguousarray(Pm.T)
-    feedforward, forward = problem.regularized_feedforward(*eps)
+    feedforward, forward = problem.regularized_feedforward(*eps, information=result.information)
     alpha, X = feedforward(x0, U, params)
     zero_p = np.zeros(params.shape)
 
@@ -173,7 +191,8 @@ def _finite_differences(problem: ILQProblem, params: np.ndarray, result: ILQGame
         for sign in (1.0, -1.0):
             xs = x0.copy()
             xs[n + k] += sign * h
-            res = solve_ilqgames(problem, xs, params=params, init=result.U, options=tight)
+            res = solve_ilqgames(problem, xs, params=params, init=result.U, options=tight,
+                                 information=result.information)
             if not res.converged:
                 raise SolverError(f"{problem.name}: theta_gain fd: the re-solve at θ[{k}] "
                                   f"{'+' if sign > 0 else '−'} {h:g} did not converge ({res.reason})")

@@ -29,9 +29,10 @@ taken as δρ = 0 for ρ = h − G ᾱ with ᾱ held at the step's α (the same 
 derivative of the solve). Its cost per step is about N·n⁴ (𝒩 has N·n³ numbers).
 
 The products Φ'·(…) are, for small games, SX forward derivatives of the step (n + m and n
-directions at once, one SX Function: :func:`tangent_step`); for large ones the step
+directions at once, one SX Function: :func:`tangent_step`); for large ones the feedback step
 differentiated by hand into a few large matrix products over all directions at once, the LQ
-data's third derivatives from their own (sparse) Jacobian (:func:`batched_tangent_step`, MX).
+data's third derivatives from their own (sparse) Jacobian (:func:`batched_tangent_step`, MX),
+and the open-loop step's MX forward derivatives.
 :class:`TangentSweep` loops over the knots calling the step (interpreted or compiled alike).
 """
 
@@ -44,8 +45,14 @@ import casadi as ca
 import numpy as np
 
 from ...io.errors import SolverError
+from .open_loop import costate_products, open_loop_step
 from .riccati import (closed_loop, coupled_gains, first_order_conditions, riccati_step,
-                      stage_terms)
+                      stage_terms, value_products)
+
+#: The backward step of each information structure and the products (ZᵢB or MᵢᵀB) whose rows
+#: enter its players' first-order conditions (:func:`~.riccati.first_order_conditions`).
+STEPS = {"feedback": (riccati_step, value_products),
+         "open_loop": (open_loop_step, costate_products)}
 
 
 @dataclass
@@ -71,48 +78,63 @@ def check_tangent(tangent: Tangent, where: str = "") -> None:
 
 
 def tangent_step(name: str, x: ca.SX, u: ca.SX, p: ca.SX, kappa: ca.SX, eps: ca.SX, value,
-                 lq_data, sizes, kind=ca.MX) -> ca.Function:
+                 lq_data, sizes, kind=ca.MX, information: str = "feedback") -> ca.Function:
     """(Z, ζ, 𝒩, M, x, u, p, κ, ε) → (Z⁻, ζ⁻, 𝒩⁻, M⁻, K̂ᵀ, F̂ᵀ, α): one step of the backward sweep.
 
     ``value`` is (Z, ζ) of :func:`~.riccati.value_symbols` (n × N·n, n × N) and ``lq_data`` the
     LQ game's (A, B, [Q], [l], [R], [r], [S]) as SX expressions of (x, u, p, κ, ε). 𝒩 (N·n² × n)
     holds ∂vec(Z)/∂x and M (N·n × n) ∂vec(ζ)/∂x, column k the direction e_k. ``kind`` ca.SX
-    builds one SX Function (the step's forward derivatives by SX's own), ca.MX the batched
-    matrix-level step of :func:`batched_tangent_step`."""
-    if kind is ca.MX:
+    builds one SX Function (the step's forward derivatives by SX's own), ca.MX a matrix-level one
+    over the SX LQ data: for feedback the batched step of :func:`batched_tangent_step`, else the
+    MX step's forward derivatives. ``information`` (:data:`STEPS`): the tangent of the feedback
+    recursion's fixed point, or with ``"open_loop"`` of the open-loop one (Z, ζ the costate maps
+    Mᵢ, mᵢ of :func:`~.open_loop.open_loop_step`: the sweep is the same, only the step
+    differs)."""
+    if kind is ca.MX and information == "feedback":
         return batched_tangent_step(name, x, u, p, kappa, eps, value, lq_data, sizes)
     Z, zeta = value
     n, N, m = x.numel(), zeta.shape[1], u.numel()
-    syms, (A, B, *per_player) = [Z, zeta, x, u, p, kappa, eps], lq_data
-    Zl, zl = [Z[:, i * n:(i + 1) * n] for i in range(N)], [zeta[:, i] for i in range(N)]
-    Zn, zn, _, alpha = riccati_step(Zl, zl, A, B, *per_player, tuple(sizes))
+    if kind is ca.SX:
+        syms, (A, B, *per_player) = [Z, zeta, x, u, p, kappa, eps], lq_data
+    else:
+        A, B, *per_player = lq_data
+        lq = ca.Function(f"{name}_lq_data", [x, u, p, kappa, eps],
+                         [A, B, *(M for Ms in per_player for M in Ms)])
+        syms = [ca.MX.sym(s, v.shape) for s, v in zip(("Z", "zeta", "x", "u", "p", "kappa", "eps"),
+                                                       (Z, zeta, x, u, p, kappa, eps))]
+        A, B, *data = lq(*syms[2:])
+        per_player = [data[k * N:(k + 1) * N] for k in range(5)]
+    Zs, zs = syms[:2]
+    Zl, zl = [Zs[:, i * n:(i + 1) * n] for i in range(N)], [zs[:, i] for i in range(N)]
+    one_step, products = STEPS[information]
+    Zn, zn, _, alpha = one_step(Zl, zl, A, B, *per_player, tuple(sizes))
     value_map = ca.Function(f"{name}_value_step", syms, [ca.horzcat(*Zn), ca.horzcat(*zn)])
     alpha_map = ca.Function(f"{name}_alpha_step", syms, [alpha])
     # δα = G⁻¹(δh − δG ᾱ): δα = 0 is δρ = 0 for ρ = h − G ᾱ, ᾱ held at the step's α (no
     # derivative of the solve for α is needed)
-    G, Y = first_order_conditions([z @ B for z in Zl], zl, A, B, *per_player[2:], tuple(sizes))
-    abar = ca.SX.sym("alpha", m)
+    G, Y = first_order_conditions(products(Zl, B), zl, A, B, *per_player[2:], tuple(sizes))
+    abar = kind.sym("alpha", m)
     residual_map = ca.Function(f"{name}_condition_residual", [*syms, abar], [Y[:, n] - G @ abar])
 
-    Nz, Mz = ca.SX.sym("dZ_dx", N * n * n, n), ca.SX.sym("dzeta_dx", N * n, n)
+    Nz, Mz = kind.sym("dZ_dx", N * n * n, n), kind.sym("dzeta_dx", N * n, n)
 
     def seeds(dX, dx, du):
         """Seeds of the step's inputs for the directions (columns) δx_{t+1} = dX, δx_t = dx,
         δu_t = du: δZ_{t+1} = 𝒩 dX, δζ_{t+1} = M dX (horizontally stacked per direction)."""
         k = dX.shape[1]
         return [ca.reshape(Nz @ dX, n, N * n * k), ca.reshape(Mz @ dX, n, N * k), dx, du,
-                ca.SX(p.numel(), k), ca.SX(kappa.numel(), k), ca.SX(eps.numel(), k)]
+                kind(p.numel(), k), kind(kappa.numel(), k), kind(eps.numel(), k)]
 
     Zo, zo = value_map(*syms)
     ao = alpha_map(*syms)
-    I = ca.SX.eye(n + m)
+    I = kind.eye(n + m)
     Ja = residual_map.forward(n + m)(*syms, ao, residual_map(*syms, ao),
                                      *seeds(ca.horzcat(A, B), I[:n, :], I[n:, :]),
-                                     ca.SX(m, n + m))
+                                     kind(m, n + m))
     K = ca.solve(Ja[:, n:], Ja[:, :n])
     F = A - B @ K
-    dZ, dz = value_map.forward(n)(*syms, Zo, zo, *seeds(F, ca.SX.eye(n), -K))
-    return ca.Function(f"{name}_tangent_step", [Z, zeta, Nz, Mz, *syms[2:]],
+    dZ, dz = value_map.forward(n)(*syms, Zo, zo, *seeds(F, kind.eye(n), -K))
+    return ca.Function(f"{name}_tangent_step", [Zs, zs, Nz, Mz, *syms[2:]],
                        [ca.densify(v) for v in (Zo, zo, ca.reshape(dZ, N * n * n, n),
                                                 ca.reshape(dz, N * n, n), K.T, F.T, ao)])
 
@@ -229,7 +251,7 @@ def _nominal_step(name, x, u, p, kappa, eps, value, lq_data, sizes) -> ca.Functi
     n, N = x.numel(), len(sizes)
     A, B, Q, l, R, r, S = lq_data
     Zl, zl = [Z[:, i * n:(i + 1) * n] for i in range(N)], [zeta[:, i] for i in range(N)]
-    ZB = [z @ B for z in Zl]
+    ZB = value_products(Zl, B)
     G, _ = first_order_conditions(ZB, zl, A, B, R, r, S, tuple(sizes))
     P, alpha = coupled_gains(ZB, zl, A, B, R, r, S, tuple(sizes))
     outs = [A, B, *(ca.horzcat(*Ms) for Ms in (Q, l, R, r, S)), ca.densify(ca.horzcat(*ZB)),
