@@ -182,8 +182,11 @@ def test_grid_tolerance_in_1d_platooning():
     cfg = load_config(config_folder() / "h3_platooning.yaml")
     sc = load_scenario("platooning", cfg.parameters)
     pr = game_problem(sc)
+    # the neighbour predictor: from the tangent one's start (θ = 1 extrapolated to 0.5) iLQGames
+    # reaches another equilibrium (Σ|U| 43.68 against 39.67) for 2 of 8 perturbations of that
+    # start by 1e-14 (measured on main and on this branch alike), and then the grid refines
     opt = GameOptions(**cfg.solver.game.__dict__ | dict(expansion="grid", theta_gain="implicit", grid_sigmas=2.0,
-                                                       grid_tolerance=0.02, grid_predictor="tangent"))
+                                                       grid_tolerance=0.02, grid_predictor="neighbour"))
     fam = learner_families(sc, opt, pr)[0]
     assert fam.shape == (9,) and fam.report["error_estimate"] <= 0.02 and fam.report["solves"] == 17
     R = grid_ranges(sc, [1, 2], opt)
