@@ -499,6 +499,11 @@ def belief_model_rows(runs: int) -> list[Row]:
         base = measure(f"belief game_solve {name} (theta_gain lq)", solve, None, runs,
                        info=f"{solve().result.iterations} iterations")
         rows.append(base)
+        exact = dataclasses.replace(opt, theta_gain="implicit")
+        rows.append(measure(f"belief game_solve {name} (theta_gain implicit)",
+                            lambda: solve_game(sc, options=exact, problem=pr), solve, runs,
+                            info="the solve and its exact θ-gain, the public API's default path; "
+                                 "baseline: the lq solve"))
         res = solve().result
         fd = theta_gain(pr, res, sc.n, "fd", opt).K
         step = "SX" if pr.n_costs * pr.n ** 4 <= SX_TANGENT_SIZE else "MX"
@@ -584,12 +589,13 @@ def navigation_family_rows(runs: int) -> list[Row]:
 SWEEP_CONFIG = "h3_platooning_regret"
 
 
-def sweep_rows(runs: int) -> list[Row]:
+def sweep_rows(runs: int, baseline: tuple[str, str] | None = None) -> list[Row]:
     """The 100-point H3 regret sweep (configs/h3_platooning_regret.yaml): one point in this
     process compiled (what a local sweep runs by default) against uncompiled; the closed-loop
     simulations of a point (3 models), the buffer-bound step calls against DM calls; and the
     whole ``intentdemo sweep … --workers 2`` (fresh processes, the compile cache warm) against
-    ``--set solver.jit=false``, interleaved (few runs: seconds each)."""
+    ``--set solver.jit=false``, and with ``baseline`` (python, tree: ``--baseline-tree``) against
+    that tree's command, both with their default flags, interleaved (few runs: seconds each)."""
     import importlib
     import subprocess
 
@@ -621,17 +627,65 @@ def sweep_rows(runs: int) -> list[Row]:
                         dm_loops, runs, info=f"baseline: DM calls; runs identical: {same}"))
     root = str(Path(__file__).resolve().parent.parent)
 
-    def command(*extra):
+    def command(*extra, python=sys.executable, tree=root):
         with tempfile.TemporaryDirectory() as out:   # (exit 1: the sweep has 2 invalid points)
-            done = subprocess.run([sys.executable, "-m", "intentdemo.cli", "sweep", SWEEP_CONFIG,
-                                   "--workers", "2", "--out", out, *extra], cwd=root,
+            done = subprocess.run([python, "-m", "intentdemo.cli", "sweep", SWEEP_CONFIG,
+                                   "--workers", "2", "--out", out, *extra], cwd=tree,
                                   capture_output=True, text=True, env=dict(os.environ, MPLBACKEND="Agg"))
             if not (Path(out) / "sweep_metrics.png").is_file():
                 raise IntentDemoError(f"the benchmark sweep failed: {done.stderr[-2000:]}")
-    rows.append(measure(f"sweep {SWEEP_CONFIG}, {len(points)} points end to end [default flags]",
-                        command, lambda: command("--set", "solver.jit=false"), max(2, runs // 5),
-                        info="baseline: --set solver.jit=false; wall time of the command"))
+    name = f"sweep {SWEEP_CONFIG}, {len(points)} points end to end [default flags]"
+    rows.append(measure(name, command, lambda: command("--set", "solver.jit=false"),
+                        max(2, runs // 5), info="baseline: --set solver.jit=false; wall time of "
+                        "the command"))
+    if baseline is not None:
+        python, tree = baseline
+        rows.append(measure(f"{name} vs {tree_label(tree)}", command,
+                            lambda: command(python=python, tree=tree), max(2, runs // 5),
+                            info=f"baseline: the command of the tree {tree} (its default flags, "
+                            "its code compiled in the same warm cache); wall time"))
     return rows
+
+
+def tree_label(tree: str) -> str:
+    """The short commit of the git tree ``tree`` (its path if it is none)."""
+    import subprocess
+    done = subprocess.run(["git", "-C", tree, "rev-parse", "--short", "HEAD"], capture_output=True,
+                          text=True)
+    return done.stdout.strip() or tree
+
+
+def reproduce_rows(runs: int) -> list[Row]:
+    """``intentdemo reproduce --quick`` end to end (a fresh process; wall time), with an empty
+    compile cache ($INTENTDEMO_CACHE a new folder: the first run on a fresh machine) against the
+    same command with the cache it filled (targets of issue 27: ≤ 60 s at load ≤ 2, ≤ 30 s),
+    interleaved: the first cold run fills the warm cache, then warm, cold, … (minutes each, so
+    few runs). The info gives the load average (1 min) before and after."""
+    import subprocess
+    root = str(Path(__file__).resolve().parent.parent)
+    load = os.getloadavg()[0]
+
+    def command(cache: str):
+        with tempfile.TemporaryDirectory() as out:
+            done = subprocess.run([sys.executable, "-m", "intentdemo.cli", "reproduce", "--quick",
+                                   "--out", out], cwd=root, capture_output=True, text=True,
+                                  env=dict(os.environ, MPLBACKEND="Agg", INTENTDEMO_CACHE=cache))
+            if not (Path(out) / "claims.json").is_file():
+                raise IntentDemoError(f"the benchmark reproduce failed: {done.stderr[-2000:]}")
+
+    def cold():
+        with tempfile.TemporaryDirectory() as cache:
+            command(cache)
+    with tempfile.TemporaryDirectory() as warm:
+        cold_s, warm_s = [_time(lambda: command(warm))], []
+        for _ in range(max(1, runs // 5)):
+            warm_s.append(_time(lambda: command(warm)))
+            cold_s.append(_time(cold))
+    return [Row("reproduce --quick, empty compile cache", statistics.median(cold_s),
+                statistics.median(warm_s), len(cold_s),
+                f"baseline: the same with the compile cache warm ({len(warm_s)} runs, min "
+                f"{min(warm_s):.1f} s); load {load:.2f} before, {os.getloadavg()[0]:.2f} after; "
+                "wall time", min(cold_s))]
 
 
 def constant_rows(runs: int) -> list[Row]:
@@ -725,18 +779,27 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--quick", action="store_true", help="fewer runs (rough numbers)")
     ap.add_argument("--only", help="run only the groups whose name contains this "
                                    "(lq, unicycle, unicycle_open_loop, build, demonstration, "
-                                   "verification, scaling, belief, sweep, constants, constrained)")
+                                   "verification, scaling, belief, sweep, reproduce, constants, "
+                                   "constrained)")
+    ap.add_argument("--baseline-tree", metavar="DIR",
+                    help="another git tree of intentdemo (e.g. a worktree of an earlier commit): "
+                         "the sweep group also times its sweep command, interleaved")
+    ap.add_argument("--baseline-python", metavar="PYTHON",
+                    help="the Python that runs --baseline-tree's command (default this one)")
 
 
 def run(args: argparse.Namespace) -> int:
     runs = 5 if args.quick else 15
     uni = Unicycle()
+    baseline = None if args.baseline_tree is None else (
+        args.baseline_python or sys.executable, str(Path(args.baseline_tree).resolve()))
     groups = {"lq": lambda: lq_rows(runs, uni), "unicycle": lambda: unicycle_rows(runs, uni),
               "unicycle_open_loop": lambda: open_loop_rows(runs, uni),
               "build": lambda: build_rows(uni), "demonstration": lambda: demonstration_rows(runs),
               "verification": lambda: verification_rows(runs),
               "scaling": lambda: scaling_rows(runs, uni, range(2, 6 if args.quick else 7)),
-              "belief": lambda: belief_model_rows(runs), "sweep": lambda: sweep_rows(runs),
+              "belief": lambda: belief_model_rows(runs),
+              "sweep": lambda: sweep_rows(runs, baseline), "reproduce": lambda: reproduce_rows(runs),
               "constants": lambda: constant_rows(runs),
               "constrained": lambda: constrained_rows(runs)}
     rows, load = [], os.getloadavg()
