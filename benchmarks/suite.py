@@ -547,7 +547,13 @@ def family_rows(game: str, sc, problem, base: Row, variants: dict, runs: int) ->
     fns = {"solve": lambda: solve_game(sc, options=lq, problem=problem)}
     fns |= {label: (lambda o=dataclasses.replace(o, expansion="grid"): learner_families(sc, o, problem))
             for label, o in variants.items()}
-    reports = {label: fns[label]()[0].report for label in variants}
+    reports, failed = {}, {}
+    for label in variants:
+        try:
+            reports[label] = fns[label]()[0].report
+        except IntentDemoError as err:         # a failed variant is a row that says so
+            del fns[label]
+            failed[label] = f"failed: {err}"
     times: dict = {label: [] for label in fns}
     for _ in range(max(3, runs // 3)):
         for label, fn in fns.items():
@@ -555,6 +561,10 @@ def family_rows(game: str, sc, problem, base: Row, variants: dict, runs: int) ->
     solve = statistics.median(times["solve"])
     rows = []
     for label in variants:
+        if label in failed:
+            rows.append(Row(f"belief family grid {game} ({label})", float("nan"), solve, 0,
+                            failed[label]))
+            continue
         rep = reports[label]
         info = (f"{' × '.join(map(str, rep['shape']))} nodes over "
                 + " × ".join(f"[{a[0]:.3g}, {a[-1]:.3g}]" for a in rep["axes"])
