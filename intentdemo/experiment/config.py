@@ -50,6 +50,9 @@ RANGES = {
     "solver.game.grid_nodes": "[2, inf)", "solver.game.grid_sigmas": "(0, inf)",
     "solver.game.grid_tolerance": "[0, 1)", "solver.game.grid_max_nodes": "[1, inf)",
     "solver.game.damping": "(0, 1)", "solver.game.min_initial_step": "(0, 1]",
+    "solver.game.escape_attempts": "[0, inf)", "solver.game.starts": "[1, inf)",
+    "solver.game.warm_start_theta": "(-inf, inf)", "solver.game.perturbation_scale": "(0, inf)",
+    "solver.game.perturbation_seed": "[0, inf)",
     "solver.demonstration.max_iterations": "[1, inf)", "solver.demonstration.tolerance": "(0, inf)",
     "solver.demonstration.step_tolerance": "(0, inf)", "solver.demonstration.max_backtracking": "[0, inf)",
     "solver.demonstration.regularization": "[0, inf)",
@@ -193,6 +196,7 @@ class SweepConfig:
     seed: int = 0                    #: seed of the random draws (draw k is the same at every grid point)
     uniform: dict[str, list[Any]] = field(default_factory=dict)  #: dotted key -> [low, high] drawn uniformly (element-wise for list values)
     path_states: list[str] = field(default_factory=list)  #: states whose max distance to the passive run is tabulated as path_deviation (default: all)
+    continuation: bool = False       #: with solver.game.starts ≥ 2: each point's game also starts from the equilibrium at the θ* of the point before it along the first grid key (its solver.game.warm_start_theta; e.g. selection: closest_to_warm_start for equilibria continuous in θ*)
 
     @property
     def active(self) -> bool:

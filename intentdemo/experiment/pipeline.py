@@ -9,9 +9,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..games.belief_system import BeliefSystem, shared_belief_system
-from ..games.equilibrium import (GameSolution, check_constrained_structures, game_problem,
-                                 solve_game)
+from ..games.equilibrium import GameSolution, check_constrained_structures, game_problem
 from ..games.family import PolicyFamily, family_shape, grid_thetas, learner_families
+from ..games.verified import solve_verified_game, solved
 from ..io.errors import SolverError
 from ..io.resources import check_memory
 from ..model.interaction import MODELS
@@ -51,6 +51,12 @@ class Setup:
     verify_time_s: float = 0.0
 
     @property
+    def converged(self) -> bool:
+        """Whether the game at θ* has a profile to play (:func:`~intentdemo.games.verified.solved`;
+        else there is nothing to demonstrate or simulate)."""
+        return solved(self.game.result)
+
+    @property
     def z0(self) -> np.ndarray:
         return self.system.z0(theta_star=self.schedule[0])
 
@@ -70,14 +76,17 @@ def belief_system(cfg: ExperimentConfig, scenario: Scenario, jit: bool,
 
 
 def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool | None = None,
-            numbers: ScenarioNumbers | None = None) -> Setup:
+            numbers: ScenarioNumbers | None = None, require_convergence: bool = True) -> Setup:
     """Validate the config (again: it may have changed since it was built) and against the
-    scenario (no solve before that), then solve the game at θ* (player 1's laws) and the
-    learners' policy families (``solver.game.expansion``, ``learners_information``). The run's
-    memory estimate (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is solved
-    whatever the demonstration method) is checked before anything is built. ``jit``: whether to
-    compile where ``solver.jit`` is unset (:func:`.config.compiles`); ``numbers``: of the
-    scenario, found before (:func:`build_scenario`)."""
+    scenario (no solve before that), then solve the game at θ* (player 1's laws; verified,
+    escaped and chosen among its starts: :func:`~intentdemo.games.verified.solve_verified_game`)
+    and the learners' policy families (``solver.game.expansion``, ``learners_information``). The
+    run's memory estimate (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is
+    solved whatever the demonstration method) is checked before anything is built. ``jit``:
+    whether to compile where ``solver.jit`` is unset (:func:`.config.compiles`); ``numbers``: of
+    the scenario, found before (:func:`build_scenario`). A game that does not converge raises
+    SolverError, or with ``require_convergence`` False is returned with its ``not_converged``
+    error and no families (:attr:`Setup.converged`)."""
     validate(cfg, where)
     scenario = build_scenario(cfg, where, numbers)
     schedule = theta_schedule(cfg, scenario, where)
@@ -95,19 +104,25 @@ def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool |
     t_verify = time.perf_counter() - t0
     t0 = time.perf_counter()
     try:
-        game = solve_game(scenario, theta=schedule[0], options=opt, problem=problem)
+        game = solve_verified_game(scenario, schedule[0], opt, problem, where)
     except SolverError as exc:
         raise verify.game_failure(exc, diagnostics, where) from None
-    if not (game.result.converged or game.result.status == "infeasible"):
-        raise SolverError(f"{where}: the complete-information game did not converge "
-                          f"({game.result.reason})")
+    t_verify += game.search.check_time_s          # the Nash checks: verification, not solving
+    if not solved(game.result):
+        if require_convergence:
+            raise SolverError(f"{where}: the complete-information game did not converge "
+                              f"({game.result.reason})")
+        return Setup(scenario, schedule, sigma, belief_system(cfg, scenario, jit, None), game,
+                     time.perf_counter() - t0 - game.search.check_time_s, None,
+                     diagnostics + verify.game_convergence(game), t_verify)
     families = learner_families(scenario, opt, problem, where,
                                 node_time_s=game.result.time_s + game.gain.time_s,
                                 theta=schedule[0])
-    t_game = time.perf_counter() - t0
+    t_game = time.perf_counter() - t0 - game.search.check_time_s
     system = belief_system(cfg, scenario, jit, families)
     t0 = time.perf_counter()
-    diagnostics += verify.nash(scenario, problem, game, opt.constraint_tolerance)
+    diagnostics += verify.equilibrium_search(scenario, game) + \
+        verify.nash(scenario, problem, game, opt.constraint_tolerance)
     return Setup(scenario, schedule, sigma, system, game, t_game, families, diagnostics=diagnostics,
                  verify_time_s=t_verify + time.perf_counter() - t0)
 
@@ -153,11 +168,19 @@ def expansion_nodes(scenario: Scenario, families: list[PolicyFamily] | None) -> 
 def run_experiment(cfg: ExperimentConfig, where: str = "config", *, jit=None,
                    numbers: ScenarioNumbers | None = None) -> ExperimentResult:
     """Run every model of ``cfg``. Raises ConfigError before any solve, SolverError on failure.
-    ``jit``: how to compile the Functions where ``solver.jit`` is unset (a sweep's choice;
-    default ``$INTENTDEMO_JIT``); the results are the same either way. ``numbers``: of the
-    scenario, found before (a sweep's plan, :func:`build_scenario`)."""
+    A game at θ* that does not converge is a result: no runs, its ``not_converged`` error
+    (``valid`` false). ``jit``: how to compile the Functions where ``solver.jit`` is unset (a
+    sweep's choice; default ``$INTENTDEMO_JIT``); the results are the same either way.
+    ``numbers``: of the scenario, found before (a sweep's plan, :func:`build_scenario`)."""
     t_start, build_start = time.perf_counter(), build_seconds()
-    setup = prepare(cfg, where, jit=jit, numbers=numbers)
+    setup = prepare(cfg, where, jit=jit, numbers=numbers, require_convergence=False)
+    if not setup.converged:
+        timing = {"game_solve_s": setup.game_time_s, "demonstration_solve_s": 0.0,
+                  "game_iterations": setup.game.result.iterations, "demonstration_iterations": 0,
+                  "verification_s": setup.verify_time_s, "build_s": build_seconds() - build_start,
+                  "total_s": time.perf_counter() - t_start}
+        return ExperimentResult(cfg, setup.scenario, setup.game, None, {}, {}, timing, None,
+                                setup.diagnostics)
     truth = learner_setup(setup, cfg, where)
     demo, law, t_demo = None, None, 0.0
     # the models that teach with the config's law (not those planning with the learners' true model)
