@@ -8,14 +8,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..games.belief_system import BeliefSystem
+from ..games.belief_system import BeliefSystem, shared_belief_system
 from ..games.equilibrium import GameSolution, check_constrained_structures, game_problem
 from ..games.family import PolicyFamily, family_shape, grid_thetas, learner_families
 from ..games.verified import solve_verified_game, solved
 from ..io.errors import SolverError
 from ..io.resources import check_memory
 from ..model.interaction import MODELS
-from ..model.scenario import Scenario, load_scenario
+from ..model.scenario import Scenario, ScenarioNumbers, load_scenario, shared_scenario
 from ..solvers.problem import build_seconds
 from . import verify
 from .config import ExperimentConfig, compiles, noise_sigma, theta_schedule, validate
@@ -27,9 +27,13 @@ from .simulate import simulate
 from .verify import Diagnostic
 
 
-def build_scenario(cfg: ExperimentConfig, where: str) -> Scenario:
-    """The config's scenario; errors name the config file and key (``scenario``, ``parameters.<key>``)."""
-    return load_scenario(cfg.scenario, cfg.parameters, where=where)
+def build_scenario(cfg: ExperimentConfig, where: str, numbers: ScenarioNumbers | None = None
+                   ) -> Scenario:
+    """The config's scenario; errors name the config file and key (``scenario``, ``parameters.<key>``).
+    ``numbers``: those of this config's scenario, found before (a sweep's plan): the scenario
+    is then not built again where one of its structure has been (:func:`~.model.scenario.shared_scenario`)."""
+    scenario = None if numbers is None else shared_scenario(numbers)
+    return scenario or load_scenario(cfg.scenario, cfg.parameters, where=where)
 
 
 @dataclass
@@ -66,24 +70,25 @@ def belief_system(cfg: ExperimentConfig, scenario: Scenario, jit: bool,
                   families: list[PolicyFamily] | None) -> BeliefSystem:
     """The config's belief system of ``scenario``: (ρ1, ρ2), the shape of the learners' policy
     ``families`` (:func:`~intentdemo.games.family.learner_families`; None: the game's) and the
-    compile flags."""
-    return BeliefSystem(scenario, cfg.rho1, cfg.rho2, jit=jit, family_shape=family_shape(families),
-                        fast_math=cfg.solver.fast_math)
+    compile flags; built once per scenario structure (:func:`~intentdemo.games.belief_system.shared_belief_system`)."""
+    return shared_belief_system(scenario, cfg.rho1, cfg.rho2, jit=jit,
+                                family_shape=family_shape(families), fast_math=cfg.solver.fast_math)
 
 
 def prepare(cfg: ExperimentConfig, where: str, *, nlp: bool = False, jit: bool | None = None,
-            require_convergence: bool = True) -> Setup:
+            numbers: ScenarioNumbers | None = None, require_convergence: bool = True) -> Setup:
     """Validate the config (again: it may have changed since it was built) and against the
     scenario (no solve before that), then solve the game at θ* (player 1's laws; verified,
     escaped and chosen among its starts: :func:`~intentdemo.games.verified.solve_verified_game`)
     and the learners' policy families (``solver.game.expansion``, ``learners_information``). The
     run's memory estimate (:func:`~intentdemo.io.resources.check_memory`; ``nlp``: an NLP is
     solved whatever the demonstration method) is checked before anything is built. ``jit``:
-    whether to compile where ``solver.jit`` is unset (:func:`.config.compiles`). A game that
-    does not converge raises SolverError, or with ``require_convergence`` False is returned with
-    its ``not_converged`` error and no families (:attr:`Setup.converged`)."""
+    whether to compile where ``solver.jit`` is unset (:func:`.config.compiles`); ``numbers``: of
+    the scenario, found before (:func:`build_scenario`). A game that does not converge raises
+    SolverError, or with ``require_convergence`` False is returned with its ``not_converged``
+    error and no families (:attr:`Setup.converged`)."""
     validate(cfg, where)
-    scenario = build_scenario(cfg, where)
+    scenario = build_scenario(cfg, where, numbers)
     schedule = theta_schedule(cfg, scenario, where)
     sigma = noise_sigma(cfg, scenario, where)
     check_learner_models(cfg, scenario, where)
@@ -160,14 +165,15 @@ def expansion_nodes(scenario: Scenario, families: list[PolicyFamily] | None) -> 
     return [list(th) for th in dict.fromkeys(tuple(map(float, th)) for f in families for th in f.thetas)]
 
 
-def run_experiment(cfg: ExperimentConfig, where: str = "config", *,
-                   jit: bool | None = None) -> ExperimentResult:
+def run_experiment(cfg: ExperimentConfig, where: str = "config", *, jit=None,
+                   numbers: ScenarioNumbers | None = None) -> ExperimentResult:
     """Run every model of ``cfg``. Raises ConfigError before any solve, SolverError on failure.
     A game at θ* that does not converge is a result: no runs, its ``not_converged`` error
-    (``valid`` false). ``jit``: whether to compile the Functions where ``solver.jit`` is unset
-    (a sweep's choice; default ``$INTENTDEMO_JIT``); the results are the same either way."""
+    (``valid`` false). ``jit``: how to compile the Functions where ``solver.jit`` is unset (a
+    sweep's choice; default ``$INTENTDEMO_JIT``); the results are the same either way.
+    ``numbers``: of the scenario, found before (a sweep's plan, :func:`build_scenario`)."""
     t_start, build_start = time.perf_counter(), build_seconds()
-    setup = prepare(cfg, where, jit=jit, require_convergence=False)
+    setup = prepare(cfg, where, jit=jit, numbers=numbers, require_convergence=False)
     if not setup.converged:
         timing = {"game_solve_s": setup.game_time_s, "demonstration_solve_s": 0.0,
                   "game_iterations": setup.game.result.iterations, "demonstration_iterations": 0,

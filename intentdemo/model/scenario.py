@@ -35,10 +35,14 @@ number. Everything else sees the expressions at the constants' values
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import sys
+import threading
 import traceback
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -112,6 +116,24 @@ class Bounds:
 
     lower: np.ndarray
     upper: np.ndarray
+
+
+@dataclass(frozen=True)
+class ScenarioNumbers:
+    """A scenario's numbers outside its expressions (:meth:`Scenario.numbers`), and the
+    :attr:`Scenario.structure` they belong to: what a scenario of that structure needs to
+    become this one (:meth:`Scenario.with_numbers`, :func:`shared_scenario`)."""
+
+    structure: str
+    x0: np.ndarray
+    theta_true: np.ndarray
+    parameters: dict
+    control_bounds: dict
+    constant_values: np.ndarray
+    estimators: tuple            # per player (None for a certain one)
+    path_bounds: tuple           # (lower, upper) per path constraint
+    source: str
+    description: str
 
 
 @dataclass
@@ -207,11 +229,67 @@ class Scenario:
                        constraints=[replace(c, g=fix(c.g)) for c in self.constraints],
                        constants=ca.SX(0, 1), constant_values=np.zeros(0))
 
+    @cached_property
+    def structure(self) -> str:
+        """A hash of what the scenario's expressions are: the dynamics, costs and constraints
+        (κ as symbols), the names, sizes, dt, the horizon and the estimators' kinds and numbers
+        but their priors (:func:`_estimator_structure`). Not in it: x₀, θ*, the priors, the
+        constants' values, the control bounds, the path constraints' bounds and the parameters,
+        the numbers outside the expressions (:meth:`with_numbers`)."""
+        inputs = [self.x, self.u, self.theta, self.constants]
+        outputs = [self.x_next, *(p.stage_cost for p in self.players),
+                   *(p.terminal_cost for p in self.players),
+                   *(h for _, h, _, _ in self.path_constraints), *(c.g for c in self.constraints)]
+        parts = [ca.Function("structure", inputs, outputs).serialize(), self.name,
+                 repr((self.state_names, self.theta_names, self.dt, self.horizon,
+                       [(p.name, p.control_names) for p in self.players],
+                       [name for name, *_ in self.path_constraints],
+                       [(c.name, c.players, c.when, c.equality) for c in self.constraints]))]
+        parts += [_estimator_structure(p.estimator, self.d) for p in self.players if p.uncertain]
+        return hashlib.sha256("\0".join(parts).encode()).hexdigest()
+
+    def numbers(self) -> ScenarioNumbers:
+        """The scenario's numbers outside its expressions, with its :attr:`structure`."""
+        return ScenarioNumbers(self.structure, self.x0, self.theta_true, self.parameters,
+                               self.control_bounds, self.constant_values,
+                               tuple(p.estimator for p in self.players),
+                               tuple((lo, hi) for *_, lo, hi in self.path_constraints),
+                               self.source, self.description)
+
+    def with_numbers(self, numbers: ScenarioNumbers) -> Scenario:
+        """This scenario's symbols and expressions with the numbers of another scenario of the
+        same :attr:`structure` (x₀, θ*, the estimators and their priors, the constants' values,
+        the bounds, the parameters): everything built from the expressions is valid for both."""
+        out = replace(self, x0=numbers.x0, theta_true=numbers.theta_true,
+                      parameters=numbers.parameters, control_bounds=numbers.control_bounds,
+                      constant_values=numbers.constant_values, source=numbers.source,
+                      description=numbers.description,
+                      players=[replace(p, estimator=e)
+                               for p, e in zip(self.players, numbers.estimators)],
+                      path_constraints=[(name, h, lo, hi) for (name, h, _, _), (lo, hi)
+                                        in zip(self.path_constraints, numbers.path_bounds)])
+        out.__dict__["structure"] = self.structure
+        return out
+
     def _function(self, name, inputs, names, output, out_name, with_constants):
-        """Function of ``inputs`` and κ (``with_constants``), else of ``inputs`` at κ's values."""
-        if with_constants:
-            return ca.Function(name, [*inputs, self.constants], [output], [*names, "kappa"], [out_name])
-        return ca.Function(name, inputs, [self.fix_constants(output)], names, [out_name])
+        """Function of ``inputs`` and κ (``with_constants``), else of ``inputs`` at κ's values;
+        made once per structure and constants' values (scenarios of one structure share their
+        symbols, :func:`load_scenario`)."""
+        key = (self.structure, name, with_constants,
+               None if with_constants else self.constant_values.tobytes())
+        with _shared_lock:
+            f = _functions.get(key)
+        if f is None:
+            if with_constants:
+                f = ca.Function(name, [*inputs, self.constants], [output], [*names, "kappa"],
+                                [out_name])
+            else:
+                f = ca.Function(name, inputs, [self.fix_constants(output)], names, [out_name])
+            with _shared_lock:
+                _functions[key] = f
+                while len(_functions) > 4 * SHARED_SCENARIOS:
+                    _functions.popitem(last=False)
+        return f
 
     def dynamics_function(self, with_constants: bool = False) -> ca.Function:
         """f(x, u) -> x⁺ as a CasADi Function (``with_constants``: f(x, u, κ))."""
@@ -470,10 +548,11 @@ class ScenarioBuilder:
     def _check_expr(self, expr, what, shape, *, allow_theta=True, allow_u=True):
         if expr.shape != shape:
             raise ScenarioError(f"scenario '{self.name}': {what} has shape {expr.shape}, expected {shape}")
-        allowed = list(self._x) + (list(self._theta) if allow_theta else []) \
-            + ([self._u()] if allow_u else []) + self._constants
-        allowed_vars = ca.vertcat(*allowed) if allowed else ca.SX(0, 1)
-        free = set(str(s) for s in ca.symvar(expr)) - set(str(s) for s in ca.symvar(allowed_vars))
+        allowed = list(self._x) + (list(self._theta) if allow_theta else []) + self._constants
+        names = {s.name() for s in allowed}
+        if allow_u:
+            names.update(s.name() for p in self._players for s in ca.symvar(p["u"]))
+        free = {s.name() for s in ca.symvar(expr)} - names
         if free:
             extra = "" if allow_theta else " (dynamics may not depend on θ)"
             raise ScenarioError(f"scenario '{self.name}': {what} uses undeclared or disallowed "
@@ -611,6 +690,49 @@ def _culprits(module, params: dict, path: Path) -> list[str]:
     return alone or changed
 
 
+def _estimator_structure(estimator: Estimator, d: int) -> str:
+    """What of an estimator its expressions depend on: its class and numbers, its prior (the
+    initial state, a number outside the expressions) set to zero where it can be
+    (:meth:`~.estimators.Estimator.with_initial`)."""
+    try:
+        estimator = estimator.with_initial(np.zeros(d))
+    except NotImplementedError:
+        pass
+    numbers = sorted((k, np.asarray(v).tolist()) for k, v in vars(estimator).items())
+    return f"{type(estimator).__module__}.{type(estimator).__qualname__}{numbers!r}"
+
+
+#: Scenarios kept per :attr:`Scenario.structure` in this process (the least recently used
+#: dropped beyond this many): :func:`load_scenario` returns, for a build of the same structure,
+#: the first one's expressions with the new numbers (:meth:`Scenario.with_numbers`), so the
+#: points of a sweep that differ only in numbers outside the expressions (x₀, θ*, priors,
+#: constants) share every Function built from them (belief systems, problems, closed loops).
+SHARED_SCENARIOS = 8
+_shared: OrderedDict[str, Scenario] = OrderedDict()
+_functions: OrderedDict[tuple, ca.Function] = OrderedDict()   # Scenario._function's
+_shared_lock = threading.Lock()
+
+
+def _shared_form(scenario: Scenario) -> Scenario:
+    """``scenario``, or the first scenario of its structure with its numbers."""
+    key = scenario.structure
+    with _shared_lock:
+        first = _shared.setdefault(key, scenario)
+        _shared.move_to_end(key)
+        while len(_shared) > SHARED_SCENARIOS:
+            _shared.popitem(last=False)
+    return scenario if first is scenario else first.with_numbers(scenario.numbers())
+
+
+def shared_scenario(numbers: ScenarioNumbers) -> Scenario | None:
+    """The scenario of these numbers without building it, if this process has built one of
+    their structure (:func:`load_scenario`), else None: a sweep point's scenario from the
+    numbers its plan found (the build is a function of the parameters)."""
+    with _shared_lock:
+        first = _shared.get(numbers.structure)
+    return None if first is None else first.with_numbers(numbers)
+
+
 def load_scenario(name_or_path: str, overrides: dict | None = None, *,
                   where: str = "scenario") -> Scenario:
     """Build a scenario from its file with parameter overrides (validated). An error of the
@@ -629,4 +751,4 @@ def load_scenario(name_or_path: str, overrides: dict | None = None, *,
     scenario.source = str(name_or_path)
     if not scenario.description:
         scenario.description = (module.__doc__ or "").strip().split("\n")[0]
-    return scenario
+    return _shared_form(scenario)

@@ -38,19 +38,22 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .compiled import Evaluator, compile_function, compile_library, contiguous, jit_default
+from .compiled import (Evaluator, compile_function, contiguous, evaluator, jit_default,
+                       library_plan, tier_seconds)
 from .constraints import Augmentation, augment, check_constraints
 from .lq.kernels import backward_loop_kernel, open_loop_propagate_kernel, propagate_kernel
 from .lq.open_loop import (check_open_loop_gains, open_loop_gains, open_loop_stage_terms,
                            open_loop_step)
 from .lq.riccati import (Gains, check_gains, closed_loop, coupled_gains, finalize, reverse_columns,
                          riccati_step, stage_terms, value_products, value_symbols)
-from .lq.tangent import Tangent, check_tangent, tangent_step, tangent_sweep, tangent_terminal
+from .lq.tangent import (Tangent, TangentSweep, check_tangent, tangent_forward, tangent_step,
+                        tangent_terminal)
 
 #: The fixed-point tangent's step is one SX Function when N·n⁴ (the size of its dense products)
-#: is at most this, else a matrix-level MX Function (:func:`~.lq.tangent.tangent_step`). Measured
-#: in the virtual machine (interleaved, load 3.5–7): furniture (N·n⁴ = 512) runs 1.4–2× faster
-#: as SX (20 k instructions a step), platooning (85 683) 1.9–2.9× faster as MX (775 k as SX).
+#: is at most this, else the batched MX step (:func:`~.lq.tangent.batched_tangent_step`).
+#: Platooning (N·n⁴ = 85 683) would have 775 k SX instructions a step. Furniture (512), measured
+#: both ways (load 13, CPU time): interpreted 3.9 ms as SX against 1.6 ms as MX, compiled 0.33
+#: against 0.79 ms; SX it stays (its results too, to the last digit).
 SX_TANGENT_SIZE = 10_000
 
 #: The information structures of the LQ game in the backward pass: feedback Nash (the coupled
@@ -82,8 +85,9 @@ def clear_shared_maps() -> None:
 
 
 def build_seconds() -> float:
-    """Time this process (all its threads) has spent building (and compiling) horizon maps."""
-    return _build_seconds[0]
+    """Time this process (all its threads) has spent building (and compiling) horizon maps,
+    and generating and loading the compiled forms of maps compiled in the background."""
+    return _build_seconds[0] + tier_seconds()
 
 
 def shared_map(build):
@@ -371,25 +375,29 @@ class ILQProblem:
         each into its own object file, linked into one library."""
         T, n, m = self.horizon, self.n, self.m
         tag = "backward" if information == "feedback" else "open_loop_backward"
-        if self.jit:
-            pieces = self._backward_pieces(information)
+
+        def pieces():
+            parts = self._backward_pieces(information)
             loop = backward_loop_kernel(f"{self.name}_{tag}",
-                                        (n, m, T, self.n_p, self.constants.numel()), *pieces)
-            return Evaluator(compile_library([*pieces, loop], self.fast_math))
-        (Z, zeta, Zl, zl), eps, lq_data, term = self._backward_data()
-        one_step = riccati_step if information == "feedback" else open_loop_step
-        Zn, zn, P, alpha = one_step(Zl, zl, *lq_data, tuple(self.control_sizes))
-        step = ca.Function(f"{tag}_step", [Z, zeta, self.x, self.u, self.p, self.constants, eps],
-                           [ca.horzcat(*Zn), ca.horzcat(*zn), ca.densify(P.T), ca.densify(alpha)])
-        X, U, Pm, K = self._symbols()
-        e = ca.MX.sym("eps", 2)
-        ZT, zT = (ca.densify(v) for v in term(X[:, T], K, e))
-        _, _, Ps, alphas = step.mapaccum(tag, T, 2)(
-            ZT, zT, reverse_columns(X[:, :T], 1), reverse_columns(U, 1), reverse_columns(Pm, 1),
-            ca.repmat(K, 1, T), ca.repmat(e, 1, T))
-        f = ca.Function(f"{self.name}_{tag}", [X, U, Pm, K, e],
-                        [reverse_columns(Ps, m), reverse_columns(alphas, 1)])
-        return Evaluator(f)
+                                        (n, m, T, self.n_p, self.constants.numel()), *parts)
+            return library_plan([*parts, loop], self.fast_math)
+
+        def interpreted():
+            (Z, zeta, Zl, zl), eps, lq_data, term = self._backward_data()
+            one_step = riccati_step if information == "feedback" else open_loop_step
+            Zn, zn, P, alpha = one_step(Zl, zl, *lq_data, tuple(self.control_sizes))
+            step = ca.Function(f"{tag}_step", [Z, zeta, self.x, self.u, self.p, self.constants,
+                                               eps],
+                               [ca.horzcat(*Zn), ca.horzcat(*zn), ca.densify(P.T), ca.densify(alpha)])
+            X, U, Pm, K = self._symbols()
+            e = ca.MX.sym("eps", 2)
+            ZT, zT = (ca.densify(v) for v in term(X[:, T], K, e))
+            _, _, Ps, alphas = step.mapaccum(tag, T, 2)(
+                ZT, zT, reverse_columns(X[:, :T], 1), reverse_columns(U, 1),
+                reverse_columns(Pm, 1), ca.repmat(K, 1, T), ca.repmat(e, 1, T))
+            return ca.Function(f"{self.name}_{tag}", [X, U, Pm, K, e],
+                               [reverse_columns(Ps, m), reverse_columns(alphas, 1)])
+        return evaluator(interpreted, self.jit, pieces, self.fast_math)
 
     @shared_map
     def _rollout_eval(self) -> Evaluator:
@@ -485,7 +493,7 @@ class ILQProblem:
 
     def _jvp(self, feedforward: ca.Function) -> ca.Function:
         jvp = feedforward.forward(1)
-        return compile_function(jvp) if self.jit else jvp
+        return compile_function(jvp, self.fast_math) if self.jit is True else jvp
 
     @cached_property
     def feedforward(self) -> ca.Function:
@@ -515,27 +523,33 @@ class ILQProblem:
                 fix_inputs(jvp, {3: kappa, 4: eps, 10: np.zeros_like(kappa), 11: np.zeros(2)}))
 
     @shared_map
-    def _tangent_eval(self) -> Evaluator:
-        """The feedback fixed point's tangent sweeps (:meth:`_tangent_function`)."""
-        return self._tangent_function("feedback")
+    def _tangent_eval(self) -> TangentSweep:
+        """The feedback fixed point's tangent sweeps (:meth:`_tangent_sweep`)."""
+        return self._tangent_sweep("feedback")
 
     @shared_map
-    def _open_loop_tangent_eval(self) -> Evaluator:
-        """The open-loop fixed point's tangent sweeps (:meth:`_tangent_function`)."""
-        return self._tangent_function("open_loop")
+    def _open_loop_tangent_eval(self) -> TangentSweep:
+        """The open-loop fixed point's tangent sweeps (:meth:`_tangent_sweep`)."""
+        return self._tangent_sweep("open_loop")
 
-    def _tangent_function(self, information: str) -> Evaluator:
+    def _tangent_sweep(self, information: str) -> TangentSweep:
         """(X, U, Pm, κ, ε) → (∂X̄/∂x₀, ∂Ū/∂x₀, α): the fixed-point tangent's backward and
-        forward sweeps of the ``information`` structure's recursion (:mod:`.lq.tangent`),
-        compiled as one library when ``jit``."""
+        forward sweeps of the ``information`` structure's recursion (:mod:`.lq.tangent`), their
+        step and forward Functions each compiled as a library as ``jit`` says."""
         (Z, zeta, _, _), eps, lq_data, term = self._backward_data()
         kind = ca.SX if self.n_costs * self.n ** 4 <= SX_TANGENT_SIZE else ca.MX
         name = self.name if information == "feedback" else f"{self.name}_open_loop"
         step = tangent_step(name, self.x, self.u, self.p, self.constants, eps, (Z, zeta),
                             lq_data, self.control_sizes, kind, information)
-        f = tangent_sweep(name, step, tangent_terminal(name, self.x, self.constants, eps, term),
-                          self.horizon, self.n, self.m, self.n_p, self.constants.numel())
-        return Evaluator(compile_library([f], self.fast_math) if self.jit else f)
+        step, forward = (evaluator(lambda f=f: f, self.jit,
+                                   lambda f=f: library_plan([f], self.fast_math), self.fast_math)
+                         for f in (step, tangent_forward(name, step, self.horizon, self.n,
+                                                         self.m)))
+        # the terminal value's derivative (the terminal costs' third derivatives) is evaluated
+        # once per sweep: interpreted (compiling it took 13 s of compiler CPU for platooning)
+        terminal = Evaluator(tangent_terminal(name, self.x, self.constants, eps, term))
+        return TangentSweep(step, terminal, forward, self.horizon, self.n, self.m, self.n_p,
+                            self.constants.numel(), self.n_costs)
 
     def fixed_point_tangent(self, X: np.ndarray, U: np.ndarray, Pm: np.ndarray,
                             state_regularization: float = 0.0,
@@ -547,11 +561,9 @@ class ILQProblem:
         (:mod:`.lq.tangent`). Raises a SolverError naming the step where the tangent's step
         system is singular."""
         check_information(information, self.name)
-        T, n, m = self.horizon, self.n, self.m
-        out = Tangent(np.empty((T + 1, n, n)), np.empty((T, m, n)), np.empty((T, m)))
         eps = np.array([state_regularization, control_regularization], float)
         sweep = self._tangent_eval if information == "feedback" else self._open_loop_tangent_eval
-        sweep([*self._check(X, U, Pm), self.constant_values, eps], [out.dX, out.dU, out.alpha])
+        out = sweep(*self._check(X, U, Pm), self.constant_values, eps)
         check_tangent(out, f"{self.name}: ")
         return out
 

@@ -22,9 +22,11 @@ and run by :func:`~intentdemo.experiment.pipeline.run_experiment`. The output fo
 Re-running the same sweep into the same folder computes only the points without a result file.
 Points run on a local process pool (``workers``, default = cores) or, with ``scheduler``, on an
 existing Dask distributed cluster; both give the same numbers (each point is deterministic).
-On the local pool, points that leave ``solver.jit`` unset run compiled when a C compiler is on
-PATH: the first point compiles (once; cached on disk) while the others start uncompiled
-(:func:`_execute`); compiled and uncompiled runs give the same results bit for bit.
+On the local pool, points that leave ``solver.jit`` unset compile in the background when a C
+compiler is on PATH (:func:`_local_jit`): every worker runs a map interpreted until it is hot,
+then loads it from the disk cache or compiles it beside the points (one worker compiles a
+library, the others wait for its file, :mod:`~intentdemo.io.build_cache`) and switches to it;
+compiled and uncompiled runs give the same results bit for bit.
 """
 
 from __future__ import annotations
@@ -61,7 +63,7 @@ from ..io.results import write_config, write_json
 from ..io.sweep_table import (RATIO, Point, collect, columns, make_point, read_folder, value_labels,
                                write_table)
 from ..model.scenario import scenario_module
-from ..solvers.compiled import compiler_available
+from ..solvers.compiled import BACKGROUND, compiler_available
 
 #: ``intentdemo sweep``'s exit code when it finished but some points failed or are not valid
 EXIT_INVALID_POINTS = 4
@@ -164,11 +166,12 @@ def plan(cfg: ExperimentConfig, where: str) -> list[Point]:
                 if isinstance(ratio, bool) or not isinstance(ratio, (int, float)):
                     raise ConfigError(f"{at}: 'ratio' must be a number, got {ratio!r}")
                 data["rho2"] = float(ratio) * float(data["rho1"])
-            theta0 = check_point(from_dict(ExperimentConfig, data, at), at, scenarios)
-            planned.append((values, data, at, theta0))
+            scenario, theta0 = check_point(from_dict(ExperimentConfig, data, at), at, scenarios)
+            planned.append((values, data, at, theta0, scenario.numbers()))
     if sw.continuation:
         _continue(planned, list(sw.grid)[0], scenarios)
-    return [make_point(k, values, data, at) for k, (values, data, at, _) in enumerate(planned)]
+    return [make_point(k, values, data, at, numbers)
+            for k, (values, data, at, _, numbers) in enumerate(planned)]
 
 
 def _continue(planned: list, first_key: str, scenarios: dict) -> None:
@@ -176,7 +179,7 @@ def _continue(planned: list, first_key: str, scenarios: dict) -> None:
     point before it along ``first_key`` (the same values of every other key); the first value's
     points keep theirs."""
     previous: dict[str, np.ndarray] = {}
-    for values, data, at, theta0 in planned:
+    for values, data, at, theta0, _ in planned:
         others = json.dumps({k: v for k, v in values.items() if k != first_key}, sort_keys=True,
                             default=str)
         if others in previous:
@@ -198,10 +201,11 @@ def parameter_entry(data: dict, defaults: dict, name: str, k: str, value, where:
     return f"parameters.{name}", entries
 
 
-def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> np.ndarray:
+def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> tuple[Any, np.ndarray]:
     """Every check a run of ``cfg`` makes before its first solve: the config, the scenario's own
     checks with the point's parameters (``scenarios`` caches one build per parameter set), the
-    θ* schedule, the noise players and the memory estimate; returns θ*₀, the θ̄ of its game."""
+    θ* schedule, the noise players and the memory estimate; (the point's scenario, θ*₀: the θ̄
+    of its game)."""
     validate(cfg, where)
     key = json.dumps(cfg.parameters, sort_keys=True, default=str)
     if key not in scenarios:
@@ -209,7 +213,7 @@ def check_point(cfg: ExperimentConfig, where: str, scenarios: dict) -> np.ndarra
     schedule = theta_schedule(cfg, scenarios[key], where)
     noise_sigma(cfg, scenarios[key], where)
     check_memory(cfg, scenarios[key], where)
-    return schedule[0]
+    return scenarios[key], schedule[0]
 
 
 def _draw(rng: np.random.Generator, bounds: dict) -> dict:
@@ -222,13 +226,16 @@ def _label(values: dict) -> str:
 
 
 # -- one point (runs in a worker) --------------------------------------------------------------------
-def run_point(config: dict, where: str, jit: bool | None = None) -> dict:
-    """Run one point; never raises (a failure is returned, so the sweep goes on). ``jit``: whether
-    to compile where the point leaves ``solver.jit`` unset (the results are the same)."""
+def run_point(config: dict, where: str, jit=None, numbers=None) -> dict:
+    """Run one point; never raises (a failure is returned, so the sweep goes on). ``jit``: how
+    to compile where the point leaves ``solver.jit`` unset (False, True or
+    :data:`~intentdemo.solvers.compiled.BACKGROUND`; the results are the same); ``numbers``:
+    its scenario's, from the plan (:attr:`~intentdemo.io.sweep_table.Point.numbers`)."""
     try:
         cfg = from_dict(ExperimentConfig, config, where)
         validate(cfg, where)
-        return {"ok": True, "result": run_experiment(cfg, where, jit=jit).to_dict()}
+        return {"ok": True, "result": run_experiment(cfg, where, jit=jit,
+                                                     numbers=numbers).to_dict()}
     except Exception as exc:  # noqa: BLE001 — any failure of one point is reported, not fatal
         return {"ok": False, "error": f"{type(exc).__name__}: {exc}",
                 "traceback": traceback.format_exc()}
@@ -364,42 +371,39 @@ class _Progress:
         self.stream.flush()
 
 
+def _local_jit():
+    """How a local sweep's points that leave ``solver.jit`` unset compile: as
+    ``$INTENTDEMO_JIT`` says where set, else in the background
+    (:data:`~intentdemo.solvers.compiled.BACKGROUND`) when a C compiler is on PATH (the points'
+    results are the same either way)."""
+    if "INTENTDEMO_JIT" in os.environ or not compiler_available():
+        return None
+    return BACKGROUND
+
+
 def _local_health(cancelled: bool = False) -> None:
     """The local pool needs no watching (a dead worker breaks the pool: BrokenProcessPool)."""
 
 
 def _execute(points: list[Point], folder: Path, executor, slots: int, progress: _Progress,
-             health=_local_health, compile_first: bool = False) -> None:
+             health=_local_health, jit=None) -> None:
     """Submit with a bounded window (2 per slot) and stream each result to disk as it finishes;
-    ``health()`` is called about once a second and may stop the sweep (ClusterLost).
-
-    ``compile_first`` (points that leave ``solver.jit`` unset, to be compiled): the first point
-    runs compiled, building the C code once into the disk cache, while the others run uncompiled
-    on the other slots; every point submitted after it has finished runs compiled, loading the
-    cache. Should the compiled first point fail, it runs again uncompiled: if that succeeds or
-    fails otherwise (compiling was what failed), the rest run uncompiled too."""
+    ``health()`` is called about once a second and may stop the sweep (ClusterLost). ``jit``:
+    how the points that leave ``solver.jit`` unset compile (:func:`run_point`)."""
     queue, running = iter(points), {}
-    jit = None                       # for the points submitted next (None: as configured)
-    first = first_error = None       # the point that compiles, until its outcome is known
-
-    def submit(p: Point, use_jit) -> None:
-        running[executor.submit(run_point, p.config, p.where, use_jit)] = (p, use_jit)
 
     def submit_next():
         p = next(queue, None)
         if p is not None:
-            submit(p, jit)
+            running[executor.submit(run_point, p.config, p.where, jit, p.numbers)] = p
 
-    if compile_first and points:
-        first, jit = next(queue), False
-        submit(first, True)
-    for _ in range((slots if first else 2 * slots) - len(running)):
+    for _ in range(2 * slots):
         submit_next()
     while running:
         finished, _ = cf.wait(running, timeout=1.0, return_when=cf.FIRST_COMPLETED)
         health()
         for fut in finished:
-            p, used = running.pop(fut)
+            p = running.pop(fut)
             try:
                 out = fut.result()
             except cf.process.BrokenProcessPool:
@@ -412,16 +416,6 @@ def _execute(points: list[Point], folder: Path, executor, slots: int, progress: 
                 health()
                 out = {"ok": False, "error": f"{type(exc).__name__}: {exc}",
                        "traceback": traceback.format_exc()}
-            if p is first:
-                if used and not out["ok"]:          # compiled, it failed: once more uncompiled
-                    first_error = out["error"]
-                    submit(p, False)
-                    continue
-                # compile from now on, unless compiling was what failed (the uncompiled run
-                # succeeded, or failed differently)
-                first, jit = None, used or out.get("error") == first_error
-                for _ in range(2 * slots - len(running) - 1):
-                    submit_next()
             meta, ok = {"sweep": {"index": p.index, "id": p.id, "values": p.values}}, out["ok"]
             if ok:
                 write_json(meta | out["result"], folder / f"{p.id}.json", indent=None)
@@ -507,8 +501,7 @@ def run_sweep(cfg: ExperimentConfig, out: Path, *, where: str = "config", worker
                             executor.shutdown(wait=False)            # cancels what is still queued
                             client.close(timeout=scheduler_timeout)
                 elif pending:
-                    _execute(pending, folder, pool, slots, progress,
-                             compile_first=cfg.solver.jit is None and compiler_available())
+                    _execute(pending, folder, pool, slots, progress, jit=_local_jit())
             except IntentDemoError as exc:
                 done = sum(_finished(folder, p) for p in points)
                 raise IntentDemoError(f"{exc}; the sweep stopped: {done} of {len(points)} points "
