@@ -277,9 +277,11 @@ def _dask_executor(address: str, timeout: float):
     except ImportError:
         raise IntentDemoError("--scheduler needs the optional 'distributed' package: "
                               "pip install 'intentdemo[dask]'") from None
-    # distributed logs its reconnection attempts with tracebacks: this sweep reports the outcome
-    for name in ["distributed", *logging.root.manager.loggerDict]:
-        if name.split(".")[0] == "distributed":
+    # distributed logs its reconnection attempts with tracebacks, and so does tornado (its event
+    # loop: "Exception in callback" of a future cancelled with the lost cluster, under the
+    # tornado.application logger that distributed configures): this sweep reports the outcome
+    for name in ["distributed", "tornado", *logging.root.manager.loggerDict]:
+        if name.split(".")[0] in ("distributed", "tornado"):
             logging.getLogger(name).setLevel(logging.CRITICAL + 1)
     try:
         client = Client(address, timeout=f"{timeout}s")
