@@ -13,6 +13,7 @@ import pytest
 import intentdemo
 from intentdemo.cli import main, parser
 from intentdemo.io.catalog import shipped_configs
+from intentdemo.studies.reproduce import CHECKS
 
 from conftest import REPO
 
@@ -156,3 +157,9 @@ def test_every_shown_command_names_a_shipped_config_by_its_name():
         for line in path.read_text().splitlines():
             if line.startswith("# Run: intentdemo"):
                 assert line.split()[4] == path.stem, (path.name, line)
+
+
+def test_the_reproduce_checks_listed_are_every_check():
+    """The README's ``--only CHECK ...`` list names every check of ``intentdemo reproduce``."""
+    (listed,) = re.findall(r"runs some checks \(`([^`]*)`\)", README)
+    assert listed.split() == [c.__name__.removeprefix("check_") for c in CHECKS]
