@@ -37,7 +37,7 @@ from typing import Callable, NamedTuple, Sequence
 import casadi as ca
 import numpy as np
 
-from ..io.build_cache import (Job, cache_dir, compiler, compiler_available, in_background,  # noqa: F401
+from ..io.build_cache import (Job, cache_dir, compiler, compiler_available, in_background,
                               run_jobs)
 
 #: -O2 with the host's vector units: 1.2× faster than -O1 on the unicycle backward pass and as
