@@ -11,7 +11,7 @@ import pytest
 
 from intentdemo.cli import main
 from intentdemo.io.errors import IntentDemoError
-from intentdemo.io.resources import estimate_bytes
+from intentdemo.io.resources import RecentCache, estimate_bytes
 from intentdemo.io.results import load_results
 from intentdemo.model.scenario import load_scenario
 
@@ -57,3 +57,15 @@ def test_compact_storage_reads_back_the_same_runs(tmp_path, capsys):
     (tmp_path / "npz" / "results.npz").unlink()
     with pytest.raises(IntentDemoError, match=r"its arrays are in .*results.npz, which cannot be read"):
         load_results(tmp_path / "npz")
+
+
+def test_recent_cache_drops_the_least_recently_used_entry():
+    """Beyond its size the entry used longest ago goes; a read counts as a use."""
+    cache = RecentCache(2)
+    cache.put("a", 1)
+    assert cache.setdefault("b", 2) == 2 and cache.setdefault("b", 3) == 2   # b kept, not replaced
+    assert cache.get("a") == 1                         # a used after b
+    cache.put("c", 3)                                  # b, the least recently used, goes
+    assert cache.get("b") is None and cache.get("a") == 1 and cache.get("c") == 3
+    cache.clear()
+    assert cache.get("a", "none") == "none"

@@ -16,6 +16,7 @@ import yaml
 from intentdemo.cli import main
 from intentdemo.experiment.config import ExperimentConfig, SweepConfig, from_dict, load_config
 from intentdemo.io.errors import ConfigError, IntentDemoError, ScenarioError
+from intentdemo.io.resources import RecentCache
 from intentdemo.experiment.pipeline import run_experiment
 from intentdemo.io.sweep_table import read_table
 from intentdemo.studies.sweep import TIMING_COLUMNS, plan, run_sweep
@@ -234,13 +235,13 @@ def test_a_worker_builds_each_scenario_structure_once_with_the_same_results(monk
     builds = []
     real_build = module.build
     monkeypatch.setattr(module, "build", lambda p: builds.append(p["horizon"]) or real_build(p))
-    monkeypatch.setattr(model, "_shared", type(model._shared)())     # a fresh "worker"
+    monkeypatch.setattr(model, "_shared", RecentCache(model.SHARED_SCENARIOS))  # a fresh "worker"
     shared = [run_point(p.config, p.where, False, p.numbers) for p in points]
     assert sorted(builds) == [20, 30]                         # one build per structure
     builds.clear()
     own = []
     for p in points:                  # each its own build, shared with nothing
-        monkeypatch.setattr(model, "_shared", type(model._shared)())
+        monkeypatch.setattr(model, "_shared", RecentCache(model.SHARED_SCENARIOS))
         own.append(run_point(p.config, p.where, False))
     assert len(builds) == len(points)
 

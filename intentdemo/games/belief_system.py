@@ -28,8 +28,6 @@ from __future__ import annotations
 
 import copy
 import math
-import threading
-from collections import OrderedDict
 from functools import cached_property
 
 import casadi as ca
@@ -39,6 +37,7 @@ from .family import family_expression, mixed_subsets, node_width
 from ..model.scenario import Scenario
 from ..solvers.compiled import jit_default
 from ..io.constraint import Constraint
+from ..io.resources import RecentCache
 from ..solvers.nlp import PathConstraint, TerminalConstraint
 from ..solvers.problem import ILQProblem
 
@@ -263,8 +262,7 @@ class BeliefSystem:
 #: Belief systems kept per (scenario structure, family size, compile flags) in this process (the
 #: least recently used dropped beyond this many; see :func:`shared_belief_system`).
 SHARED_SYSTEMS = 8
-_systems: OrderedDict[tuple, BeliefSystem] = OrderedDict()
-_systems_lock = threading.Lock()
+_systems = RecentCache(SHARED_SYSTEMS)
 
 
 def shared_belief_system(scenario: Scenario, rho1: float, rho2: float, jit=None,
@@ -278,17 +276,11 @@ def shared_belief_system(scenario: Scenario, rho1: float, rho2: float, jit=None,
     jit = jit_default() if jit is None else jit
     family_shape = None if family_shape is None else tuple(family_shape)
     key = (scenario.structure, family_shape, jit, fast_math)
-    with _systems_lock:
-        first = _systems.get(key)
-        if first is not None:
-            _systems.move_to_end(key)
+    first = _systems.get(key)
     if first is None or first.scenario.x is not scenario.x:     # (not its symbols: its own)
         system = BeliefSystem(scenario, rho1, rho2, jit=jit, family_shape=family_shape,
                               fast_math=fast_math)
-        with _systems_lock:
-            _systems[key] = system
-            while len(_systems) > SHARED_SYSTEMS:
-                _systems.popitem(last=False)
+        _systems.put(key, system)
         return system
-    with _systems_lock:
+    with _systems.lock:
         return first.rebound(scenario, rho1, rho2)

@@ -51,8 +51,6 @@ the chosen gain. ``solver.game.expansion`` chooses where the learners' family is
 
 from __future__ import annotations
 
-import threading
-from collections import OrderedDict
 
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
@@ -61,6 +59,7 @@ import casadi as ca
 import numpy as np
 
 from ..io.errors import ConfigError
+from ..io.resources import RecentCache
 from ..solvers.augmented_lagrangian import (ALSettings, ConstrainedGameOptions,
                                             ConstrainedGameResult, solve_constrained_ilqgames)
 from ..solvers.policy import AffinePolicy
@@ -169,8 +168,7 @@ def check_constrained_structures(options, problem: ILQProblem, where: str) -> No
 #: of a structure seen before (sharing its symbols, :func:`~.model.scenario.load_scenario`) gets
 #: that problem at its own constants (its fingerprint not computed again).
 SHARED_PROBLEMS = 8
-_problems: OrderedDict[tuple, tuple] = OrderedDict()
-_problems_lock = threading.Lock()
+_problems = RecentCache(SHARED_PROBLEMS)
 
 
 def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | None = None,
@@ -181,15 +179,11 @@ def game_problem(scenario: Scenario, horizon: int | None = None, jit: bool | Non
     (:data:`SHARED_PROBLEMS`)."""
     jit = jit_default() if jit is None else jit
     key = (scenario.structure, horizon or scenario.horizon, jit, fast_math)
-    with _problems_lock:
-        symbols, problem = _problems.get(key, (None, None))
+    symbols, problem = _problems.get(key, (None, None))
     if symbols is scenario.x:
         return problem.with_constant_values(scenario.constant_values)
     problem = _game_problem(scenario, horizon, jit, fast_math)
-    with _problems_lock:
-        _problems[key] = (scenario.x, problem)
-        while len(_problems) > SHARED_PROBLEMS:
-            _problems.popitem(last=False)
+    _problems.put(key, (scenario.x, problem))
     return problem
 
 

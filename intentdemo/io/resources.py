@@ -15,9 +15,15 @@ copies) and 60
 self-verification's Nash test (:mod:`~intentdemo.experiment.verify`: the game's LQ approximations at the equilibrium
 and of a best response held at once; measured 3.3 on the lunar lander at T = 6000), and JSON is
 the results of every model (:func:`json_bytes`) held as text once.
+
+What a process keeps of the structures it built (scenarios, problems, belief systems shared by a
+sweep's points) is bounded by :class:`RecentCache`.
 """
 
 from __future__ import annotations
+
+import threading
+from collections import OrderedDict
 
 from .errors import ConfigError
 
@@ -68,3 +74,43 @@ def check_memory(cfg, scenario, where: str, *, nlp: bool = False) -> None:
             f"{scenario.horizon}, n = {s['n']}, m = {s['m']}, demonstration state n_z = {s['nz']}"
             f"{', NLP' if nlp else ''}), more than key 'resources.max_memory_gib' = {limit:g}: "
             "shorten the horizon (parameters.horizon) or raise resources.max_memory_gib")
+
+
+class RecentCache:
+    """A map shared by the threads of a process, holding at most ``size`` entries: the least
+    recently used one is dropped beyond that, so a long sweep keeps the builds of a bounded
+    number of structures. ``lock`` also serialises what its users build around it."""
+
+    def __init__(self, size: int):
+        self.size, self.lock, self._items = size, threading.Lock(), OrderedDict()
+
+    def get(self, key, default=None):
+        """The entry of ``key`` (now the most recently used), else ``default``."""
+        with self.lock:
+            if key not in self._items:
+                return default
+            self._items.move_to_end(key)
+            return self._items[key]
+
+    def setdefault(self, key, value):
+        """The entry of ``key``, ``value`` stored first if it has none; now the most recently used."""
+        with self.lock:
+            out = self._items.setdefault(key, value)
+            self._keep(key)
+            return out
+
+    def put(self, key, value) -> None:
+        """Store ``value`` as the entry of ``key``, the most recently used."""
+        with self.lock:
+            self._items[key] = value
+            self._keep(key)
+
+    def clear(self) -> None:
+        """Forget every entry."""
+        with self.lock:
+            self._items.clear()
+
+    def _keep(self, key) -> None:
+        self._items.move_to_end(key)
+        while len(self._items) > self.size:
+            self._items.popitem(last=False)

@@ -38,9 +38,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import sys
-import threading
 import traceback
-from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
@@ -53,6 +51,7 @@ from ..io.catalog import shipped_scenarios
 from ..io.constraint import WHEN, Constraint
 from .discretize import discretize
 from ..io.errors import IntentDemoError, ScenarioError
+from ..io.resources import RecentCache
 from .estimators import Estimator, finite_vector
 
 
@@ -277,18 +276,14 @@ class Scenario:
         symbols, :func:`load_scenario`)."""
         key = (self.structure, name, with_constants,
                None if with_constants else self.constant_values.tobytes())
-        with _shared_lock:
-            f = _functions.get(key)
+        f = _functions.get(key)
         if f is None:
             if with_constants:
                 f = ca.Function(name, [*inputs, self.constants], [output], [*names, "kappa"],
                                 [out_name])
             else:
                 f = ca.Function(name, inputs, [self.fix_constants(output)], names, [out_name])
-            with _shared_lock:
-                _functions[key] = f
-                while len(_functions) > 4 * SHARED_SCENARIOS:
-                    _functions.popitem(last=False)
+            _functions.put(key, f)
         return f
 
     def dynamics_function(self, with_constants: bool = False) -> ca.Function:
@@ -708,19 +703,13 @@ def _estimator_structure(estimator: Estimator, d: int) -> str:
 #: points of a sweep that differ only in numbers outside the expressions (x₀, θ*, priors,
 #: constants) share every Function built from them (belief systems, problems, closed loops).
 SHARED_SCENARIOS = 8
-_shared: OrderedDict[str, Scenario] = OrderedDict()
-_functions: OrderedDict[tuple, ca.Function] = OrderedDict()   # Scenario._function's
-_shared_lock = threading.Lock()
+_shared = RecentCache(SHARED_SCENARIOS)              # structure → its first scenario
+_functions = RecentCache(4 * SHARED_SCENARIOS)      # Scenario._function's
 
 
 def _shared_form(scenario: Scenario) -> Scenario:
     """``scenario``, or the first scenario of its structure with its numbers."""
-    key = scenario.structure
-    with _shared_lock:
-        first = _shared.setdefault(key, scenario)
-        _shared.move_to_end(key)
-        while len(_shared) > SHARED_SCENARIOS:
-            _shared.popitem(last=False)
+    first = _shared.setdefault(scenario.structure, scenario)
     return scenario if first is scenario else first.with_numbers(scenario.numbers())
 
 
@@ -728,8 +717,7 @@ def shared_scenario(numbers: ScenarioNumbers) -> Scenario | None:
     """The scenario of these numbers without building it, if this process has built one of
     their structure (:func:`load_scenario`), else None: a sweep point's scenario from the
     numbers its plan found (the build is a function of the parameters)."""
-    with _shared_lock:
-        first = _shared.get(numbers.structure)
+    first = _shared.get(numbers.structure)
     return None if first is None else first.with_numbers(numbers)
 
 

@@ -31,13 +31,13 @@ import functools
 import hashlib
 import threading
 import time
-from collections import OrderedDict
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
+from ..io.resources import RecentCache
 from .compiled import (Evaluator, compile_function, contiguous, evaluator, jit_default,
                        library_plan, tier_seconds)
 from .constraints import Augmentation, augment, check_constraints
@@ -73,8 +73,7 @@ def check_information(information: str, where: str) -> None:
 #: numbers outside the Functions (x₀, θ*, initial beliefs, seeds) or in the constants κ build them
 #: once per worker.
 SHARED_STRUCTURES = 8
-_shared: OrderedDict[str, tuple] = OrderedDict()     # fingerprint → (its build lock, its maps)
-_shared_lock = threading.Lock()
+_shared = RecentCache(SHARED_STRUCTURES)     # fingerprint → (its build lock, its maps)
 _build_seconds = [0.0]
 _build_depth = threading.local()     # nesting of builds in this thread
 
@@ -97,11 +96,7 @@ def shared_map(build):
     built wait for that build instead of building (and compiling) it again."""
     @functools.wraps(build)
     def get(self):
-        with _shared_lock:
-            lock, maps = _shared.setdefault(self.fingerprint, (threading.RLock(), {}))
-            _shared.move_to_end(self.fingerprint)
-            while len(_shared) > SHARED_STRUCTURES:
-                _shared.popitem(last=False)
+        lock, maps = _shared.setdefault(self.fingerprint, (threading.RLock(), {}))
         if build.__name__ not in maps:
             with lock:
                 if build.__name__ not in maps:
@@ -112,7 +107,7 @@ def shared_map(build):
                     finally:
                         _build_depth.n = depth
                     if depth == 0:                # a nested build is in its caller's time
-                        with _shared_lock:
+                        with _shared.lock:
                             _build_seconds[0] += time.perf_counter() - t0
         return maps[build.__name__]
     return cached_property(get)
